@@ -1,0 +1,49 @@
+# cpbo-lite: two commands do everything (see README.md).
+#   make reproduce   build the environment and the FMU, run the notebook pipeline, write figures/
+#   make test        build the environment and the FMU, run ruff and pytest (what CI runs)
+SHELL := /bin/bash
+PY ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-$(shell sha256sum environment.lock pyproject.toml | sha256sum | cut -c1-12)
+export CPBO_WEATHER_FILE ?= $(if $(wildcard ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),$(abspath ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),)
+
+.PHONY: venv fmu test reproduce quick lab bench lock clean
+
+$(STAMP): environment.lock pyproject.toml
+	@$(PY) -c 'import sys; assert sys.version_info[:2] == (3, 11), f"cpbo-lite needs Python 3.11, found {sys.version.split()[0]}: set PY=/path/to/python3.11"'
+	rm -rf $(VENV)
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --require-hashes --no-deps -r environment.lock
+	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+venv: $(STAMP)
+
+fmu: venv
+	@if [ -f cpbo_lite/emulator/build.py ]; then $(BIN)/python -m cpbo_lite.emulator.build; \
+	else echo "make fmu: cpbo_lite/emulator/ is not there yet (issue 3): no FMU built"; fi
+
+test: venv fmu
+	$(BIN)/ruff check .
+	$(BIN)/pytest
+
+reproduce: venv fmu
+	$(BIN)/python -m cpbo_lite.pipeline
+
+quick: venv fmu
+	$(BIN)/python -m cpbo_lite.pipeline --quick
+
+lab: venv fmu
+	$(BIN)/jupyter lab notebooks/
+
+bench: venv fmu
+	for b in benchmarks/bench_*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+# Regenerate environment.lock (needs uv: `pip install uv`).
+lock:
+	uv pip compile pyproject.toml --extra dev --generate-hashes --python-version 3.11 \
+	  --python-platform x86_64-manylinux_2_28 --index-url https://pypi.org/simple -o environment.lock
+
+clean:
+	rm -rf $(VENV) build data/fmu figures/quick

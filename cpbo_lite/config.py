@@ -1,0 +1,92 @@
+"""The paper's constants, in one place.
+
+Every notebook parameter and every settings dataclass defaults from here. Units are in the
+names or the comments; temperatures are in degrees Celsius unless a name ends in ``_k``.
+Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test case facts
+(``../shared/docs/emulator-facts.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Seconds per day and per control step.
+DAY_S: int = 86_400
+STEP_S: int = 900  # paper, Sec. 4.1.2: "we sample measurements every 900 seconds"
+STEPS_PER_DAY: int = DAY_S // STEP_S  # 96
+YEAR_S: int = 365 * DAY_S
+
+#: Kelvin offset.
+T0_K: float = 273.15
+
+# --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
+THETA1_BOUNDS_EUR_PER_KWH: tuple[float, float] = (0.0889, 0.1019)  # price threshold
+THETA2_BOUNDS_C: tuple[float, float] = (20.0, 26.0)  # daytime lower temperature bound
+THETA_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
+    THETA1_BOUNDS_EUR_PER_KWH,
+    THETA2_BOUNDS_C,
+)
+#: Context z = the day's mean outdoor temperature (paper, Sec. 4.2).
+CONTEXT_BOUNDS_C: tuple[float, float] = (-10.0, 10.0)
+
+# --- Economic MPC (paper, Sec. 4.1.2) ---------------------------------------------------
+MPC_HORIZON: int = 64  # N, 16 h at 900 s
+SLACK_WEIGHT: float = 1000.0  # weight of the soft-constraint slack
+UPPER_BOUND_C: float = 26.0  # y <= 26 + eps, always
+NIGHT_LOWER_BOUND_C: float = 15.0  # y >= 15 - eps at night
+HIGH_PRICE_LOWER_BOUND_C: float = 20.0  # daytime lower bound when p > theta1
+DAYTIME_START_H: float = 7.0  # daytime 07:00-19:00, every day
+DAYTIME_END_H: float = 19.0
+
+# --- ARX model (paper, Sec. 4.1.1) ------------------------------------------------------
+N_ARX: int = 10  # model order
+ARX_INPUTS: tuple[str, ...] = ("oveValRad_u", "TDryBul", "HGloHor")  # valve, T_out, GHI
+
+# --- Timeline, in days of the year (day 0 is Monday 00:00) ------------------------------
+WARMUP_START_DAY: int = 28  # BOPTEST reference runs start here, 20 C everywhere
+EXCITATION_START_DAY: int = 35  # one week of randomised bang-bang (training data)
+EXCITATION_END_DAY: int = 42
+TEST_START_DAY: int = 42  # two weeks under the baseline controller (test data)
+TEST_END_DAY: int = 56
+TUNING_START_DAY: int = 42  # 60 days of daily tuning
+TUNING_DAYS: int = 60
+FIG3_START_DAY: int = 43  # the week shown in Fig. 3
+FIG3_DAYS: int = 7
+
+# --- BOPTEST comfort bounds (for its thermal-discomfort KPI; emulator facts) ------------
+BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
+BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
+BOPTEST_UPPER_C: float = 26.0
+BOPTEST_CO2_UPPER_PPM: float = 1000.0
+
+# --- Weather (emulator facts) -----------------------------------------------------------
+WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
+WEATHER_SHA256: str = "20ad8be854c36438a991f6e75d4bc106a694193b8611787f7fa38f83b44237c8"
+BOPTEST_COMMIT: str = "c7c7f8187afa595215a5eb4f69f00799c5e848e0"
+WEATHER_URL: str = (
+    "https://raw.githubusercontent.com/ibpsa/project1-boptest/"
+    f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
+    f"{WEATHER_FILE_NAME}"
+)
+LATITUDE_DEG: float = 55.63
+LONGITUDE_DEG: float = 12.67
+TIME_ZONE_H: float = 1.0
+
+# --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
+DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
+    0.03729, 0.03280, 0.02971, 0.03100, 0.03608, 0.04002, 0.04644, 0.05519,
+    0.05491, 0.05733, 0.05566, 0.05093, 0.05002, 0.04959, 0.04998, 0.04998,
+    0.05031, 0.05408, 0.05761, 0.04998, 0.04596, 0.04160, 0.04396, 0.04151,
+)  # fmt: skip
+
+
+@dataclass(frozen=True, kw_only=True)
+class Paths:
+    """Where the artifact reads and writes, relative to the repository root."""
+
+    data: str = "data"
+    fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
+    arx_model: str = "data/arx_model.json"
+    results: str = "data/results"
+    figures: str = "figures"
+    numbers: str = "figures/numbers.json"

@@ -1,0 +1,372 @@
+"""Input data of the test case: weather, heating price, occupancy and internal gains.
+
+Everything is indexed by ``time`` in seconds of the year (day 0 is Monday 00:00, as in
+BOPTEST's ``singlezone_commercial_hydronic``) and uses BOPTEST's column names and SI units.
+
+Weather resolution order (:func:`resolve_weather_path`): an explicit path; else the
+``CPBO_WEATHER_FILE`` environment variable; else a cached copy in ``data/weather/``; else the
+pinned public file is downloaded (``config.WEATHER_URL``, verified by sha256); else a clear
+error says how to provide one. The weather file is never committed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import config
+
+#: Columns of the Modelica weather table (1-based column numbers of the ``.mos`` file) that we
+#: read, with their BOPTEST names. Source: the ``#C..`` header lines of the IWEC ``.mos`` file.
+_MOS_COLUMNS: dict[str, int] = {
+    "TDryBul": 2,  # dry bulb [C] -> K
+    "TDewPoi": 3,  # dew point [C] -> K
+    "relHum": 4,  # relative humidity [%] -> 1
+    "pAtm": 5,  # station pressure [Pa]
+    "HGloHor": 9,  # global horizontal [Wh/m2] over the hour -> W/m2
+    "HDirNor": 10,  # direct normal [Wh/m2] -> W/m2
+    "HDifHor": 11,  # diffuse horizontal [Wh/m2] -> W/m2
+    "winDir": 16,  # wind direction [deg]
+    "winSpe": 17,  # wind speed [m/s]
+    "nTot": 18,  # total sky cover [tenths] -> 1
+    "nOpa": 19,  # opaque sky cover [tenths] -> 1
+}
+#: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format).
+_EPW_COLUMNS: dict[str, int] = {
+    "TDryBul": 6,
+    "TDewPoi": 7,
+    "relHum": 8,
+    "pAtm": 9,
+    "HGloHor": 13,
+    "HDirNor": 14,
+    "HDifHor": 15,
+    "winDir": 20,
+    "winSpe": 21,
+    "nTot": 22,
+    "nOpa": 23,
+}
+WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
+HOURS_PER_YEAR: int = 8760
+
+#: Average occupant count by hour on weekdays (hours 00-23), BOPTEST's measured occupancy
+#: averaged over the weekdays of days 28-48 (emulator facts: 08 h 76, 09 h 435, 10-13 h 540-580,
+#: 15 h 452, 16 h 276, 17 h 79, nights 2-9).
+WEEKDAY_OCCUPANCY: tuple[float, ...] = (
+    2, 3, 3, 4, 5, 6, 9, 16, 76, 435, 538, 578, 573, 581, 539, 452, 276, 79, 43, 19, 11, 6, 4, 3,
+)  # fmt: skip
+#: Weekend profile by hour: BOPTEST's yearly weekend means (daily peaks average about 32).
+WEEKEND_OCCUPANCY: tuple[float, ...] = (
+    4, 5, 5, 5, 6, 6, 6, 7, 9, 14, 20, 24, 26, 25, 23, 20, 14, 10, 8, 6, 4, 3, 3, 3,
+)  # fmt: skip
+#: Internal gains per counted occupant [W] and their split (emulator facts).
+GAIN_PER_OCCUPANT_W: float = 96.0
+GAIN_SPLIT: dict[str, float] = {"Rad": 0.4, "Con": 0.4, "Lat": 0.2}
+
+
+class WeatherFileError(ValueError):
+    """A weather file is missing, truncated, garbled or fails its checksum."""
+
+
+# --------------------------------------------------------------------------------------
+# weather
+# --------------------------------------------------------------------------------------
+def sha256_of(path: str | Path) -> str:
+    """Hex sha256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def weather_cache_dir() -> Path:
+    """``data/weather/`` of the repository (``CPBO_DATA_DIR`` overrides ``data/``)."""
+    root = Path(os.environ.get("CPBO_DATA_DIR", Path(__file__).resolve().parents[1] / "data"))
+    return root / "weather"
+
+
+def download_weather(
+    url: str = config.WEATHER_URL,
+    dest: str | Path | None = None,
+    *,
+    sha256: str = config.WEATHER_SHA256,
+    timeout_s: float = 60.0,
+) -> Path:
+    """Download the pinned weather file to ``dest`` and verify its sha256.
+
+    The file is written to a temporary name and moved into place only when its checksum
+    matches, so a failed or corrupted download leaves nothing in the cache. A file already at
+    ``dest`` with the right checksum is kept and nothing is downloaded.
+    """
+    dest = Path(dest) if dest is not None else weather_cache_dir() / config.WEATHER_FILE_NAME
+    if dest.exists() and sha256_of(dest) == sha256:
+        return dest
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=dest.parent, suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as out, urllib.request.urlopen(url, timeout=timeout_s) as r:
+            while chunk := r.read(1 << 20):
+                out.write(chunk)
+        got = sha256_of(tmp)
+        if got != sha256:
+            raise WeatherFileError(
+                f"downloaded weather file from {url} has sha256 {got}, expected {sha256}; "
+                "nothing was cached"
+            )
+        os.replace(tmp, dest)
+    except OSError as e:
+        raise WeatherFileError(
+            f"could not download the weather file from {url}: {e}. Provide it with "
+            f"CPBO_WEATHER_FILE=/path/to/{config.WEATHER_FILE_NAME} or copy it to {dest}"
+        ) from e
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return dest
+
+
+def resolve_weather_path(path: str | Path | None = None, *, download: bool = True) -> Path:
+    """Find the weather file: ``path``, ``$CPBO_WEATHER_FILE``, the cache, or a download."""
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise WeatherFileError(f"weather file {p} does not exist")
+        return p
+    env = os.environ.get("CPBO_WEATHER_FILE")
+    if env:
+        p = Path(env)
+        if not p.is_file():
+            raise WeatherFileError(f"CPBO_WEATHER_FILE={env} does not exist")
+        return p
+    cached = weather_cache_dir() / config.WEATHER_FILE_NAME
+    if cached.is_file() and sha256_of(cached) == config.WEATHER_SHA256:
+        return cached
+    if download:
+        return download_weather(dest=cached)
+    raise WeatherFileError(
+        "no weather file: pass a path, set CPBO_WEATHER_FILE, or place "
+        f"{config.WEATHER_FILE_NAME} in {cached.parent}"
+    )
+
+
+def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
+    """Convert weather columns from file units (C, %, Wh/m2, tenths) to BOPTEST's SI units."""
+    df = raw.astype(float).copy()
+    df["TDryBul"] += config.T0_K
+    df["TDewPoi"] += config.T0_K
+    df["relHum"] /= 100.0
+    df["nTot"] /= 10.0
+    df["nOpa"] /= 10.0
+    return df[list(WEATHER_COLUMNS)]
+
+
+def _check_weather(df: pd.DataFrame, path: Path) -> pd.DataFrame:
+    """Raise :class:`WeatherFileError` unless ``df`` is a full, plausible hourly year."""
+    if len(df) != HOURS_PER_YEAR:
+        raise WeatherFileError(
+            f"weather file {path} has {len(df)} data rows, expected {HOURS_PER_YEAR} "
+            "(one year, hourly): truncated?"
+        )
+    if df.isna().any().any():
+        bad = df.columns[df.isna().any()].tolist()
+        raise WeatherFileError(f"weather file {path} has missing or non-numeric values in {bad}")
+    limits = {"TDryBul": (200.0, 340.0), "relHum": (0.0, 1.0), "HGloHor": (0.0, 1500.0)}
+    for col, (lo, hi) in limits.items():
+        if not df[col].between(lo, hi).all():
+            raise WeatherFileError(
+                f"weather file {path}: column {col} outside [{lo}, {hi}] (garbled file?)"
+            )
+    if not np.all(np.diff(df.index.to_numpy()) > 0):
+        raise WeatherFileError(f"weather file {path}: time is not strictly increasing")
+    return df
+
+
+def read_mos(path: str | Path) -> pd.DataFrame:
+    """Read a Modelica weather table (``.mos``) to SI units, indexed by ``time`` [s]."""
+    path = Path(path)
+    rows: list[list[str]] = []
+    try:
+        with open(path, encoding="latin-1") as f:
+            for line in f:
+                if line.startswith("#") or not line.strip() or line.startswith("double"):
+                    continue
+                rows.append(line.split())
+    except OSError as e:
+        raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
+    ncol = max(_MOS_COLUMNS.values())
+    if not rows or any(len(r) < ncol for r in rows):
+        raise WeatherFileError(
+            f"weather file {path} is not a Modelica weather table with >= {ncol} columns per row"
+        )
+    table = pd.DataFrame(rows)
+    num = table.apply(pd.to_numeric, errors="coerce")
+    raw = pd.DataFrame({k: num[c - 1] for k, c in _MOS_COLUMNS.items()})
+    raw.index = pd.Index(num[0].to_numpy(dtype=float), name="time")
+    if raw.index.hasnans:
+        raise WeatherFileError(f"weather file {path}: non-numeric time column")
+    return _check_weather(_to_si(raw), path)
+
+
+def read_epw(path: str | Path) -> pd.DataFrame:
+    """Read an EnergyPlus weather file (``.epw``) to the same frame as :func:`read_mos`.
+
+    EPW row ``h`` (hour ending ``h``) is stamped at ``time = 3600·h`` seconds of the year, as
+    the Modelica conversion does; the first row is stamped at 0 like the ``.mos`` file.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="latin-1").splitlines()
+    except OSError as e:
+        raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
+    data = [ln.split(",") for ln in lines[8:] if ln.strip()]
+    if not data or any(len(r) < 24 for r in data):
+        raise WeatherFileError(f"weather file {path} is not an EPW file (8 header lines + data)")
+    num = pd.DataFrame(data).apply(pd.to_numeric, errors="coerce")
+    raw = pd.DataFrame({k: num[c] for k, c in _EPW_COLUMNS.items()})
+    t = 3600.0 * np.arange(1, len(raw) + 1, dtype=float)
+    t[0] = 0.0
+    raw.index = pd.Index(t, name="time")
+    return _check_weather(_to_si(raw), path)
+
+
+def read_weather(path: str | Path | None = None) -> pd.DataFrame:
+    """Read the weather (``.mos`` or ``.epw``, found by :func:`resolve_weather_path`).
+
+    Returns
+    -------
+    DataFrame indexed by ``time`` [s of the year], hourly, columns ``TDryBul`` [K], ``TDewPoi``
+    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HGloHor``, ``HDirNor``, ``HDifHor`` [W/m2],
+    ``winDir`` [deg], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1].
+    """
+    p = resolve_weather_path(path)
+    return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)
+
+
+def weather_at(weather: pd.DataFrame, times_s: np.ndarray, column: str) -> np.ndarray:
+    """Linear interpolation of one weather column at ``times_s`` [s], periodic over the year."""
+    t = np.mod(np.asarray(times_s, dtype=float), config.YEAR_S)
+    return np.interp(t, weather.index.to_numpy(), weather[column].to_numpy())
+
+
+def daily_mean(weather: pd.DataFrame, column: str = "TDryBul", *, step_s: int = 900) -> pd.Series:
+    """Daily means of a weather column (from linear interpolation at ``step_s``), by day."""
+    t = np.arange(0, config.YEAR_S, step_s, dtype=float)
+    v = weather_at(weather, t, column)
+    return pd.Series(v.reshape(365, -1).mean(axis=1), index=pd.RangeIndex(365, name="day"))
+
+
+# --------------------------------------------------------------------------------------
+# price
+# --------------------------------------------------------------------------------------
+def price_shape_mapped(
+    shape: tuple[float, ...] = config.DK1_PRICE_SHAPE_EUR_PER_KWH,
+    bounds: tuple[float, float] = config.THETA1_BOUNDS_EUR_PER_KWH,
+) -> np.ndarray:
+    """The 24 hourly prices [EUR/kWh]: the DK1 shape mapped affinely onto ``bounds``."""
+    s = np.asarray(shape, dtype=float)
+    lo, hi = bounds
+    return lo + (s - s.min()) * (hi - lo) / (s.max() - s.min())
+
+
+def heating_price(times_s: np.ndarray | float) -> np.ndarray:
+    """District-heating price [EUR/kWh] at ``times_s`` [s]: the mapped profile, constant per hour."""
+    hour = np.floor(np.mod(np.asarray(times_s, dtype=float), config.DAY_S) / 3600.0).astype(int)
+    return price_shape_mapped()[hour]
+
+
+def price_table(step_s: int = 3600, *, extra_days: int = 2) -> pd.DataFrame:
+    """BOPTEST-style price table: ``PriceDistrictHeatingPower`` [EUR/kWh] by ``time`` [s]."""
+    _check_step(step_s)
+    t = np.arange(0, config.YEAR_S + extra_days * config.DAY_S + 1, step_s, dtype=float)
+    return pd.DataFrame(
+        {"PriceDistrictHeatingPower": heating_price(t)}, index=pd.Index(t, name="time")
+    )
+
+
+# --------------------------------------------------------------------------------------
+# occupancy and internal gains
+# --------------------------------------------------------------------------------------
+def _check_step(step_s: int) -> None:
+    if not (isinstance(step_s, int | np.integer) and 1 <= step_s <= 3600 and 3600 % step_s == 0):
+        raise ValueError(f"step_s must be an integer divisor of 3600 s in [1, 3600], got {step_s}")
+
+
+def occupancy(times_s: np.ndarray | float) -> np.ndarray:
+    """Occupant count at ``times_s`` [s]: the weekday/weekend hourly schedule."""
+    t = np.mod(np.asarray(times_s, dtype=float), 7 * config.DAY_S)
+    hour = np.floor(np.mod(t, config.DAY_S) / 3600.0).astype(int)
+    weekend = (t // config.DAY_S) >= 5
+    return np.where(
+        weekend, np.asarray(WEEKEND_OCCUPANCY)[hour], np.asarray(WEEKDAY_OCCUPANCY)[hour]
+    ).astype(float)
+
+
+def occupancy_table(step_s: int = 900, *, extra_days: int = 2) -> pd.DataFrame:
+    """BOPTEST-style occupancy and internal gains [W] by ``time`` [s].
+
+    Columns ``Occupancy[1]``, ``InternalGainsCon[1]``, ``InternalGainsRad[1]``,
+    ``InternalGainsLat[1]``.
+    """
+    _check_step(step_s)
+    t = np.arange(0, config.YEAR_S + extra_days * config.DAY_S + 1, step_s, dtype=float)
+    occ = occupancy(t)
+    gains = {f"InternalGains{k}[1]": occ * GAIN_PER_OCCUPANT_W * v for k, v in GAIN_SPLIT.items()}
+    return pd.DataFrame({"Occupancy[1]": occ, **gains}, index=pd.Index(t, name="time"))[
+        ["Occupancy[1]", "InternalGainsCon[1]", "InternalGainsRad[1]", "InternalGainsLat[1]"]
+    ]
+
+
+# --------------------------------------------------------------------------------------
+# daytime and comfort bounds
+# --------------------------------------------------------------------------------------
+def hour_of_day(times_s: np.ndarray | float) -> np.ndarray:
+    """Hour of the day [h, 0-24) at ``times_s`` [s]."""
+    return np.mod(np.asarray(times_s, dtype=float), config.DAY_S) / 3600.0
+
+
+def daytime_mask(times_s: np.ndarray | float) -> np.ndarray:
+    """True during the paper's daytime (07:00-19:00, every day)."""
+    h = hour_of_day(times_s)
+    return (h >= config.DAYTIME_START_H) & (h < config.DAYTIME_END_H)
+
+
+def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """BOPTEST's comfort bounds [C] at ``times_s``: (lower, upper).
+
+    Lower 21 C on weekdays 07:00-19:00, else 15 C; upper 26 C always.
+    """
+    t = np.asarray(times_s, dtype=float)
+    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
+    occ = weekday & daytime_mask(t)
+    lower = np.where(occ, config.BOPTEST_LOWER_OCCUPIED_C, config.BOPTEST_LOWER_UNOCCUPIED_C)
+    return lower, np.full_like(lower, config.BOPTEST_UPPER_C)
+
+
+# --------------------------------------------------------------------------------------
+# FMU resources
+# --------------------------------------------------------------------------------------
+def write_fmu_resources(folder: str | Path, weather_path: str | Path | None = None) -> list[Path]:
+    """Write ``weather.csv``, ``prices.csv`` and ``occupancy.csv`` for the FMU's ``resources/``.
+
+    Each has a first column ``time`` [s] followed by BOPTEST column names in SI units. Values
+    are written with fixed precision so that the same inputs give byte-identical files.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tables = {
+        "weather.csv": read_weather(weather_path),
+        "prices.csv": price_table(3600),
+        "occupancy.csv": occupancy_table(900),
+    }
+    paths = []
+    for name, df in tables.items():
+        p = folder / name
+        df.to_csv(p, float_format="%.6f", lineterminator="\n")
+        paths.append(p)
+    return paths

@@ -1,0 +1,39 @@
+"""Shared fixtures: where ``../shared`` is, and skipping cleanly when it is not there."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("CPBO_SHARED_DIR", ROOT.parent / "shared"))
+WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
+
+
+def shared_path(rel: str | Path) -> Path:
+    """Path of a file in ``../shared``; skips the test with a message when it is missing."""
+    p = SHARED / rel
+    if not p.exists():
+        pytest.skip(
+            f"needs {p} (the project's ../shared folder, which CI provides); it is absent here"
+        )
+    return p
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """``../shared``, or skip with a message saying what is missing."""
+    if not SHARED.is_dir():
+        pytest.skip(f"needs the ../shared folder at {SHARED} (CI provides it); it is absent here")
+    return SHARED
+
+
+@pytest.fixture(scope="session")
+def weather_file() -> Path:
+    """The Copenhagen IWEC ``.mos`` weather file from ``../shared`` (or ``CPBO_WEATHER_FILE``)."""
+    env = os.environ.get("CPBO_WEATHER_FILE")
+    if env and Path(env).is_file():
+        return Path(env)
+    return shared_path(WEATHER_REL)
