@@ -10,12 +10,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import platform
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
-from .plotting import repo_root
+from . import reproduction
+from .config import Paths
+from .numbers import read_numbers, record_numbers
+from .plotting import figures_dir, repo_root, save_figure
+
+#: Packages whose versions are recorded with every run.
+RECORDED_PACKAGES: tuple[str, ...] = (
+    "numpy", "scipy", "pandas", "matplotlib", "cvxpy", "highspy", "clarabel", "casadi", "fmpy",
+    "pythermalcomfort", "papermill",
+)  # fmt: skip
 
 #: The pipeline's notebooks, in order.
 NOTEBOOKS: tuple[str, ...] = (
@@ -83,10 +95,61 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
 
 
+def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
+    """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
+    from .inputs import sha256_of
+
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "status", "--porcelain", "--untracked-files=no"],
+                cwd=root, capture_output=True, text=True, check=True,
+            ).stdout.strip()
+        )  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", False
+    versions = {}
+    for pkg in RECORDED_PACKAGES:
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    fmu = root / Paths().fmu
+    numbers = read_numbers(quick)
+    seeds = sorted({s for sec in numbers.values() if isinstance(sec, dict)
+                    for s in (sec.get("seeds") or ([sec["seed"]] if "seed" in sec else []))
+                    if isinstance(s, int)})  # fmt: skip
+    return {
+        "git_commit": commit + ("+dirty" if dirty else ""),
+        "python": platform.python_version(),
+        "packages": versions,
+        "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
+        "quick": quick,
+        "seeds": seeds,
+        "notebook_seconds": seconds,
+    }
+
+
+def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
+    """Record run metadata, write REPRODUCTION.md, return the numbers outside their bands."""
+    old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
+    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+    numbers = read_numbers(quick)
+    reproduction.write_markdown(numbers, figures_dir(quick) / "REPRODUCTION.md", quick=quick)
+    return reproduction.check(numbers, quick=quick)
+
+
 def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookRun]:
-    """Run the selected notebooks in order; print each one's wall time."""
+    """Draw Fig. 1, run the selected notebooks in order (printing each one's wall time),
+    record the run's metadata and write ``REPRODUCTION.md``."""
+    from .diagram import draw_problem_setting
+
     root = repo_root()
     runs: list[NotebookRun] = []
+    save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
     for name in select(only):
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
@@ -100,6 +163,9 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     (root / "build" / f"timing{'-quick' if quick else ''}.json").write_text(
         json.dumps(timing, indent=2) + "\n"
     )
+    problems = finish(root, quick=quick, seconds=timing)
+    for msg in problems:
+        print(f"[pipeline] outside its band: {msg}", flush=True)
     return runs
 
 

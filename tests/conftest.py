@@ -37,3 +37,20 @@ def weather_file() -> Path:
     if env and Path(env).is_file():
         return Path(env)
     return shared_path(WEATHER_REL)
+
+
+_QUICK_RUNS: dict[str, object] = {}
+
+
+def run_quick_notebooks(upto: str) -> dict:
+    """Execute the quick pipeline's notebooks up to and including ``upto`` (each once per test
+    session, in order) and return the quick run's numbers."""
+    from cpbo_lite import pipeline
+    from cpbo_lite.numbers import read_numbers
+
+    for name in pipeline.NOTEBOOKS:
+        if name not in _QUICK_RUNS:
+            _QUICK_RUNS[name] = pipeline.run_notebook(name, quick=True)
+        if name.startswith(upto):
+            break
+    return read_numbers(quick=True)

@@ -1,0 +1,58 @@
+"""The bands, the reproduction report and the pipeline's command line."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from cpbo_lite import pipeline, reproduction
+
+
+def _all_in_band(quick: bool) -> dict:
+    numbers: dict = {}
+    for b in reproduction.BANDS:
+        bounds = b.bounds(quick)
+        if bounds is None:
+            continue
+        lo, hi = bounds
+        v = lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0)
+        numbers.setdefault(b.section, {})[b.key] = v
+    return numbers
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_numbers_inside_their_bands_pass(quick: bool) -> None:
+    assert reproduction.check(_all_in_band(quick), quick=quick) == []
+
+
+def test_a_number_outside_its_band_is_named_with_band_and_notebook() -> None:
+    numbers = _all_in_band(False)
+    numbers["system_identification"]["mae_test_c"] = 0.9
+    (msg,) = reproduction.check(numbers, quick=False)
+    assert "system_identification.mae_test_c = 0.9" in msg
+    assert "[0.0, 0.45]" in msg and "01_system_identification" in msg
+
+
+def test_a_missing_number_is_reported() -> None:
+    numbers = _all_in_band(False)
+    del numbers["context_mapping"]
+    msgs = reproduction.check(numbers, quick=False)
+    assert len(msgs) == 2 and all("missing" in m and "05_context" in m for m in msgs)
+
+
+def test_report_lists_every_band(tmp_path) -> None:
+    numbers = _all_in_band(False)
+    numbers["run"] = {"git_commit": "abc", "notebook_seconds": {"01": 3.0}}
+    p = reproduction.write_markdown(numbers, tmp_path / "R.md")
+    text = p.read_text()
+    for b in reproduction.BANDS:
+        assert f"`{b.section}.{b.key}`" in text
+    assert "abc" in text and "**no**" not in text
+
+
+def test_only_selects_and_rejects_unknown_notebooks() -> None:
+    assert pipeline.select(["03"]) == ["03_energy_occupant"]
+    assert pipeline.select(None) == list(pipeline.NOTEBOOKS)
+    with pytest.raises(ValueError, match="--only.*'07'.*choose from"):
+        pipeline.select(["07"])
