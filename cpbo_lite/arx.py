@@ -1,0 +1,598 @@
+"""The ARX building model of the paper (Sec. 4.1.1): fit, free-run simulation, save/load.
+
+Model (one step is 900 s)::
+
+    y(k+1) = sum_j a_j y(k-j) + sum_i sum_j b_ij u_i(k-j) + c,    j = 0 .. n-1
+
+with ``n = n_ARX = 10`` lags of the zone temperature ``y`` [degC] and of each input ``u_i``
+(``config.ARX_INPUTS``: radiator valve [-], outdoor dry-bulb temperature [degC], global
+horizontal irradiance [W/m2]). Index ``j = 0`` is the most recent sample (the paper writes the
+same vectors oldest first). Row ``k`` of the data holds ``y(k)`` measured at time ``t_k`` and the
+inputs ``u(k)`` acting over the step ``[t_k, t_k + 900 s)``; the valve of row ``k`` therefore
+first shows in ``y(k+1)``.
+
+The fit is ridge least squares in normalised coordinates (every signal minus its mean over the
+fit data, divided by its standard deviation), as the paper says. A constant ``c`` is fitted too
+(unpenalised): in normalised coordinates a model without it would force a particular constant
+in physical units, and the building has genuine constant drivers (the 10 C ground, the base
+internal gains). Temperatures inside the model are in degC; convert kelvin at the boundary.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import ARX_INPUTS, N_ARX, STEP_S
+
+#: Units of the model's signals (temperatures in degC inside the model).
+SIGNAL_UNITS: dict[str, str] = {
+    "reaTZon_y": "degC",
+    "oveValRad_u": "1",
+    "reaValRad_y": "1",
+    "TDryBul": "degC",
+    "HGloHor": "W/m2",
+}
+OUTPUT_NAME: str = "reaTZon_y"
+FORMAT_NAME: str = "cpbo-lite-arx"
+FORMAT_VERSION: int = 1
+
+
+@dataclass(frozen=True, kw_only=True)
+class ARXSettings:
+    """How an ARX model is fitted.
+
+    Attributes
+    ----------
+    n : model order, lags of the output and of each input (paper: n_ARX = 10).
+    input_names : the exogenous inputs, in order (paper: valve, outdoor temperature, GHI).
+    ridge : ridge weight lambda on the normalised coefficients, per sample: the fit minimises
+        ``mean(residual**2) + lambda * ||theta||**2`` (intercept not penalised). Used as is
+        when ``ridge_grid`` is None. Default 1e-4: our choice, small enough to leave a
+        well-excited fit essentially unbiased, large enough to tame collinear lags.
+    ridge_grid : if given, lambda is selected from these values by the rule of
+        :func:`select_ridge` (lowest open-loop MAE on the chronologically last
+        ``validation_fraction`` of the data, model fitted on the rest; ties go to the larger
+        lambda), and the final model is refitted on all the data with that lambda.
+    validation_fraction : share of the data held out for the selection (last part in time).
+    fit_intercept : fit the constant c (see the module docstring).
+    """
+
+    n: int = N_ARX
+    input_names: tuple[str, ...] = ARX_INPUTS
+    ridge: float = 1e-4
+    ridge_grid: tuple[float, ...] | None = None
+    validation_fraction: float = 0.25
+    fit_intercept: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n, int | np.integer) or self.n < 1:
+            raise ValueError(f"n must be an integer >= 1, got {self.n!r}")
+        if len(self.input_names) < 1:
+            raise ValueError("input_names must name at least one input")
+        if len(set(self.input_names)) != len(self.input_names):
+            raise ValueError(f"input_names must be distinct, got {self.input_names}")
+        if not (math.isfinite(self.ridge) and self.ridge >= 0.0):
+            raise ValueError(f"ridge must be finite and >= 0, got {self.ridge}")
+        if self.ridge_grid is not None:
+            if len(self.ridge_grid) == 0:
+                raise ValueError("ridge_grid must be None or a non-empty tuple of lambdas >= 0")
+            if any(not (math.isfinite(r) and r >= 0.0) for r in self.ridge_grid):
+                raise ValueError(
+                    f"ridge_grid values must be finite and >= 0, got {self.ridge_grid}"
+                )
+        if not 0.0 < self.validation_fraction < 1.0:
+            raise ValueError(
+                f"validation_fraction must be in (0, 1), got {self.validation_fraction}"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class ARXModel:
+    """A fitted ARX model (normalised coefficients plus the normalisation).
+
+    Attributes
+    ----------
+    n : order.
+    input_names : the inputs, in column order of ``U``.
+    y_mean, y_std : normalisation of the output [degC].
+    u_mean, u_std : normalisation of the inputs, shape (n_u,), in the inputs' units.
+    a : normalised output coefficients, shape (n,), ``a[j]`` multiplies ``y(k-j)``.
+    b : normalised input coefficients, shape (n_u, n), ``b[i, j]`` multiplies ``u_i(k-j)``.
+    c : normalised constant.
+    ridge : the lambda the model was fitted with.
+    settings : the ARXSettings used, as a dict.
+    span : the data the model was fitted on (start/end time [s of the year], samples, step).
+    info : free-form metadata (selection table, metrics, ...), JSON-able.
+    """
+
+    n: int
+    input_names: tuple[str, ...]
+    y_mean: float
+    y_std: float
+    u_mean: np.ndarray
+    u_std: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: float
+    ridge: float
+    settings: dict[str, Any] = field(default_factory=dict)
+    span: dict[str, Any] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_inputs(self) -> int:
+        """Number of exogenous inputs n_u."""
+        return len(self.input_names)
+
+    def physical(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """Coefficients in physical units: ``(a, B, c)`` with ``a`` (n,), ``B`` (n_u, n).
+
+        ``y(k+1) = a @ [y(k), ..., y(k-n+1)] + sum_i B[i] @ [u_i(k), ..., u_i(k-n+1)] + c``.
+        """
+        a = np.asarray(self.a, float)
+        scale = self.y_std / np.asarray(self.u_std, float)
+        B = np.asarray(self.b, float) * scale[:, None]
+        c = (
+            self.y_mean
+            + self.y_std * self.c
+            - self.y_mean * a.sum()
+            - float(np.sum(B.sum(axis=1) * np.asarray(self.u_mean, float)))
+        )
+        return a, B, float(c)
+
+    def normalise(self, y: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised copies of ``y`` [degC] and ``U`` (T, n_u)."""
+        y = np.asarray(y, float)
+        U = np.asarray(U, float)
+        return (y - self.y_mean) / self.y_std, (U - self.u_mean) / self.u_std
+
+    def denormalise(self, yn: np.ndarray, Un: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse of :meth:`normalise`."""
+        yn = np.asarray(yn, float)
+        Un = np.asarray(Un, float)
+        return yn * self.y_std + self.y_mean, Un * self.u_std + self.u_mean
+
+    def input_index(self, name: str) -> int:
+        """Column of input ``name``; ValueError naming the inputs when it is not one."""
+        if name not in self.input_names:
+            raise ValueError(f"{name!r} is not an input of this model; inputs: {self.input_names}")
+        return self.input_names.index(name)
+
+
+# --- data checks ------------------------------------------------------------------------
+
+
+def _check_data(y: Any, U: Any, n: int, n_inputs: int, *, what: str = "data") -> tuple:
+    y = np.asarray(y, dtype=float)
+    U = np.asarray(U, dtype=float)
+    if y.ndim != 1:
+        raise ValueError(f"y must be 1-D (one zone temperature per step), got shape {y.shape}")
+    if U.ndim == 1 and n_inputs == 1:
+        U = U[:, None]
+    if U.ndim != 2 or U.shape[1] != n_inputs:
+        raise ValueError(
+            f"U must have shape (T, {n_inputs}) (one column per input), got shape {U.shape}"
+        )
+    if U.shape[0] != y.shape[0]:
+        raise ValueError(
+            f"y and U must have the same length (rows are time steps), got len(y)={y.shape[0]} "
+            f"and len(U)={U.shape[0]}"
+        )
+    for name, arr in (("y", y), ("U", U)):
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            first = int(np.argwhere(bad)[0][0])
+            raise ValueError(
+                f"{what}: {name} contains {int(bad.sum())} NaN/inf value(s), first at row {first}"
+            )
+    return y, U
+
+
+def regressors(y: np.ndarray, U: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Regression matrix and targets of an order-``n`` ARX.
+
+    Row ``r`` (time ``k = n-1+r``) is ``[y(k..k-n+1), u_1(k..k-n+1), ..., u_nu(k..k-n+1)]``
+    and its target is ``y(k+1)``; ``T - n`` rows in all.
+    """
+    y = np.asarray(y, float)
+    U = np.asarray(U, float)
+    T = y.shape[0]
+    ks = np.arange(n - 1, T - 1)
+    lags = ks[:, None] - np.arange(n)[None, :]  # (rows, n), most recent first
+    blocks = [y[lags]] + [U[lags, i] for i in range(U.shape[1])]
+    return np.hstack(blocks), y[ks + 1]
+
+
+def _n_params(n: int, n_inputs: int, fit_intercept: bool) -> int:
+    return n * (1 + n_inputs) + int(fit_intercept)
+
+
+def _solve_ridge(
+    Phi: np.ndarray, t: np.ndarray, ridge: float, fit_intercept: bool
+) -> tuple[np.ndarray, float]:
+    """Ridge least squares: min mean((Phi w + c - t)^2) + ridge ||w||^2, via augmented lstsq."""
+    m, p = Phi.shape
+    A = np.hstack([Phi, np.ones((m, 1))]) if fit_intercept else Phi
+    rhs = t
+    if ridge > 0.0:
+        reg = np.zeros((p, A.shape[1]))
+        reg[:, :p] = math.sqrt(ridge * m) * np.eye(p)
+        A = np.vstack([A, reg])
+        rhs = np.concatenate([t, np.zeros(p)])
+    sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    w = sol[:p]
+    c = float(sol[p]) if fit_intercept else 0.0
+    return w, c
+
+
+def _fit_fixed(y: np.ndarray, U: np.ndarray, settings: ARXSettings, ridge: float) -> ARXModel:
+    n, nu = settings.n, len(settings.input_names)
+    need = _n_params(n, nu, settings.fit_intercept) + n
+    if y.shape[0] < need + 1:
+        raise ValueError(
+            f"too little data for an order-{n} ARX with {nu} input(s): "
+            f"{y.shape[0]} samples, need at least {need + 1} "
+            f"(n + number of parameters + 1)"
+        )
+    y_mean, y_std = float(y.mean()), float(y.std())
+    u_mean, u_std = U.mean(axis=0), U.std(axis=0)
+    if y_std == 0.0:
+        raise ValueError("y is constant over the fit data; it cannot be normalised or identified")
+    const = np.flatnonzero(u_std == 0.0)
+    if const.size:
+        names = [settings.input_names[i] for i in const]
+        raise ValueError(f"input(s) {names} are constant over the fit data; cannot normalise")
+    yn = (y - y_mean) / y_std
+    Un = (U - u_mean) / u_std
+    Phi, t = regressors(yn, Un, n)
+    w, c = _solve_ridge(Phi, t, ridge, settings.fit_intercept)
+    return ARXModel(
+        n=n,
+        input_names=tuple(settings.input_names),
+        y_mean=y_mean,
+        y_std=y_std,
+        u_mean=np.asarray(u_mean, float),
+        u_std=np.asarray(u_std, float),
+        a=w[:n].copy(),
+        b=w[n:].reshape(nu, n).copy(),
+        c=c,
+        ridge=float(ridge),
+        settings=_settings_dict(settings),
+    )
+
+
+def _settings_dict(settings: ARXSettings) -> dict[str, Any]:
+    d = asdict(settings)
+    d["input_names"] = list(settings.input_names)
+    d["ridge_grid"] = None if settings.ridge_grid is None else list(settings.ridge_grid)
+    return d
+
+
+def _span(time_s: Any, T: int) -> dict[str, Any]:
+    if time_s is None:
+        return {"n_samples": int(T)}
+    t = np.asarray(time_s, float)
+    if t.shape != (T,):
+        raise ValueError(f"time_s must have one entry per sample ({T}), got shape {t.shape}")
+    step = float(np.median(np.diff(t))) if T > 1 else float(STEP_S)
+    return {
+        "start_s": float(t[0]),
+        "end_s": float(t[-1]),
+        "n_samples": int(T),
+        "step_s": step,
+    }
+
+
+def mae(a: np.ndarray, b: np.ndarray) -> float:
+    """Mean absolute error between two equally long arrays (NaNs are an error)."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    if a.shape != b.shape:
+        raise ValueError(f"mae: shapes differ, {a.shape} vs {b.shape}")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("mae: inputs contain NaN/inf")
+    return float(np.mean(np.abs(a - b)))
+
+
+def select_ridge(
+    y: Any, U: Any, settings: ARXSettings, grid: tuple[float, ...]
+) -> tuple[float, dict[float, float]]:
+    """Pick lambda from ``grid`` by open-loop MAE on a chronological validation split.
+
+    The model is fitted on the first ``1 - validation_fraction`` of the samples and simulated
+    in free run over the rest (started from that part's first ``n`` measured outputs). The
+    lambda with the lowest validation MAE [degC] wins; ties (within 1e-12) go to the larger
+    lambda. Unstable free runs (non-finite) count as infinite MAE.
+
+    Returns
+    -------
+    (best lambda, {lambda: validation MAE [degC]})
+    """
+    y, U = _check_data(y, U, settings.n, len(settings.input_names))
+    split = int(round(y.shape[0] * (1.0 - settings.validation_fraction)))
+    if y.shape[0] - split < 2 * settings.n:
+        raise ValueError(
+            f"validation split too short: {y.shape[0] - split} samples, need >= {2 * settings.n}"
+        )
+    table: dict[float, float] = {}
+    for lam in grid:
+        model = _fit_fixed(y[:split], U[:split], settings, float(lam))
+        with np.errstate(all="ignore"):
+            yv = predict_free_run(model, y[split : split + settings.n], U[split:], check=False)
+        table[float(lam)] = (
+            float(np.mean(np.abs(yv - y[split:]))) if np.isfinite(yv).all() else math.inf
+        )
+    best = min(table, key=lambda lam: (round(table[lam], 12), -lam))
+    return best, table
+
+
+def fit_arx(
+    y: Any,
+    U: Any,
+    settings: ARXSettings | None = None,
+    *,
+    time_s: Any = None,
+    info: dict[str, Any] | None = None,
+) -> ARXModel:
+    """Fit the ARX model to measured data.
+
+    Parameters
+    ----------
+    y : zone temperature [degC], shape (T,).
+    U : inputs, shape (T, n_u), columns in ``settings.input_names`` order (valve [-],
+        outdoor temperature [degC], GHI [W/m2] by default).
+    settings : order, inputs, ridge weight or grid; defaults to ``ARXSettings()``.
+    time_s : optional sample times [s of the year], stored as the model's data span.
+    info : optional metadata to store with the model.
+
+    Returns
+    -------
+    ARXModel fitted on all T samples (after the optional lambda selection).
+    """
+    settings = settings or ARXSettings()
+    y, U = _check_data(y, U, settings.n, len(settings.input_names), what="fit data")
+    meta: dict[str, Any] = dict(info or {})
+    if settings.ridge_grid is not None:
+        lam, table = select_ridge(y, U, settings, settings.ridge_grid)
+        meta["ridge_selection"] = {
+            "rule": "min open-loop MAE on the last validation_fraction of the data",
+            "validation_mae_c": {repr(k): v for k, v in table.items()},
+            "chosen": lam,
+        }
+    else:
+        lam = settings.ridge
+    model = _fit_fixed(y, U, settings, lam)
+    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta})
+
+
+# --- simulation -------------------------------------------------------------------------
+
+
+def _input_drive(model: ARXModel, U: np.ndarray) -> np.ndarray:
+    """x[k] = sum_i B_i @ u_i(k..k-n+1) + c for k = n-1 .. T-1 (NaN before)."""
+    _, B, c = model.physical()
+    T = U.shape[0]
+    x = np.full(T, np.nan)
+    if T >= model.n:
+        n = model.n
+        lags = np.arange(n - 1, T)[:, None] - np.arange(n)[None, :]
+        x[n - 1 :] = np.einsum("kji,ij->k", U[lags, :], B) + c
+    return x
+
+
+def predict_free_run(model: ARXModel, y_init: Any, U: Any, *, check: bool = True) -> np.ndarray:
+    """Open-loop (free-run) simulation from measured inputs.
+
+    Parameters
+    ----------
+    model : the ARX model.
+    y_init : the first ``n`` measured outputs y(0..n-1) [degC].
+    U : inputs u(0..T-1), shape (T, n_u), T >= n, model units.
+
+    Returns
+    -------
+    y_hat, shape (T,): ``y_hat[:n] = y_init``, then the model's own predictions fed back,
+    aligned with the rows of ``U`` (so it compares directly with the measured y).
+    """
+    n = model.n
+    y0 = np.asarray(y_init, float).ravel()
+    U = np.asarray(U, float)
+    if U.ndim == 1 and model.n_inputs == 1:
+        U = U[:, None]
+    if y0.shape != (n,):
+        raise ValueError(f"y_init must hold the first n={n} outputs, got shape {y0.shape}")
+    if U.ndim != 2 or U.shape[1] != model.n_inputs:
+        raise ValueError(f"U must have shape (T, {model.n_inputs}), got {U.shape}")
+    if U.shape[0] < n:
+        raise ValueError(f"U must have at least n={n} rows, got {U.shape[0]}")
+    if check and not (np.isfinite(y0).all() and np.isfinite(U).all()):
+        raise ValueError("y_init and U must be finite (no NaN/inf)")
+    a, _, _ = model.physical()
+    x = _input_drive(model, U)
+    T = U.shape[0]
+    y = np.empty(T)
+    y[:n] = y0
+    for k in range(n - 1, T - 1):
+        y[k + 1] = a @ y[k - n + 1 : k + 1][::-1] + x[k]
+    return y
+
+
+def predict_one_step(model: ARXModel, y: Any, U: Any) -> np.ndarray:
+    """One-step-ahead predictions of y(n..T-1) from measured y and U (shape (T - n,))."""
+    y, U = _check_data(y, U, model.n, model.n_inputs)
+    a, B, c = model.physical()
+    Phi, _ = regressors(y, U, model.n)
+    return Phi @ np.concatenate([a, B.ravel()]) + c
+
+
+# --- what the MPC needs -----------------------------------------------------------------
+
+
+def valve_response_matrix(
+    model: ARXModel, horizon: int, control: str = "oveValRad_u"
+) -> np.ndarray:
+    """Lower-triangular Toeplitz G with ``G[t, s] = dy(t+1)/du_control(s)``, shape (N, N).
+
+    ``y(1..N) = y_free + G @ u_control(0..N-1)``; G depends on the model only.
+    """
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    a, B, _ = model.physical()
+    bv = B[model.input_index(control)]
+    n = model.n
+    h = np.zeros(horizon)  # h[m] = y(m+1) after a unit impulse at time 0
+    for m in range(horizon):
+        acc = bv[m] if m < n else 0.0
+        for j in range(min(n, m)):
+            acc += a[j] * h[m - 1 - j]
+        h[m] = acc
+    idx = np.arange(horizon)
+    diff = idx[:, None] - idx[None, :]
+    return np.where(diff >= 0, h[np.clip(diff, 0, None)], 0.0)
+
+
+def free_response(
+    model: ARXModel,
+    y_hist: Any,
+    u_hist: Any,
+    exo_forecast: Any,
+    control: str = "oveValRad_u",
+) -> np.ndarray:
+    """Predicted y(1..N) [degC] with the control input held at 0 over the horizon.
+
+    Parameters
+    ----------
+    y_hist : measured outputs up to now, last entry is y(0); at least n entries.
+    u_hist : all inputs of the past steps, shape (m, n_u), m >= n - 1, last row = step -1.
+    exo_forecast : the other inputs over the horizon, shape (N, n_u - 1), rows are steps
+        0..N-1, columns in model input order without ``control``.
+    """
+    n, nu = model.n, model.n_inputs
+    ci = model.input_index(control)
+    yh = np.asarray(y_hist, float).ravel()
+    uh = np.asarray(u_hist, float)
+    ex = np.asarray(exo_forecast, float)
+    if yh.shape[0] < n:
+        raise ValueError(f"y_hist needs at least n={n} past outputs, got {yh.shape[0]}")
+    if uh.ndim != 2 or uh.shape[1] != nu or uh.shape[0] < n - 1:
+        raise ValueError(
+            f"u_hist must have shape (m >= {n - 1}, {nu}) (past inputs), got {uh.shape}"
+        )
+    if ex.ndim == 1 and nu == 2:
+        ex = ex[:, None]
+    if ex.ndim != 2 or ex.shape[1] != nu - 1 or ex.shape[0] < 1:
+        raise ValueError(
+            f"exo_forecast must have shape (N >= 1, {nu - 1}) (inputs other than {control!r}), "
+            f"got {ex.shape}"
+        )
+    for name, arr in (
+        ("y_hist", yh[-n:]),
+        ("u_hist", uh[uh.shape[0] - (n - 1) :]),
+        ("exo_forecast", ex),
+    ):
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} contains NaN/inf")
+    N = ex.shape[0]
+    # rows: the n-1 past steps, the N future steps (control at 0), one unused padding row
+    fut = np.zeros((N + 1, nu))
+    fut[:N, [i for i in range(nu) if i != ci]] = ex
+    U = np.vstack([uh[uh.shape[0] - (n - 1) :], fut])
+    y = predict_free_run(model, yh[-n:], U, check=False)  # y(-n+1 .. N)
+    return y[n:]
+
+
+def prediction_matrices(
+    model: ARXModel,
+    y_hist: Any,
+    u_hist: Any,
+    exo_forecast: Any,
+    control: str = "oveValRad_u",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Affine map from future valve moves to predicted temperatures.
+
+    Returns ``(y_free, G)`` with ``y(1..N) = y_free + G @ u(0..N-1)`` [degC]; see
+    :func:`free_response` and :func:`valve_response_matrix` for the arguments.
+    """
+    y_free = free_response(model, y_hist, u_hist, exo_forecast, control)
+    return y_free, valve_response_matrix(model, y_free.shape[0], control)
+
+
+# --- save / load ------------------------------------------------------------------------
+
+
+def model_to_dict(model: ARXModel) -> dict[str, Any]:
+    """JSON-able dict of the model (floats kept exactly)."""
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "n": int(model.n),
+        "output": OUTPUT_NAME,
+        "input_names": list(model.input_names),
+        "units": {k: SIGNAL_UNITS.get(k, "?") for k in (OUTPUT_NAME, *model.input_names)},
+        "lag_order": "index 0 is the most recent sample (k), index n-1 is k-n+1",
+        "normalisation": {
+            "y_mean": float(model.y_mean),
+            "y_std": float(model.y_std),
+            "u_mean": [float(v) for v in model.u_mean],
+            "u_std": [float(v) for v in model.u_std],
+        },
+        "coefficients_normalised": {
+            "a": [float(v) for v in model.a],
+            "b": [[float(v) for v in row] for row in model.b],
+            "c": float(model.c),
+        },
+        "ridge": float(model.ridge),
+        "settings": model.settings,
+        "span": model.span,
+        "info": model.info,
+    }
+
+
+def model_from_dict(d: dict[str, Any]) -> ARXModel:
+    """Inverse of :func:`model_to_dict`."""
+    if d.get("format") != FORMAT_NAME:
+        raise ValueError(f"not a {FORMAT_NAME} model file (format={d.get('format')!r})")
+    if d.get("version") != FORMAT_VERSION:
+        raise ValueError(f"unsupported model version {d.get('version')!r}, need {FORMAT_VERSION}")
+    norm, coef = d["normalisation"], d["coefficients_normalised"]
+    n, names = int(d["n"]), tuple(d["input_names"])
+    b = np.asarray(coef["b"], float).reshape(len(names), n)
+    return ARXModel(
+        n=n,
+        input_names=names,
+        y_mean=float(norm["y_mean"]),
+        y_std=float(norm["y_std"]),
+        u_mean=np.asarray(norm["u_mean"], float),
+        u_std=np.asarray(norm["u_std"], float),
+        a=np.asarray(coef["a"], float),
+        b=b,
+        c=float(coef["c"]),
+        ridge=float(d["ridge"]),
+        settings=dict(d.get("settings", {})),
+        span=dict(d.get("span", {})),
+        info=dict(d.get("info", {})),
+    )
+
+
+def save_model(model: ARXModel, path: str | Path) -> Path:
+    """Write the model as JSON (creating the folder); returns the path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(model_to_dict(model), indent=2) + "\n")
+    return p
+
+
+def load_model(path: str | Path) -> ARXModel:
+    """Read a model written by :func:`save_model`."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(
+            f"no ARX model at {p}; run notebooks/01_system_identification first"
+        )
+    return model_from_dict(json.loads(p.read_text()))

@@ -1,0 +1,508 @@
+"""The experiments of notebooks 01 and 02: excitation, ARX identification, a closed-loop week.
+
+Every experiment drives a building object with the interface of
+:class:`cpbo_lite.building.Building` (``reset(start_time_s)``, ``step(overrides) -> dict`` of
+BOPTEST outputs after the step, ``forecast(n_steps)`` DataFrame from the current time,
+``get_state``/``set_state``) and returns a *step table*, one row per 900 s step ``k``:
+
+========================  ==========================================================
+``time_s``                start of the step t_k [s of the year]
+``y_c``                   zone temperature at t_k [degC] (the previous step's output)
+``valve``                 radiator valve over the step [-]: the override when one was
+                          set, else the building's ``reaValRad_y`` after the step
+``TDryBul_c``, ``HGloHor`` weather at t_k from the building's forecast [degC, W/m2]
+``price``                 heating price during the step [EUR/kWh]
+``reaQHea_y``             district-heating power after the step [W]
+``y_next_c``              zone temperature at t_{k+1} [degC]
+``controller``            "baseline", "excitation" or "mpc"
+========================  ==========================================================
+
+MPC rows also hold ``lower_c`` (the MPC's active lower bound on y(1)), ``solve_ms``,
+``status`` and ``fallback``. Rows of the ARX data are (``y_c``; ``valve``, ``TDryBul_c``,
+``HGloHor``), exactly the convention of :mod:`cpbo_lite.arx`.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import config
+from .arx import ARXModel, ARXSettings, fit_arx, mae, predict_free_run
+from .excitation import ExcitationSettings, RandomBangBang
+from .mpc import MPCController, MPCSettings, check_theta
+from .occupants import energy_cost_eur
+
+ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
+Policy = Callable[[float, float, list[dict[str, Any]]], tuple[float | None, dict[str, Any]]]
+FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
+
+
+class ForecastReader:
+    """Forecast rows from the *current* time t_0 on, whatever the building's convention.
+
+    BOPTEST's forecast starts at the current time; :meth:`cpbo_lite.building.Building.forecast`
+    starts one step later (at t_1). Rows the building no longer returns (t_0) come from the
+    previous call's rows (values are functions of time only), or right after a reset from the
+    measured weather outputs at t_0 and the price of t_1 when t_0 and t_1 fall in the same
+    hour (prices are hourly); otherwise a clear error.
+    """
+
+    def __init__(self, building: Any, step_s: float = config.STEP_S):
+        self.building = building
+        self.step_s = float(step_s)
+        self._rows: dict[float, dict[str, float]] = {}
+
+    def __call__(self, n_steps: int, time_s: float) -> pd.DataFrame:
+        """``n_steps`` rows at t_0 .. t_{n-1} with t_0 = ``time_s``, indexed by ``time``."""
+        fc = self.building.forecast(n_steps)
+        if "time" in fc.columns:
+            times = fc["time"].to_numpy(float)
+        elif fc.index.name == "time":
+            times = fc.index.to_numpy(float)
+        else:
+            times = time_s + self.step_s * np.arange(len(fc))
+        cols = {c: fc[c].to_numpy(float) for c in FORECAST_COLUMNS}
+        for i, t in enumerate(times):
+            self._rows[float(t)] = {c: float(v[i]) for c, v in cols.items()}
+        if abs(times[0] - time_s) < 1e-6:
+            out = pd.DataFrame(cols, index=pd.Index(times, name="time"))
+            return out.iloc[:n_steps]
+        if abs(times[0] - (time_s + self.step_s)) > 1e-6:
+            raise ValueError(
+                f"the building's forecast starts at {times[0]} s, neither now ({time_s} s) nor "
+                "one step later"
+            )
+        row0 = self._rows.get(float(time_s)) or self._row_at_reset(time_s, cols)
+        out = pd.DataFrame(
+            {c: np.concatenate([[row0[c]], v[: n_steps - 1]]) for c, v in cols.items()},
+            index=pd.Index(time_s + self.step_s * np.arange(n_steps), name="time"),
+        )
+        return out
+
+    def _row_at_reset(self, time_s: float, cols: dict[str, np.ndarray]) -> dict[str, float]:
+        if (time_s % 3600.0) + self.step_s >= 3600.0 + 1e-6:
+            raise ValueError(
+                f"cannot tell the price at t = {time_s} s from a forecast starting one step "
+                "later across an hour boundary; reset the building on a full hour"
+            )
+        last = self.building.history.iloc[-1]
+        return {
+            "TDryBul": float(last["weaSta_reaWeaTDryBul_y"]),
+            "HGloHor": float(last["weaSta_reaWeaHGloHor_y"]),
+            "PriceDistrictHeatingPower": float(cols["PriceDistrictHeatingPower"][0]),
+        }
+
+
+# --- the step loop ----------------------------------------------------------------------
+
+
+def run_steps(
+    building: Any,
+    start_time_s: float,
+    n_steps: int,
+    policy: Policy | None = None,
+    *,
+    y_now_c: float = math.nan,
+    controller: str = "baseline",
+) -> pd.DataFrame:
+    """Step the building ``n_steps`` times under ``policy`` and return the step table.
+
+    Parameters
+    ----------
+    building : a Building-like object, at ``start_time_s``.
+    start_time_s : the building's current time [s of the year].
+    n_steps : number of 900 s steps.
+    policy : ``policy(time_s, y_c, rows_so_far) -> (valve or None, extra columns)``; None
+        means the building's own baseline control (no override).
+    y_now_c : zone temperature at the current time [degC] (NaN when unknown, e.g. at reset).
+    controller : label written to the ``controller`` column.
+    """
+    if n_steps < 0:
+        raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+    rows: list[dict[str, Any]] = []
+    y = float(y_now_c)
+    reader = forecast_reader(building)
+    e_prev = _energy_now(building)
+    for k in range(n_steps):
+        t = float(start_time_s) + k * config.STEP_S
+        fc = reader(1, t)
+        valve, extra = (None, {}) if policy is None else policy(t, y, rows)
+        out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
+        y_next = float(out["reaTZon_y"]) - config.T0_K
+        e_now = float(out.get("reaEHea_y", math.nan))
+        # mean district-heating power over the step: exact from the energy meter if there is
+        # one (reaEHea_y [J]), else the end-of-step sample of reaQHea_y
+        q_mean = (e_now - e_prev) / config.STEP_S if np.isfinite(e_now - e_prev) else math.nan
+        e_prev = e_now
+        rows.append(
+            {
+                "time_s": t,
+                "y_c": y,
+                "valve": float(out["reaValRad_y"]) if valve is None else float(valve),
+                "TDryBul_c": float(fc["TDryBul"].iloc[0]) - config.T0_K,
+                "HGloHor": float(fc["HGloHor"].iloc[0]),
+                "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
+                "reaQHea_y": float(out["reaQHea_y"]),
+                "q_mean_w": q_mean if np.isfinite(q_mean) else float(out["reaQHea_y"]),
+                "y_next_c": y_next,
+                "controller": controller,
+                **extra,
+            }
+        )
+        y = y_next
+    return pd.DataFrame(rows)
+
+
+_READERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def forecast_reader(building: Any) -> ForecastReader:
+    """The :class:`ForecastReader` of ``building`` (one per building, so its cache persists)."""
+    try:
+        return _READERS.setdefault(building, ForecastReader(building))
+    except TypeError:  # not weak-referenceable: a fresh reader
+        return ForecastReader(building)
+
+
+def _energy_now(building: Any) -> float:
+    try:
+        hist = building.history
+        return float(hist["reaEHea_y"].iloc[-1]) if "reaEHea_y" in hist.columns else math.nan
+    except (AttributeError, IndexError, KeyError):
+        return math.nan
+
+
+def last_y_c(steps: pd.DataFrame, default: float = math.nan) -> float:
+    """Zone temperature at the end of a step table [degC]."""
+    return float(steps["y_next_c"].iloc[-1]) if len(steps) else default
+
+
+def arx_data(steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(y [degC], U (T, 3), time_s) of a step table, in the ARX's convention.
+
+    The first row's ``y_c`` may be unknown (right after a reset); it is then dropped.
+    """
+    df = steps
+    if len(df) and not np.isfinite(df["y_c"].iloc[0]):
+        df = df.iloc[1:]
+    return (
+        df["y_c"].to_numpy(float),
+        df[list(ARX_COLUMNS)].to_numpy(float),
+        df["time_s"].to_numpy(float),
+    )
+
+
+def arx_history(steps: pd.DataFrame, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """History for :meth:`MPCController.initialise` from the last ``n`` steps of a table.
+
+    Returns ``n + 1`` zone temperatures (the last = now) and the ``n`` input rows.
+    """
+    if len(steps) < n + 1:
+        raise ValueError(f"need at least {n + 1} steps of history, got {len(steps)}")
+    tail = steps.iloc[-n:]
+    ys = np.append(tail["y_c"].to_numpy(float), float(tail["y_next_c"].iloc[-1]))
+    return ys, tail[list(ARX_COLUMNS)].to_numpy(float)
+
+
+# --- policies ---------------------------------------------------------------------------
+
+
+def excitation_policy(settings: ExcitationSettings) -> Policy:
+    """Randomised bang-bang on the valve (:class:`cpbo_lite.excitation.RandomBangBang`)."""
+    ctrl = RandomBangBang(settings)
+
+    def policy(time_s: float, y_c: float, rows: list[dict[str, Any]]) -> tuple[float, dict]:
+        # before the first measurement keep the valve closed
+        return (ctrl(y_c) if np.isfinite(y_c) else settings.valve_off), {}
+
+    return policy
+
+
+def mpc_policy(controller: MPCController, building: Any) -> Policy:
+    """Receding-horizon MPC: observe the finished step, solve, apply the first move."""
+    horizon = controller.settings.horizon
+    reader = forecast_reader(building)
+
+    def policy(time_s: float, y_c: float, rows: list[dict[str, Any]]) -> tuple[float, dict]:
+        fc = reader(horizon + 1, time_s)
+        if rows:
+            last = rows[-1]
+            controller.observe(y_c, [last[c] for c in ARX_COLUMNS])
+        u = controller.act(fc, time_s)
+        rec = controller.records[-1]
+        extra = {
+            "lower_c": rec.lower_c,
+            "solve_ms": 1e3 * rec.solve_time_s,
+            "status": rec.status,
+            "fallback": rec.fallback,
+            "max_slack": rec.max_slack,
+        }
+        return u, extra
+
+    return policy
+
+
+# --- metrics ----------------------------------------------------------------------------
+
+
+def _power(steps: pd.DataFrame) -> np.ndarray:
+    col = "q_mean_w" if "q_mean_w" in steps.columns else "reaQHea_y"
+    return steps[col].to_numpy(float)
+
+
+def step_cost_eur(steps: pd.DataFrame) -> np.ndarray:
+    """Heating cost of each step, mean reaQHea_y over the step x price x 900 s [EUR]."""
+    q = _power(steps)
+    p = steps["price"].to_numpy(float)
+    return np.array([energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))])
+
+
+def total_cost_eur(steps: pd.DataFrame) -> float:
+    """integral of reaQHea_y x price over the table [EUR] (price constant per step).
+
+    Uses the step's mean power ``q_mean_w`` (from the energy meter) when the table has it.
+    """
+    return energy_cost_eur(_power(steps), steps["price"].to_numpy(float))
+
+
+def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
+    """Heating cost per day of the year [EUR]."""
+    day = (steps["time_s"].to_numpy(float) // config.DAY_S).astype(int)
+    return pd.Series(step_cost_eur(steps), index=day).groupby(level=0).sum()
+
+
+def active_lower_bound_c(
+    times_s: Any, price_next: Any, theta: Sequence[float], settings: MPCSettings | None = None
+) -> np.ndarray:
+    """The MPC's lower bound at sample times [degC] (paper's rule, vectorised).
+
+    ``price_next`` is the price of the step that starts at each sample time [EUR/kWh].
+    """
+    s = settings or MPCSettings()
+    t1, t2 = check_theta(theta)
+    hour = (np.asarray(times_s, float) % config.DAY_S) / 3600.0
+    day = (hour >= s.day_start_h) & (hour < s.day_end_h)
+    p = np.asarray(price_next, float)
+    return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
+
+
+def sample_bounds(
+    steps: pd.DataFrame, theta: Sequence[float], settings: MPCSettings | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table."""
+    s = settings or MPCSettings()
+    t_end = steps["time_s"].to_numpy(float) + s.step_s
+    price = steps["price"].to_numpy(float)
+    p_next = np.append(price[1:], price[-1:]) if price.size else price
+    lower = active_lower_bound_c(t_end, p_next, theta, s)
+    return t_end, lower, np.full_like(lower, s.upper_c)
+
+
+def violation_kh(y_c: Any, lower_c: Any, upper_c: Any, *, dt_s: float = config.STEP_S) -> float:
+    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) dt [K h]."""
+    y, lo, up = (np.asarray(v, float) for v in (y_c, lower_c, upper_c))
+    if not (y.shape == lo.shape == up.shape):
+        raise ValueError(f"shapes differ: y {y.shape}, lower {lo.shape}, upper {up.shape}")
+    if not np.isfinite(y).all():
+        raise ValueError("y_c contains NaN/inf")
+    dev = np.maximum(0.0, lo - y) + np.maximum(0.0, y - up)
+    return float(dev.sum() * dt_s / 3600.0)
+
+
+# --- notebook 01 ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class SysIdSettings:
+    """The system-identification experiment (notebook 01; defaults: config's timeline).
+
+    Attributes
+    ----------
+    warmup_start_day : baseline warm-up from this day [day of year] (config: 28).
+    excitation_start_day, excitation_end_day : training data under excitation (35-42).
+    test_end_day : baseline test data from excitation_end_day to this day (56).
+    excitation : the bang-bang settings (bounds, toggle probability, seed).
+    arx : the ARX settings (order, ridge or ridge grid).
+    """
+
+    warmup_start_day: int = config.WARMUP_START_DAY
+    excitation_start_day: int = config.EXCITATION_START_DAY
+    excitation_end_day: int = config.EXCITATION_END_DAY
+    test_end_day: int = config.TEST_END_DAY
+    excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+    arx: ARXSettings = field(default_factory=ARXSettings)
+
+    def __post_init__(self) -> None:
+        days = (
+            self.warmup_start_day,
+            self.excitation_start_day,
+            self.excitation_end_day,
+            self.test_end_day,
+        )
+        if not (0 <= days[0] <= days[1] < days[2] < days[3] <= 365):
+            raise ValueError(
+                "need 0 <= warmup_start_day <= excitation_start_day < excitation_end_day "
+                f"< test_end_day <= 365, got {days}"
+            )
+
+
+@dataclass
+class SysIdResult:
+    """Data and model of the identification experiment."""
+
+    warmup: pd.DataFrame
+    train: pd.DataFrame
+    test: pd.DataFrame
+    model: ARXModel
+    y_hat_train: np.ndarray
+    y_hat_test: np.ndarray
+    mae_train_c: float
+    mae_test_c: float
+
+
+def run_identification(building: Any, settings: SysIdSettings | None = None) -> SysIdResult:
+    """Warm-up, excitation (training) and baseline (test) runs, ARX fit, open-loop MAEs.
+
+    The MAEs are open-loop over each whole span [degC]: the free run starts from the span's
+    first ``n`` measured temperatures and is fed only measured inputs afterwards.
+    """
+    s = settings or SysIdSettings()
+    d, day_s = config.STEPS_PER_DAY, config.DAY_S
+    building.reset(s.warmup_start_day * day_s)
+    warm = run_steps(
+        building, s.warmup_start_day * day_s, (s.excitation_start_day - s.warmup_start_day) * d
+    )
+    train = run_steps(
+        building,
+        s.excitation_start_day * day_s,
+        (s.excitation_end_day - s.excitation_start_day) * d,
+        excitation_policy(s.excitation),
+        y_now_c=last_y_c(warm),
+        controller="excitation",
+    )
+    test = run_steps(
+        building,
+        s.excitation_end_day * day_s,
+        (s.test_end_day - s.excitation_end_day) * d,
+        y_now_c=last_y_c(train),
+    )
+    y, U, t = arx_data(train)
+    model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"})
+    n = model.n
+    y_hat_train = predict_free_run(model, y[:n], U)
+    yt, Ut, _ = arx_data(test)
+    y_hat_test = predict_free_run(model, yt[:n], Ut)
+    return SysIdResult(
+        warmup=warm,
+        train=train,
+        test=test,
+        model=model,
+        y_hat_train=y_hat_train,
+        y_hat_test=y_hat_test,
+        mae_train_c=mae(y_hat_train, y),
+        mae_test_c=mae(y_hat_test, yt),
+    )
+
+
+# --- notebook 02 ------------------------------------------------------------------------
+
+
+@dataclass
+class ClosedLoopResult:
+    """A closed-loop run and the baseline over the same span from the same state."""
+
+    mpc: pd.DataFrame
+    baseline: pd.DataFrame
+    controller: MPCController
+    theta: tuple[float, float]
+
+    def summary(self) -> dict[str, float]:
+        """Cost, violation and solver statistics of both runs."""
+        out: dict[str, float] = {}
+        for name, steps in (("mpc", self.mpc), ("baseline", self.baseline)):
+            _, lo, up = sample_bounds(steps, self.theta, self.controller.settings)
+            out[f"{name}_cost_eur"] = total_cost_eur(steps)
+            out[f"{name}_violation_kh"] = violation_kh(steps["y_next_c"], lo, up)
+            out[f"{name}_energy_kwh"] = float(steps["reaQHea_y"].sum() * config.STEP_S / 3.6e6)
+        solve = self.mpc["solve_ms"].to_numpy(float)
+        out["solve_ms_median"] = float(np.median(solve))
+        out["solve_ms_p95"] = float(np.percentile(solve, 95))
+        out["solve_ms_max"] = float(np.max(solve))
+        out["fallbacks"] = int(self.controller.fallbacks)
+        out["solves"] = len(self.controller.records)
+        return out
+
+
+def run_closed_loop(
+    building: Any,
+    model: ARXModel,
+    theta: Sequence[float],
+    *,
+    start_day: int = config.FIG3_START_DAY,
+    days: int = config.FIG3_DAYS,
+    warmup_start_day: int = config.WARMUP_START_DAY,
+    settings: MPCSettings | None = None,
+) -> ClosedLoopResult:
+    """Warm up under the baseline, then run the MPC and (from the saved state) the baseline.
+
+    Parameters
+    ----------
+    building : Building-like object with ``get_state``/``set_state``.
+    model : the ARX model the MPC predicts with.
+    theta : (theta1 [EUR/kWh], theta2 [degC]), fixed over the run.
+    start_day, days : the closed-loop span [day of year, days] (config: 43, 7).
+    warmup_start_day : baseline from this day to ``start_day`` (config: 28).
+    """
+    theta = check_theta(theta)
+    if not 0 <= warmup_start_day < start_day or days < 1:
+        raise ValueError(
+            f"need 0 <= warmup_start_day < start_day and days >= 1, got "
+            f"{warmup_start_day}, {start_day}, {days}"
+        )
+    d = config.STEPS_PER_DAY
+    t0 = start_day * config.DAY_S
+    building.reset(warmup_start_day * config.DAY_S)
+    warm = run_steps(building, warmup_start_day * config.DAY_S, (start_day - warmup_start_day) * d)
+    ys, us = arx_history(warm, model.n)
+    state = building.get_state()
+    ctrl = MPCController(model, theta, settings or MPCSettings())
+    ctrl.initialise(ys, us)
+    mpc_steps = run_steps(
+        building,
+        t0,
+        days * d,
+        mpc_policy(ctrl, building),
+        y_now_c=ys[-1],
+        controller="mpc",
+    )
+    building.set_state(state)
+    base = run_steps(building, t0, days * d, y_now_c=ys[-1])
+    return ClosedLoopResult(mpc=mpc_steps, baseline=base, controller=ctrl, theta=theta)
+
+
+# --- opening a building -----------------------------------------------------------------
+
+
+def open_building(spec: str = "fmu", fmu_path: str | None = None) -> Any:
+    """The building to simulate: ``"fmu"`` opens :class:`cpbo_lite.building.Building` on the
+    project's FMU (``config.Paths().fmu`` unless ``fmu_path``); ``"module:callable"`` calls
+    a factory of a stand-in with the same interface (tests use a small linear one)."""
+    if spec == "fmu":
+        from .building import Building
+        from .plotting import repo_root
+
+        path = fmu_path or str(repo_root() / config.Paths().fmu)
+        return Building(path)
+    module, sep, attr = spec.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")
+    import importlib
+
+    return getattr(importlib.import_module(module), attr)()

@@ -1,0 +1,229 @@
+"""ARX model: identification of a known system, free run, normalisation, save/load, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cpbo_lite.arx import (
+    ARXSettings,
+    fit_arx,
+    load_model,
+    mae,
+    predict_free_run,
+    predict_one_step,
+    prediction_matrices,
+    save_model,
+    valve_response_matrix,
+)
+
+N = 10
+NU = 3
+
+
+def known_system(seed: int = 0):
+    """A stable, building-like order-10 ARX (physical units) with a constant term."""
+    rng = np.random.default_rng(seed)
+    poles = np.array([0.96, 0.7, 0.5, 0.3, 0.2, 0.1, -0.1, 0.05, -0.05, 0.15])
+    a = -np.poly(poles)[1:]  # y(k+1) = sum_j a_j y(k-j); DC gain 1/(1 - sum a) ~ 360
+    # per-lag input weights giving ~10 K per valve, ~0.5 K/K outdoor, ~1 K per 100 W/m2
+    B = np.abs(rng.normal(size=(NU, N))) * np.array([[2.8e-3], [1.4e-4], [2.8e-6]])
+    c = 0.036
+    return a, B, c
+
+
+def simulate(a, B, c, T: int, seed: int = 1, y0: float = 20.0):
+    rng = np.random.default_rng(seed)
+    U = np.column_stack(
+        [
+            (rng.random(T) < 0.5).astype(float),  # valve
+            2.0 + 5.0 * rng.standard_normal(T),  # outdoor temperature, degC
+            np.maximum(0.0, 300.0 * rng.standard_normal(T)),  # GHI, W/m2
+        ]
+    )
+    y = np.empty(T)
+    y[:N] = y0 + 0.1 * rng.standard_normal(N)
+    for k in range(N - 1, T - 1):
+        lag = slice(k - N + 1, k + 1)
+        y[k + 1] = a @ y[lag][::-1] + np.sum(B * U[lag][::-1].T) + c
+    return y, U
+
+
+@pytest.fixture(scope="module")
+def system():
+    a, B, c = known_system()
+    y, U = simulate(a, B, c, 1500)
+    return a, B, c, y, U
+
+
+def test_recovers_known_coefficients_noise_free(system):
+    a, B, c, y, U = system
+    model = fit_arx(y, U, ARXSettings(ridge=0.0))
+    a_hat, B_hat, c_hat = model.physical()
+    # noise-free data of the model class: least squares is exact up to rounding
+    np.testing.assert_allclose(a_hat, a, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(B_hat, B, atol=1e-6, rtol=0)
+    assert abs(c_hat - c) < 1e-6
+
+
+def test_free_run_matches_system(system):
+    a, B, c, y, U = system
+    model = fit_arx(y, U, ARXSettings(ridge=0.0))
+    y_hat = predict_free_run(model, y[:N], U)
+    assert y_hat.shape == y.shape
+    np.testing.assert_array_equal(y_hat[:N], y[:N])
+    # 1500 steps of feedback through a pole at 0.97: rounding stays far below 1e-6 K
+    assert np.max(np.abs(y_hat - y)) < 1e-6
+    assert mae(predict_one_step(model, y, U), y[N:]) < 1e-9
+
+
+def test_free_run_is_open_loop_not_one_step(system):
+    """With a wrong model, free run drifts more than one-step prediction does."""
+    a, B, c, y, U = system
+    model = fit_arx(y[:300], U[:300], ARXSettings(ridge=1e-1))
+    err_free = mae(predict_free_run(model, y[:N], U), y)
+    err_one = mae(predict_one_step(model, y, U), y[N:])
+    assert err_free > err_one
+
+
+def test_noisy_fit_close_and_ridge_shrinks(system):
+    a, B, c, y, U = system
+    sigma = 0.002  # K, a sensor-resolution-sized output noise
+    y_noisy = y + sigma * np.random.default_rng(5).standard_normal(y.shape)
+    norms = []
+    for lam in (0.0, 1e-3, 1e-1):
+        model = fit_arx(y_noisy, U, ARXSettings(ridge=lam))
+        norms.append(np.linalg.norm(np.concatenate([model.a, model.b.ravel()])))
+    # ridge shrinks the normalised coefficient vector monotonically
+    assert norms[0] > norms[1] > norms[2]
+    model = fit_arx(y_noisy, U, ARXSettings(ridge=0.0))
+    # one-step predictions of the noise-free output: errors of the noise's size
+    assert mae(predict_one_step(model, y_noisy, U), y[N:]) < 3 * sigma
+    # free run (DC gain ~360, so equation-error bias shows): still well under the spread
+    assert mae(predict_free_run(model, y[:N], U), y) < 0.15 * np.std(y)
+
+
+def test_ridge_selection_rule(system):
+    a, B, c, y, U = system
+    rng = np.random.default_rng(7)
+    y_noisy = y + 0.05 * rng.standard_normal(y.shape)
+    grid = (1e-8, 1e-4, 1e-2, 1.0, 100.0)
+    model = fit_arx(y_noisy, U, ARXSettings(ridge_grid=grid, validation_fraction=0.3))
+    sel = model.info["ridge_selection"]
+    table = {float(k): v for k, v in sel["validation_mae_c"].items()}
+    assert set(table) == set(grid)
+    assert model.ridge == sel["chosen"] == min(table, key=table.get)
+    # a crushing lambda must lose against a mild one on this well-excited system
+    assert table[100.0] > table[model.ridge]
+    assert model.ridge < 100.0
+    # deterministic
+    again = fit_arx(y_noisy, U, ARXSettings(ridge_grid=grid, validation_fraction=0.3))
+    np.testing.assert_array_equal(again.a, model.a)
+
+
+def test_normalisation_round_trip(system):
+    _, _, _, y, U = system
+    model = fit_arx(y, U)
+    yn, Un = model.normalise(y, U)
+    assert abs(yn.mean()) < 1e-9 and abs(yn.std() - 1) < 1e-9
+    np.testing.assert_allclose(Un.mean(axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(Un.std(axis=0), 1, atol=1e-9)
+    y2, U2 = model.denormalise(yn, Un)
+    np.testing.assert_allclose(y2, y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(U2, U, rtol=1e-15, atol=1e-12)
+
+
+def test_save_load_identical_predictions(system, tmp_path):
+    _, _, _, y, U = system
+    t = 35 * 86400 + 900.0 * np.arange(y.shape[0])
+    model = fit_arx(y, U, ARXSettings(ridge_grid=(1e-6, 1e-3)), time_s=t, info={"note": "x"})
+    path = save_model(model, tmp_path / "sub" / "arx.json")
+    loaded = load_model(path)
+    np.testing.assert_array_equal(
+        predict_free_run(loaded, y[:N], U), predict_free_run(model, y[:N], U)
+    )
+    assert loaded.input_names == model.input_names
+    assert loaded.span == {
+        "start_s": t[0],
+        "end_s": t[-1],
+        "n_samples": y.shape[0],
+        "step_s": 900.0,
+    }
+    assert loaded.settings == model.settings and loaded.info["note"] == "x"
+    d = json.loads(path.read_text())
+    assert d["units"]["TDryBul"] == "degC" and d["n"] == N
+    with pytest.raises(FileNotFoundError, match="notebooks/01"):
+        load_model(tmp_path / "missing.json")
+    d["format"] = "other"
+    (tmp_path / "bad.json").write_text(json.dumps(d))
+    with pytest.raises(ValueError, match="format"):
+        load_model(tmp_path / "bad.json")
+
+
+def test_prediction_matrices_are_the_model(system):
+    """y_free + G u equals the free run of the model with that plan, for any plan."""
+    a, B, c, y, U = system
+    model = fit_arx(y, U, ARXSettings(ridge=1e-6))
+    k0, H = 400, 64
+    rng = np.random.default_rng(3)
+    plan = rng.random(H)
+    y_free, G = prediction_matrices(model, y[: k0 + 1], U[:k0], U[k0 : k0 + H, 1:])
+    U_sim = U[k0 - N + 1 : k0 + H + 1].copy()
+    U_sim[N - 1 : N - 1 + H, 0] = plan
+    y_sim = predict_free_run(model, y[k0 - N + 1 : k0 + 1], U_sim)
+    np.testing.assert_allclose(y_free + G @ plan, y_sim[N:], rtol=0, atol=1e-9)
+    assert np.allclose(G, np.tril(G)) and G[0, 0] == pytest.approx(model.physical()[1][0, 0])
+    np.testing.assert_array_equal(G, valve_response_matrix(model, H))
+    # Toeplitz: G[t, s] depends on t - s only
+    np.testing.assert_allclose(G[10:, 10:], G[:-10, :-10], atol=1e-15)
+
+
+def test_error_cases(system):
+    _, _, _, y, U = system
+    with pytest.raises(ValueError, match="too little data"):
+        fit_arx(y[:40], U[:40])
+    y_nan = y.copy()
+    y_nan[17] = np.nan
+    with pytest.raises(ValueError, match="NaN.*row 17"):
+        fit_arx(y_nan, U)
+    U_nan = U.copy()
+    U_nan[5, 2] = np.inf
+    with pytest.raises(ValueError, match="U contains"):
+        fit_arx(y, U_nan)
+    with pytest.raises(ValueError, match="same length"):
+        fit_arx(y, U[:-1])
+    with pytest.raises(ValueError, match=r"shape \(T, 3\)"):
+        fit_arx(y, U[:, :2])
+    U_const = U.copy()
+    U_const[:, 1] = 3.0
+    with pytest.raises(ValueError, match="TDryBul.*constant"):
+        fit_arx(y, U_const)
+    model = fit_arx(y, U)
+    with pytest.raises(ValueError, match="y_init"):
+        predict_free_run(model, y[:5], U)
+    with pytest.raises(ValueError, match="finite"):
+        predict_free_run(model, y_nan[10:20], U)
+    with pytest.raises(ValueError, match="y_hist"):
+        prediction_matrices(model, y[:5], U[:20], U[20:30, 1:])
+    with pytest.raises(ValueError, match="exo_forecast"):
+        prediction_matrices(model, y[:20], U[:19], U[20:30])
+    with pytest.raises(ValueError, match="not an input"):
+        prediction_matrices(model, y[:20], U[:19], U[20:30, 1:], control="nope")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n": 0}, "n must be"),
+        ({"ridge": -1.0}, "ridge must be"),
+        ({"ridge_grid": ()}, "ridge_grid"),
+        ({"ridge_grid": (1.0, float("nan"))}, "ridge_grid"),
+        ({"validation_fraction": 1.0}, r"validation_fraction must be in \(0, 1\)"),
+        ({"input_names": ("a", "a")}, "distinct"),
+    ],
+)
+def test_settings_validation(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        ARXSettings(**kwargs)

@@ -1,0 +1,132 @@
+"""Experiment functions of notebooks 01/02, on the tests' stand-in building."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from standin_building import StandInBuilding
+
+from cpbo_lite.arx import ARXSettings
+from cpbo_lite.config import DAY_S, STEP_S
+from cpbo_lite.excitation import ExcitationSettings
+from cpbo_lite.experiments import (
+    SysIdSettings,
+    active_lower_bound_c,
+    arx_data,
+    arx_history,
+    daily_cost_eur,
+    run_closed_loop,
+    run_identification,
+    run_steps,
+    sample_bounds,
+    total_cost_eur,
+    violation_kh,
+)
+
+SHORT = SysIdSettings(
+    warmup_start_day=33,
+    excitation_start_day=35,
+    excitation_end_day=42,
+    test_end_day=44,
+    excitation=ExcitationSettings(seed=4),
+    arx=ARXSettings(),
+)
+
+
+@pytest.fixture(scope="module")
+def sysid():
+    return run_identification(StandInBuilding(), SHORT)
+
+
+def test_identification_tables_and_alignment(sysid):
+    r = sysid
+    assert len(r.warmup) == 2 * 96 and len(r.train) == 7 * 96 and len(r.test) == 2 * 96
+    for df in (r.warmup, r.train, r.test):
+        # the step table is a chain: each step starts where the previous ended
+        np.testing.assert_array_equal(df["y_c"].to_numpy()[1:], df["y_next_c"].to_numpy()[:-1])
+        np.testing.assert_allclose(np.diff(df["time_s"]), STEP_S)
+    assert r.train["time_s"].iloc[0] == 35 * DAY_S and r.test["time_s"].iloc[0] == 42 * DAY_S
+    assert r.train["y_c"].iloc[0] == r.warmup["y_next_c"].iloc[-1]
+    assert set(np.unique(r.train["valve"])) == {0.0, 1.0}  # bang-bang
+    assert r.test["valve"].between(0, 1).all() and r.test["valve"].nunique() > 10  # PI
+    assert r.model.span["start_s"] == 35 * DAY_S and r.model.span["n_samples"] == 7 * 96
+    y, U, t = arx_data(r.train)
+    assert U.shape == (7 * 96, 3) and np.isfinite(U).all()
+
+
+def test_identification_quality_and_determinism(sysid):
+    # the stand-in has unmodelled internal gains, so the ARX cannot be exact; these bands are
+    # a sanity check (measured 0.12 / 0.28 C; other seeds 0.12-0.15 / 0.07-0.28), far from a broken fit (> 1 C)
+    assert 0.0 < sysid.mae_train_c < 0.3
+    assert 0.0 < sysid.mae_test_c < 0.6
+    again = run_identification(StandInBuilding(), SHORT)
+    assert again.mae_train_c == sysid.mae_train_c
+    np.testing.assert_array_equal(again.model.a, sysid.model.a)
+
+
+def test_closed_loop_same_start_state_and_cheaper(sysid):
+    res = run_closed_loop(
+        StandInBuilding(), sysid.model, (0.1, 20.0), start_day=43, days=1, warmup_start_day=41
+    )
+    m, b = res.mpc, res.baseline
+    assert len(m) == len(b) == 96
+    assert m["y_c"].iloc[0] == b["y_c"].iloc[0]  # the same state
+    np.testing.assert_array_equal(m["time_s"], b["time_s"])
+    # the baseline rerun from the saved state equals a fresh baseline run from day 41
+    fresh = StandInBuilding()
+    fresh.reset(41 * DAY_S)
+    run_steps(fresh, 41 * DAY_S, 2 * 96)
+    again = run_steps(fresh, 43 * DAY_S, 96)
+    np.testing.assert_allclose(again["reaQHea_y"], b["reaQHea_y"], rtol=1e-12)
+    s = res.summary()
+    assert s["fallbacks"] == 0 and s["solves"] == 96
+    assert s["mpc_cost_eur"] < s["baseline_cost_eur"]  # economic MPC at the 20 C floor
+    assert s["mpc_violation_kh"] < 1.0  # model error only; measured ~0.1 K h on this day
+    assert (m["status"] == "optimal").all() and m["solve_ms"].gt(0).all()
+    # daily costs add up to the total
+    assert daily_cost_eur(m).sum() == pytest.approx(s["mpc_cost_eur"], rel=1e-12)
+
+
+def test_cost_and_violation_integrals():
+    import pandas as pd
+
+    steps = pd.DataFrame(
+        {
+            "time_s": [0.0, 900.0],
+            "reaQHea_y": [100e3, 200e3],  # W
+            "price": [0.1, 0.05],  # EUR/kWh
+        }
+    )
+    # 100 kW * 0.25 h * 0.1 + 200 kW * 0.25 h * 0.05 = 2.5 + 2.5 EUR
+    assert total_cost_eur(steps) == pytest.approx(5.0)
+    # 1 K below for one step (0.25 h) and 2 K above for one step: 0.75 K h
+    assert violation_kh([19.0, 28.0, 22.0], [20.0, 15.0, 15.0], [26.0] * 3) == pytest.approx(0.75)
+    with pytest.raises(ValueError, match="shapes"):
+        violation_kh([1.0], [1.0, 2.0], [3.0])
+
+
+def test_active_lower_bound_rule():
+    day = 40 * DAY_S
+    t = np.array([day + 3 * 3600, day + 8 * 3600, day + 8 * 3600, day + 19 * 3600])
+    p = np.array([0.2, 0.09, 0.101, 0.09])
+    lo = active_lower_bound_c(t, p, (0.1, 23.0))
+    np.testing.assert_array_equal(lo, [15.0, 23.0, 20.0, 15.0])
+    import pandas as pd
+
+    steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600], "price": [0.09, 0.095]})
+    t_end, lo, up = sample_bounds(steps, (0.1, 23.0))
+    np.testing.assert_array_equal(t_end, [day + 7 * 3600, day + 7.25 * 3600])
+    np.testing.assert_array_equal(lo, [23.0, 23.0])
+    np.testing.assert_array_equal(up, [26.0, 26.0])
+
+
+def test_history_and_settings_errors(sysid):
+    ys, us = arx_history(sysid.train, 10)
+    assert ys.shape == (11,) and us.shape == (10, 3)
+    assert ys[-1] == sysid.train["y_next_c"].iloc[-1]
+    with pytest.raises(ValueError, match="at least 11"):
+        arx_history(sysid.train.iloc[:5], 10)
+    with pytest.raises(ValueError, match="warmup_start_day"):
+        SysIdSettings(excitation_start_day=50, excitation_end_day=45)
+    with pytest.raises(ValueError, match="theta1"):
+        run_closed_loop(StandInBuilding(), sysid.model, (0.5, 20.0))

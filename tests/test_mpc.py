@@ -1,0 +1,285 @@
+"""Economic MPC: optimality against an independent cvxpy formulation, bounds, controller."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from standin_building import StandInBuilding, price_at
+
+from cpbo_lite.arx import ARXSettings, fit_arx
+from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS
+from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
+from cpbo_lite.mpc import (
+    EconomicMPC,
+    MPCController,
+    MPCSettings,
+    check_theta,
+    lower_bounds,
+)
+
+N = 64
+
+
+@pytest.fixture(scope="module")
+def model():
+    """An ARX(10) identified on a week of excitation of the stand-in building."""
+    b = StandInBuilding()
+    b.reset(35 * DAY_S, 2 * DAY_S)
+    ctrl = RandomBangBang(ExcitationSettings(seed=0))
+    ys, us = [], []
+    for _ in range(672):
+        y = b.measurements()["reaTZon_y"] - T0_K
+        fc = b.forecast(1)
+        v = ctrl(y)
+        b.step({"oveValRad_u": v})
+        ys.append(y)
+        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
+    return fit_arx(np.array(ys), np.array(us), ARXSettings())
+
+
+def random_case(rng: np.random.Generator):
+    """A random state, forecast, theta and time (all in realistic ranges)."""
+    time_s = float(rng.integers(35 * 96, 95 * 96)) * STEP_S
+    base = rng.uniform(16.5, 24.5)
+    y_hist = base + np.cumsum(rng.normal(0, 0.15, 12))[::-1] * 0.3
+    u_hist = np.column_stack(
+        [rng.random(11), rng.uniform(-8, 8, 11), np.maximum(0, rng.normal(100, 150, 11))]
+    )
+    t = time_s + STEP_S * np.arange(N + 1)
+    tout_c = rng.uniform(-8, 8) + 3 * np.sin(2 * np.pi * t / DAY_S + rng.uniform(0, 6))
+    ghi = np.maximum(0, rng.uniform(0, 500) * np.sin(2 * np.pi * ((t % DAY_S) / DAY_S - 0.3)))
+    forecast = {
+        "TDryBul": tout_c[:N] + T0_K,
+        "HGloHor": ghi[:N],
+        "PriceDistrictHeatingPower": price_at(t),
+    }
+    (lo1, hi1), (lo2, hi2) = THETA_BOUNDS
+    theta = (rng.uniform(lo1, hi1), rng.uniform(lo2, hi2))
+    return y_hist, u_hist, forecast, theta, time_s
+
+
+def independent_lp(model, y_hist, u_hist, forecast, theta, time_s, *, zero_slack=False):
+    """The paper's LP written from scratch: y as variables, ARX equalities, CLARABEL."""
+    a, B, c = model.physical()
+    n = model.n
+    t1, t2 = theta
+    price = np.asarray(forecast["PriceDistrictHeatingPower"])
+    tout = np.asarray(forecast["TDryBul"])[:N] - 273.15
+    ghi = np.asarray(forecast["HGloHor"])[:N]
+    u = cp.Variable(N)
+    eps = cp.Variable(N, nonneg=True)
+    y = cp.Variable(N)
+    # full sequences over times -n+1 .. N: measured past, then decision variables
+    y_all = cp.hstack([np.asarray(y_hist[-n:], float), y])  # y(-n+1) .. y(N)
+    valve = cp.hstack([u_hist[-(n - 1) :, 0], u])  # u(-n+1) .. u(N-1)
+    tout_all = np.concatenate([u_hist[-(n - 1) :, 1], tout])
+    ghi_all = np.concatenate([u_hist[-(n - 1) :, 2], ghi])
+    rhs = c
+    for j in range(n):
+        sl = slice(n - 1 - j, n - 1 - j + N)  # times k - j for k = 0 .. N-1
+        rhs = rhs + a[j] * y_all[sl] + B[0, j] * valve[sl]
+        rhs = rhs + B[1, j] * tout_all[sl] + B[2, j] * ghi_all[sl]
+    hour = ((time_s + STEP_S * np.arange(1, N + 1)) % DAY_S) / 3600
+    day = (hour >= 7) & (hour < 19)
+    lower = np.where(day, np.where(price[1 : N + 1] <= t1, t2, 20.0), 15.0)
+    cons = [y == rhs, u >= 0, u <= 1, y <= 26 + eps, y >= lower - eps]
+    if zero_slack:
+        cons.append(eps == 0)
+    prob = cp.Problem(cp.Minimize(price[:N] @ u + 1000 * cp.sum(eps)), cons)
+    prob.solve(
+        solver=cp.CLARABEL,
+        tol_gap_abs=1e-11,
+        tol_gap_rel=1e-11,
+        tol_feas=1e-11,
+        max_iter=500,
+    )
+    return prob
+
+
+def test_optimal_cost_matches_independent_formulation(model):
+    mpc = EconomicMPC(model)
+    rng = np.random.default_rng(2024)
+    n_heating = n_zero_slack = 0
+    for _ in range(50):
+        y_hist, u_hist, fc, theta, time_s = random_case(rng)
+        res = mpc.solve(y_hist, u_hist, fc, theta, time_s)
+        ref = independent_lp(model, y_hist, u_hist, fc, theta, time_s)
+        assert res.success and res.status == "optimal"
+        assert ref.status == cp.OPTIMAL
+        # both are LP optima; HiGHS' simplex vertex is exact to ~1e-9, CLARABEL's to 1e-11
+        assert res.cost == pytest.approx(ref.value, rel=1e-6, abs=1e-9)
+        n_heating += res.u.sum() > 1e-6
+        # soft bounds respected whenever the LP admits zero slack
+        feas = independent_lp(model, y_hist, u_hist, fc, theta, time_s, zero_slack=True)
+        if feas.status == cp.OPTIMAL:
+            n_zero_slack += 1
+            assert res.slack.max() < 1e-7
+            assert np.all(res.y <= res.upper + 1e-7)
+            assert np.all(res.y >= res.lower - 1e-7)
+        else:
+            assert res.slack.max() > 1e-6
+    # the sample must exercise both the energy term and feasible/infeasible-without-slack cases
+    assert n_heating >= 30
+    assert 10 <= n_zero_slack <= 49
+
+
+def test_persistent_model_equals_fresh_model(model):
+    """Warm-started re-solves give the same optimum as a newly built LP."""
+    mpc = EconomicMPC(model)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        case = random_case(rng)
+        warm = mpc.solve(*case)
+        cold = EconomicMPC(model).solve(*case)
+        assert warm.cost == pytest.approx(cold.cost, rel=1e-9, abs=1e-12)
+        np.testing.assert_allclose(warm.y, cold.y, atol=1e-6)
+
+
+def test_prediction_is_the_arx_model(model):
+    from cpbo_lite.arx import predict_free_run
+
+    rng = np.random.default_rng(9)
+    y_hist, u_hist, fc, theta, time_s = random_case(rng)
+    res = EconomicMPC(model).solve(y_hist, u_hist, fc, theta, time_s)
+    U = np.vstack(
+        [
+            u_hist[-9:],
+            np.column_stack([res.u, fc["TDryBul"] - T0_K, fc["HGloHor"]]),
+            np.zeros((1, 3)),
+        ]
+    )
+    y_sim = predict_free_run(model, y_hist[-10:], U)
+    np.testing.assert_allclose(res.y, y_sim[10:], atol=1e-9)
+    assert res.u0 == res.u[0] and res.solve_time_s > 0
+
+
+def test_lower_bounds_follow_the_paper():
+    s = MPCSettings(horizon=4)
+    theta = (0.095, 23.0)
+    # t0 = 06:15: the bounds apply to y at 06:30, 06:45, 07:00, 07:15
+    t0 = 40 * DAY_S + 6.25 * 3600
+    price = np.array([0.09, 0.09, 0.09, 0.10, 0.09])  # p_0..p_4
+    lo = lower_bounds(t0, price, theta, s)
+    # 06:30, 06:45 night -> 15; 07:00 day, p_3 = 0.10 > theta1 -> 20; 07:15 day, p_4 <= -> 23
+    np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 23.0])
+    # with only N prices the last bound holds p_{N-1}
+    lo = lower_bounds(t0, price[:4], theta, s)
+    np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 20.0])
+    # 19:00 is night again
+    lo = lower_bounds(40 * DAY_S + 18.5 * 3600, np.full(5, 0.09), theta, s)
+    np.testing.assert_array_equal(lo, [23.0, 15.0, 15.0, 15.0])
+
+
+def test_theta_and_forecast_errors(model):
+    mpc = EconomicMPC(model)
+    y_hist, u_hist, fc, _, time_s = random_case(np.random.default_rng(1))
+    with pytest.raises(ValueError, match=r"theta1.*\[0.0889, 0.1019\]"):
+        mpc.solve(y_hist, u_hist, fc, (0.2, 21.0), time_s)
+    with pytest.raises(ValueError, match=r"theta2.*\[20.0, 26.0\]"):
+        mpc.solve(y_hist, u_hist, fc, (0.095, 19.0), time_s)
+    with pytest.raises(ValueError, match="theta"):
+        check_theta((0.095,))
+    bad = dict(fc, TDryBul=fc["TDryBul"] - T0_K)
+    with pytest.raises(ValueError, match="kelvin"):
+        mpc.solve(y_hist, u_hist, bad, (0.095, 21.0), time_s)
+    with pytest.raises(ValueError, match="HGloHor"):
+        mpc.solve(y_hist, u_hist, {k: v for k, v in fc.items() if k != "HGloHor"}, (0.095, 21), 0)
+    short = dict(fc, HGloHor=fc["HGloHor"][:10])
+    with pytest.raises(ValueError, match="horizon=64"):
+        mpc.solve(y_hist, u_hist, short, (0.095, 21.0), time_s)
+    nan = dict(fc, HGloHor=np.where(np.arange(N) == 3, np.nan, fc["HGloHor"]))
+    with pytest.raises(ValueError, match="NaN"):
+        mpc.solve(y_hist, u_hist, nan, (0.095, 21.0), time_s)
+    with pytest.raises(ValueError, match="horizon"):
+        MPCSettings(horizon=0)
+
+
+def run_closed_loop(model, theta, steps=96, fail_at=()):
+    b = StandInBuilding()
+    b.reset(43 * DAY_S, 3 * DAY_S)
+    ctrl = MPCController(model, theta)
+    # seed the ARX history from the warm-up's last steps (zone temperature at step starts)
+    b2 = StandInBuilding()
+    b2.reset(43 * DAY_S - 11 * STEP_S, 3 * DAY_S - 11 * STEP_S)
+    ys, us = [], []
+    for _ in range(11):
+        ys.append(b2.measurements()["reaTZon_y"] - T0_K)
+        fc = b2.forecast(1)
+        r = b2.step({})
+        us.append([r["reaValRad_y"], fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
+    ys.append(b2.measurements()["reaTZon_y"] - T0_K)
+    ctrl.initialise(np.array(ys), np.array(us))
+    real_solve = ctrl.mpc.solve
+    calls = {"n": 0}
+
+    def solve(*args, **kwargs):
+        res = real_solve(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] - 1 in fail_at:
+            res = dataclasses.replace(res, success=False, status="forced failure")
+        return res
+
+    ctrl.mpc.solve = solve
+    temps, valves = [], []
+    for _ in range(steps):
+        fc = b.forecast(N + 1)
+        u = ctrl.act(fc, b.time_s)
+        y_now = b.measurements()["reaTZon_y"] - T0_K
+        row = b.step({"oveValRad_u": u})
+        temps.append(y_now)
+        valves.append(u)
+        ctrl.observe(
+            row["reaTZon_y"] - T0_K, [u, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]]
+        )
+    return ctrl, b, np.array(temps), np.array(valves)
+
+
+def test_controller_closed_loop_on_stand_in(model):
+    """A day in closed loop: no fallbacks, bounds roughly kept, higher theta2 costs more.
+
+    theta1 = 0.1019 (top of Theta) puts every daytime price at or below the threshold, so
+    theta2 is the daytime bound all day.
+    """
+    ctrl20, b20, y20, u20 = run_closed_loop(model, (0.1019, 20.0))
+    ctrl24, b24, y24, u24 = run_closed_loop(model, (0.1019, 24.0))
+    for ctrl in (ctrl20, ctrl24):
+        assert ctrl.fallbacks == 0 and len(ctrl.records) == 96
+        assert all(r.status == "optimal" for r in ctrl.records)
+        assert np.all(ctrl.solve_times_s() > 0)
+    # the stand-in is not the ARX: allow model error, but the upper bound is far
+    assert y20.max() < 26.5 and y24.max() < 26.5
+    q20 = b20.history["reaQHea_y"].sum()
+    q24 = b24.history["reaQHea_y"].sum()
+    assert q24 > q20 * 1.05  # a warmer daytime floor needs more heat
+    day = np.array([7 <= ((43 * DAY_S + k * STEP_S) % DAY_S) / 3600 < 19 for k in range(96)])
+    assert y24[day].mean() > y20[day].mean() + 0.5
+
+
+def test_fallback_is_counted_and_shifts_the_plan(model):
+    ok, _, _, u_ok = run_closed_loop(model, (0.0955, 22.0), steps=8)
+    ctrl, _, _, u = run_closed_loop(model, (0.0955, 22.0), steps=8, fail_at={3, 4})
+    assert ctrl.fallbacks == 2
+    assert [r.fallback for r in ctrl.records[3:5]] == ["shifted_plan", "shifted_plan"]
+    assert [r.success for r in ctrl.records[3:5]] == [False, False]
+    # step 3 applies move 1 of the plan from step 2, step 4 its move 2
+    assert u[:3].tolist() == u_ok[:3].tolist()
+
+
+def test_fallback_without_plan_is_bang_bang(model):
+    ctrl, _, temps, u = run_closed_loop(model, (0.0955, 22.0), steps=3, fail_at={0, 1, 2})
+    assert ctrl.fallbacks == 3
+    assert all(r.fallback == "bang_bang" for r in ctrl.records)
+    for r in ctrl.records:
+        assert r.u == (1.0 if r.y_c < r.lower_c else 0.0)
+
+
+def test_failed_solver_status_is_reported(model):
+    """A HiGHS time limit of ~0 returns a non-optimal status, never a silent plan."""
+    mpc = EconomicMPC(model, MPCSettings(time_limit_s=1e-12))
+    res = mpc.solve(*random_case(np.random.default_rng(3)))
+    if res.success:
+        pytest.skip("HiGHS solved before checking its time limit; cannot force a failure here")
+    assert res.status != "optimal" and np.isnan(res.u0)
