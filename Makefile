@@ -21,8 +21,7 @@ $(STAMP): environment.lock pyproject.toml
 venv: $(STAMP)
 
 fmu: venv
-	@if [ -f cpbo_lite/emulator/build.py ]; then $(BIN)/python -m cpbo_lite.emulator.build; \
-	else echo "make fmu: cpbo_lite/emulator/ is not there yet (issue 3): no FMU built"; fi
+	$(BIN)/python -m cpbo_lite.emulator.build
 
 test: venv fmu
 	$(BIN)/ruff check .

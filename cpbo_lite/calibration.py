@@ -1,0 +1,227 @@
+"""Calibration of our emulator against BOPTEST's own FMU (issue 3).
+
+BOPTEST's reference trajectories (``../shared/reference/``) were computed under its baseline
+controller with Copenhagen weather, starting from 20 C everywhere on day 28. We run ours the
+same way and compare zone temperature, district-heating power and monthly energy.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import config
+from .building import Building
+from .plotting import COLORS, save_figure
+
+DAY_S = config.DAY_S
+
+
+@dataclass(frozen=True, kw_only=True)
+class CalibrationTargets:
+    """Acceptance bands of issue 3 and BOPTEST's reference numbers (emulator facts)."""
+
+    rmse_tzon_k: float = 0.6  # zone air RMSE over days 29-37
+    min_occupied_c: float = 20.5  # weekday occupied-hour minimum, days 35-37
+    mean_q_rel: float = 0.20  # mean reaQHea_y, days 28-35 and 35-37
+    max_q_rel: float = 0.25  # max reaQHea_y
+    energy_rel: float = 0.25  # February and March energy
+    feb_mwh: float = 52.6  # BOPTEST yearly baseline run, by month (facts)
+    mar_mwh: float = 37.4
+
+
+#: Days of the year of February and March (non-leap year, day 0 = 1 January).
+FEB_DAYS: tuple[int, int] = (31, 59)
+MAR_DAYS: tuple[int, int] = (59, 90)
+
+
+def shared_dir() -> Path:
+    """``../shared`` (``CPBO_SHARED_DIR`` overrides)."""
+    root = Path(__file__).resolve().parents[1]
+    return Path(os.environ.get("CPBO_SHARED_DIR", root.parent / "shared"))
+
+
+def reference(name: str = "boptest_baseline_days28-37.csv") -> pd.DataFrame:
+    """A BOPTEST reference trajectory indexed by ``time`` [s]."""
+    p = shared_dir() / "reference" / name
+    if not p.is_file():
+        raise FileNotFoundError(f"BOPTEST reference {p} not found (the ../shared folder)")
+    return pd.read_csv(p).set_index("time")
+
+
+def run_baseline(
+    start_day: float = 28.0,
+    days: float = 9.0,
+    *,
+    fmu_path: str | Path | None = None,
+    parameters: dict[str, float] | None = None,
+    step_s: float = config.STEP_S,
+) -> pd.DataFrame:
+    """History of our FMU under its baseline control from ``start_day`` (20 C everywhere)."""
+    with Building(fmu_path, parameters=parameters, step_s=step_s) as b:
+        b.reset(start_day * DAY_S)
+        for _ in range(int(round(days * DAY_S / step_s))):
+            b.step()
+        return b.history
+
+
+def run_like_reference(
+    ref: pd.DataFrame,
+    *,
+    fmu_path: str | Path | None = None,
+    parameters: dict[str, float] | None = None,
+) -> pd.DataFrame:
+    """Our baseline sampled at the reference's instants (its step is 1558.3 s): the run starts
+    at the reference's first time and steps by its mean spacing; the result is re-indexed on the
+    reference times (the instants agree to a millisecond)."""
+    t = ref.index.to_numpy(dtype=float)
+    step = float((t[-1] - t[0]) / (len(t) - 1))
+    hist = run_baseline(t[0] / DAY_S, step * (len(t) - 1) / DAY_S, fmu_path=fmu_path,
+                        parameters=parameters, step_s=step)  # fmt: skip
+    if len(hist) != len(t) or np.max(np.abs(hist.index.to_numpy() - t)) > 0.01:
+        raise RuntimeError("our run does not land on the reference's sample times")
+    hist.index = ref.index
+    return hist
+
+
+def _window(df: pd.DataFrame, d0: float, d1: float) -> pd.DataFrame:
+    t = df.index.to_numpy()
+    return df[(t >= d0 * DAY_S) & (t <= d1 * DAY_S)]
+
+
+def _occupied_min_c(df: pd.DataFrame, column: str) -> float:
+    t = df.index.to_numpy()
+    h = np.mod(t, DAY_S) / 3600.0
+    weekday = (np.mod(t, 7 * DAY_S) // DAY_S) < 5
+    occ = weekday & (h >= config.DAYTIME_START_H) & (h <= config.DAYTIME_END_H)
+    return float(df[column][occ].min() - config.T0_K)
+
+
+def monthly_energy_mwh(hist: pd.DataFrame, d0: int, d1: int) -> float:
+    """District heating energy [MWh] between days ``d0`` and ``d1``.
+
+    Uses the FMU's energy meter ``reaEHea_y`` when present, else the trapezoidal integral of
+    ``reaQHea_y``.
+    """
+    t = hist.index.to_numpy()
+    if "reaEHea_y" in hist:
+        e = np.interp([d0 * DAY_S, d1 * DAY_S], t, hist["reaEHea_y"].to_numpy())
+        return float((e[1] - e[0]) / 3.6e9)
+    w = _window(hist, d0, d1)
+    return float(np.trapezoid(w["reaQHea_y"], w.index) / 3.6e9)
+
+
+def calibration_report(
+    *, fmu_path: str | Path | None = None, parameters: dict[str, float] | None = None
+) -> dict[str, float]:
+    """Metrics of our baseline against BOPTEST's (see :class:`CalibrationTargets`).
+
+    Two runs: days 28-37 from 20 C at day 28 (as the reference), and days 0-90 from 20 C at
+    day 0 for the February and March energy.
+    """
+    ref = reference()
+    ours = run_like_reference(ref, fmu_path=fmu_path, parameters=parameters)
+    yr = run_baseline(0, 90, fmu_path=fmu_path, parameters=parameters)
+    r, o = _window(ref, 29, 37), _window(ours, 29, 37)
+    rep: dict[str, float] = {
+        "rmse_tzon_29_37_k": float(np.sqrt(np.mean((o["reaTZon_y"] - r["reaTZon_y"]) ** 2)))
+    }
+    tz = o["reaTZon_y"].to_numpy()
+    rep["min_occupied_35_37_c"] = _occupied_min_c(_window(ours, 35, 37), "reaTZon_y")
+    rep["min_occupied_35_37_c_boptest"] = _occupied_min_c(_window(ref, 35, 37), "reaTZon_y")
+    rep["bias_tzon_29_37_k"] = float(np.mean(tz - r["reaTZon_y"].to_numpy()))
+    for d0, d1 in ((28, 35), (35, 37)):
+        o, b = _window(ours, d0, d1)["reaQHea_y"], _window(ref, d0, d1)["reaQHea_y"]
+        rep[f"mean_q_{d0}_{d1}_kw"] = float(o.mean() / 1e3)
+        rep[f"mean_q_{d0}_{d1}_kw_boptest"] = float(b.mean() / 1e3)
+        rep[f"max_q_{d0}_{d1}_kw"] = float(o.max() / 1e3)
+        rep[f"max_q_{d0}_{d1}_kw_boptest"] = float(b.max() / 1e3)
+    tgt = CalibrationTargets()
+    rep["feb_mwh"] = monthly_energy_mwh(yr, *FEB_DAYS)
+    rep["mar_mwh"] = monthly_energy_mwh(yr, *MAR_DAYS)
+    rep["feb_mwh_boptest"] = tgt.feb_mwh
+    rep["mar_mwh_boptest"] = tgt.mar_mwh
+    return rep
+
+
+def check_report(rep: dict[str, float], targets: CalibrationTargets | None = None) -> list[str]:
+    """The targets of issue 3 that ``rep`` misses (empty when all hold)."""
+    t = targets or CalibrationTargets()
+    bad = []
+    if rep["rmse_tzon_29_37_k"] > t.rmse_tzon_k:
+        bad.append(f"zone RMSE {rep['rmse_tzon_29_37_k']:.3f} K > {t.rmse_tzon_k} K")
+    if rep["min_occupied_35_37_c"] < t.min_occupied_c:
+        bad.append(f"occupied minimum {rep['min_occupied_35_37_c']:.2f} C < {t.min_occupied_c} C")
+    for key, rel in (
+        ("mean_q_28_35_kw", t.mean_q_rel),
+        ("mean_q_35_37_kw", t.mean_q_rel),
+        ("max_q_28_35_kw", t.max_q_rel),
+        ("max_q_35_37_kw", t.max_q_rel),
+        ("feb_mwh", t.energy_rel),
+        ("mar_mwh", t.energy_rel),
+    ):
+        ratio = rep[key] / rep[key + "_boptest"]
+        if abs(ratio - 1.0) > rel:
+            bad.append(f"{key}: {rep[key]:.1f} vs BOPTEST {rep[key + '_boptest']:.1f} "
+                       f"({100 * (ratio - 1):+.0f} %, band ±{100 * rel:.0f} %)")  # fmt: skip
+    return bad
+
+
+def plot_calibration(
+    *, fmu_path: str | Path | None = None, report: dict[str, float] | None = None,
+    quick: bool = False,
+) -> list[Path]:
+    """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37."""
+    import matplotlib.pyplot as plt
+
+    ref = reference()
+    ours = run_baseline(28, 9, fmu_path=fmu_path)
+    rep = report if report is not None else calibration_report(fmu_path=fmu_path)
+    fig, ax = plt.subplots(2, 1, figsize=(7.0, 4.6), sharex=True)
+    for df, lab, col in ((ref, "BOPTEST", COLORS["measured"]), (ours, "cpbo-lite FMU", COLORS["model"])):
+        d = df.index.to_numpy() / DAY_S
+        ax[0].plot(d, df["reaTZon_y"] - config.T0_K, color=col, lw=1.0, label=lab)
+        ax[1].plot(d, df["reaQHea_y"] / 1e3, color=col, lw=0.8, label=lab)
+    ax[0].set_ylabel("zone air [°C]")
+    ax[0].set_title(
+        f"zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K (days 29-37); "
+        f"mean heat {rep['mean_q_28_35_kw']:.0f} vs {rep['mean_q_28_35_kw_boptest']:.0f} kW "
+        f"(28-35), {rep['mean_q_35_37_kw']:.0f} vs {rep['mean_q_35_37_kw_boptest']:.0f} kW (35-37)",
+        fontsize=8,
+    )
+    ax[1].set_ylim(-10, 360)
+    ax[1].legend(loc="upper right", ncol=2)
+    ax[1].set_ylabel("district heating [kW]")
+    ax[1].set_xlabel("day of the year")
+    ax[1].text(
+        0.01, 0.97,
+        f"Feb {rep['feb_mwh']:.1f} vs {rep['feb_mwh_boptest']:.1f} MWh, "
+        f"Mar {rep['mar_mwh']:.1f} vs {rep['mar_mwh_boptest']:.1f} MWh",
+        transform=ax[1].transAxes, va="top", fontsize=8,
+    )  # fmt: skip
+    paths = save_figure(fig, "calibration", quick=quick)
+    plt.close(fig)
+    return paths
+
+
+def main() -> int:
+    """``python -m cpbo_lite.calibration``: print the metrics, write figures/calibration.*."""
+    from .building import ensure_fmu
+
+    fmu = ensure_fmu()
+    rep = calibration_report(fmu_path=fmu)
+    for k, v in rep.items():
+        print(f"{k:34s} {v:10.3f}")
+    misses = check_report(rep)
+    print("all calibration targets met" if not misses else "MISSED: " + "; ".join(misses))
+    for p in plot_calibration(fmu_path=fmu, report=rep):
+        print(f"wrote {p}")
+    return 0 if not misses else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

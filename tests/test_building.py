@@ -1,0 +1,150 @@
+"""The Building wrapper: stepping, overrides, history, forecasts, state, errors."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cpbo_lite import config, inputs
+from cpbo_lite.building import Building, ensure_fmu
+
+DAY = config.DAY_S
+
+
+@pytest.fixture(scope="module")
+def fmu(weather_file: Path) -> Path:
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    return ensure_fmu()
+
+
+@pytest.fixture()
+def bld(fmu: Path):
+    with Building(fmu) as b:
+        b.reset(35 * DAY, warmup_s=DAY)
+        yield b
+
+
+def test_reset_warmup_and_steps(bld: Building) -> None:
+    assert bld.time == 36 * DAY
+    for _ in range(4):
+        out = bld.step()
+    assert bld.time == 36 * DAY + 4 * 900
+    h = bld.history
+    assert list(h.index) == [36 * DAY + k * 900.0 for k in range(5)]
+    assert h.index.name == "time"
+    assert out["reaTZon_y"] == h["reaTZon_y"].iloc[-1]
+    # BOPTEST units: kelvin and watts
+    assert 285 < h["reaTZon_y"].min() and h["reaTZon_y"].max() < 300
+    assert (h["reaQHea_y"] >= 0).all()
+
+
+def test_override_applies_for_one_step_and_is_recorded(bld: Building) -> None:
+    bld.step({"oveValRad_u": 0.7})
+    bld.step()
+    h = bld.history
+    # row at t holds what was applied from t on: the override in row 0, baseline (NaN) after
+    assert h["oveValRad_u"].iloc[0] == 0.7
+    assert np.isnan(h["oveValRad_u"].iloc[1])
+    assert h["reaValRad_y"].iloc[1] == pytest.approx(0.7, abs=0.01)  # after 120 s lag
+    # Tuesday 00:15, zone above the 19 C night setpoint: the baseline PI closes the valve
+    assert h["reaValRad_y"].iloc[2] < 0.05
+
+
+def test_reset_again_starts_afresh(bld: Building) -> None:
+    first = bld.reset(40 * DAY)
+    bld.step({"oveValRad_u": 1.0})
+    again = bld.reset(40 * DAY)
+    assert first == again
+    assert len(bld.history) == 1
+    assert again["reaTZon_y"] == pytest.approx(293.15)  # 20 C everywhere at the start
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        ({"oveFoo_u": 1.0}, "unknown input 'oveFoo_u'"),
+        ({"oveValRad_activate": 1.0}, "unknown input 'oveValRad_activate'"),
+        ({"oveValRad_u": 1.5}, r"oveValRad_u must be in \[0.0, 1.0\]"),
+        ({"oveValRad_u": float("nan")}, "oveValRad_u must be in"),
+        ({"oveTZonSet_u": 22.0}, r"oveTZonSet_u must be in \[278.15, 308.15\] K"),
+        ({"ovePum_u": "high"}, "ovePum_u must be a number"),
+    ],
+)
+def test_bad_overrides_raise_naming_variable_and_range(bld: Building, overrides, match) -> None:
+    t = bld.time
+    with pytest.raises(ValueError, match=match):
+        bld.step(overrides)
+    assert bld.time == t  # nothing was stepped
+
+
+def test_times_outside_the_year_raise(fmu: Path) -> None:
+    with Building(fmu) as b:
+        with pytest.raises(ValueError, match="start_time_s must be in"):
+            b.reset(-1.0)
+        with pytest.raises(ValueError, match="start_time_s must be in"):
+            b.reset(config.YEAR_S)
+        with pytest.raises(ValueError, match="beyond the year"):
+            b.reset(config.YEAR_S - DAY, warmup_s=2 * DAY)
+        with pytest.raises(RuntimeError, match="reset"):
+            b.step()
+        b.reset(config.YEAR_S - 900)
+        b.step()
+        with pytest.raises(ValueError, match="beyond the year"):
+            b.step()
+
+
+def test_unknown_parameter_raises(fmu: Path) -> None:
+    with pytest.raises(ValueError, match="'par_nope' is not a parameter"):
+        Building(fmu, parameters={"par_nope": 1.0})
+
+
+def test_forecast_matches_what_the_fmu_then_simulates(bld: Building) -> None:
+    """The forecast is read from the FMU's own resources, so it equals the weather the FMU
+    reports at those times, and the price equals the project's heating price."""
+    n = 64
+    fc = bld.forecast(n)
+    assert list(fc.columns) == ["TDryBul", "HGloHor", "PriceDistrictHeatingPower"]
+    assert list(fc.index) == [bld.time + 900.0 * k for k in range(1, n + 1)]
+    for _ in range(n):
+        bld.step()
+    h = bld.history.iloc[1:]
+    np.testing.assert_allclose(fc["TDryBul"], h["weaSta_reaWeaTDryBul_y"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fc["HGloHor"], h["weaSta_reaWeaHGloHor_y"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(fc["PriceDistrictHeatingPower"], inputs.heating_price(fc.index),
+                               rtol=0, atol=1e-6)  # fmt: skip
+    assert fc["HGloHor"].max() > 50  # a daytime is in the 16 h window
+    with pytest.raises(ValueError, match="n_steps"):
+        bld.forecast(0)
+
+
+def test_state_restore_cuts_history_and_repeats(bld: Building) -> None:
+    bld.step()
+    st = bld.get_state()
+    n = len(bld.history)
+    a = [bld.step({"oveValRad_u": 0.4})["reaTZon_y"] for _ in range(8)]
+    bld.set_state(st)
+    assert bld.time == st.time and len(bld.history) == n
+    b = [bld.step({"oveValRad_u": 0.4})["reaTZon_y"] for _ in range(8)]
+    assert a == b
+    with pytest.raises(ValueError, match="get_state"):
+        bld.set_state("not a state")
+
+
+def test_close_and_context_manager(fmu: Path) -> None:
+    with Building(fmu) as b:
+        b.reset(50 * DAY)
+        tmp = b.resources
+        assert (tmp / "weather.csv").is_file()
+    assert not tmp.exists()
+    with pytest.raises(RuntimeError, match="closed"):
+        b.reset(50 * DAY)
+    b.close()  # idempotent
+
+
+def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
+    with Building.default() as b:
+        assert b.path == fmu
+        assert "oveValRad_u" in b.inputs and "reaTZon_y" in b.outputs

@@ -1,0 +1,222 @@
+"""Our FMU: FMI validity, physics (energy balance, valve), numerics, robustness, memory safety."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from cpbo_lite import config
+from cpbo_lite.building import Building, ensure_fmu
+from cpbo_lite.emulator import build
+
+DAY = config.DAY_S
+#: Constant weather, no sun, no occupants (test-only parameters of the FMU).
+STEADY = {"dbg_constWea": True, "dbg_TDryBul": 273.15, "dbg_solSca": 0.0, "dbg_occSca": 0.0}
+
+
+@pytest.fixture(scope="module")
+def fmu(weather_file: Path) -> Path:
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    return ensure_fmu()
+
+
+def test_fmpy_validation_reports_no_problems(fmu: Path) -> None:
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    assert md.coSimulation.canGetAndSetFMUstate
+    names = {v.name: v for v in md.modelVariables}
+    # BOPTEST's interface: every _u has a Boolean _activate; the outputs of issue 3 exist
+    for u in [n for n, v in names.items() if v.causality == "input" and n.endswith("_u")]:
+        assert names[u[:-2] + "_activate"].type == "Boolean"
+        assert names[u].min is not None and names[u].max is not None
+    for y in ("reaTZon_y", "reaQHea_y", "reaPPum_y", "reaCO2Zon_y", "ahu_reaTSupAir_y",
+              "ahu_reaFloSupAir_y", "ahu_reaPFanSup_y", "ahu_reaPFanExt_y", "dh_reaTSupHyd_y",
+              "dh_reaTRetHyd_y", "weaSta_reaWeaTDryBul_y", "weaSta_reaWeaHGloHor_y",
+              "weaSta_reaWeaHDifHor_y", "weaSta_reaWeaHDirNor_y", "weaSta_reaWeaRelHum_y",
+              "weaSta_reaWeaSolAlt_y", "reaValRad_y"):  # fmt: skip
+        assert names[y].causality == "output"
+
+
+def _steady(fmu: Path, valve: float, days: int = 60) -> dict[str, float]:
+    """Outputs after ``days`` at a fixed valve under constant weather (3600 s steps)."""
+    with Building(fmu, parameters=STEADY, step_s=3600.0) as b:
+        b.reset(35 * DAY)
+        for _ in range(days * 24):
+            out = b.step({"oveValRad_u": valve})
+        return out
+
+
+def test_energy_balance_at_steady_state(fmu: Path) -> None:
+    out = _steady(fmu, 0.5)
+    q, loss = out["reaQHea_y"], out["dbg_QLos_y"]
+    # the plant's heat equals the modelled losses (envelope, infiltration, net ventilation,
+    # pipes) once nothing is stored any more: 60 days is > 5 building time constants
+    assert abs(q - loss) / q < 0.01, (q, loss)
+    # and those losses match the facts' overall coefficients: windows (glazing + frame),
+    # walls 0.23, roof 0.19, infiltration 1.27 kW/K to outdoors, 0.75 kW/K to 10 C ground,
+    # the AHU's unrecovered share of ventilation, and pipe losses. The radiant share heats the
+    # surfaces a little above the air, hence a 3 % band.
+    tz, to = out["reaTZon_y"], 273.15
+    ua_win = 1408 * (0.9 * 1.85 + 0.1 * 1.4)
+    ua_out = ua_win + 230 + 190 + 1.26 * 1005
+    v = out["ahu_reaFloSupAir_y"]
+    vent = 1.2 * v * 1005 * (tz - out["ahu_reaTHeaRec_y"])
+    expected = ua_out * (tz - to) + 750 * (tz - 283.15) + vent + out["reaQPip_y"]
+    assert abs(q - expected) / q < 0.03, (q, expected)
+
+
+def test_closed_valve_takes_radiator_power_to_zero(fmu: Path) -> None:
+    with Building(fmu, parameters=STEADY) as b:
+        b.reset(35 * DAY)
+        for _ in range(96):
+            b.step({"oveValRad_u": 1.0})
+        q_open = b.history["reaQRad_y"].iloc[-1]
+        for _ in range(96):
+            out = b.step({"oveValRad_u": 0.0})
+    assert q_open > 100e3
+    assert out["reaValRad_y"] == 0.0
+    # no water flows into the radiator loop, so the plant heats only the AHU coil ...
+    assert out["reaQHea_y"] == pytest.approx(out["reaQCoi_y"], abs=1e-6)
+    # ... and the stored heat of the radiator is gone after a day (< 0.2 % of nominal)
+    assert out["reaQRad_y"] < 0.002 * 340e3
+
+
+def test_more_valve_warmer_zone(fmu: Path) -> None:
+    temps = [_steady(fmu, v, days=10)["reaTZon_y"] for v in (0.1, 0.3, 0.6, 1.0)]
+    assert np.all(np.diff(temps) > 0.05), temps
+
+
+def _run(fmu: Path, seed: int, days: float = 2.0) -> tuple[Building, object]:
+    rng = np.random.default_rng(seed)
+    b = Building(fmu)
+    b.reset(40 * DAY, warmup_s=DAY)
+    for _ in range(int(days * 96)):
+        b.step({"oveValRad_u": float(rng.uniform())} if rng.uniform() < 0.7 else None)
+    return b, b.history
+
+
+def test_same_inputs_same_outputs_to_the_bit(fmu: Path) -> None:
+    b1, h1 = _run(fmu, seed=3)
+    b2, h2 = _run(fmu, seed=3)
+    b1.close()
+    b2.close()
+    assert h1.equals(h2)
+    assert np.array_equal(h1.to_numpy(), h2.to_numpy(), equal_nan=True)
+
+
+def test_save_restore_reproduces_a_day_exactly(fmu: Path) -> None:
+    rng = np.random.default_rng(7)
+    valves = rng.uniform(size=96)
+    with Building(fmu) as b:
+        b.reset(42 * DAY, warmup_s=2 * DAY)
+        st = b.get_state()
+        runs = []
+        for _ in range(2):
+            b.set_state(st)
+            for v in valves:
+                b.step({"oveValRad_u": float(v)})
+            runs.append(b.history)
+    assert runs[0].equals(runs[1])
+    assert len(runs[0]) == 97
+
+
+@pytest.mark.parametrize("step_s", [30.0, 3600.0])
+def test_any_communication_step_from_30_to_3600_s(fmu: Path, step_s: float) -> None:
+    """Stable and consistent: a baseline day at 30 s or 3600 s steps matches 900 s steps
+    (the internal step is at most 60 s in all cases; only the PI sampling differs)."""
+    def day(step: float):
+        with Building(fmu, step_s=step) as b:
+            b.reset(36 * DAY)
+            for _ in range(int(DAY / step)):
+                b.step()
+            h = b.history
+        return h[np.isin(h.index, np.arange(36 * DAY, 37 * DAY + 1, 3600.0))]["reaTZon_y"]
+
+    ref, got = day(900.0), day(step_s)
+    assert np.all(np.isfinite(got))
+    assert np.max(np.abs(ref.to_numpy() - got.to_numpy())) < 0.05
+
+
+@pytest.fixture()
+def raw(fmu: Path, tmp_path: Path):
+    md = read_model_description(str(fmu))
+    d = extract(str(fmu), str(tmp_path / "x"))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="raw")  # fmt: skip
+    s.instantiate()
+    s.setupExperiment(startTime=35 * DAY)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    yield s, {v.name: v.valueReference for v in md.modelVariables}
+    s.terminate()
+    s.freeInstance()
+
+
+def test_nan_input_is_an_fmi_error_and_ignored(raw) -> None:
+    s, vr = raw
+    s.setReal([vr["oveValRad_u"]], [0.4])
+    with pytest.raises(FMICallException):
+        s.setReal([vr["oveValRad_u"]], [math.nan])
+    assert s.getReal([vr["oveValRad_u"]]) == [0.4]
+    s.doStep(35 * DAY, 900.0)
+    assert math.isfinite(s.getReal([vr["reaTZon_y"]])[0])
+
+
+def test_out_of_range_input_is_clamped_with_a_warning(raw) -> None:
+    s, vr = raw
+    s.setReal([vr["oveValRad_u"]], [7.0])  # fmi2Warning: fmpy does not raise
+    assert s.getReal([vr["oveValRad_u"]]) == [1.0]
+    s.setReal([vr["dh_oveTSupSetHea_u"]], [1e6])
+    assert s.getReal([vr["dh_oveTSupSetHea_u"]]) == [353.15]
+    s.setBoolean([vr["oveValRad_activate"], vr["dh_oveTSupSetHea_activate"]], [True, True])
+    s.doStep(35 * DAY, 900.0)
+    out = s.getReal([vr["reaValRad_y"], vr["dh_reaTSupHyd_y"]])
+    assert out[0] == pytest.approx(1.0, abs=1e-2)  # after the 120 s actuator lag
+    # capped by the 65 C primary supply minus the approach, and by the 590 kW exchanger when
+    # the full flow comes back cold
+    assert 313.15 < out[1] <= 338.15 - 2.0
+
+
+def test_bad_calls_are_fmi_errors(raw) -> None:
+    s, vr = raw
+    with pytest.raises(FMICallException):
+        s.setReal([vr["reaTZon_y"]], [300.0])  # an output
+    with pytest.raises(FMICallException):
+        s.doStep(35 * DAY, -900.0)
+    with pytest.raises(FMICallException):
+        s.doStep(36 * DAY, 900.0)  # not the FMU's time
+    with pytest.raises(FMICallException):
+        s.setReal([vr["par_QRadNom"]], [1e5])  # parameter after initialisation
+    s.doStep(35 * DAY, 900.0)
+
+
+def test_a_week_under_address_sanitizer_runs_clean(fmu: Path, tmp_path: Path) -> None:
+    """The C harness (harness.c) drives the FMI functions for a week under ASan + UBSan: bad
+    inputs, state save/serialise/restore, reset; any memory error or leak fails the run."""
+    try:
+        exe = build.build_harness(tmp_path / "asan")
+    except RuntimeError as e:
+        pytest.skip(f"cannot build with -fsanitize=address here: {e}")
+    res_dir = tmp_path / "x"
+    extract(str(fmu), str(res_dir))
+    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0:exitcode=23"}
+    r = subprocess.run([str(exe), str(res_dir / "resources"), "7"], capture_output=True,
+                       text=True, timeout=120, env=env)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert "7 days OK" in r.stdout
+
+
+def test_build_is_skipped_when_nothing_changed(fmu: Path) -> None:
+    mtime = fmu.stat().st_mtime_ns
+    assert build.build_fmu(fmu) == fmu
+    assert fmu.stat().st_mtime_ns == mtime
+    assert not build.sources_changed(fmu)

@@ -1,0 +1,64 @@
+"""Notebook 02 runs headless in quick mode on the FMU and writes Fig. 3 and its numbers."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+NOTEBOOK = ROOT / "notebooks" / "02_mpc_validation.ipynb"
+
+
+def _fmu_or_skip() -> None:
+    try:
+        from cpbo_lite.building import ensure_fmu
+
+        ensure_fmu()
+    except Exception as exc:  # noqa: BLE001 - no FMU (no compiler / weather): say why
+        pytest.skip(f"the building FMU is not available here: {exc}")
+
+
+def test_notebook_02_quick(tmp_path, monkeypatch):
+    papermill = pytest.importorskip("papermill")
+    _fmu_or_skip()
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    # a model path that does not exist: quick mode identifies its own model first
+    papermill.execute_notebook(
+        str(NOTEBOOK),
+        str(tmp_path / "out.ipynb"),
+        parameters={"QUICK": True, "MODEL_PATH": str(tmp_path / "arx_model_quick.json")},
+        kernel_name="python3",
+        progress_bar=False,
+        cwd=str(ROOT / "notebooks"),
+    )
+    quick = tmp_path / "figures" / "quick"
+    for ext in ("pdf", "png"):
+        f = quick / f"fig3_closed_loop_week.{ext}"
+        assert f.is_file() and f.stat().st_size > 5_000
+    nums = json.loads((quick / "numbers.json").read_text())["mpc_validation"]
+    # one day (96 solves); the MPC must solve every step
+    assert nums["solves"] == 96 and nums["fallbacks"] == 0
+    assert 0.0 < nums["solve_ms_median"] <= nums["solve_ms_p95"]
+    # a February day heats: costs are positive and of the building's order (~100-300 EUR/day
+    # under the baseline); the economic MPC at a 20 C floor must not cost more than 1.5x it
+    assert 20.0 < nums["baseline_week_cost_eur"] < 600.0
+    assert 0.0 < nums["week_cost_eur"] < 1.5 * nums["baseline_week_cost_eur"]
+    # violations: model error only, small against a day's 24 h
+    assert 0.0 <= nums["violation_kh"] < 3.0
+    assert nums["settings"]["theta2_c"] == 20.0 and nums["settings"]["days"] == 1
+
+
+def test_full_run_numbers_are_sane():
+    """The committed full-run week: every step solved, few fallbacks, fast solves."""
+    p = ROOT / "figures" / "numbers.json"
+    if not p.is_file():
+        pytest.skip("no full-run figures/numbers.json yet (run notebook 02)")
+    nums = json.loads(p.read_text()).get("mpc_validation")
+    if nums is None:
+        pytest.skip("figures/numbers.json has no mpc_validation section yet")
+    assert nums["settings"]["quick"] is False and nums["solves"] == 7 * 96
+    assert nums["fallbacks"] == 0
+    assert nums["week_cost_eur"] < nums["baseline_week_cost_eur"]
+    assert nums["violation_kh"] < 5.0  # K h over a week: ARX model error at the 20 C floor
