@@ -142,6 +142,27 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     return reproduction.check(numbers, quick=quick)
 
 
+def calibrate(*, quick: bool) -> dict | None:
+    """Our FMU against BOPTEST's reference trajectories: numbers and ``calibration`` figure.
+
+    Needs ``../shared/reference/``; without it the step is skipped with a message.
+    """
+    from . import calibration
+    from .building import ensure_fmu
+
+    try:
+        calibration.reference()
+    except FileNotFoundError as e:
+        print(f"[pipeline] calibration skipped: {e}", flush=True)
+        return None
+    fmu = ensure_fmu()
+    rep = calibration.calibration_report(fmu_path=fmu)
+    calibration.plot_calibration(fmu_path=fmu, report=rep, quick=quick)
+    record_numbers("calibration", rep, quick=quick)
+    print(f"[pipeline] calibration: zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K", flush=True)
+    return rep
+
+
 def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookRun]:
     """Draw Fig. 1, run the selected notebooks in order (printing each one's wall time),
     record the run's metadata and write ``REPRODUCTION.md``."""
@@ -150,6 +171,7 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     root = repo_root()
     runs: list[NotebookRun] = []
     save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
+    calibrate(quick=quick)
     for name in select(only):
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)

@@ -34,6 +34,18 @@ class Band:
 
 
 BANDS: tuple[Band, ...] = (
+    Band(section="calibration", key="rmse_tzon_29_37_k", paper=None, full=(0.0, 0.6),
+         quick=(0.0, 0.6), unit="K", notebook="calibration (pipeline)",
+         why="issue 3: our FMU's zone air within 0.6 K RMSE of BOPTEST's, days 29-37"),
+    Band(section="calibration", key="min_occupied_35_37_c", paper=None, full=(20.5, INF),
+         quick=(20.5, INF), unit="°C", notebook="calibration (pipeline)",
+         why="issue 3: weekday occupied-hour minimum, days 35-37 (BOPTEST 20.9 °C)"),
+    Band(section="calibration", key="feb_mwh", paper=None, full=(52.6 * 0.75, 52.6 * 1.25),
+         quick=(52.6 * 0.75, 52.6 * 1.25), unit="MWh", notebook="calibration (pipeline)",
+         why="issue 3: February district heating within ±25 % of BOPTEST's 52.6 MWh"),
+    Band(section="calibration", key="mar_mwh", paper=None, full=(37.4 * 0.75, 37.4 * 1.25),
+         quick=(37.4 * 0.75, 37.4 * 1.25), unit="MWh", notebook="calibration (pipeline)",
+         why="issue 3: March district heating within ±25 % of BOPTEST's 37.4 MWh"),
     Band(section="system_identification", key="mae_train_c", paper=0.21, full=(0.0, 0.30),
          quick=(0.0, 0.5), unit="°C", notebook="01_system_identification",
          why="issue 4: <= 0.30 °C on the full run; quick runs fit on fewer days"),
