@@ -8,6 +8,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell sha256sum environment.lock pyproject.toml | sha256sum | cut -c1-12)
 export CPBO_WEATHER_FILE ?= $(if $(wildcard ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),$(abspath ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),)
 
+# Small dense linear algebra is much faster single-threaded on 2 cores (see benchmarks/).
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+
 .PHONY: venv fmu test reproduce quick lab bench lock clean
 
 $(STAMP): environment.lock pyproject.toml

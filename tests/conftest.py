@@ -7,6 +7,11 @@ from pathlib import Path
 
 import pytest
 
+# Small dense linear algebra (PBO's kernel matrices, the MPC's LP) runs ~15x slower with
+# multithreaded OpenBLAS on a shared 2-core machine; set before numpy is first imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("CPBO_SHARED_DIR", ROOT.parent / "shared"))
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
