@@ -210,12 +210,13 @@ class Building:
     # ------------------------------------------------------------------------------------
     def forecast(self, n_steps: int) -> pd.DataFrame:
         """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
-        [EUR/kWh] at the next ``n_steps`` sample times, from the FMU's resources (falling back
-        to :mod:`cpbo_lite.inputs` when the FMU has no such tables)."""
+        [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
+        forecast, from the FMU's resources (falling back to :mod:`cpbo_lite.inputs` when the
+        FMU has no such tables). Row k's price holds during step k, from t + k·step on."""
         self._check_ready()
         if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
             raise ValueError(f"n_steps must be an integer in [1, 10000], got {n_steps}")
-        t = self._time + self.step_s * np.arange(1, n_steps + 1, dtype=float)
+        t = self._time + self.step_s * np.arange(n_steps, dtype=float)
         wea, price = self._table("weather"), self._table("prices")
         ty = np.mod(t, config.YEAR_S)
         tr = np.mod(t + RADIATION_SHIFT_S, config.YEAR_S)

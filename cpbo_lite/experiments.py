@@ -25,7 +25,6 @@ MPC rows also hold ``lower_c`` (the MPC's active lower bound on y(1)), ``solve_m
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -45,19 +44,16 @@ FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeating
 
 
 class ForecastReader:
-    """Forecast rows from the *current* time t_0 on, whatever the building's convention.
+    """Forecast rows from the *current* time t_0 on, checked against the building's clock.
 
-    BOPTEST's forecast starts at the current time; :meth:`cpbo_lite.building.Building.forecast`
-    starts one step later (at t_1). Rows the building no longer returns (t_0) come from the
-    previous call's rows (values are functions of time only), or right after a reset from the
-    measured weather outputs at t_0 and the price of t_1 when t_0 and t_1 fall in the same
-    hour (prices are hourly); otherwise a clear error.
+    BOPTEST's forecast, and :meth:`cpbo_lite.building.Building.forecast`, start at the current
+    time; a building whose forecast starts elsewhere is an error rather than a silent shift of
+    prices and weather by a step.
     """
 
     def __init__(self, building: Any, step_s: float = config.STEP_S):
         self.building = building
         self.step_s = float(step_s)
-        self._rows: dict[float, dict[str, float]] = {}
 
     def __call__(self, n_steps: int, time_s: float) -> pd.DataFrame:
         """``n_steps`` rows at t_0 .. t_{n-1} with t_0 = ``time_s``, indexed by ``time``."""
@@ -68,36 +64,13 @@ class ForecastReader:
             times = fc.index.to_numpy(float)
         else:
             times = time_s + self.step_s * np.arange(len(fc))
+        if abs(times[0] - time_s) > 1e-6:
+            raise ValueError(
+                f"the building's forecast starts at {times[0]} s, not now ({time_s} s); "
+                "forecasts must start at the current time, as BOPTEST's do"
+            )
         cols = {c: fc[c].to_numpy(float) for c in FORECAST_COLUMNS}
-        for i, t in enumerate(times):
-            self._rows[float(t)] = {c: float(v[i]) for c, v in cols.items()}
-        if abs(times[0] - time_s) < 1e-6:
-            out = pd.DataFrame(cols, index=pd.Index(times, name="time"))
-            return out.iloc[:n_steps]
-        if abs(times[0] - (time_s + self.step_s)) > 1e-6:
-            raise ValueError(
-                f"the building's forecast starts at {times[0]} s, neither now ({time_s} s) nor "
-                "one step later"
-            )
-        row0 = self._rows.get(float(time_s)) or self._row_at_reset(time_s, cols)
-        out = pd.DataFrame(
-            {c: np.concatenate([[row0[c]], v[: n_steps - 1]]) for c, v in cols.items()},
-            index=pd.Index(time_s + self.step_s * np.arange(n_steps), name="time"),
-        )
-        return out
-
-    def _row_at_reset(self, time_s: float, cols: dict[str, np.ndarray]) -> dict[str, float]:
-        if (time_s % 3600.0) + self.step_s >= 3600.0 + 1e-6:
-            raise ValueError(
-                f"cannot tell the price at t = {time_s} s from a forecast starting one step "
-                "later across an hour boundary; reset the building on a full hour"
-            )
-        last = self.building.history.iloc[-1]
-        return {
-            "TDryBul": float(last["weaSta_reaWeaTDryBul_y"]),
-            "HGloHor": float(last["weaSta_reaWeaHGloHor_y"]),
-            "PriceDistrictHeatingPower": float(cols["PriceDistrictHeatingPower"][0]),
-        }
+        return pd.DataFrame(cols, index=pd.Index(times, name="time")).iloc[:n_steps]
 
 
 # --- the step loop ----------------------------------------------------------------------
@@ -129,18 +102,13 @@ def run_steps(
     rows: list[dict[str, Any]] = []
     y = float(y_now_c)
     reader = forecast_reader(building)
-    e_prev = _energy_now(building)
+    meter = EnergyMeter(building)
     for k in range(n_steps):
         t = float(start_time_s) + k * config.STEP_S
         fc = reader(1, t)
         valve, extra = (None, {}) if policy is None else policy(t, y, rows)
         out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
         y_next = float(out["reaTZon_y"]) - config.T0_K
-        e_now = float(out.get("reaEHea_y", math.nan))
-        # mean district-heating power over the step: exact from the energy meter if there is
-        # one (reaEHea_y [J]), else the end-of-step sample of reaQHea_y
-        q_mean = (e_now - e_prev) / config.STEP_S if np.isfinite(e_now - e_prev) else math.nan
-        e_prev = e_now
         rows.append(
             {
                 "time_s": t,
@@ -150,7 +118,7 @@ def run_steps(
                 "HGloHor": float(fc["HGloHor"].iloc[0]),
                 "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
                 "reaQHea_y": float(out["reaQHea_y"]),
-                "q_mean_w": q_mean if np.isfinite(q_mean) else float(out["reaQHea_y"]),
+                "q_mean_w": meter.mean_power_w(out),
                 "y_next_c": y_next,
                 "controller": controller,
                 **extra,
@@ -160,15 +128,24 @@ def run_steps(
     return pd.DataFrame(rows)
 
 
-_READERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def forecast_reader(building: Any) -> ForecastReader:
-    """The :class:`ForecastReader` of ``building`` (one per building, so its cache persists)."""
-    try:
-        return _READERS.setdefault(building, ForecastReader(building))
-    except TypeError:  # not weak-referenceable: a fresh reader
-        return ForecastReader(building)
+    """A :class:`ForecastReader` of ``building``."""
+    return ForecastReader(building)
+
+
+class EnergyMeter:
+    """Mean district-heating power of each step [W] from the FMU's cumulative energy meter
+    ``reaEHea_y`` [J] (the exact integral of ``reaQHea_y``); a building without one falls back
+    to the end-of-step sample of ``reaQHea_y``."""
+
+    def __init__(self, building: Any):
+        self._e_prev = _energy_now(building)
+
+    def mean_power_w(self, out: dict[str, float]) -> float:
+        e_now = float(out.get("reaEHea_y", math.nan))
+        dq = (e_now - self._e_prev) / config.STEP_S
+        self._e_prev = e_now
+        return float(dq) if math.isfinite(dq) else float(out["reaQHea_y"])
 
 
 def _energy_now(building: Any) -> float:
@@ -430,7 +407,8 @@ class ClosedLoopResult:
             _, lo, up = sample_bounds(steps, self.theta, self.controller.settings)
             out[f"{name}_cost_eur"] = total_cost_eur(steps)
             out[f"{name}_violation_kh"] = violation_kh(steps["y_next_c"], lo, up)
-            out[f"{name}_energy_kwh"] = float(steps["reaQHea_y"].sum() * config.STEP_S / 3.6e6)
+            out[f"{name}_energy_kwh"] = float(_power(steps).sum() * config.STEP_S / 3.6e6)
+        out["cost_saving_pct"] = 100.0 * (1.0 - out["mpc_cost_eur"] / out["baseline_cost_eur"])
         solve = self.mpc["solve_ms"].to_numpy(float)
         out["solve_ms_median"] = float(np.median(solve))
         out["solve_ms_p95"] = float(np.percentile(solve, 95))

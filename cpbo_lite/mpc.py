@@ -312,6 +312,9 @@ class EconomicMPC:
         row_up = np.concatenate([up - y_free, np.full(N, self._inf)])
         h.changeRowsBounds(2 * N, self._rows, row_lo, row_up)
         try:
+            # HiGHS's time limit counts the object's whole run time, not one solve: move it
+            # forward so that every solve gets time_limit_s of its own
+            h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
             h.run()
             model_status = h.getModelStatus()
             status = h.modelStatusToString(model_status).lower()

@@ -119,9 +119,12 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
             versions[pkg] = None
     fmu = root / Paths().fmu
     numbers = read_numbers(quick)
-    seeds = sorted({s for sec in numbers.values() if isinstance(sec, dict)
-                    for s in (sec.get("seeds") or ([sec["seed"]] if "seed" in sec else []))
-                    if isinstance(s, int)})  # fmt: skip
+    # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
+    seeds = {
+        name: (list(range(sec["n_seeds"])) if "n_seeds" in sec else sec["settings"]["seed"])
+        for name, sec in numbers.items()
+        if isinstance(sec, dict) and ("n_seeds" in sec or "seed" in sec.get("settings", {}))
+    }
     return {
         "git_commit": commit + ("+dirty" if dirty else ""),
         "python": platform.python_version(),

@@ -107,10 +107,10 @@ def test_forecast_matches_what_the_fmu_then_simulates(bld: Building) -> None:
     n = 64
     fc = bld.forecast(n)
     assert list(fc.columns) == ["TDryBul", "HGloHor", "PriceDistrictHeatingPower"]
-    assert list(fc.index) == [bld.time + 900.0 * k for k in range(1, n + 1)]
+    assert list(fc.index) == [bld.time + 900.0 * k for k in range(n)]  # from now, as BOPTEST
     for _ in range(n):
         bld.step()
-    h = bld.history.iloc[1:]
+    h = bld.history.loc[fc.index]
     np.testing.assert_allclose(fc["TDryBul"], h["weaSta_reaWeaTDryBul_y"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(fc["HGloHor"], h["weaSta_reaWeaHGloHor_y"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(fc["PriceDistrictHeatingPower"], inputs.heating_price(fc.index),

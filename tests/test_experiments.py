@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from standin_building import StandInBuilding
 
+from cpbo_lite import experiments
 from cpbo_lite.arx import ARXSettings
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.excitation import ExcitationSettings
@@ -130,3 +132,15 @@ def test_history_and_settings_errors(sysid):
         SysIdSettings(excitation_start_day=50, excitation_end_day=45)
     with pytest.raises(ValueError, match="theta1"):
         run_closed_loop(StandInBuilding(), sysid.model, (0.5, 20.0))
+
+
+def test_energy_meter_gives_the_mean_power_of_each_step():
+    """With the FMU's cumulative meter reaEHea_y [J] the step's mean power is its increment
+    over 900 s, not the end-of-step sample of reaQHea_y."""
+
+    class Metered:
+        history = pd.DataFrame({"reaEHea_y": [1.0e9]})
+
+    m = experiments.EnergyMeter(Metered())
+    assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7, "reaQHea_y": 5.0}) == 1.0e5
+    assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7 + 4.5e7, "reaQHea_y": 5.0}) == 5.0e4

@@ -283,3 +283,20 @@ def test_failed_solver_status_is_reported(model):
     if res.success:
         pytest.skip("HiGHS solved before checking its time limit; cannot force a failure here")
     assert res.status != "optimal" and np.isnan(res.u0)
+
+
+def test_time_limit_applies_to_each_solve_not_the_total(model):
+    """HiGHS's time limit is cumulative over a Highs object's life; the MPC re-solves the same
+    object thousands of times a run, so each solve must get its own limit (a 60-day run once
+    lost a third of its solves to 'time limit reached' after ~40 days)."""
+    settings = MPCSettings(time_limit_s=0.02)
+    mpc = EconomicMPC(model, settings)
+    rng = np.random.default_rng(7)
+    statuses = []
+    total = 0.0
+    while total < 5 * settings.time_limit_s:  # well past the limit in total
+        y_hist, u_hist, forecast, theta, time_s = random_case(rng)
+        r = mpc.solve(y_hist, u_hist, forecast, theta, time_s)
+        statuses.append(r.status)
+        total += r.solve_time_s
+    assert len(statuses) > 10 and all(st == "optimal" for st in statuses), statuses

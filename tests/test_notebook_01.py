@@ -6,34 +6,18 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import run_quick_notebooks
+
+from cpbo_lite.plotting import figures_dir
 
 ROOT = Path(__file__).parents[1]
-NOTEBOOK = ROOT / "notebooks" / "01_system_identification.ipynb"
 
 
-def _fmu_or_skip() -> None:
-    try:
-        from cpbo_lite.building import ensure_fmu
-
-        ensure_fmu()
-    except Exception as exc:  # noqa: BLE001 - no FMU (no compiler / weather): say why
-        pytest.skip(f"the building FMU is not available here: {exc}")
-
-
-def test_notebook_01_quick(tmp_path, monkeypatch):
-    papermill = pytest.importorskip("papermill")
-    _fmu_or_skip()
-    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
-    model_path = tmp_path / "arx_model_quick.json"
-    papermill.execute_notebook(
-        str(NOTEBOOK),
-        str(tmp_path / "out.ipynb"),
-        parameters={"QUICK": True, "MODEL_PATH": str(model_path)},
-        kernel_name="python3",
-        progress_bar=False,
-        cwd=str(ROOT / "notebooks"),
-    )
-    quick = tmp_path / "figures" / "quick"
+def test_notebook_01_quick(weather_file):
+    """The quick pipeline (``conftest.run_quick_notebooks``, once per session) runs the
+    notebook headless with papermill and writes its figure and numbers to figures/quick/."""
+    run_quick_notebooks("01")
+    quick = figures_dir(quick=True)
     for ext in ("pdf", "png"):
         f = quick / f"fig2_system_id.{ext}"
         assert f.is_file() and f.stat().st_size > 5_000
@@ -44,7 +28,7 @@ def test_notebook_01_quick(tmp_path, monkeypatch):
     assert 0.0 < nums["mae_train_c"] < 0.4
     assert 0.0 < nums["mae_test_c"] < 0.8
     assert nums["settings"]["quick"] is True and nums["n_train"] == 7 * 96
-    model = json.loads(model_path.read_text())
+    model = json.loads((ROOT / nums["model_path"]).read_text())
     assert model["n"] == 10 and model["input_names"] == ["oveValRad_u", "TDryBul", "HGloHor"]
     assert model["span"]["start_s"] == 35 * 86400
 

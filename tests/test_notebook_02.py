@@ -6,34 +6,18 @@ import json
 from pathlib import Path
 
 import pytest
+from conftest import run_quick_notebooks
+
+from cpbo_lite.plotting import figures_dir
 
 ROOT = Path(__file__).parents[1]
-NOTEBOOK = ROOT / "notebooks" / "02_mpc_validation.ipynb"
 
 
-def _fmu_or_skip() -> None:
-    try:
-        from cpbo_lite.building import ensure_fmu
-
-        ensure_fmu()
-    except Exception as exc:  # noqa: BLE001 - no FMU (no compiler / weather): say why
-        pytest.skip(f"the building FMU is not available here: {exc}")
-
-
-def test_notebook_02_quick(tmp_path, monkeypatch):
-    papermill = pytest.importorskip("papermill")
-    _fmu_or_skip()
-    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
-    # a model path that does not exist: quick mode identifies its own model first
-    papermill.execute_notebook(
-        str(NOTEBOOK),
-        str(tmp_path / "out.ipynb"),
-        parameters={"QUICK": True, "MODEL_PATH": str(tmp_path / "arx_model_quick.json")},
-        kernel_name="python3",
-        progress_bar=False,
-        cwd=str(ROOT / "notebooks"),
-    )
-    quick = tmp_path / "figures" / "quick"
+def test_notebook_02_quick(weather_file):
+    """The quick pipeline (``conftest.run_quick_notebooks``, once per session) runs the
+    notebook headless with papermill and writes its figure and numbers to figures/quick/."""
+    run_quick_notebooks("02")
+    quick = figures_dir(quick=True)
     for ext in ("pdf", "png"):
         f = quick / f"fig3_closed_loop_week.{ext}"
         assert f.is_file() and f.stat().st_size > 5_000

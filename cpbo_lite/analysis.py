@@ -1,0 +1,142 @@
+"""Summaries of tuning runs for Figs. 4-6: cumulative sums, relative improvements, slopes.
+
+All functions take the tidy per-day frames that :mod:`cpbo_lite.tuning` writes (one row per
+run and day, with columns ``method``, ``occupant``, ``seed``, ``day``, ``cost_eur``,
+``discomfort``, ...) and return plain numbers or frames, so notebooks only plot.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+#: The per-day loss each occupant type minimises (-J): column of the per-day frame.
+LOSS_COLUMN: dict[str, str] = {"energy": "cost_eur", "comfort": "discomfort"}
+
+
+def _loss_column(occupant: str) -> str:
+    if occupant not in LOSS_COLUMN:
+        raise ValueError(f"occupant must be one of {tuple(LOSS_COLUMN)}, got {occupant!r}")
+    return LOSS_COLUMN[occupant]
+
+
+def loss_matrix(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
+    """Per-day loss -J_t as a (day x seed) table for one method's runs.
+
+    Parameters
+    ----------
+    days : per-day rows of the runs of one method (columns ``day``, ``seed`` and the loss).
+    occupant : "energy" (loss = cost [EUR]) or "comfort" (loss = discomfort d_t).
+    """
+    col = _loss_column(occupant)
+    missing = {"day", "seed", col} - set(days.columns)
+    if missing:
+        raise ValueError(f"days lacks columns {sorted(missing)}")
+    table = days.pivot_table(index="day", columns="seed", values=col, aggfunc="first")
+    if table.isna().any().any():
+        raise ValueError("runs cover different days; cannot stack them by day")
+    return table.sort_index()
+
+
+def cumulative_loss(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
+    """-R_t^sum = sum_{s<=t} -J_s per seed (day x seed) [EUR or discomfort units]."""
+    return loss_matrix(days, occupant).cumsum()
+
+
+def running_average_loss(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
+    """-R_t^ave = -R_t^sum / t per seed (day x seed)."""
+    cum = cumulative_loss(days, occupant)
+    t = np.arange(1, len(cum) + 1, dtype=float)
+    return cum.div(t, axis=0)
+
+
+def total_loss(days: pd.DataFrame, occupant: str) -> pd.Series:
+    """-R_T^sum per seed (index: seed)."""
+    return loss_matrix(days, occupant).sum(axis=0)
+
+
+def relative_improvement_pct(baseline_total: float, totals: pd.Series | np.ndarray) -> np.ndarray:
+    """Relative improvement of -R_T^sum over the baseline [%]: 100 (L_base - L) / L_base.
+
+    Positive means the method's cumulative loss (cost or discomfort) is below the baseline's.
+    """
+    base = float(baseline_total)
+    if not np.isfinite(base) or base <= 0:
+        raise ValueError(f"baseline_total must be a positive finite loss, got {baseline_total}")
+    vals = np.asarray(totals, dtype=float)
+    return 100.0 * (base - vals) / base
+
+
+def summarize_improvement(pct: np.ndarray) -> dict[str, float]:
+    """Mean, median, min and max of per-seed improvements [%]."""
+    v = np.asarray(pct, dtype=float)
+    if v.size == 0:
+        raise ValueError("no runs to summarise")
+    return {
+        "mean": float(np.mean(v)),
+        "median": float(np.median(v)),
+        "min": float(np.min(v)),
+        "max": float(np.max(v)),
+    }
+
+
+def fitted_slope(x: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope dy/dx of a straight line through (x, y)."""
+    x = np.asarray(x, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    if x.shape != y.shape or x.size < 2:
+        raise ValueError(f"need >= 2 paired points, got shapes {x.shape} and {y.shape}")
+    if np.ptp(x) == 0:
+        raise ValueError("x has no spread; the slope is undefined")
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def mapping_slope(mapping: pd.DataFrame, *, column: str = "theta2") -> float:
+    """Slope d theta2*/dz [C per C] fitted through every seed's predicted mapping.
+
+    ``mapping`` has columns ``z`` and ``column`` (one row per seed and grid context).
+    """
+    return fitted_slope(mapping["z"].to_numpy(), mapping[column].to_numpy())
+
+
+def _select(days: pd.DataFrame, method: str, occupant: str) -> pd.DataFrame:
+    """Rows of one method; the baseline's rows serve every occupant."""
+    if method == "baseline":
+        sel = days[days["method"] == "baseline"]
+    else:
+        sel = days[(days["method"] == method) & (days["occupant"] == occupant)]
+    if sel.empty:
+        raise ValueError(f"no runs of method {method!r} for occupant {occupant!r}")
+    return sel
+
+
+def improvement_table(
+    days: pd.DataFrame, occupant: str, methods: tuple[str, ...] = ("pbo", "cpbo")
+) -> pd.DataFrame:
+    """Per method and seed: -R_T^sum and its improvement over the baseline [%].
+
+    ``days`` holds the stacked per-day rows of the baseline run and the tuned runs (one
+    baseline run; the tuned runs must cover the same days).
+    """
+    base = total_loss(_select(days, "baseline", occupant), occupant)
+    if len(base) != 1:
+        raise ValueError(f"expected one baseline run, got {len(base)}")
+    base_total = float(base.iloc[0])
+    base_days = set(_select(days, "baseline", occupant)["day"])
+    rows = []
+    for m in methods:
+        sel = _select(days, m, occupant)
+        if set(sel["day"]) != base_days:
+            raise ValueError(f"method {m!r} covers other days than the baseline")
+        tot = total_loss(sel, occupant)
+        imp = relative_improvement_pct(base_total, tot)
+        for seed, t, i in zip(tot.index, tot.to_numpy(), imp, strict=True):
+            rows.append({"method": m, "seed": int(seed), "total": float(t),
+                         "baseline_total": base_total, "improvement_pct": float(i)})
+    return pd.DataFrame(rows)
+
+
+def spread(table: pd.DataFrame) -> pd.DataFrame:
+    """Mean, min and max across the columns (seeds) of a (day x seed) table."""
+    return pd.DataFrame({"mean": table.mean(axis=1), "min": table.min(axis=1),
+                         "max": table.max(axis=1)})

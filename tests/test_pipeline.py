@@ -1,0 +1,32 @@
+"""The pipeline's numbers against their bands (``cpbo_lite.reproduction.BANDS``).
+
+The quick run is the session's quick pipeline (notebooks 01 -> 05, CI-sized); the full run is
+the committed ``figures/numbers.json`` of the last ``make reproduce``. A number outside its
+band fails with the number, its band and the notebook that made it.
+"""
+
+from __future__ import annotations
+
+import pytest
+from conftest import run_quick_notebooks
+
+from cpbo_lite import pipeline, reproduction
+from cpbo_lite.numbers import read_numbers
+from cpbo_lite.plotting import figures_dir, repo_root
+
+
+@pytest.mark.slow
+def test_quick_pipeline_numbers_hold_their_bands(weather_file, shared_dir):
+    run_quick_notebooks("05")
+    assert pipeline.calibrate(quick=True) is not None
+    problems = pipeline.finish(repo_root(), quick=True, seconds={})
+    assert problems == [], "\n".join(problems)
+    assert (figures_dir(quick=True) / "REPRODUCTION.md").is_file()
+
+
+def test_committed_full_run_numbers_hold_their_bands():
+    numbers = read_numbers(quick=False)
+    assert numbers, "figures/numbers.json of the last full run is missing: run make reproduce"
+    assert numbers["run"]["quick"] is False
+    problems = reproduction.check(numbers, quick=False)
+    assert problems == [], "\n".join(problems)

@@ -1,0 +1,256 @@
+"""The daily tuning loop: caching and resume, determinism, keys, bad inputs, analysis.
+
+Most tests drive the loop on the small linear stand-in building of ``standin_building.py``
+(fast, deterministic); the real FMU is exercised by the notebooks' quick runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from standin_building import StandInBuilding
+
+from cpbo_lite import analysis, tuning
+from cpbo_lite.arx import ARXSettings, fit_arx, save_model
+from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
+from cpbo_lite.pbo import PBOSettings
+
+STANDIN = "standin_building:StandInBuilding"
+#: columns that hold wall-clock times, which legitimately differ between identical runs
+TIMING = ["mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max", "propose_s"]
+
+
+@pytest.fixture(scope="module")
+def arx_file(tmp_path_factory):
+    """An ARX(10) fitted on a week of randomised bang-bang on the stand-in building."""
+    b = StandInBuilding()
+    b.reset(35 * DAY_S, 2 * DAY_S)
+    ctrl = RandomBangBang(ExcitationSettings(seed=0))
+    ys, us = [], []
+    for _ in range(672):
+        y = b.measurements()["reaTZon_y"] - T0_K
+        fc = b.forecast(1)
+        v = ctrl(y)
+        b.step({"oveValRad_u": v})
+        ys.append(y)
+        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
+    path = tmp_path_factory.mktemp("arx") / "arx_standin.json"
+    save_model(fit_arx(np.array(ys), np.array(us), ARXSettings()), path)
+    return path
+
+
+def cfg(arx_file, **kw):
+    base = dict(
+        method="cpbo",
+        occupant="comfort",
+        seed=1,
+        n_days=2,
+        warmup_start_day=40,
+        arx_path=str(arx_file),
+        building=STANDIN,
+        pbo=PBOSettings(grid_size=6),
+        mapping_points=5,
+    )
+    base.update(kw)
+    return tuning.RunConfig(**base)
+
+
+def test_loop_records_consistent_days_and_steps(arx_file):
+    res = tuning.simulate(cfg(arx_file, n_days=3))
+    d, s = res.days, res.steps
+    assert list(d["day"]) == [42, 43, 44]
+    assert len(s) == 3 * 96
+    np.testing.assert_allclose(np.diff(s["time"]), STEP_S)  # contiguous 900 s steps
+    assert s["time"].iloc[0] == 42 * DAY_S + STEP_S
+    # the day's cost is the integral of its steps' power x price (EUR)
+    for day, g in s.groupby("day"):
+        c = float((g["q_mean_w"] * g["price"]).sum() * STEP_S / 3.6e6)
+        assert d.loc[d["day"] == day, "cost_eur"].item() == pytest.approx(c)
+    # the stand-in has no energy meter: the step's power is its end-of-step sample
+    np.testing.assert_array_equal(s["q_mean_w"], s["reaQHea_y"])
+    # comfort occupant: J = -d_t; answers from the second day on, q = 1 iff J_t >= J_t-1
+    np.testing.assert_allclose(d["J"], -d["discomfort"])
+    assert np.isnan(d["q"].iloc[0])
+    for t in (1, 2):
+        assert d["q"].iloc[t] == float(d["J"].iloc[t] >= d["J"].iloc[t - 1])
+    # theta in Theta, the MPC solved every step, the learned mapping is on the z grid
+    assert d["theta1"].between(0.0889, 0.1019).all() and d["theta2"].between(20, 26).all()
+    assert (d["mpc_solves"] == 96).all()
+    assert list(res.mapping["z"]) == [-10.0, -5.0, 0.0, 5.0, 10.0]
+    # the context is the day's mean forecast outdoor temperature, within the measured mean
+    assert np.all(np.abs(d["z_c"] - d["t_env_c"]) < 0.5)
+
+
+def test_same_seed_same_results_and_seeds_differ(arx_file):
+    a = tuning.simulate(cfg(arx_file, seed=3)).days.drop(columns=TIMING)
+    b = tuning.simulate(cfg(arx_file, seed=3)).days.drop(columns=TIMING)
+    pd.testing.assert_frame_equal(a, b)
+    c = tuning.simulate(cfg(arx_file, seed=4)).days
+    assert not np.allclose(a["theta2"], c["theta2"])  # a different random first theta
+
+
+def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
+    c = cfg(arx_file)
+    first = tuning.run(c, cache_dir=tmp_path)
+    folder = tuning.run_path(c, tmp_path)
+    assert (folder / "days.csv").is_file() and (folder / "config.json").is_file()
+    side = json.loads((folder / "config.json").read_text())
+    assert side["key"] == tuning.run_key(c)
+    assert side["payload"]["arx_sha256"] == tuning.file_sha256(arx_file)
+
+    def boom(_cfg):
+        raise AssertionError("a cached run must not be recomputed")
+
+    monkeypatch.setattr(tuning, "simulate", boom)
+    again = tuning.run(c, cache_dir=tmp_path)
+    pd.testing.assert_frame_equal(first.days, again.days, check_dtype=False)
+    pd.testing.assert_frame_equal(first.mapping, again.mapping, check_dtype=False)
+
+
+def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
+    cfgs = [cfg(arx_file, method="baseline"), cfg(arx_file, seed=1), cfg(arx_file, seed=2)]
+    real = tuning.simulate
+    calls = []
+
+    def failing_on_seed_2(c):
+        calls.append(c.label())
+        if c.seed == 2 and not c.is_baseline:
+            raise KeyboardInterrupt  # the sweep is interrupted during its last run
+        return real(c)
+
+    monkeypatch.setattr(tuning, "simulate", failing_on_seed_2)
+    with pytest.raises(KeyboardInterrupt):
+        tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
+    # finished runs are in the cache, the interrupted one left nothing behind
+    assert [tuning.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+    calls.clear()
+    monkeypatch.setattr(tuning, "simulate", lambda c: (calls.append(c.label()), real(c))[1])
+    out = tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
+    assert calls == ["cpbo-comfort-s2"]  # only the missing run is computed
+    assert [r.config.label() for r in out] == ["baseline", "cpbo-comfort-s1", "cpbo-comfort-s2"]
+
+
+def test_parallel_sweep_matches_serial(arx_file, tmp_path):
+    cfgs = [cfg(arx_file, method="pbo", seed=s) for s in (5, 6)]
+    par = tuning.run_sweep(cfgs, n_workers=2, cache_dir=tmp_path / "par", progress=False)
+    ser = [tuning.simulate(c) for c in cfgs]
+    for p, s in zip(par, ser, strict=True):
+        cols = [c for c in s.days.columns if c not in TIMING]
+        pd.testing.assert_frame_equal(p.days[cols], s.days[cols], check_dtype=False)
+
+
+def test_keys_follow_the_configuration(arx_file, tmp_path):
+    base = cfg(arx_file)
+    k = tuning.run_key(base)
+    assert tuning.run_key(cfg(arx_file)) == k  # a pure function of the configuration
+    changed = [
+        cfg(arx_file, seed=2),
+        cfg(arx_file, method="pbo"),
+        cfg(arx_file, occupant="energy"),
+        cfg(arx_file, n_days=3),
+        cfg(arx_file, pbo=PBOSettings(grid_size=7)),
+        cfg(arx_file, noise_scale=0.5),
+        dataclasses.replace(base, pmv=dataclasses.replace(base.pmv, clo=0.9)),
+    ]
+    keys = {tuning.run_key(c) for c in changed}
+    assert k not in keys and len(keys) == len(changed)
+    # the ARX model's content is part of the key, its path is not
+    other = tmp_path / "arx_copy.json"
+    other.write_text(arx_file.read_text())
+    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) == k
+    other.write_text(arx_file.read_text().replace('"ridge": 0.0001', '"ridge": 0.001'))
+    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) != k
+    # one baseline for every occupant and seed, independent of the ARX model
+    b1 = cfg(arx_file, method="baseline", occupant="energy", seed=0)
+    b2 = cfg(arx_file, method="baseline", occupant="comfort", seed=7, arx_path=str(other))
+    assert tuning.run_key(b1) == tuning.run_key(b2)
+    sweep = tuning.sweep_configs(seeds=[0, 1], n_days=2, building=STANDIN, arx_path=str(arx_file))
+    assert len(sweep) == 9 and len(tuning.unique_configs(sweep)) == 9
+
+
+def test_bad_inputs_give_clear_errors(arx_file):
+    with pytest.raises(ValueError, match="method must be one of"):
+        cfg(arx_file, method="bayes")
+    with pytest.raises(ValueError, match="occupant must be one of"):
+        cfg(arx_file, occupant="money")
+    with pytest.raises(ValueError, match="n_days"):
+        cfg(arx_file, n_days=0)
+    with pytest.raises(ValueError, match="seed"):
+        cfg(arx_file, seed=-1)
+    with pytest.raises(ValueError, match="within the year"):
+        cfg(arx_file, start_day=340, n_days=60)
+    with pytest.raises(ValueError, match="Theta"):
+        cfg(arx_file, pbo=PBOSettings(theta0=(0.2, 22.0)))
+    with pytest.raises(ValueError, match=r"theta2 .* \[20.0, 26.0\]"):
+        tuning.check_theta((0.09, 27.0))
+    with pytest.raises(ValueError, match="n_workers"):
+        tuning.run_sweep([], n_workers=0)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        tuning.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
+
+
+def test_baseline_run_serves_both_occupants(arx_file):
+    res = tuning.simulate(cfg(arx_file, method="baseline", n_days=2))
+    d = res.days
+    assert (d["occupant"] == "both").all() and d["J"].isna().all()
+    assert (d["cost_eur"] > 0).all() and (d["discomfort"] > 0).all()
+    assert res.mapping.empty and (d["mpc_solves"] == 0).all()
+
+
+# --- analysis -----------------------------------------------------------------------------
+def _days(method, losses_by_seed, col):
+    rows = []
+    for seed, losses in losses_by_seed.items():
+        for i, v in enumerate(losses):
+            rows.append({"method": method, "seed": seed, "day": 42 + i, col: v})
+    return pd.DataFrame(rows)
+
+
+def test_cumulative_running_average_and_improvement_hand_computed():
+    d = _days("pbo", {0: [3.0, 1.0, 2.0], 1: [1.0, 1.0, 1.0]}, "cost_eur")
+    cum = analysis.cumulative_loss(d, "energy")
+    np.testing.assert_allclose(cum[0], [3, 4, 6])
+    np.testing.assert_allclose(analysis.running_average_loss(d, "energy")[0], [3, 2, 2])
+    tot = analysis.total_loss(d, "energy")
+    np.testing.assert_allclose(tot.to_numpy(), [6.0, 3.0])
+    imp = analysis.relative_improvement_pct(8.0, tot)
+    np.testing.assert_allclose(imp, [25.0, 62.5])  # 100 (8 - 6) / 8, 100 (8 - 3) / 8
+    summ = analysis.summarize_improvement(imp)
+    assert summ["median"] == pytest.approx(43.75) and summ["min"] == 25.0
+    with pytest.raises(ValueError, match="baseline_total"):
+        analysis.relative_improvement_pct(0.0, tot)
+    with pytest.raises(ValueError, match="occupant"):
+        analysis.cumulative_loss(d, "money")
+    ragged = d.iloc[:-1]
+    with pytest.raises(ValueError, match="different days"):
+        analysis.loss_matrix(ragged, "energy")
+
+
+def test_fitted_slope():
+    z = np.linspace(-5, 8, 14)
+    assert analysis.fitted_slope(z, 20.0 + 0.5 * z) == pytest.approx(0.5)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0 * z, 23 + 0 * z]})
+    assert analysis.mapping_slope(m) == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="spread"):
+        analysis.fitted_slope(np.ones(3), np.arange(3.0))
+
+
+def test_improvement_table_against_the_single_baseline():
+    base = _days("baseline", {-1: [10.0, 10.0]}, "discomfort").assign(occupant="both")
+    pbo = _days("pbo", {0: [12.0, 10.0], 1: [5.0, 5.0]}, "discomfort").assign(occupant="comfort")
+    cpbo = _days("cpbo", {0: [8.0, 8.0]}, "discomfort").assign(occupant="comfort")
+    energy = _days("cpbo", {0: [1.0, 1.0]}, "discomfort").assign(occupant="energy")
+    tab = analysis.improvement_table(pd.concat([base, pbo, cpbo, energy]), "comfort")
+    assert list(tab["method"]) == ["pbo", "pbo", "cpbo"]
+    # -R_T^sum: baseline 20; pbo 22 and 10 -> -10 % and +50 %; cpbo 16 -> +20 %
+    np.testing.assert_allclose(tab["improvement_pct"], [-10.0, 50.0, 20.0])
+    with pytest.raises(ValueError, match="no runs"):
+        analysis.improvement_table(pd.concat([pbo, cpbo]), "comfort")
+
