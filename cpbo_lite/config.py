@@ -8,7 +8,8 @@ Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 
 #: Seconds per day and per control step.
 DAY_S: int = 86_400
@@ -82,10 +83,18 @@ DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
 
 @dataclass(frozen=True, kw_only=True)
 class Paths:
-    """Where the artifact reads and writes, relative to the repository root."""
+    """Where the artifact reads and writes, relative to the repository root.
+
+    ``fmu`` is our emulator, unless ``CPBO_FMU`` names another FMU with BOPTEST's variable
+    names (e.g. BOPTEST's own ``wrapped.fmu`` of this test case), which the notebooks then use.
+    """
 
     data: str = "data"
-    fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
+    fmu: str = field(
+        default_factory=lambda: os.environ.get(
+            "CPBO_FMU", "data/fmu/singlezone_commercial_hydronic.fmu"
+        )
+    )
     arx_model: str = "data/arx_model.json"
     results: str = "data/results"
     figures: str = "figures"

@@ -148,3 +148,19 @@ def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
     with Building.default() as b:
         assert b.path == fmu
         assert "oveValRad_u" in b.inputs and "reaTZon_y" in b.outputs
+
+
+def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, monkeypatch) -> None:
+    """``CPBO_FMU`` replaces our emulator everywhere the notebooks open the building (for
+    BOPTEST's own wrapped.fmu, which has the same variable names)."""
+    import shutil
+
+    from cpbo_lite.config import Paths
+    from cpbo_lite.experiments import open_building
+
+    other = tmp_path / "wrapped.fmu"
+    shutil.copy(fmu, other)
+    monkeypatch.setenv("CPBO_FMU", str(other))
+    assert Paths().fmu == str(other)
+    with open_building("fmu") as b:
+        assert Path(b.path) == other

@@ -56,3 +56,23 @@ def test_only_selects_and_rejects_unknown_notebooks() -> None:
     assert pipeline.select(None) == list(pipeline.NOTEBOOKS)
     with pytest.raises(ValueError, match="--only.*'07'.*choose from"):
         pipeline.select(["07"])
+
+
+def test_a_failing_notebook_is_named_with_its_cell_and_error(tmp_path) -> None:
+    """The pipeline stops at the first failing notebook and says which cell raised what."""
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell("QUICK = False")
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params, nbformat.v4.new_code_cell("x = 1"),
+                nbformat.v4.new_code_cell("raise ValueError('theta2 outside [20, 26]')")]  # fmt: skip
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    (tmp_path / "notebooks").mkdir()
+    nbformat.write(nb, tmp_path / "notebooks" / "99_broken.ipynb")
+    with pytest.raises(pipeline.PipelineError) as e:
+        pipeline.run_notebook("99_broken", quick=True, root=tmp_path)
+    msg = str(e.value)
+    assert "99_broken" in msg and "ValueError" in msg and "theta2 outside [20, 26]" in msg
+    assert "cell 4" in msg  # the injected-parameters cell shifts the count by one
+    assert (tmp_path / "build" / "notebooks-quick" / "99_broken.ipynb").is_file()
