@@ -488,3 +488,17 @@ class MPCController:
     def solve_times_s(self) -> np.ndarray:
         """Wall time of every solve so far [s]."""
         return np.array([r.solve_time_s for r in self.records])
+
+
+def cheapest_daytime_price(settings: MPCSettings | None = None) -> float:
+    """The lowest price p_{k+1} [EUR/kWh] that decides a daytime bound L_k in a day.
+
+    Below it θ1 never admits θ2: every daytime bound is the high-price 20 °C, so θ2 has no
+    effect on the controller. Uses the project's daily price profile
+    (:func:`cpbo_lite.inputs.heating_price`) at the sample times t_{k+1} in daytime.
+    """
+    from .inputs import heating_price
+
+    s = settings or MPCSettings()
+    t = np.arange(0.0, DAY_S, s.step_s)
+    return float(heating_price(t)[is_daytime(t, s)].min())

@@ -300,3 +300,19 @@ def test_time_limit_applies_to_each_solve_not_the_total(model):
         statuses.append(r.status)
         total += r.solve_time_s
     assert len(statuses) > 10 and all(st == "optimal" for st in statuses), statuses
+
+
+def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
+    """Below cheapest_daytime_price() no daytime bound is theta2; at it, some are."""
+    from cpbo_lite.inputs import heating_price
+    from cpbo_lite.mpc import cheapest_daytime_price
+
+    p_min = cheapest_daytime_price()
+    t0 = 43 * DAY_S
+    price = heating_price(t0 + STEP_S * np.arange(97))  # p_0 .. p_96, one day and one step
+    settings = MPCSettings(horizon=96)
+    below = lower_bounds(t0, price, (p_min - 1e-6, 24.0), settings)
+    at = lower_bounds(t0, price, (p_min, 24.0), settings)
+    assert not np.any(below == 24.0) and np.any(at == 24.0)
+    # the DK1 profile's cheapest daytime hour (13 h) mapped onto Theta_1
+    assert p_min == pytest.approx(0.0982, abs=1e-4)
