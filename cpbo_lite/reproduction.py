@@ -72,7 +72,9 @@ BANDS: tuple[Band, ...] = (
              "saving (> 5 %), not the value"),
     Band(section="comfort_occupant", key="improvement_cpbo_max_pct", paper=23.0,
          full=(0.0, 100.0), quick=None, unit="%", notebook="04_comfort_occupant",
-         why="paper: up to 23 %; the claim held is that contextual PBO improves on the baseline"),
+         why="paper: up to 23 %; the claim held is that contextual PBO improves on the "
+             "baseline. Ours is larger: the adaptive term 100 (T_ave - (z + 20))^2 dominates "
+             "the discomfort (notebook 04 prints both parts)"),
     Band(section="context_mapping", key="theta2_slope_comfort", paper=None, full=(0.0, INF),
          quick=None, unit="°C/°C", notebook="05_context_theta_mapping",
          why="Fig. 6: for the comfort occupant theta2* rises with the outdoor temperature"),
