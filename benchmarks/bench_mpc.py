@@ -31,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from cpbo_lite.arx import ARXModel, fit_arx, load_model, prediction_matrices  # noqa: E402
+from cpbo_lite.arx import ARXModel, load_model, prediction_matrices  # noqa: E402
 from cpbo_lite.config import DAY_S, STEP_S, T0_K  # noqa: E402
 from cpbo_lite.mpc import (  # noqa: E402
     EconomicMPC,
@@ -45,22 +45,9 @@ from cpbo_lite.mpc import (  # noqa: E402
 def standin_model() -> tuple[ARXModel, object]:
     """ARX identified on a week of excitation of the tests' stand-in building."""
     sys.path.insert(0, str(ROOT / "tests"))
-    from standin_building import StandInBuilding  # noqa: PLC0415
+    from standin_building import StandInBuilding, standin_arx  # noqa: PLC0415
 
-    from cpbo_lite.excitation import ExcitationSettings, RandomBangBang  # noqa: PLC0415
-
-    b = StandInBuilding()
-    b.reset(35 * DAY_S, 2 * DAY_S)
-    ctrl = RandomBangBang(ExcitationSettings(seed=0))
-    ys, us = [], []
-    for _ in range(672):
-        y = b.measurements()["reaTZon_y"] - T0_K
-        fc = b.forecast(1)
-        v = ctrl(y)
-        b.step({"oveValRad_u": v})
-        ys.append(y)
-        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
-    return fit_arx(np.array(ys), np.array(us)), StandInBuilding
+    return standin_arx(), StandInBuilding
 
 
 def problem_sequence(model: ARXModel, steps: int, theta: tuple[float, float]) -> list[tuple]:

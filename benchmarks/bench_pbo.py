@@ -23,12 +23,16 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from cpbo_lite.config import CONTEXT_BOUNDS_C, THETA_BOUNDS  # noqa: E402
-from cpbo_lite.kernels import kernel_matrix  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from pbo_utilities import HI, LO, context_utility, rkhs_utility, run_days  # noqa: E402
+
+from cpbo_lite.config import CONTEXT_BOUNDS_C  # noqa: E402
 from cpbo_lite.pbo import (  # noqa: E402
     PBOSettings,
     PreferenceTuner,
@@ -37,30 +41,6 @@ from cpbo_lite.pbo import (  # noqa: E402
     optimistic_improvement,
     optimistic_improvement_reference,
 )
-
-LO, HI = np.array(THETA_BOUNDS).T
-
-
-def context_utility(theta: np.ndarray, z: float) -> np.ndarray:
-    x = (np.atleast_2d(theta) - LO) / (HI - LO)
-    zs = (z - CONTEXT_BOUNDS_C[0]) / (CONTEXT_BOUNDS_C[1] - CONTEXT_BOUNDS_C[0])
-    return -4.0 * (x[:, 1] - (0.15 + 0.7 * zs)) ** 2 - (x[:, 0] - 0.3) ** 2 + 0.5 * zs
-
-
-def rkhs_utility(seed: int, ls: float = 0.3, n_centres: int = 8):
-    rng = np.random.default_rng(1000 + seed)
-    centres, w = rng.random((n_centres, 2)), rng.standard_normal(n_centres)
-    return lambda th: kernel_matrix((np.atleast_2d(th) - LO) / (HI - LO), centres, (ls, ls)) @ w
-
-
-def run_days(tuner: PreferenceTuner, f, zs) -> list[float]:
-    out: list[float] = []
-    for t, z in enumerate(zs):
-        u = float(f(tuner.propose(z), z)[0])
-        if t > 0:
-            tuner.observe(int(u >= out[-1]))
-        out.append(u)
-    return out
 
 
 def ipopt_loop(K, k_cand, k_cc, q, B, beta, ll_mle, jitter) -> np.ndarray:

@@ -18,7 +18,7 @@ BOPTEST outputs after the step, ``forecast(n_steps)`` DataFrame from the current
 ========================  ==========================================================
 
 MPC rows also hold ``lower_c`` (the MPC's active lower bound on y(1)), ``solve_ms``,
-``status`` and ``fallback``. Rows of the ARX data are (``y_c``; ``valve``, ``TDryBul_c``,
+``status``, ``success``, ``fallback`` and ``max_slack``. Rows of the ARX data are (``y_c``; ``valve``, ``TDryBul_c``,
 ``HGloHor``), exactly the convention of :mod:`cpbo_lite.arx`.
 """
 
@@ -39,7 +39,11 @@ from .mpc import MPCController, MPCSettings, check_theta
 from .occupants import energy_cost_eur
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
-Policy = Callable[[float, float, list[dict[str, Any]]], tuple[float | None, dict[str, Any]]]
+#: ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra columns)``; the
+#: forecast starts at ``time_s`` and has ``policy.forecast_steps`` rows (1 when unset).
+Policy = Callable[
+    [float, float, list[dict[str, Any]], pd.DataFrame], tuple[float | None, dict[str, Any]]
+]
 FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
 
 
@@ -58,6 +62,9 @@ class ForecastReader:
     def __call__(self, n_steps: int, time_s: float) -> pd.DataFrame:
         """``n_steps`` rows at t_0 .. t_{n-1} with t_0 = ``time_s``, indexed by ``time``."""
         fc = self.building.forecast(n_steps)
+        missing = set(FORECAST_COLUMNS) - set(fc.columns)
+        if missing:
+            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
         if "time" in fc.columns:
             times = fc["time"].to_numpy(float)
         elif fc.index.name == "time":
@@ -69,6 +76,8 @@ class ForecastReader:
                 f"the building's forecast starts at {times[0]} s, not now ({time_s} s); "
                 "forecasts must start at the current time, as BOPTEST's do"
             )
+        if fc.index.name == "time" and len(fc) == n_steps and tuple(fc.columns) == FORECAST_COLUMNS:
+            return fc  # already in this form (Building.forecast's): skip the copy
         cols = {c: fc[c].to_numpy(float) for c in FORECAST_COLUMNS}
         return pd.DataFrame(cols, index=pd.Index(times, name="time")).iloc[:n_steps]
 
@@ -84,6 +93,8 @@ def run_steps(
     *,
     y_now_c: float = math.nan,
     controller: str = "baseline",
+    outputs: Sequence[str] = (),
+    meter: EnergyMeter | None = None,
 ) -> pd.DataFrame:
     """Step the building ``n_steps`` times under ``policy`` and return the step table.
 
@@ -92,21 +103,31 @@ def run_steps(
     building : a Building-like object, at ``start_time_s``.
     start_time_s : the building's current time [s of the year].
     n_steps : number of 900 s steps.
-    policy : ``policy(time_s, y_c, rows_so_far) -> (valve or None, extra columns)``; None
-        means the building's own baseline control (no override).
+    policy : ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra
+        columns)`` (see :data:`Policy`); None means the building's own baseline control (no
+        override).
     y_now_c : zone temperature at the current time [degC] (NaN when unknown, e.g. at reset).
     controller : label written to the ``controller`` column.
+    outputs : further building outputs after the step to copy into each row under their
+        BOPTEST names and units (e.g. ``"reaTZon_y"`` [K]).
+    meter : the :class:`EnergyMeter` to continue (default: a new one at the building's
+        current reading).
+
+    A long run may be split into several calls (e.g. one per day): pass the previous
+    table's :func:`last_y_c` as ``y_now_c`` and the same ``meter`` (which saves re-reading
+    the building's history); :func:`mpc_policy` carries its own memory of the last step.
     """
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
     rows: list[dict[str, Any]] = []
     y = float(y_now_c)
     reader = forecast_reader(building)
-    meter = EnergyMeter(building)
+    meter = meter or EnergyMeter(building)
+    n_fc = int(getattr(policy, "forecast_steps", 1))
     for k in range(n_steps):
         t = float(start_time_s) + k * config.STEP_S
-        fc = reader(1, t)
-        valve, extra = (None, {}) if policy is None else policy(t, y, rows)
+        fc = reader(n_fc, t)
+        valve, extra = (None, {}) if policy is None else policy(t, y, rows, fc)
         out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
         y_next = float(out["reaTZon_y"]) - config.T0_K
         rows.append(
@@ -121,6 +142,7 @@ def run_steps(
                 "q_mean_w": meter.mean_power_w(out),
                 "y_next_c": y_next,
                 "controller": controller,
+                **{name: float(out[name]) for name in outputs},
                 **extra,
             }
         )
@@ -195,34 +217,49 @@ def excitation_policy(settings: ExcitationSettings) -> Policy:
     """Randomised bang-bang on the valve (:class:`cpbo_lite.excitation.RandomBangBang`)."""
     ctrl = RandomBangBang(settings)
 
-    def policy(time_s: float, y_c: float, rows: list[dict[str, Any]]) -> tuple[float, dict]:
+    def policy(
+        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
+    ) -> tuple[float, dict]:
         # before the first measurement keep the valve closed
         return (ctrl(y_c) if np.isfinite(y_c) else settings.valve_off), {}
 
     return policy
 
 
-def mpc_policy(controller: MPCController, building: Any) -> Policy:
-    """Receding-horizon MPC: observe the finished step, solve, apply the first move."""
-    horizon = controller.settings.horizon
-    reader = forecast_reader(building)
+def mpc_policy(controller: MPCController) -> Policy:
+    """Receding-horizon MPC: observe the finished step, solve, apply the first move.
 
-    def policy(time_s: float, y_c: float, rows: list[dict[str, Any]]) -> tuple[float, dict]:
-        fc = reader(horizon + 1, time_s)
-        if rows:
-            last = rows[-1]
-            controller.observe(y_c, [last[c] for c in ARX_COLUMNS])
+    The policy remembers the ARX inputs of the step it last decided (valve, outdoor
+    temperature [degC] and GHI [W/m2] at the step's start), so one policy can drive several
+    :func:`run_steps` calls in a row (e.g. day by day). Its first call only solves: the
+    controller's history must already end with the step just finished (``initialise``).
+    """
+    last_inputs: list[float] | None = None
+
+    def policy(
+        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
+    ) -> tuple[float, dict]:
+        nonlocal last_inputs
+        if last_inputs is not None:
+            controller.observe(y_c, last_inputs)
         u = controller.act(fc, time_s)
+        last_inputs = [
+            float(u),
+            float(fc["TDryBul"].iloc[0]) - config.T0_K,
+            float(fc["HGloHor"].iloc[0]),
+        ]
         rec = controller.records[-1]
         extra = {
             "lower_c": rec.lower_c,
             "solve_ms": 1e3 * rec.solve_time_s,
             "status": rec.status,
+            "success": rec.success,
             "fallback": rec.fallback,
             "max_slack": rec.max_slack,
         }
         return u, extra
 
+    policy.forecast_steps = controller.settings.horizon + 1  # type: ignore[attr-defined]
     return policy
 
 
@@ -456,7 +493,7 @@ def run_closed_loop(
         building,
         t0,
         days * d,
-        mpc_policy(ctrl, building),
+        mpc_policy(ctrl),
         y_now_c=ys[-1],
         controller="mpc",
     )

@@ -182,7 +182,14 @@ def file_sha256(path: str | Path) -> str:
 
 #: Package modules whose code a run's result depends on (their source enters the key, so a
 #: fixed bug in any of them invalidates the cached runs that used the old code).
-BASELINE_MODULES: tuple[str, ...] = ("tuning", "occupants", "inputs", "building", "config")
+BASELINE_MODULES: tuple[str, ...] = (
+    "tuning",
+    "experiments",
+    "occupants",
+    "inputs",
+    "building",
+    "config",
+)
 TUNED_MODULES: tuple[str, ...] = (*BASELINE_MODULES, "mpc", "arx", "pbo", "kernels")
 
 
@@ -336,8 +343,15 @@ def check_theta(theta: Sequence[float]) -> tuple[float, float]:
     return mpc.check_theta(theta)
 
 
-def day_metrics(steps: pd.DataFrame, pmv: PMVSettings | None = None) -> dict[str, float]:
+def day_metrics(
+    steps: pd.DataFrame, pmv: PMVSettings | None = None, *, t_env_c: float | None = None
+) -> dict[str, float]:
     """Cost and discomfort of one day from its 96 step rows.
+
+    ``t_env_c`` is the day's mean outdoor temperature T_env [C]; the loop passes the context
+    z_t, which the paper defines as that same quantity (Sec. 4.2), so that the occupant's
+    T_env and the tuner's z_t are one number. Without it, the mean of the measured
+    ``weaSta_reaWeaTDryBul_y`` samples is used.
 
     ``steps`` has ``time`` (end of each step [s]), ``q_mean_w`` (the step's mean
     district-heating power [W], from the FMU's energy meter ``reaEHea_y`` where it has one,
@@ -350,9 +364,14 @@ def day_metrics(steps: pd.DataFrame, pmv: PMVSettings | None = None) -> dict[str
     t = steps["time"].to_numpy(float)
     q = steps["q_mean_w"].to_numpy(float)
     cost = energy_cost_eur(q, steps["price"].to_numpy(float))
+    t_out = (
+        steps["weaSta_reaWeaTDryBul_y"].to_numpy(float) - config.T0_K
+        if t_env_c is None
+        else np.array([float(t_env_c)])
+    )
     d = discomfort(
         steps["reaTZon_y"].to_numpy(float) - config.T0_K,
-        steps["weaSta_reaWeaTDryBul_y"].to_numpy(float) - config.T0_K,
+        t_out,
         daytime_mask(t),
         pmv,
     )
@@ -372,16 +391,10 @@ def make_building(cfg: RunConfig) -> Any:
 
     ``cfg.building == "fmu"`` opens :class:`cpbo_lite.building.Building` on ``cfg.fmu_path``;
     otherwise ``cfg.building`` is ``"module:callable"`` returning an object with the same
-    interface (tests use a small linear stand-in).
+    interface (tests use a small linear stand-in); see
+    :func:`cpbo_lite.experiments.open_building`.
     """
-    if cfg.building == "fmu":
-        from .building import Building
-
-        return Building(cfg.resolved("fmu_path"))
-    module, _, attr = cfg.building.partition(":")
-    import importlib
-
-    return getattr(importlib.import_module(module), attr)()
+    return experiments.open_building(cfg.building, str(cfg.resolved("fmu_path")))
 
 
 def make_tuner(cfg: RunConfig) -> Any:
@@ -391,35 +404,23 @@ def make_tuner(cfg: RunConfig) -> Any:
     return PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
 
 
-def _day_forecast(building: Any, n: int) -> pd.DataFrame:
-    fc = building.forecast(n)
-    missing = {"TDryBul", "HGloHor", "PriceDistrictHeatingPower"} - set(fc.columns)
-    if missing:
-        raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
-    return fc
+#: Building outputs the step table of a run keeps besides experiments' columns.
+_STEP_OUTPUTS: tuple[str, ...] = ("reaTZon_y", "weaSta_reaWeaTDryBul_y")
 
 
-def _warm_up(building: Any, cfg: RunConfig, n_hist: int) -> tuple[list[float], list[list[float]]]:
+def _warm_up(building: Any, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
     """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
     temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
     outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps."""
     t_start = cfg.warmup_start_day * config.DAY_S
     building.reset(t_start)
     n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
-    ys: list[float] = []
-    us: list[list[float]] = []
-    y_now = math.nan
-    for k in range(n_steps):
-        if n_steps - k <= n_hist:
-            fc = building.forecast(1)
-            w = [float(fc["TDryBul"].iloc[0]) - config.T0_K, float(fc["HGloHor"].iloc[0])]
-            ys.append(y_now)
-        out = building.step(None)
-        if n_steps - k <= n_hist:
-            us.append([float(out["reaValRad_y"]), *w])
-        y_now = float(out["reaTZon_y"]) - config.T0_K
-    ys.append(y_now)
-    if n_steps < n_hist + 1 or not np.all(np.isfinite(ys)):
+    warm = experiments.run_steps(building, t_start, n_steps)
+    ok = n_steps >= n_hist + 1
+    if ok:
+        ys, us = experiments.arx_history(warm, n_hist)
+        ok = bool(np.all(np.isfinite(ys)))
+    if not ok:
         raise ValueError(
             f"the warm-up ({n_steps} steps) must cover the ARX history of {n_hist + 1} steps; "
             "start the warm-up earlier (warmup_start_day)"
@@ -427,39 +428,67 @@ def _warm_up(building: Any, cfg: RunConfig, n_hist: int) -> tuple[list[float], l
     return ys, us
 
 
+def _day_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
+    """A run's stored rows of one day from its :func:`experiments.run_steps` table.
+
+    ``time`` is the end of each step [s] (the sample time of the outputs); the baseline has
+    no MPC, so its ``lower_c`` and ``solve_ms`` are NaN and every step counts as a success.
+    """
+    n = len(table)
+    return pd.DataFrame(
+        {
+            "time": np.rint(table["time_s"].to_numpy(float) + config.STEP_S).astype(np.int64),
+            "reaTZon_y": table["reaTZon_y"].to_numpy(float),
+            "reaQHea_y": table["reaQHea_y"].to_numpy(float),
+            "q_mean_w": table["q_mean_w"].to_numpy(float),
+            "weaSta_reaWeaTDryBul_y": table["weaSta_reaWeaTDryBul_y"].to_numpy(float),
+            # the price of the step as the MPC and notebook 02 see it: the forecast's first
+            # row (from cpbo_lite.experiments' step loop)
+            "price": table["price"].to_numpy(float),
+            "valve": table["valve"].to_numpy(float),
+            "lower_c": table["lower_c"].to_numpy(float) if tuned else np.full(n, math.nan),
+            "solve_ms": table["solve_ms"].to_numpy(float) if tuned else np.full(n, math.nan),
+            "success": table["success"].to_numpy(bool) if tuned else np.ones(n, bool),
+        }
+    )
+
+
 def simulate(cfg: RunConfig) -> RunResult:
-    """Simulate one run (no cache); see the module docstring for the daily loop."""
+    """Simulate one run (no cache); see the module docstring for the daily loop.
+
+    The steps are :func:`cpbo_lite.experiments.run_steps`, one call per day, under
+    :func:`cpbo_lite.experiments.mpc_policy` (tuned runs) or the FMU's own control.
+    """
     t_wall = time.perf_counter()
     building = make_building(cfg)
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)
     tuned = not cfg.is_baseline
-    ctrl = tuner = None
+    ctrl = tuner = policy = None
     if tuned:
         from .arx import load_model
         from .mpc import MPCController, MPCSettings
 
         model = load_model(cfg.resolved("arx_path"))
-        mpc_settings = cfg.mpc or MPCSettings()
-        horizon = mpc_settings.horizon
         tuner = make_tuner(cfg)
         ys, us = _warm_up(building, cfg, model.n)
         mid = tuple(float(np.mean(b)) for b in config.THETA_BOUNDS)
-        ctrl = MPCController(model, mid, mpc_settings)
+        ctrl = MPCController(model, mid, cfg.mpc or MPCSettings())
         ctrl.initialise(ys, us)
+        policy = experiments.mpc_policy(ctrl)
     else:
         ys, _ = _warm_up(building, cfg, 1)
-    y_now = ys[-1]
+    y_now = float(ys[-1])
+    reader = experiments.forecast_reader(building)
     meter = experiments.EnergyMeter(building)
 
     day_rows: list[dict[str, Any]] = []
     step_rows: list[pd.DataFrame] = []
-    prev_inputs: list[float] | None = None
     j_prev = math.nan
     for d in range(cfg.n_days):
         day = cfg.start_day + d
         t_day = day * config.DAY_S
-        fc_day = _day_forecast(building, config.STEPS_PER_DAY)
+        fc_day = reader(config.STEPS_PER_DAY, t_day)
         z = float(fc_day["TDryBul"].to_numpy(float).mean() - config.T0_K)
         theta = (math.nan, math.nan)
         propose_s = 0.0
@@ -470,46 +499,19 @@ def simulate(cfg: RunConfig) -> RunResult:
             propose_s = time.perf_counter() - t0
             ctrl.set_theta(theta)
         n_rec0 = len(ctrl.records) if tuned else 0
-        rows = []
-        for k in range(config.STEPS_PER_DAY):
-            t_k = t_day + k * config.STEP_S
-            if tuned:
-                fc = _day_forecast(building, horizon + 1)
-                if prev_inputs is None:  # the history ends with the warm-up's last step
-                    u = ctrl.act(fc, t_k)
-                else:
-                    u = ctrl.step(y_now, prev_inputs, fc, t_k)
-                prev_inputs = [
-                    u,
-                    float(fc["TDryBul"].iloc[0]) - config.T0_K,
-                    float(fc["HGloHor"].iloc[0]),
-                ]
-                out = building.step({"oveValRad_u": u})
-                rec = ctrl.records[-1]
-                lower, solve_ms, ok = rec.lower_c, 1e3 * rec.solve_time_s, rec.success
-            else:
-                fc = _day_forecast(building, 1)
-                out = building.step(None)
-                u, lower, solve_ms, ok = float(out["reaValRad_y"]), math.nan, math.nan, True
-            y_now = float(out["reaTZon_y"]) - config.T0_K
-            rows.append(
-                {
-                    "time": t_k + config.STEP_S,
-                    "reaTZon_y": float(out["reaTZon_y"]),
-                    "reaQHea_y": float(out["reaQHea_y"]),
-                    "q_mean_w": meter.mean_power_w(out),
-                    "weaSta_reaWeaTDryBul_y": float(out["weaSta_reaWeaTDryBul_y"]),
-                    # the price of the step as the MPC and notebook 02 see it: the
-                    # forecast's first row (cpbo_lite.experiments uses the same)
-                    "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
-                    "valve": float(u),
-                    "lower_c": float(lower),
-                    "solve_ms": float(solve_ms),
-                    "success": bool(ok),
-                }
-            )
-        steps = pd.DataFrame(rows)
-        metrics = day_metrics(steps, cfg.pmv)
+        table = experiments.run_steps(
+            building,
+            t_day,
+            config.STEPS_PER_DAY,
+            policy,
+            y_now_c=y_now,
+            controller="mpc" if tuned else "baseline",
+            outputs=_STEP_OUTPUTS,
+            meter=meter,
+        )
+        y_now = experiments.last_y_c(table)
+        steps = _day_steps(table, tuned)
+        metrics = day_metrics(steps, cfg.pmv, t_env_c=z)
         j = occupant.utility(cost_eur=metrics["cost_eur"], discomfort_total=metrics["discomfort"])
         q = math.nan
         if tuned and d > 0:

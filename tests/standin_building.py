@@ -15,7 +15,9 @@ import copy
 import numpy as np
 import pandas as pd
 
+from cpbo_lite.arx import ARXModel, ARXSettings, fit_arx
 from cpbo_lite.config import DAY_S, DK1_PRICE_SHAPE_EUR_PER_KWH, STEP_S, T0_K
+from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
 
 
 def price_at(time_s: np.ndarray) -> np.ndarray:
@@ -137,3 +139,29 @@ class StandInBuilding:
         return pd.DataFrame(
             {"time": t, "TDryBul": tout, "HGloHor": ghi, "PriceDistrictHeatingPower": price_at(t)}
         )
+
+
+def excitation_data(
+    *, start_day: int = 35, warmup_days: int = 2, n_steps: int = 672, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Randomised bang-bang on the stand-in (default: a week from day 35 after two days of
+    baseline): zone temperatures at the step starts [degC] and the ARX input rows (valve [-],
+    outdoor temperature [degC], GHI [W/m2])."""
+    b = StandInBuilding()
+    b.reset(start_day * DAY_S, warmup_days * DAY_S)
+    ctrl = RandomBangBang(ExcitationSettings(seed=seed))
+    ys, us = [], []
+    for _ in range(n_steps):
+        y = b.measurements()["reaTZon_y"] - T0_K
+        fc = b.forecast(1)
+        v = ctrl(y)
+        b.step({"oveValRad_u": v})
+        ys.append(y)
+        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
+    return np.array(ys), np.array(us)
+
+
+def standin_arx(settings: ARXSettings | None = None) -> ARXModel:
+    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`."""
+    ys, us = excitation_data()
+    return fit_arx(ys, us, settings or ARXSettings())

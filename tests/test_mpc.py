@@ -7,11 +7,9 @@ import dataclasses
 import cvxpy as cp
 import numpy as np
 import pytest
-from standin_building import StandInBuilding, price_at
+from standin_building import StandInBuilding, price_at, standin_arx
 
-from cpbo_lite.arx import ARXSettings, fit_arx
 from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS
-from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
 from cpbo_lite.mpc import (
     EconomicMPC,
     MPCController,
@@ -26,18 +24,7 @@ N = 64
 @pytest.fixture(scope="module")
 def model():
     """An ARX(10) identified on a week of excitation of the stand-in building."""
-    b = StandInBuilding()
-    b.reset(35 * DAY_S, 2 * DAY_S)
-    ctrl = RandomBangBang(ExcitationSettings(seed=0))
-    ys, us = [], []
-    for _ in range(672):
-        y = b.measurements()["reaTZon_y"] - T0_K
-        fc = b.forecast(1)
-        v = ctrl(y)
-        b.step({"oveValRad_u": v})
-        ys.append(y)
-        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
-    return fit_arx(np.array(ys), np.array(us), ARXSettings())
+    return standin_arx()
 
 
 def random_case(rng: np.random.Generator):

@@ -7,8 +7,9 @@ import pickle
 
 import numpy as np
 import pytest
+from pbo_utilities import HI, LO, context_utility, rkhs_utility, run_days
 
-from cpbo_lite.config import CONTEXT_BOUNDS_C, THETA_BOUNDS
+from cpbo_lite.config import CONTEXT_BOUNDS_C
 from cpbo_lite.kernels import kernel_matrix
 from cpbo_lite.pbo import (
     Day,
@@ -20,8 +21,6 @@ from cpbo_lite.pbo import (
     optimistic_improvement,
     optimistic_improvement_reference,
 )
-
-LO, HI = np.array(THETA_BOUNDS).T
 
 
 def random_instance(seed: int):
@@ -122,32 +121,6 @@ def test_bad_inputs_raise_clear_errors() -> None:
 
 
 # --- the tuner --------------------------------------------------------------------------
-
-
-def rkhs_utility(seed: int, ls: float = 0.3, n_centres: int = 8):
-    """A random element of the SE-kernel RKHS on scaled Theta."""
-    rng = np.random.default_rng(1000 + seed)
-    centres, w = rng.random((n_centres, 2)), rng.standard_normal(n_centres)
-    return lambda th: kernel_matrix((np.atleast_2d(th) - LO) / (HI - LO), centres, (ls, ls)) @ w
-
-
-def context_utility(theta: np.ndarray, z: float) -> np.ndarray:
-    """Optimum theta2 moves from 15 % to 85 % of its range as z goes over its range; the
-    context also shifts the level (as weather shifts the daily cost). Max value 0.5 zs."""
-    x = (np.atleast_2d(theta) - LO) / (HI - LO)
-    zs = (z - CONTEXT_BOUNDS_C[0]) / (CONTEXT_BOUNDS_C[1] - CONTEXT_BOUNDS_C[0])
-    return -4.0 * (x[:, 1] - (0.15 + 0.7 * zs)) ** 2 - (x[:, 0] - 0.3) ** 2 + 0.5 * zs
-
-
-def run_days(tuner: PreferenceTuner, f, zs) -> list[float]:
-    """Closed loop with noiseless preferences; returns the daily utilities."""
-    out: list[float] = []
-    for t, z in enumerate(zs):
-        u = float(f(tuner.propose(z), z)[0])
-        if t > 0:
-            tuner.observe(int(u >= out[-1]))
-        out.append(u)
-    return out
 
 
 def test_protocol_first_day_has_no_comparison() -> None:

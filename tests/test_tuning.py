@@ -12,12 +12,11 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from standin_building import StandInBuilding
+from standin_building import standin_arx
 
 from cpbo_lite import analysis, tuning
-from cpbo_lite.arx import ARXSettings, fit_arx, save_model
+from cpbo_lite.arx import save_model
 from cpbo_lite.config import DAY_S, STEP_S, T0_K
-from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
 from cpbo_lite.pbo import PBOSettings
 
 STANDIN = "standin_building:StandInBuilding"
@@ -28,19 +27,8 @@ TIMING = ["mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max", "propos
 @pytest.fixture(scope="module")
 def arx_file(tmp_path_factory):
     """An ARX(10) fitted on a week of randomised bang-bang on the stand-in building."""
-    b = StandInBuilding()
-    b.reset(35 * DAY_S, 2 * DAY_S)
-    ctrl = RandomBangBang(ExcitationSettings(seed=0))
-    ys, us = [], []
-    for _ in range(672):
-        y = b.measurements()["reaTZon_y"] - T0_K
-        fc = b.forecast(1)
-        v = ctrl(y)
-        b.step({"oveValRad_u": v})
-        ys.append(y)
-        us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
     path = tmp_path_factory.mktemp("arx") / "arx_standin.json"
-    save_model(fit_arx(np.array(ys), np.array(us), ARXSettings()), path)
+    save_model(standin_arx(), path)
     return path
 
 
@@ -82,8 +70,11 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     assert d["theta1"].between(0.0889, 0.1019).all() and d["theta2"].between(20, 26).all()
     assert (d["mpc_solves"] == 96).all()
     assert list(res.mapping["z"]) == [-10.0, -5.0, 0.0, 5.0, 10.0]
-    # the context is the day's mean forecast outdoor temperature, within the measured mean
-    assert np.all(np.abs(d["z_c"] - d["t_env_c"]) < 0.5)
+    # the context z_t is the occupant's T_env (the paper defines them as one quantity: the
+    # day's mean outdoor temperature, from the forecast) and agrees with the measured samples
+    np.testing.assert_array_equal(d["z_c"], d["t_env_c"])
+    measured = s.groupby("day")["weaSta_reaWeaTDryBul_y"].mean().to_numpy() - T0_K
+    assert np.all(np.abs(d["z_c"].to_numpy() - measured) < 0.5)
 
 
 def test_same_seed_same_results_and_seeds_differ(arx_file):
