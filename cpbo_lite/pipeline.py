@@ -105,7 +105,9 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         ).stdout.strip()
         dirty = bool(
             subprocess.run(
-                ["git", "status", "--porcelain", "--untracked-files=no"],
+                # the run's own products (figures/, data/) do not make the source dirty
+                ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                 ":!figures", ":!data"],
                 cwd=root, capture_output=True, text=True, check=True,
             ).stdout.strip()
         )  # fmt: skip
