@@ -59,3 +59,26 @@ def run_quick_notebooks(upto: str) -> dict:
         if name.startswith(upto):
             break
     return read_numbers(quick=True)
+
+
+def full_run_section(section: str) -> dict:
+    """One section of the committed full run's ``figures/numbers.json`` (from
+    ``make reproduce``); fails, naming what is missing, when it is not there."""
+    from cpbo_lite.numbers import numbers_path, read_numbers
+
+    numbers = read_numbers(quick=False)
+    assert section in numbers, f"{numbers_path()} has no {section!r} section: run make reproduce"
+    return numbers[section]
+
+
+def quick_notebook_section(notebook: str, figure: str, section: str) -> dict:
+    """Run the quick pipeline up to ``notebook``, check that it wrote ``figure`` (PDF and
+    PNG, not empty) to figures/quick/, and return its ``section`` of the quick numbers."""
+    from cpbo_lite.plotting import figures_dir
+
+    numbers = run_quick_notebooks(notebook)
+    for ext in ("pdf", "png"):
+        f = figures_dir(quick=True) / f"{figure}.{ext}"
+        assert f.is_file() and f.stat().st_size > 5_000, f
+    assert section in numbers, f"notebook {notebook} recorded no {section!r} numbers"
+    return numbers[section]

@@ -5,10 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-from conftest import run_quick_notebooks
-
-from cpbo_lite.plotting import figures_dir
+from conftest import full_run_section, quick_notebook_section
 
 ROOT = Path(__file__).parents[1]
 
@@ -16,12 +13,7 @@ ROOT = Path(__file__).parents[1]
 def test_notebook_01_quick(weather_file):
     """The quick pipeline (``conftest.run_quick_notebooks``, once per session) runs the
     notebook headless with papermill and writes its figure and numbers to figures/quick/."""
-    run_quick_notebooks("01")
-    quick = figures_dir(quick=True)
-    for ext in ("pdf", "png"):
-        f = quick / f"fig2_system_id.{ext}"
-        assert f.is_file() and f.stat().st_size > 5_000
-    nums = json.loads((quick / "numbers.json").read_text())["system_identification"]
+    nums = quick_notebook_section("01", "fig2_system_id", "system_identification")
     # quick mode: the same excitation week, a 3-day test span. Sanity bands only (the targets
     # 0.30 / 0.45 C belong to the full run, checked below): a broken fit or misaligned data
     # gives errors of a kelvin or more
@@ -34,13 +26,8 @@ def test_notebook_01_quick(weather_file):
 
 
 def test_full_run_numbers_meet_targets():
-    """The committed full-run numbers meet issue 4's targets (skips before the first full run)."""
-    p = ROOT / "figures" / "numbers.json"
-    if not p.is_file():
-        pytest.skip("no full-run figures/numbers.json yet (run notebook 01)")
-    nums = json.loads(p.read_text()).get("system_identification")
-    if nums is None:
-        pytest.skip("figures/numbers.json has no system_identification section yet")
+    """The committed full-run numbers meet issue 4's targets."""
+    nums = full_run_section("system_identification")
     assert nums["settings"]["quick"] is False
     assert nums["mae_train_c"] <= 0.30
     assert nums["mae_test_c"] <= 0.45

@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-import pytest
-from conftest import run_quick_notebooks
-
-from cpbo_lite.plotting import figures_dir
+from conftest import full_run_section, quick_notebook_section
 
 ROOT = Path(__file__).parents[1]
 
@@ -16,12 +12,7 @@ ROOT = Path(__file__).parents[1]
 def test_notebook_02_quick(weather_file):
     """The quick pipeline (``conftest.run_quick_notebooks``, once per session) runs the
     notebook headless with papermill and writes its figure and numbers to figures/quick/."""
-    run_quick_notebooks("02")
-    quick = figures_dir(quick=True)
-    for ext in ("pdf", "png"):
-        f = quick / f"fig3_closed_loop_week.{ext}"
-        assert f.is_file() and f.stat().st_size > 5_000
-    nums = json.loads((quick / "numbers.json").read_text())["mpc_validation"]
+    nums = quick_notebook_section("02", "fig3_closed_loop_week", "mpc_validation")
     # one day (96 solves); the MPC must solve every step
     assert nums["solves"] == 96 and nums["fallbacks"] == 0
     assert 0.0 < nums["solve_ms_median"] <= nums["solve_ms_p95"]
@@ -35,13 +26,8 @@ def test_notebook_02_quick(weather_file):
 
 
 def test_full_run_numbers_are_sane():
-    """The committed full-run week: every step solved, few fallbacks, fast solves."""
-    p = ROOT / "figures" / "numbers.json"
-    if not p.is_file():
-        pytest.skip("no full-run figures/numbers.json yet (run notebook 02)")
-    nums = json.loads(p.read_text()).get("mpc_validation")
-    if nums is None:
-        pytest.skip("figures/numbers.json has no mpc_validation section yet")
+    """The committed full-run week: every step solved, no fallbacks, cheaper than baseline."""
+    nums = full_run_section("mpc_validation")
     assert nums["settings"]["quick"] is False and nums["solves"] == 7 * 96
     assert nums["fallbacks"] == 0
     assert nums["week_cost_eur"] < nums["baseline_week_cost_eur"]
