@@ -137,6 +137,7 @@ def improvement_table(
 
 
 def spread(table: pd.DataFrame) -> pd.DataFrame:
-    """Mean, min and max across the columns (seeds) of a (day x seed) table."""
+    """Mean, min, max and quartiles across the columns (seeds) of a (row x seed) table."""
     return pd.DataFrame({"mean": table.mean(axis=1), "min": table.min(axis=1),
-                         "max": table.max(axis=1)})
+                         "max": table.max(axis=1), "q25": table.quantile(0.25, axis=1),
+                         "q75": table.quantile(0.75, axis=1)})  # fmt: skip

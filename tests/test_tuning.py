@@ -245,3 +245,9 @@ def test_improvement_table_against_the_single_baseline():
     with pytest.raises(ValueError, match="no runs"):
         analysis.improvement_table(pd.concat([pbo, cpbo]), "comfort")
 
+
+
+def test_spread_over_seeds():
+    tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
+    s = analysis.spread(tab).iloc[0]
+    assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
