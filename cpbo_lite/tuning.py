@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from . import config, experiments
+from .inputs import sha256_of
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort, energy_cost_eur
 from .plotting import repo_root
 
@@ -172,11 +173,7 @@ def file_sha256(path: str | Path) -> str:
     st = p.stat()
     memo = (str(p.resolve()), st.st_mtime, st.st_size)
     if memo not in _HASH_CACHE:
-        h = hashlib.sha256()
-        with open(p, "rb") as f:
-            for chunk in iter(lambda: f.read(1 << 20), b""):
-                h.update(chunk)
-        _HASH_CACHE[memo] = h.hexdigest()
+        _HASH_CACHE[memo] = sha256_of(p)
     return _HASH_CACHE[memo]
 
 
