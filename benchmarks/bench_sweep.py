@@ -34,7 +34,7 @@ def main() -> None:
     ap.add_argument("--days", type=int, default=config.TUNING_DAYS)
     ap.add_argument("--grid", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--arx", default=config.Paths().arx_model)
+    ap.add_argument("--arx", default=config.PATHS.arx_model)
     ap.add_argument("--cache-dir", default=None, help="results folder (default: a temporary one)")
     args = ap.parse_args()
 

@@ -12,12 +12,14 @@ the newest row until the next step is taken).
 
 from __future__ import annotations
 
+import importlib
 import math
 import shutil
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import pandas as pd
@@ -25,21 +27,49 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from . import config
+from .emulator import build
+from .inputs import price_table, read_weather
 
 #: Hourly radiation sums of the weather file are centred on the half hour: the emulator (like
 #: the Modelica weather reader BOPTEST uses) reads them 1800 s later than the time stamp.
 RADIATION_SHIFT_S: float = 1800.0
+#: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
+#: horizontal irradiation [W/m2], heating price [EUR/kWh].
 FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
 
 
+class BuildingLike(Protocol):
+    """What the experiments need of a building: :class:`Building`, or a stand-in with the same
+    interface (the tests use a small linear one). Names and units are BOPTEST's."""
+
+    def reset(self, start_time_s: float) -> Any:
+        """Start (or restart) at ``start_time_s`` [s of the year] under baseline control."""
+        ...
+
+    def step(self, overrides: dict[str, float] | None = None) -> Mapping[str, float]:
+        """Advance one 900 s step with ``overrides``; the outputs at the end of the step."""
+        ...
+
+    def forecast(self, n_steps: int) -> pd.DataFrame:
+        """:data:`FORECAST_COLUMNS` at ``n_steps`` sample times from now on."""
+        ...
+
+    def get_state(self) -> Any:
+        """A saved state for :meth:`set_state`."""
+        ...
+
+    def set_state(self, state: Any) -> None:
+        """Restore a state from :meth:`get_state`."""
+        ...
+
+
 def ensure_fmu(path: str | Path | None = None) -> Path:
-    """Path of our FMU, building it when it is missing or its C sources changed.
+    """Path of our emulator FMU (default :func:`cpbo_lite.config.emulator_fmu_path`),
+    building it when it is missing or its C sources changed.
 
     A changed weather file or schedule is picked up by ``make fmu`` (``python -m
     cpbo_lite.emulator.build``), which also checks the resources.
     """
-    from .emulator import build
-
     p = Path(path) if path is not None else build.fmu_path()
     if p.is_file() and not build.sources_changed(p):
         return p
@@ -237,9 +267,7 @@ class Building:
             if p.is_file():
                 df = pd.read_csv(p).set_index("time")
             else:
-                from . import inputs
-
-                df = inputs.read_weather() if name == "weather" else inputs.price_table(3600)
+                df = read_weather() if name == "weather" else price_table(3600)
             self._tables[name] = df
         return self._tables[name]
 
@@ -344,3 +372,22 @@ def _hold(df: pd.DataFrame, column: str, t: np.ndarray) -> np.ndarray:
     tt = df.index.to_numpy(dtype=float)
     i = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, len(tt) - 1)
     return df[column].to_numpy(dtype=float)[i]
+
+
+def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> BuildingLike:
+    """The building to simulate.
+
+    Parameters
+    ----------
+    spec : ``"fmu"`` opens a :class:`Building` on ``fmu_path``, by default the FMU the
+        project's runs use (:func:`cpbo_lite.config.fmu_path`); ``"module:callable"`` calls
+        a factory of a stand-in with the same interface (tests use a small linear one).
+    fmu_path : the FMU file for ``spec="fmu"`` (relative to the repository root unless
+        absolute).
+    """
+    if spec == "fmu":
+        return Building(config.resolve(fmu_path) if fmu_path is not None else config.fmu_path())
+    module, sep, attr = spec.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")
+    return getattr(importlib.import_module(module), attr)()

@@ -7,7 +7,6 @@ same way and compare zone temperature, district-heating power and monthly energy
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,15 +38,9 @@ FEB_DAYS: tuple[int, int] = (31, 59)
 MAR_DAYS: tuple[int, int] = (59, 90)
 
 
-def shared_dir() -> Path:
-    """``../shared`` (``CPBO_SHARED_DIR`` overrides)."""
-    root = Path(__file__).resolve().parents[1]
-    return Path(os.environ.get("CPBO_SHARED_DIR", root.parent / "shared"))
-
-
 def reference(name: str = "boptest_baseline_days28-37.csv") -> pd.DataFrame:
     """A BOPTEST reference trajectory indexed by ``time`` [s]."""
-    p = shared_dir() / "reference" / name
+    p = config.shared_dir() / "reference" / name
     if not p.is_file():
         raise FileNotFoundError(f"BOPTEST reference {p} not found (the ../shared folder)")
     return pd.read_csv(p).set_index("time")

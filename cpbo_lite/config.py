@@ -9,7 +9,8 @@ Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from pathlib import Path
 
 #: Seconds per day and per control step.
 DAY_S: int = 86_400
@@ -81,21 +82,106 @@ DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
 )  # fmt: skip
 
 
+# --- Paths and environment variables ----------------------------------------------------
+# Every CPBO_* environment variable the artifact reads is read here, when a path is asked
+# for (never frozen at import). Relative paths, in the settings below or in a variable,
+# resolve against the repository root, never the working directory (a notebook's is
+# notebooks/).
+
+#: The FMU the runs use (default: our emulator at ``Paths.emulator_fmu``), e.g. BOPTEST's own
+#: ``wrapped.fmu`` of this test case.
+ENV_FMU: str = "CPBO_FMU"
+#: The weather file (``.mos`` or ``.epw``); see :func:`cpbo_lite.inputs.resolve_weather_path`.
+ENV_WEATHER_FILE: str = "CPBO_WEATHER_FILE"
+#: The folder whose ``weather/`` caches a downloaded weather file (default ``data/``).
+ENV_DATA_DIR: str = "CPBO_DATA_DIR"
+#: The results folder of the closed-loop runs (default ``data/results/``).
+ENV_RESULTS_DIR: str = "CPBO_RESULTS_DIR"
+#: The folder full runs write figures and numbers to (default ``figures/``; quick runs use
+#: its ``quick/`` subfolder).
+ENV_FIGURES_DIR: str = "CPBO_FIGURES_DIR"
+#: The project's shared folder: paper, BOPTEST reference trajectories (default ``../shared``).
+ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
+
+
 @dataclass(frozen=True, kw_only=True)
 class Paths:
-    """Where the artifact reads and writes, relative to the repository root.
-
-    ``fmu`` is our emulator, unless ``CPBO_FMU`` names another FMU with BOPTEST's variable
-    names (e.g. BOPTEST's own ``wrapped.fmu`` of this test case), which the notebooks then use.
-    """
+    """Where the artifact reads and writes, relative to the repository root."""
 
     data: str = "data"
-    fmu: str = field(
-        default_factory=lambda: os.environ.get(
-            "CPBO_FMU", "data/fmu/singlezone_commercial_hydronic.fmu"
-        )
-    )
+    #: Where the project builds its own emulator FMU (``make fmu``).
+    emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
+    #: The ARX model of notebook 01's full and quick runs.
     arx_model: str = "data/arx_model.json"
+    arx_model_quick: str = "data/arx_model_quick.json"
     results: str = "data/results"
+    weather_cache: str = "data/weather"
     figures: str = "figures"
-    numbers: str = "figures/numbers.json"
+    build: str = "build"
+
+
+PATHS: Paths = Paths()
+
+
+def repo_root() -> Path:
+    """The repository root (the folder holding ``pyproject.toml``)."""
+    return Path(__file__).resolve().parent.parent
+
+
+def resolve(path: str | Path) -> Path:
+    """``path`` as an absolute path: relative paths resolve against the repository root."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else repo_root() / p
+
+
+def env_path(name: str) -> Path | None:
+    """The path in environment variable ``name`` (resolved), or None when it is unset or
+    empty. ``name`` is one of the ``ENV_*`` names above."""
+    value = os.environ.get(name, "")
+    return resolve(value) if value else None
+
+
+def emulator_fmu_path() -> Path:
+    """Where the project builds its own emulator FMU (never the FMU named by ``CPBO_FMU``)."""
+    return resolve(PATHS.emulator_fmu)
+
+
+def fmu_path() -> Path:
+    """The FMU the runs use: ``$CPBO_FMU`` if set, else our emulator."""
+    return env_path(ENV_FMU) or emulator_fmu_path()
+
+
+def arx_model_path(quick: bool = False) -> Path:
+    """The ARX model file of a full or quick run (notebook 01 writes it)."""
+    return resolve(PATHS.arx_model_quick if quick else PATHS.arx_model)
+
+
+def results_dir() -> Path:
+    """The results folder of the closed-loop runs: ``$CPBO_RESULTS_DIR``, else
+    ``data/results/``."""
+    return env_path(ENV_RESULTS_DIR) or resolve(PATHS.results)
+
+
+def figures_dir(quick: bool = False) -> Path:
+    """Where figures and numbers go: ``$CPBO_FIGURES_DIR`` (else ``figures/``) for full runs,
+    its ``quick/`` subfolder for quick runs (which never overwrite the full run's)."""
+    base = env_path(ENV_FIGURES_DIR) or resolve(PATHS.figures)
+    return base / "quick" if quick else base
+
+
+def weather_file_env() -> Path | None:
+    """The weather file named by ``$CPBO_WEATHER_FILE``, or None when it is unset."""
+    return env_path(ENV_WEATHER_FILE)
+
+
+def weather_cache_dir() -> Path:
+    """Where a downloaded weather file is cached: ``$CPBO_DATA_DIR/weather``, else
+    ``data/weather/``."""
+    data = env_path(ENV_DATA_DIR)
+    return data / "weather" if data is not None else resolve(PATHS.weather_cache)
+
+
+def shared_dir() -> Path:
+    """The project's shared folder (paper, BOPTEST's reference trajectories, weather):
+    ``$CPBO_SHARED_DIR``, else ``../shared`` next to the repository."""
+    return env_path(ENV_SHARED_DIR) or repo_root().parent / "shared"

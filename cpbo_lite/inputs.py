@@ -85,12 +85,6 @@ def sha256_of(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def weather_cache_dir() -> Path:
-    """``data/weather/`` of the repository (``CPBO_DATA_DIR`` overrides ``data/``)."""
-    root = Path(os.environ.get("CPBO_DATA_DIR", Path(__file__).resolve().parents[1] / "data"))
-    return root / "weather"
-
-
 def download_weather(
     url: str = config.WEATHER_URL,
     dest: str | Path | None = None,
@@ -104,7 +98,7 @@ def download_weather(
     matches, so a failed or corrupted download leaves nothing in the cache. A file already at
     ``dest`` with the right checksum is kept and nothing is downloaded.
     """
-    dest = Path(dest) if dest is not None else weather_cache_dir() / config.WEATHER_FILE_NAME
+    dest = Path(dest) if dest is not None else config.weather_cache_dir() / config.WEATHER_FILE_NAME
     if dest.exists() and sha256_of(dest) == sha256:
         return dest
     dest.parent.mkdir(parents=True, exist_ok=True)
@@ -138,13 +132,12 @@ def resolve_weather_path(path: str | Path | None = None, *, download: bool = Tru
         if not p.is_file():
             raise WeatherFileError(f"weather file {p} does not exist")
         return p
-    env = os.environ.get("CPBO_WEATHER_FILE")
-    if env:
-        p = Path(env)
-        if not p.is_file():
-            raise WeatherFileError(f"CPBO_WEATHER_FILE={env} does not exist")
-        return p
-    cached = weather_cache_dir() / config.WEATHER_FILE_NAME
+    env = config.weather_file_env()
+    if env is not None:
+        if not env.is_file():
+            raise WeatherFileError(f"{config.ENV_WEATHER_FILE}={env} does not exist")
+        return env
+    cached = config.weather_cache_dir() / config.WEATHER_FILE_NAME
     if cached.is_file() and sha256_of(cached) == config.WEATHER_SHA256:
         return cached
     if download:

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .plotting import figures_dir
+from .config import figures_dir
 
 
 def numbers_path(quick: bool = False) -> Path:

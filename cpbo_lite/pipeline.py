@@ -19,9 +19,9 @@ from importlib import metadata
 from pathlib import Path
 
 from . import reproduction
-from .config import Paths
+from .config import figures_dir, fmu_path, repo_root
 from .numbers import read_numbers, record_numbers
-from .plotting import figures_dir, repo_root, save_figure
+from .plotting import save_figure
 
 #: Packages whose versions are recorded with every run.
 RECORDED_PACKAGES: tuple[str, ...] = (
@@ -119,7 +119,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    fmu = root / Paths().fmu
+    fmu = fmu_path()  # the FMU the notebooks ran on
     numbers = read_numbers(quick)
     # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
     seeds = {

@@ -1,15 +1,17 @@
 """One plotting style and one way to write figures, so that every figure matches.
 
 Full runs write to ``figures/``; quick (CI-sized) runs write to ``figures/quick/`` and never
-overwrite the committed full-run figures.
+overwrite the committed full-run figures (:func:`cpbo_lite.config.figures_dir`). Computing
+modules do not import this one (it imports matplotlib).
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt  # headless runs fall back to Agg by themselves
+
+from .config import figures_dir
 
 #: Method colours of the paper's Fig. 4: baseline blue, static PBO orange, contextual green.
 COLORS: dict[str, str] = {
@@ -32,20 +34,6 @@ STYLE: dict[str, object] = {
     "legend.frameon": False,
     "pdf.fonttype": 42,
 }
-
-
-def repo_root() -> Path:
-    """Repository root (the folder holding ``pyproject.toml``)."""
-    return Path(__file__).resolve().parent.parent
-
-
-def figures_dir(quick: bool = False) -> Path:
-    """Folder figures go to: ``figures/`` for full runs, ``figures/quick/`` for quick runs.
-
-    ``CPBO_FIGURES_DIR`` overrides the full-run folder (tests use it).
-    """
-    base = Path(os.environ.get("CPBO_FIGURES_DIR", repo_root() / "figures"))
-    return base / "quick" if quick else base
 
 
 def apply_style() -> None:

@@ -7,7 +7,8 @@ FMU's own (baseline) controller from ``warmup_start_day``. Each day t:
 1. the context z_t = the day's mean outdoor temperature [C] from the forecast of its 96 steps;
 2. the tuner proposes theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t (Algorithm 1; the first
    day uses the tuner's first theta);
-3. the economic MPC runs 96 receding-horizon steps of 900 s on the FMU with theta_t;
+3. the economic MPC runs 96 receding-horizon steps of 900 s on the FMU with theta_t (the
+   closed-loop engine, :func:`cpbo_lite.engine.run_steps`);
 4. the day's cost c_t and discomfort d_t are computed from the realised trajectory, the
    occupant's J_t = -c_t or -d_t, and (from the second day on) the answer
    q_t = 1[J_t >= J_{t-1}] is given to the tuner.
@@ -15,22 +16,18 @@ FMU's own (baseline) controller from ``warmup_start_day``. Each day t:
 The baseline run uses the FMU's controller throughout (no MPC, no tuner); it records both the
 cost and the discomfort, so one baseline trajectory serves both occupants.
 
-Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files, and
-is cached in ``data/results/`` under a key that hashes all of them (the files by sha256). A
-rerun loads the finished run; a sweep skips finished runs and only computes the rest, so an
+Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files and the
+package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hashes all of them
+(:meth:`RunConfig.key_payload`). :func:`run` loads a finished run or simulates and stores it;
+:func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
 interrupted sweep resumes where it stopped (a run is written atomically when it finishes).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import math
 import multiprocessing
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -40,14 +37,17 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
-from . import config, experiments
-from .inputs import sha256_of
+from . import config, engine, runstore
+from .arx import load_model
+from .building import BuildingLike, open_building
+from .inputs import daytime_mask
+from .mpc import MPCController, MPCSettings, check_theta
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort, energy_cost_eur
-from .plotting import repo_root
+from .pbo import PBOSettings, PreferenceTuner
+from .runstore import RunResult
 
-#: Bump when the loop's logic or the stored columns change: old cache entries then miss.
-CACHE_VERSION: int = 1
 METHODS: tuple[str, ...] = ("baseline", "pbo", "cpbo")
 TUNED_METHODS: tuple[str, ...] = ("pbo", "cpbo")
 
@@ -55,15 +55,9 @@ TUNED_METHODS: tuple[str, ...] = ("pbo", "cpbo")
 # --------------------------------------------------------------------------------------
 # configuration and its key
 # --------------------------------------------------------------------------------------
-def _default_pbo_settings() -> Any:
-    from .pbo import PBOSettings
-
-    return PBOSettings()
-
-
 @dataclass(frozen=True, kw_only=True)
 class RunConfig:
-    """Everything that defines one tuning run (and therefore its cache key).
+    """Everything that defines one tuning run (and therefore its key in the run store).
 
     Attributes
     ----------
@@ -73,14 +67,17 @@ class RunConfig:
     start_day : first tuning day of the year (config: 42).
     n_days : number of tuning days T (config: 60).
     warmup_start_day : start of the warm-up under the baseline controller (config: 28).
-    pbo : settings of the preferential BO tuner (``cpbo_lite.pbo.PBOSettings``).
-    mpc : settings of the economic MPC (``cpbo_lite.mpc.MPCSettings``; None = defaults).
+    pbo : settings of the preferential BO tuner.
+    mpc : settings of the economic MPC (None = defaults).
     pmv : PMV inputs of the comfort occupant (recorded for every run).
     noise_scale : Bradley-Terry noise scale of the answers (0 = the paper's noiseless occupant).
     mapping_points : number of contexts over ``config.CONTEXT_BOUNDS_C`` at which the learned
         model's theta*(z) is stored at the end of a tuned run (Fig. 6).
-    fmu_path, arx_path : the building FMU and the ARX model file (relative to the repository
-        root unless absolute); only their contents (sha256) enter the key.
+    fmu_path : the building FMU (relative to the repository root unless absolute); None is
+        the FMU the project's runs use, :func:`cpbo_lite.config.fmu_path` (``$CPBO_FMU`` or
+        our emulator), looked up when the run needs it. Only its content enters the key.
+    arx_path : the ARX model file (relative to the repository root unless absolute); only its
+        content enters the key.
     building : "fmu" (the FMU at ``fmu_path``) or ``"module:callable"`` making a stand-in with
         the same interface (for tests; then ``fmu_path`` is not read).
     """
@@ -91,13 +88,13 @@ class RunConfig:
     start_day: int = config.TUNING_START_DAY
     n_days: int = config.TUNING_DAYS
     warmup_start_day: int = config.WARMUP_START_DAY
-    pbo: Any = field(default_factory=_default_pbo_settings)
-    mpc: Any = None
+    pbo: PBOSettings = field(default_factory=PBOSettings)
+    mpc: MPCSettings | None = None
     pmv: PMVSettings = field(default_factory=PMVSettings)
     noise_scale: float = 0.0
     mapping_points: int = 41
-    fmu_path: str = config.Paths().fmu
-    arx_path: str = config.Paths().arx_model
+    fmu_path: str | None = None
+    arx_path: str = config.PATHS.arx_model
     building: str = "fmu"
 
     def __post_init__(self) -> None:
@@ -124,7 +121,6 @@ class RunConfig:
         if not isinstance(self.mapping_points, int | np.integer) or self.mapping_points < 2:
             raise ValueError(f"mapping_points must be an integer >= 2, got {self.mapping_points}")
 
-    # the parts of the configuration the baseline does not depend on
     @property
     def is_baseline(self) -> bool:
         """Whether this is the FMU's own controller (no MPC, no tuner)."""
@@ -132,214 +128,56 @@ class RunConfig:
 
     def resolved(self, name: str) -> Path:
         """Absolute path of ``fmu_path`` or ``arx_path``."""
-        p = Path(getattr(self, name))
-        return p if p.is_absolute() else repo_root() / p
+        if name not in ("fmu_path", "arx_path"):
+            raise ValueError(f"name must be 'fmu_path' or 'arx_path', got {name!r}")
+        value = getattr(self, name)
+        return config.fmu_path() if value is None else config.resolve(value)
 
     def label(self) -> str:
         """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline``."""
         return "baseline" if self.is_baseline else f"{self.method}-{self.occupant}-s{self.seed}"
 
+    def key_payload(self) -> dict[str, Any]:
+        """What the run's key hashes (:func:`cpbo_lite.runstore.run_key`): the relevant
+        settings, the input files' sha256 and the sha256 of the code a run executes.
 
-def _jsonable(value: Any) -> Any:
-    """A canonical JSON-able form of (nested) dataclasses, tuples and numpy values."""
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {
-            "__type__": type(value).__name__,
-            **{f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)},
+        The baseline's payload leaves out the settings it does not use (occupant, seed,
+        tuner, MPC, ARX model), so all occupants and seeds share one baseline run. The code
+        is that of every package module the tuning loop imports
+        (:func:`cpbo_lite.runstore.run_modules`), so a code fix invalidates the runs.
+        """
+        payload: dict[str, Any] = {
+            "cache_version": runstore.CACHE_VERSION,
+            "method": self.method,
+            "start_day": self.start_day,
+            "n_days": self.n_days,
+            "warmup_start_day": self.warmup_start_day,
+            "pmv": runstore.canonical(self.pmv),
+            "building": self.building,
+            "code_sha256": runstore.code_sha256(),
         }
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in sorted(value.items())}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    if value is None or isinstance(value, bool | int | float | str):
-        return value
-    raise TypeError(f"cannot put {type(value).__name__} into a run key")
+        if self.building == "fmu":
+            payload["fmu_sha256"] = runstore.file_sha256(self.resolved("fmu_path"))
+        if not self.is_baseline:
+            payload.update(
+                occupant=self.occupant,
+                seed=int(self.seed),
+                pbo=runstore.canonical(self.pbo),
+                mpc=runstore.canonical(self.mpc),
+                noise_scale=self.noise_scale,
+                mapping_points=self.mapping_points,
+                arx_sha256=runstore.file_sha256(self.resolved("arx_path")),
+            )
+        return payload
 
 
-_HASH_CACHE: dict[tuple[str, float, int], str] = {}
-
-
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file (memoised on path, mtime and size)."""
-    p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"{p} does not exist")
-    st = p.stat()
-    memo = (str(p.resolve()), st.st_mtime, st.st_size)
-    if memo not in _HASH_CACHE:
-        _HASH_CACHE[memo] = sha256_of(p)
-    return _HASH_CACHE[memo]
-
-
-#: Package modules whose code a run's result depends on (their source enters the key, so a
-#: fixed bug in any of them invalidates the cached runs that used the old code).
-BASELINE_MODULES: tuple[str, ...] = (
-    "tuning",
-    "experiments",
-    "occupants",
-    "inputs",
-    "building",
-    "config",
-)
-TUNED_MODULES: tuple[str, ...] = (*BASELINE_MODULES, "mpc", "arx", "pbo", "kernels")
-
-
-def code_sha256(modules: Sequence[str]) -> str:
-    """sha256 over the source files of ``cpbo_lite.<module>`` for each module (in order)."""
-    h = hashlib.sha256()
-    pkg = Path(__file__).resolve().parent
-    for m in modules:
-        h.update(m.encode())
-        h.update(file_sha256(pkg / f"{m}.py").encode())
-    return h.hexdigest()
-
-
-def key_payload(cfg: RunConfig) -> dict[str, Any]:
-    """What a run's key hashes: the relevant settings and the input files' sha256.
-
-    The baseline's payload leaves out what it does not use (occupant, seed, tuner, MPC, ARX
-    model), so all occupants and seeds share one baseline run. The source code of the
-    modules a run uses is hashed too (:data:`TUNED_MODULES`), so a code fix invalidates it.
-    """
-    payload: dict[str, Any] = {
-        "cache_version": CACHE_VERSION,
-        "method": cfg.method,
-        "start_day": cfg.start_day,
-        "n_days": cfg.n_days,
-        "warmup_start_day": cfg.warmup_start_day,
-        "pmv": _jsonable(cfg.pmv),
-        "building": cfg.building,
-        "code_sha256": code_sha256(BASELINE_MODULES if cfg.is_baseline else TUNED_MODULES),
-    }
-    if cfg.building == "fmu":
-        payload["fmu_sha256"] = file_sha256(cfg.resolved("fmu_path"))
-    if not cfg.is_baseline:
-        payload.update(
-            occupant=cfg.occupant,
-            seed=int(cfg.seed),
-            pbo=_jsonable(cfg.pbo),
-            mpc=_jsonable(cfg.mpc),
-            noise_scale=cfg.noise_scale,
-            mapping_points=cfg.mapping_points,
-            arx_sha256=file_sha256(cfg.resolved("arx_path")),
-        )
-    return payload
-
-
-def run_key(cfg: RunConfig) -> str:
-    """Hex key of a run: sha256 of its canonical JSON payload (:func:`key_payload`)."""
-    blob = json.dumps(key_payload(cfg), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
-def results_dir(cache_dir: str | Path | None = None) -> Path:
-    """The results cache: ``cache_dir``, else ``$CPBO_RESULTS_DIR``, else ``data/results``."""
-    if cache_dir is not None:
-        return Path(cache_dir)
-    env = os.environ.get("CPBO_RESULTS_DIR")
-    return Path(env) if env else repo_root() / config.Paths().results
-
-
-def run_path(cfg: RunConfig, cache_dir: str | Path | None = None) -> Path:
-    """Folder of a run in the cache: ``<label>-<key[:16]>``."""
-    return results_dir(cache_dir) / f"{cfg.label()}-{run_key(cfg)[:16]}"
-
-
-# --------------------------------------------------------------------------------------
-# results
-# --------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class RunResult:
-    """A finished run.
-
-    Attributes
-    ----------
-    config : its configuration.
-    key : its cache key.
-    days : one row per day (``day``, ``z_c``, ``theta1``, ``theta2``, ``cost_eur``,
-        ``discomfort``, ``ppd_mean_pct``, ``adaptive``, ``t_ave_c``, ``t_env_c``, ``J``,
-        ``q``, MPC solve statistics, ...), plus ``method``, ``occupant``, ``seed``.
-    mapping : theta*(z) of the final learned model on a context grid (tuned runs; empty for
-        the baseline): ``z``, ``theta1``, ``theta2``.
-    steps : per 900 s step: ``time``, zone temperature, valve, heating power, price, lower
-        bound, solve time (a compact trajectory for diagnostics).
-    meta : wall time, versions, hashes.
-    """
-
-    config: RunConfig
-    key: str
-    days: pd.DataFrame
-    mapping: pd.DataFrame
-    steps: pd.DataFrame
-    meta: dict[str, Any]
-
-
-def _write_run(path: Path, res: RunResult) -> None:
-    """Write a run atomically: to a temporary folder, then rename into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    try:
-        res.days.to_csv(tmp / "days.csv", index=False)
-        res.mapping.to_csv(tmp / "mapping.csv", index=False)
-        res.steps.to_csv(tmp / "steps.csv.gz", index=False, float_format="%.6g")
-        sidecar = {"key": res.key, "config": _jsonable(res.config), "payload": key_payload(
-            res.config), "meta": _jsonable(res.meta)}
-        (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
-        if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def is_cached(cfg: RunConfig, cache_dir: str | Path | None = None) -> bool:
-    """Whether the finished run of ``cfg`` is in the cache (its sidecar names its key)."""
-    side = run_path(cfg, cache_dir) / "config.json"
-    return side.is_file() and json.loads(side.read_text()).get("key") == run_key(cfg)
-
-
-def load_run(cfg: RunConfig, cache_dir: str | Path | None = None) -> RunResult | None:
-    """The cached result of ``cfg``, or None when it has not been computed."""
-    path = run_path(cfg, cache_dir)
-    side = path / "config.json"
-    if not side.is_file():
-        return None
-    sidecar = json.loads(side.read_text())
-    key = run_key(cfg)
-    if sidecar.get("key") != key:  # a truncated-key collision: treat as missing
-        return None
-    mapping_file = path / "mapping.csv"
-    try:
-        mapping = pd.read_csv(mapping_file)
-    except pd.errors.EmptyDataError:
-        mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
-    return RunResult(
-        config=cfg,
-        key=key,
-        days=pd.read_csv(path / "days.csv"),
-        mapping=mapping,
-        steps=pd.read_csv(path / "steps.csv.gz"),
-        meta=sidecar.get("meta", {}),
-    )
+class InputsChangedError(RuntimeError):
+    """An input file (FMU, ARX model) changed while a run was being simulated."""
 
 
 # --------------------------------------------------------------------------------------
 # the closed loop
 # --------------------------------------------------------------------------------------
-def check_theta(theta: Sequence[float]) -> tuple[float, float]:
-    """theta inside Theta, else a ValueError naming the bounds."""
-    from . import mpc
-
-    return mpc.check_theta(theta)
-
-
 def day_metrics(
     steps: pd.DataFrame, pmv: PMVSettings | None = None, *, t_env_c: float | None = None
 ) -> dict[str, float]:
@@ -356,8 +194,6 @@ def day_metrics(
     (during the step), ``reaTZon_y`` [K] and ``weaSta_reaWeaTDryBul_y`` [K] at the end of each
     step. The daytime mask uses the sample times (end of step).
     """
-    from .inputs import daytime_mask
-
     t = steps["time"].to_numpy(float)
     q = steps["q_mean_w"].to_numpy(float)
     cost = energy_cost_eur(q, steps["price"].to_numpy(float))
@@ -383,39 +219,38 @@ def day_metrics(
     }
 
 
-def make_building(cfg: RunConfig) -> Any:
+def make_building(cfg: RunConfig) -> BuildingLike:
     """The building a run simulates: the FMU wrapper, or a stand-in named by ``cfg.building``.
 
     ``cfg.building == "fmu"`` opens :class:`cpbo_lite.building.Building` on ``cfg.fmu_path``;
     otherwise ``cfg.building`` is ``"module:callable"`` returning an object with the same
     interface (tests use a small linear stand-in); see
-    :func:`cpbo_lite.experiments.open_building`.
+    :func:`cpbo_lite.building.open_building`.
     """
-    return experiments.open_building(cfg.building, str(cfg.resolved("fmu_path")))
+    fmu = cfg.resolved("fmu_path") if cfg.building == "fmu" else None
+    return open_building(cfg.building, fmu)
 
 
-def make_tuner(cfg: RunConfig) -> Any:
+def make_tuner(cfg: RunConfig) -> PreferenceTuner:
     """The preference tuner of a tuned run: contextual for "cpbo", static for "pbo"."""
-    from .pbo import PreferenceTuner
-
     return PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
 
 
-#: Building outputs the step table of a run keeps besides experiments' columns.
+#: Building outputs the step table of a run keeps besides the engine's columns.
 _STEP_OUTPUTS: tuple[str, ...] = ("reaTZon_y", "weaSta_reaWeaTDryBul_y")
 
 
-def _warm_up(building: Any, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
+def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
     """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
     temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
     outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps."""
     t_start = cfg.warmup_start_day * config.DAY_S
     building.reset(t_start)
     n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
-    warm = experiments.run_steps(building, t_start, n_steps)
+    warm = engine.run_steps(building, t_start, n_steps)
     ok = n_steps >= n_hist + 1
     if ok:
-        ys, us = experiments.arx_history(warm, n_hist)
+        ys, us = engine.arx_history(warm, n_hist)
         ok = bool(np.all(np.isfinite(ys)))
     if not ok:
         raise ValueError(
@@ -426,7 +261,7 @@ def _warm_up(building: Any, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np
 
 
 def _day_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
-    """A run's stored rows of one day from its :func:`experiments.run_steps` table.
+    """A run's stored rows of one day from its :func:`engine.run_steps` table.
 
     ``time`` is the end of each step [s] (the sample time of the outputs); the baseline has
     no MPC, so its ``lower_c`` and ``solve_ms`` are NaN and every step counts as a success.
@@ -453,8 +288,8 @@ def _day_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
 def simulate(cfg: RunConfig) -> RunResult:
     """Simulate one run (no cache); see the module docstring for the daily loop.
 
-    The steps are :func:`cpbo_lite.experiments.run_steps`, one call per day, under
-    :func:`cpbo_lite.experiments.mpc_policy` (tuned runs) or the FMU's own control.
+    The steps are :func:`cpbo_lite.engine.run_steps`, one call per day, under
+    :func:`cpbo_lite.engine.mpc_policy` (tuned runs) or the FMU's own control.
     """
     t_wall = time.perf_counter()
     building = make_building(cfg)
@@ -463,21 +298,18 @@ def simulate(cfg: RunConfig) -> RunResult:
     tuned = not cfg.is_baseline
     ctrl = tuner = policy = None
     if tuned:
-        from .arx import load_model
-        from .mpc import MPCController, MPCSettings
-
         model = load_model(cfg.resolved("arx_path"))
         tuner = make_tuner(cfg)
         ys, us = _warm_up(building, cfg, model.n)
         mid = tuple(float(np.mean(b)) for b in config.THETA_BOUNDS)
         ctrl = MPCController(model, mid, cfg.mpc or MPCSettings())
         ctrl.initialise(ys, us)
-        policy = experiments.mpc_policy(ctrl)
+        policy = engine.mpc_policy(ctrl)
     else:
         ys, _ = _warm_up(building, cfg, 1)
     y_now = float(ys[-1])
-    reader = experiments.forecast_reader(building)
-    meter = experiments.EnergyMeter(building)
+    reader = engine.ForecastReader(building)
+    meter = engine.EnergyMeter(building)
 
     day_rows: list[dict[str, Any]] = []
     step_rows: list[pd.DataFrame] = []
@@ -496,7 +328,7 @@ def simulate(cfg: RunConfig) -> RunResult:
             propose_s = time.perf_counter() - t0
             ctrl.set_theta(theta)
         n_rec0 = len(ctrl.records) if tuned else 0
-        table = experiments.run_steps(
+        table = engine.run_steps(
             building,
             t_day,
             config.STEPS_PER_DAY,
@@ -506,7 +338,7 @@ def simulate(cfg: RunConfig) -> RunResult:
             outputs=_STEP_OUTPUTS,
             meter=meter,
         )
-        y_now = experiments.last_y_c(table)
+        y_now = engine.last_y_c(table)
         steps = _day_steps(table, tuned)
         metrics = day_metrics(steps, cfg.pmv, t_env_c=z)
         j = occupant.utility(cost_eur=metrics["cost_eur"], discomfort_total=metrics["discomfort"])
@@ -558,7 +390,7 @@ def simulate(cfg: RunConfig) -> RunResult:
     }
     return RunResult(
         config=cfg,
-        key=run_key(cfg),
+        key=runstore.run_key(cfg),
         days=days,
         mapping=mapping,
         steps=pd.concat(step_rows, ignore_index=True),
@@ -570,24 +402,20 @@ def simulate(cfg: RunConfig) -> RunResult:
 # cached runs and sweeps
 # --------------------------------------------------------------------------------------
 def run(cfg: RunConfig, *, cache_dir: str | Path | None = None, force: bool = False) -> RunResult:
-    """The result of ``cfg``: loaded from the cache, or simulated and cached."""
+    """The result of ``cfg``: loaded from the run store, or simulated and stored."""
     if not force:
-        hit = load_run(cfg, cache_dir)
+        hit = runstore.load_run(cfg, cache_dir)
         if hit is not None:
             return hit
-    key = run_key(cfg)
+    key = runstore.run_key(cfg)
     res = simulate(cfg)
-    if run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
+    if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
         raise InputsChangedError(
             f"run {cfg.label()}: the FMU or the ARX model file changed during the simulation; "
             "its result was not cached (rerun once the inputs are stable)"
         )
-    _write_run(run_path(cfg, cache_dir), res)
+    runstore.write_run(res, cache_dir)
     return res
-
-
-class InputsChangedError(RuntimeError):
-    """An input file (FMU, ARX model) changed while a run was being simulated."""
 
 
 def _worker(cfg: RunConfig, cache_dir: str) -> tuple[str, float]:
@@ -602,7 +430,7 @@ def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
     seen: set[str] = set()
     out = []
     for c in configs:
-        k = run_key(c)
+        k = runstore.run_key(c)
         if k not in seen:
             seen.add(k)
             out.append(c)
@@ -611,7 +439,7 @@ def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
 
 def pending(configs: Iterable[RunConfig], cache_dir: str | Path | None = None) -> list[RunConfig]:
     """The distinct configurations of ``configs`` that are not in the cache yet."""
-    return [c for c in unique_configs(configs) if not is_cached(c, cache_dir)]
+    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir)]
 
 
 def run_sweep(
@@ -634,12 +462,10 @@ def run_sweep(
     cache_dir : results folder (default ``data/results``).
     progress : show a tqdm progress bar.
     """
-    from tqdm.auto import tqdm
-
     if not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     configs = list(configs)
-    cache = results_dir(cache_dir)
+    cache = runstore.results_dir(cache_dir)
     todo = pending(configs, cache)
     if todo:
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
@@ -669,7 +495,7 @@ def run_sweep(
         bar.close()
     out = []
     for c in configs:
-        res = load_run(c, cache)
+        res = runstore.load_run(c, cache)
         if res is None:
             raise InputsChangedError(
                 f"run {c.label()} is not in the cache {cache} under its current key: the FMU "

@@ -12,8 +12,10 @@ import pytest
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("CPBO_SHARED_DIR", ROOT.parent / "shared"))
+from cpbo_lite import config  # noqa: E402 (after the BLAS threads are set)
+
+ROOT = config.repo_root()
+SHARED = config.shared_dir()
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
 
 
@@ -38,9 +40,9 @@ def shared_dir() -> Path:
 @pytest.fixture(scope="session")
 def weather_file() -> Path:
     """The Copenhagen IWEC ``.mos`` weather file from ``../shared`` (or ``CPBO_WEATHER_FILE``)."""
-    env = os.environ.get("CPBO_WEATHER_FILE")
-    if env and Path(env).is_file():
-        return Path(env)
+    env = config.weather_file_env()
+    if env is not None and env.is_file():
+        return env
     return shared_path(WEATHER_REL)
 
 
@@ -74,11 +76,9 @@ def full_run_section(section: str) -> dict:
 def quick_notebook_section(notebook: str, figure: str, section: str) -> dict:
     """Run the quick pipeline up to ``notebook``, check that it wrote ``figure`` (PDF and
     PNG, not empty) to figures/quick/, and return its ``section`` of the quick numbers."""
-    from cpbo_lite.plotting import figures_dir
-
     numbers = run_quick_notebooks(notebook)
     for ext in ("pdf", "png"):
-        f = figures_dir(quick=True) / f"{figure}.{ext}"
+        f = config.figures_dir(quick=True) / f"{figure}.{ext}"
         assert f.is_file() and f.stat().st_size > 5_000, f
     assert section in numbers, f"notebook {notebook} recorded no {section!r} numbers"
     return numbers[section]

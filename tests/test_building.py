@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cpbo_lite import config, inputs
-from cpbo_lite.building import Building, ensure_fmu
+from cpbo_lite.building import Building, ensure_fmu, open_building
+from cpbo_lite.emulator import build
 
 DAY = config.DAY_S
 
@@ -153,14 +155,17 @@ def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
 def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, monkeypatch) -> None:
     """``CPBO_FMU`` replaces our emulator everywhere the notebooks open the building (for
     BOPTEST's own wrapped.fmu, which has the same variable names)."""
-    import shutil
-
-    from cpbo_lite.config import Paths
-    from cpbo_lite.experiments import open_building
-
     other = tmp_path / "wrapped.fmu"
     shutil.copy(fmu, other)
+    before = other.read_bytes()
     monkeypatch.setenv("CPBO_FMU", str(other))
-    assert Paths().fmu == str(other)
+    assert config.fmu_path() == other
     with open_building("fmu") as b:
         assert Path(b.path) == other
+    # our emulator is still built where it always is, never over the user's FMU
+    assert build.fmu_path() == config.emulator_fmu_path() == fmu
+    assert ensure_fmu() == fmu and other.read_bytes() == before
+    # a relative CPBO_FMU is relative to the repository root, not the working directory
+    monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
+    monkeypatch.chdir(tmp_path)
+    assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"

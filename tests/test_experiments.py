@@ -1,4 +1,5 @@
-"""Experiment functions of notebooks 01/02, on the tests' stand-in building."""
+"""The closed-loop engine and the experiments of notebooks 01/02, on the tests' stand-in
+building."""
 
 from __future__ import annotations
 
@@ -7,23 +8,21 @@ import pandas as pd
 import pytest
 from standin_building import StandInBuilding
 
-from cpbo_lite import experiments
+from cpbo_lite import engine
 from cpbo_lite.arx import ARXSettings
 from cpbo_lite.config import DAY_S, STEP_S
-from cpbo_lite.excitation import ExcitationSettings
-from cpbo_lite.experiments import (
-    SysIdSettings,
+from cpbo_lite.engine import (
     active_lower_bound_c,
     arx_data,
     arx_history,
     daily_cost_eur,
-    run_closed_loop,
-    run_identification,
     run_steps,
     sample_bounds,
     total_cost_eur,
     violation_kh,
 )
+from cpbo_lite.excitation import ExcitationSettings
+from cpbo_lite.experiments import SysIdSettings, run_closed_loop, run_identification
 
 SHORT = SysIdSettings(
     warmup_start_day=33,
@@ -141,6 +140,6 @@ def test_energy_meter_gives_the_mean_power_of_each_step():
     class Metered:
         history = pd.DataFrame({"reaEHea_y": [1.0e9]})
 
-    m = experiments.EnergyMeter(Metered())
+    m = engine.EnergyMeter(Metered())
     assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7, "reaQHea_y": 5.0}) == 1.0e5
     assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7 + 4.5e7, "reaQHea_y": 5.0}) == 5.0e4

@@ -13,8 +13,8 @@ import pytest
 from conftest import run_quick_notebooks
 
 from cpbo_lite import analysis, tuning
+from cpbo_lite.config import figures_dir
 from cpbo_lite.pbo import PBOSettings
-from cpbo_lite.plotting import figures_dir
 
 pytestmark = pytest.mark.slow  # the quick pipeline: about a minute for 03-05 on 2 cores
 

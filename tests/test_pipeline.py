@@ -11,8 +11,8 @@ import pytest
 from conftest import run_quick_notebooks
 
 from cpbo_lite import pipeline, reproduction
+from cpbo_lite.config import figures_dir, repo_root
 from cpbo_lite.numbers import read_numbers
-from cpbo_lite.plotting import figures_dir, repo_root
 
 
 @pytest.mark.slow

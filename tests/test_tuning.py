@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, tuning
+from cpbo_lite import analysis, runstore, tuning
 from cpbo_lite.arx import save_model
 from cpbo_lite.config import DAY_S, STEP_S, T0_K
 from cpbo_lite.pbo import PBOSettings
@@ -88,11 +88,11 @@ def test_same_seed_same_results_and_seeds_differ(arx_file):
 def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
     c = cfg(arx_file)
     first = tuning.run(c, cache_dir=tmp_path)
-    folder = tuning.run_path(c, tmp_path)
+    folder = runstore.run_path(c, tmp_path)
     assert (folder / "days.csv").is_file() and (folder / "config.json").is_file()
     side = json.loads((folder / "config.json").read_text())
-    assert side["key"] == tuning.run_key(c)
-    assert side["payload"]["arx_sha256"] == tuning.file_sha256(arx_file)
+    assert side["key"] == runstore.run_key(c)
+    assert side["payload"]["arx_sha256"] == runstore.file_sha256(arx_file)
 
     def boom(_cfg):
         raise AssertionError("a cached run must not be recomputed")
@@ -118,7 +118,7 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     # finished runs are in the cache, the interrupted one left nothing behind
-    assert [tuning.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
+    assert [runstore.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
     calls.clear()
@@ -139,8 +139,8 @@ def test_parallel_sweep_matches_serial(arx_file, tmp_path):
 
 def test_keys_follow_the_configuration(arx_file, tmp_path):
     base = cfg(arx_file)
-    k = tuning.run_key(base)
-    assert tuning.run_key(cfg(arx_file)) == k  # a pure function of the configuration
+    k = runstore.run_key(base)
+    assert runstore.run_key(cfg(arx_file)) == k  # a pure function of the configuration
     changed = [
         cfg(arx_file, seed=2),
         cfg(arx_file, method="pbo"),
@@ -150,18 +150,18 @@ def test_keys_follow_the_configuration(arx_file, tmp_path):
         cfg(arx_file, noise_scale=0.5),
         dataclasses.replace(base, pmv=dataclasses.replace(base.pmv, clo=0.9)),
     ]
-    keys = {tuning.run_key(c) for c in changed}
+    keys = {runstore.run_key(c) for c in changed}
     assert k not in keys and len(keys) == len(changed)
     # the ARX model's content is part of the key, its path is not
     other = tmp_path / "arx_copy.json"
     other.write_text(arx_file.read_text())
-    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) == k
+    assert runstore.run_key(cfg(arx_file, arx_path=str(other))) == k
     other.write_text(arx_file.read_text().replace('"ridge": 0.0001', '"ridge": 0.001'))
-    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) != k
+    assert runstore.run_key(cfg(arx_file, arx_path=str(other))) != k
     # one baseline for every occupant and seed, independent of the ARX model
     b1 = cfg(arx_file, method="baseline", occupant="energy", seed=0)
     b2 = cfg(arx_file, method="baseline", occupant="comfort", seed=7, arx_path=str(other))
-    assert tuning.run_key(b1) == tuning.run_key(b2)
+    assert runstore.run_key(b1) == runstore.run_key(b2)
     sweep = tuning.sweep_configs(seeds=[0, 1], n_days=2, building=STANDIN, arx_path=str(arx_file))
     assert len(sweep) == 9 and len(tuning.unique_configs(sweep)) == 9
 
@@ -179,12 +179,10 @@ def test_bad_inputs_give_clear_errors(arx_file):
         cfg(arx_file, start_day=340, n_days=60)
     with pytest.raises(ValueError, match="Theta"):
         cfg(arx_file, pbo=PBOSettings(theta0=(0.2, 22.0)))
-    with pytest.raises(ValueError, match=r"theta2 .* \[20.0, 26.0\]"):
-        tuning.check_theta((0.09, 27.0))
     with pytest.raises(ValueError, match="n_workers"):
         tuning.run_sweep([], n_workers=0)
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        tuning.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
+        runstore.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
 
 
 def test_baseline_run_serves_both_occupants(arx_file):

@@ -60,14 +60,10 @@ _UNITS: dict[str, tuple[dict[str, int], float]] = {
 }
 
 
-def repo_root() -> Path:
-    """Repository root (folder of ``pyproject.toml``)."""
-    return HERE.parents[1]
-
-
 def fmu_path() -> Path:
-    """Where the FMU is built: ``data/fmu/singlezone_commercial_hydronic.fmu``."""
-    return repo_root() / config.Paths().fmu
+    """Where the FMU is built: ``data/fmu/singlezone_commercial_hydronic.fmu``
+    (:func:`cpbo_lite.config.emulator_fmu_path`; never the FMU a user names in ``CPBO_FMU``)."""
+    return config.emulator_fmu_path()
 
 
 def fmi_headers() -> Path:

@@ -1,0 +1,327 @@
+"""The closed-loop engine: one 900 s step loop, under a policy or the building's own control.
+
+:func:`run_steps` drives a building with the interface of :class:`cpbo_lite.building.Building`
+(:class:`cpbo_lite.building.BuildingLike`) under a *policy* (:func:`mpc_policy`,
+:func:`excitation_policy`, or None for the building's baseline controller) and returns a
+*step table*, one row per 900 s step ``k`` from ``t_k`` to ``t_{k+1} = t_k + 900 s``:
+
+==========================  ==========================================================
+``time_s``                  start of the step t_k [s of the year]
+``y_c``                     zone temperature at t_k [degC] (the previous step's output)
+``valve``                   radiator valve over the step [-]: the override when one was
+                            set, else the building's ``reaValRad_y`` after the step
+``TDryBul_c``, ``HGloHor``  weather at t_k from the building's forecast [degC, W/m2]
+``price``                   heating price during the step [EUR/kWh]
+``reaQHea_y``               district-heating power sampled at t_{k+1} [W]
+``q_mean_w``                mean district-heating power over the step [W] (energy meter)
+``y_next_c``                zone temperature at t_{k+1} [degC]
+``controller``              "baseline", "excitation" or "mpc"
+==========================  ==========================================================
+
+MPC rows also hold ``lower_c`` (the MPC's active lower bound on y(1)), ``solve_ms``,
+``status``, ``success``, ``fallback`` and ``max_slack``. Rows of the ARX data are (``y_c``;
+``valve``, ``TDryBul_c``, ``HGloHor``), exactly the convention of :mod:`cpbo_lite.arx`. The
+metrics of a table (cost, bounds, violations) are at the end of this module.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import config
+from .building import FORECAST_COLUMNS, BuildingLike
+from .excitation import ExcitationSettings, RandomBangBang
+from .mpc import MPCController, MPCSettings, check_theta
+from .occupants import energy_cost_eur
+
+ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
+#: ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra columns)``; the
+#: forecast starts at ``time_s`` and has ``policy.forecast_steps`` rows (1 when unset).
+Policy = Callable[
+    [float, float, list[dict[str, Any]], pd.DataFrame], tuple[float | None, dict[str, Any]]
+]
+
+
+class ForecastReader:
+    """Forecast rows from the *current* time t_0 on, checked against the building's clock.
+
+    BOPTEST's forecast, and :meth:`cpbo_lite.building.Building.forecast`, start at the current
+    time; a building whose forecast starts elsewhere is an error rather than a silent shift of
+    prices and weather by a step.
+    """
+
+    def __init__(self, building: BuildingLike, step_s: float = config.STEP_S) -> None:
+        self.building = building
+        self.step_s = float(step_s)
+
+    def __call__(self, n_steps: int, time_s: float) -> pd.DataFrame:
+        """``n_steps`` rows at t_0 .. t_{n-1} with t_0 = ``time_s``, indexed by ``time``."""
+        fc = self.building.forecast(n_steps)
+        missing = set(FORECAST_COLUMNS) - set(fc.columns)
+        if missing:
+            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
+        if "time" in fc.columns:
+            times = fc["time"].to_numpy(float)
+        elif fc.index.name == "time":
+            times = fc.index.to_numpy(float)
+        else:
+            times = time_s + self.step_s * np.arange(len(fc))
+        if abs(times[0] - time_s) > 1e-6:
+            raise ValueError(
+                f"the building's forecast starts at {times[0]} s, not now ({time_s} s); "
+                "forecasts must start at the current time, as BOPTEST's do"
+            )
+        if fc.index.name == "time" and len(fc) == n_steps and tuple(fc.columns) == FORECAST_COLUMNS:
+            return fc  # already in this form (Building.forecast's): skip the copy
+        cols = {c: fc[c].to_numpy(float) for c in FORECAST_COLUMNS}
+        return pd.DataFrame(cols, index=pd.Index(times, name="time")).iloc[:n_steps]
+
+
+# --- the step loop ----------------------------------------------------------------------
+
+
+def run_steps(
+    building: BuildingLike,
+    start_time_s: float,
+    n_steps: int,
+    policy: Policy | None = None,
+    *,
+    y_now_c: float = math.nan,
+    controller: str = "baseline",
+    outputs: Sequence[str] = (),
+    meter: EnergyMeter | None = None,
+) -> pd.DataFrame:
+    """Step the building ``n_steps`` times under ``policy`` and return the step table.
+
+    Parameters
+    ----------
+    building : the building (:class:`cpbo_lite.building.BuildingLike`), at ``start_time_s``.
+    start_time_s : the building's current time [s of the year].
+    n_steps : number of 900 s steps.
+    policy : ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra
+        columns)`` (see :data:`Policy`); None means the building's own baseline control (no
+        override).
+    y_now_c : zone temperature at the current time [degC] (NaN when unknown, e.g. at reset).
+    controller : label written to the ``controller`` column.
+    outputs : further building outputs after the step to copy into each row under their
+        BOPTEST names and units (e.g. ``"reaTZon_y"`` [K]).
+    meter : the :class:`EnergyMeter` to continue (default: a new one at the building's
+        current reading).
+
+    A long run may be split into several calls (e.g. one per day): pass the previous
+    table's :func:`last_y_c` as ``y_now_c`` and the same ``meter`` (which saves re-reading
+    the building's history); :func:`mpc_policy` carries its own memory of the last step.
+    """
+    if n_steps < 0:
+        raise ValueError(f"n_steps must be >= 0, got {n_steps}")
+    rows: list[dict[str, Any]] = []
+    y = float(y_now_c)
+    reader = ForecastReader(building)
+    meter = meter or EnergyMeter(building)
+    n_fc = int(getattr(policy, "forecast_steps", 1))
+    for k in range(n_steps):
+        t = float(start_time_s) + k * config.STEP_S
+        fc = reader(n_fc, t)
+        valve, extra = (None, {}) if policy is None else policy(t, y, rows, fc)
+        out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
+        y_next = float(out["reaTZon_y"]) - config.T0_K
+        rows.append(
+            {
+                "time_s": t,
+                "y_c": y,
+                "valve": float(out["reaValRad_y"]) if valve is None else float(valve),
+                "TDryBul_c": float(fc["TDryBul"].iloc[0]) - config.T0_K,
+                "HGloHor": float(fc["HGloHor"].iloc[0]),
+                "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
+                "reaQHea_y": float(out["reaQHea_y"]),
+                "q_mean_w": meter.mean_power_w(out),
+                "y_next_c": y_next,
+                "controller": controller,
+                **{name: float(out[name]) for name in outputs},
+                **extra,
+            }
+        )
+        y = y_next
+    return pd.DataFrame(rows)
+
+
+class EnergyMeter:
+    """Mean district-heating power of each step [W] from the FMU's cumulative energy meter
+    ``reaEHea_y`` [J] (the exact integral of ``reaQHea_y``); a building without one falls back
+    to the end-of-step sample of ``reaQHea_y``."""
+
+    def __init__(self, building: BuildingLike) -> None:
+        self._e_prev = _energy_now(building)
+
+    def mean_power_w(self, out: dict[str, float]) -> float:
+        e_now = float(out.get("reaEHea_y", math.nan))
+        dq = (e_now - self._e_prev) / config.STEP_S
+        self._e_prev = e_now
+        return float(dq) if math.isfinite(dq) else float(out["reaQHea_y"])
+
+
+def _energy_now(building: BuildingLike) -> float:
+    try:
+        hist = building.history
+        return float(hist["reaEHea_y"].iloc[-1]) if "reaEHea_y" in hist.columns else math.nan
+    except (AttributeError, IndexError, KeyError):
+        return math.nan
+
+
+def last_y_c(steps: pd.DataFrame, default: float = math.nan) -> float:
+    """Zone temperature at the end of a step table [degC]."""
+    return float(steps["y_next_c"].iloc[-1]) if len(steps) else default
+
+
+def arx_data(steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(y [degC], U (T, 3), time_s) of a step table, in the ARX's convention.
+
+    The first row's ``y_c`` may be unknown (right after a reset); it is then dropped.
+    """
+    df = steps
+    if len(df) and not np.isfinite(df["y_c"].iloc[0]):
+        df = df.iloc[1:]
+    return (
+        df["y_c"].to_numpy(float),
+        df[list(ARX_COLUMNS)].to_numpy(float),
+        df["time_s"].to_numpy(float),
+    )
+
+
+def arx_history(steps: pd.DataFrame, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """History for :meth:`MPCController.initialise` from the last ``n`` steps of a table.
+
+    Returns ``n + 1`` zone temperatures (the last = now) and the ``n`` input rows.
+    """
+    if len(steps) < n + 1:
+        raise ValueError(f"need at least {n + 1} steps of history, got {len(steps)}")
+    tail = steps.iloc[-n:]
+    ys = np.append(tail["y_c"].to_numpy(float), float(tail["y_next_c"].iloc[-1]))
+    return ys, tail[list(ARX_COLUMNS)].to_numpy(float)
+
+
+# --- policies ---------------------------------------------------------------------------
+
+
+def excitation_policy(settings: ExcitationSettings) -> Policy:
+    """Randomised bang-bang on the valve (:class:`cpbo_lite.excitation.RandomBangBang`)."""
+    ctrl = RandomBangBang(settings)
+
+    def policy(
+        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
+    ) -> tuple[float, dict]:
+        # before the first measurement keep the valve closed
+        return (ctrl(y_c) if np.isfinite(y_c) else settings.valve_off), {}
+
+    return policy
+
+
+def mpc_policy(controller: MPCController) -> Policy:
+    """Receding-horizon MPC: observe the finished step, solve, apply the first move.
+
+    The policy remembers the ARX inputs of the step it last decided (valve, outdoor
+    temperature [degC] and GHI [W/m2] at the step's start), so one policy can drive several
+    :func:`run_steps` calls in a row (e.g. day by day). Its first call only solves: the
+    controller's history must already end with the step just finished (``initialise``).
+    """
+    last_inputs: list[float] | None = None
+
+    def policy(
+        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
+    ) -> tuple[float, dict]:
+        nonlocal last_inputs
+        if last_inputs is not None:
+            controller.observe(y_c, last_inputs)
+        u = controller.act(fc, time_s)
+        last_inputs = [
+            float(u),
+            float(fc["TDryBul"].iloc[0]) - config.T0_K,
+            float(fc["HGloHor"].iloc[0]),
+        ]
+        rec = controller.records[-1]
+        extra = {
+            "lower_c": rec.lower_c,
+            "solve_ms": 1e3 * rec.solve_time_s,
+            "status": rec.status,
+            "success": rec.success,
+            "fallback": rec.fallback,
+            "max_slack": rec.max_slack,
+        }
+        return u, extra
+
+    policy.forecast_steps = controller.settings.horizon + 1  # type: ignore[attr-defined]
+    return policy
+
+
+# --- metrics ----------------------------------------------------------------------------
+
+
+def mean_power_w(steps: pd.DataFrame) -> np.ndarray:
+    """Mean district-heating power of each step [W]: ``q_mean_w`` (the energy meter's) when
+    the table has it, else the end-of-step sample ``reaQHea_y``."""
+    col = "q_mean_w" if "q_mean_w" in steps.columns else "reaQHea_y"
+    return steps[col].to_numpy(float)
+
+
+def step_cost_eur(steps: pd.DataFrame) -> np.ndarray:
+    """Heating cost of each step, mean reaQHea_y over the step x price x 900 s [EUR]."""
+    q = mean_power_w(steps)
+    p = steps["price"].to_numpy(float)
+    return np.array([energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))])
+
+
+def total_cost_eur(steps: pd.DataFrame) -> float:
+    """integral of reaQHea_y x price over the table [EUR] (price constant per step).
+
+    Uses the step's mean power ``q_mean_w`` (from the energy meter) when the table has it.
+    """
+    return energy_cost_eur(mean_power_w(steps), steps["price"].to_numpy(float))
+
+
+def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
+    """Heating cost per day of the year [EUR]."""
+    day = (steps["time_s"].to_numpy(float) // config.DAY_S).astype(int)
+    return pd.Series(step_cost_eur(steps), index=day).groupby(level=0).sum()
+
+
+def active_lower_bound_c(
+    times_s: Any, price_next: Any, theta: Sequence[float], settings: MPCSettings | None = None
+) -> np.ndarray:
+    """The MPC's lower bound at sample times [degC] (paper's rule, vectorised).
+
+    ``price_next`` is the price of the step that starts at each sample time [EUR/kWh].
+    """
+    s = settings or MPCSettings()
+    t1, t2 = check_theta(theta)
+    hour = (np.asarray(times_s, float) % config.DAY_S) / 3600.0
+    day = (hour >= s.day_start_h) & (hour < s.day_end_h)
+    p = np.asarray(price_next, float)
+    return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
+
+
+def sample_bounds(
+    steps: pd.DataFrame, theta: Sequence[float], settings: MPCSettings | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table."""
+    s = settings or MPCSettings()
+    t_end = steps["time_s"].to_numpy(float) + s.step_s
+    price = steps["price"].to_numpy(float)
+    p_next = np.append(price[1:], price[-1:]) if price.size else price
+    lower = active_lower_bound_c(t_end, p_next, theta, s)
+    return t_end, lower, np.full_like(lower, s.upper_c)
+
+
+def violation_kh(y_c: Any, lower_c: Any, upper_c: Any, *, dt_s: float = config.STEP_S) -> float:
+    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) dt [K h]."""
+    y, lo, up = (np.asarray(v, float) for v in (y_c, lower_c, upper_c))
+    if not (y.shape == lo.shape == up.shape):
+        raise ValueError(f"shapes differ: y {y.shape}, lower {lo.shape}, upper {up.shape}")
+    if not np.isfinite(y).all():
+        raise ValueError("y_c contains NaN/inf")
+    dev = np.maximum(0.0, lo - y) + np.maximum(0.0, y - up)
+    return float(dev.sum() * dt_s / 3600.0)
