@@ -15,6 +15,7 @@ import pandas as pd
 
 from . import config
 from .building import Building
+from .inputs import occupied_mask
 from .plotting import COLORS, save_figure
 
 DAY_S = config.DAY_S
@@ -87,10 +88,7 @@ def _window(df: pd.DataFrame, d0: float, d1: float) -> pd.DataFrame:
 
 
 def _occupied_min_c(df: pd.DataFrame, column: str) -> float:
-    t = df.index.to_numpy()
-    h = np.mod(t, DAY_S) / 3600.0
-    weekday = (np.mod(t, 7 * DAY_S) // DAY_S) < 5
-    occ = weekday & (h >= config.DAYTIME_START_H) & (h <= config.DAYTIME_END_H)
+    occ = occupied_mask(df.index.to_numpy())
     return float(df[column][occ].min() - config.T0_K)
 
 

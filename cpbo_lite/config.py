@@ -8,9 +8,12 @@ Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test 
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 #: Seconds per day and per control step.
 DAY_S: int = 86_400
@@ -22,14 +25,57 @@ YEAR_S: int = 365 * DAY_S
 T0_K: float = 273.15
 
 # --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
+# The paper's Theta. A tuner may be given other bounds (``PBOSettings.theta_bounds``); a run
+# then hands the same bounds to its MPC (``MPCSettings.theta_bounds``), and both check theta
+# with :func:`check_theta`.
 THETA1_BOUNDS_EUR_PER_KWH: tuple[float, float] = (0.0889, 0.1019)  # price threshold
 THETA2_BOUNDS_C: tuple[float, float] = (20.0, 26.0)  # daytime lower temperature bound
-THETA_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
-    THETA1_BOUNDS_EUR_PER_KWH,
-    THETA2_BOUNDS_C,
-)
+ThetaBounds = tuple[tuple[float, float], tuple[float, float]]
+THETA_BOUNDS: ThetaBounds = (THETA1_BOUNDS_EUR_PER_KWH, THETA2_BOUNDS_C)
+#: Tolerance of :func:`check_theta` at the bounds (absolute, in each parameter's unit).
+THETA_TOLERANCE: float = 1e-12
 #: Context z = the day's mean outdoor temperature (paper, Sec. 4.2).
 CONTEXT_BOUNDS_C: tuple[float, float] = (-10.0, 10.0)
+
+
+
+def check_theta_bounds(bounds: Any, name: str = "theta_bounds") -> ThetaBounds:
+    """``bounds`` as ((theta1_lo, theta1_hi), (theta2_lo, theta2_hi)) floats, finite with
+    lower < upper, else a ValueError naming ``name``."""
+    try:
+        (lo1, hi1), (lo2, hi2) = ((float(a), float(b)) for a, b in bounds)
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"{name} must be ((theta1_lo, theta1_hi), (theta2_lo, theta2_hi)), got {bounds!r}"
+        ) from e
+    for i, (lo, hi) in enumerate(((lo1, hi1), (lo2, hi2)), start=1):
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"{name}[{i - 1}] (theta{i}) must be finite with lower < upper, "
+                             f"got {(lo, hi)}")  # fmt: skip
+    return (lo1, hi1), (lo2, hi2)
+
+
+def check_theta(
+    theta: Sequence[float], bounds: ThetaBounds = THETA_BOUNDS, *, name: str = "theta"
+) -> tuple[float, float]:
+    """theta = (theta1 [EUR/kWh], theta2 [degC]) as floats if it lies in ``bounds`` (Theta,
+    within :data:`THETA_TOLERANCE`), else a ValueError naming ``name`` and the bounds."""
+    try:
+        t1, t2 = (float(v) for v in theta)
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"{name} must be two numbers (theta1 [EUR/kWh], theta2 [degC]), got {theta!r}"
+        ) from e
+    (lo1, hi1), (lo2, hi2) = bounds
+    tol = THETA_TOLERANCE
+    if not (math.isfinite(t1) and lo1 - tol <= t1 <= hi1 + tol):
+        raise ValueError(f"{name}: theta1 (price threshold) must be in Theta's [{lo1}, {hi1}] "
+                         f"EUR/kWh, got {t1}")  # fmt: skip
+    if not (math.isfinite(t2) and lo2 - tol <= t2 <= hi2 + tol):
+        raise ValueError(f"{name}: theta2 (daytime lower bound) must be in Theta's [{lo2}, "
+                         f"{hi2}] degC, got {t2}")  # fmt: skip
+    return t1, t2
+
 
 # --- Economic MPC (paper, Sec. 4.1.2) ---------------------------------------------------
 MPC_HORIZON: int = 64  # N, 16 h at 900 s

@@ -36,7 +36,7 @@ import pandas as pd
 from . import config
 from .building import FORECAST_COLUMNS, BuildingLike
 from .excitation import ExcitationSettings, RandomBangBang
-from .mpc import MPCController, MPCSettings, check_theta
+from .mpc import MPCController, MPCSettings, lower_bound_c
 from .occupants import energy_cost_eur
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
@@ -289,30 +289,17 @@ def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
     return pd.Series(step_cost_eur(steps), index=day).groupby(level=0).sum()
 
 
-def active_lower_bound_c(
-    times_s: Any, price_next: Any, theta: Sequence[float], settings: MPCSettings | None = None
-) -> np.ndarray:
-    """The MPC's lower bound at sample times [degC] (paper's rule, vectorised).
-
-    ``price_next`` is the price of the step that starts at each sample time [EUR/kWh].
-    """
-    s = settings or MPCSettings()
-    t1, t2 = check_theta(theta)
-    hour = (np.asarray(times_s, float) % config.DAY_S) / 3600.0
-    day = (hour >= s.day_start_h) & (hour < s.day_end_h)
-    p = np.asarray(price_next, float)
-    return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
-
-
 def sample_bounds(
     steps: pd.DataFrame, theta: Sequence[float], settings: MPCSettings | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table."""
+    """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table: the
+    bounds the MPC put on each step's outcome y_next_c (:func:`cpbo_lite.mpc.lower_bound_c`
+    at t_{k+1} with the next step's price; the last step holds its own)."""
     s = settings or MPCSettings()
     t_end = steps["time_s"].to_numpy(float) + s.step_s
     price = steps["price"].to_numpy(float)
     p_next = np.append(price[1:], price[-1:]) if price.size else price
-    lower = active_lower_bound_c(t_end, p_next, theta, s)
+    lower = lower_bound_c(t_end, p_next, theta, s)
     return t_end, lower, np.full_like(lower, s.upper_c)
 
 

@@ -31,7 +31,7 @@ from .engine import (
     violation_kh,
 )
 from .excitation import ExcitationSettings
-from .mpc import MPCController, MPCSettings, check_theta
+from .mpc import MPCController, MPCSettings
 
 # --- notebook 01 ------------------------------------------------------------------------
 
@@ -178,7 +178,8 @@ def run_closed_loop(
     start_day, days : the closed-loop span [day of year, days] (config: 43, 7).
     warmup_start_day : baseline from this day to ``start_day`` (config: 28).
     """
-    theta = check_theta(theta)
+    settings = settings or MPCSettings()
+    theta = config.check_theta(theta, settings.theta_bounds)
     if not 0 <= warmup_start_day < start_day or days < 1:
         raise ValueError(
             f"need 0 <= warmup_start_day < start_day and days >= 1, got "
@@ -190,7 +191,7 @@ def run_closed_loop(
     warm = run_steps(building, warmup_start_day * config.DAY_S, (start_day - warmup_start_day) * d)
     ys, us = arx_history(warm, model.n)
     state = building.get_state()
-    ctrl = MPCController(model, theta, settings or MPCSettings())
+    ctrl = MPCController(model, theta, settings)
     ctrl.initialise(ys, us)
     mpc_steps = run_steps(
         building,

@@ -323,20 +323,32 @@ def hour_of_day(times_s: np.ndarray | float) -> np.ndarray:
     return np.mod(np.asarray(times_s, dtype=float), config.DAY_S) / 3600.0
 
 
-def daytime_mask(times_s: np.ndarray | float) -> np.ndarray:
-    """True during the paper's daytime (07:00-19:00, every day)."""
+def daytime_mask(
+    times_s: np.ndarray | float,
+    start_h: float = config.DAYTIME_START_H,
+    end_h: float = config.DAYTIME_END_H,
+) -> np.ndarray:
+    """True during daytime, ``start_h <= hour < end_h`` every day (default: the paper's
+    07:00-19:00). The one definition of daytime: the MPC's bounds, the comfort occupant's
+    daytime means and BOPTEST's occupied hours all use it."""
     h = hour_of_day(times_s)
-    return (h >= config.DAYTIME_START_H) & (h < config.DAYTIME_END_H)
+    return (h >= start_h) & (h < end_h)
+
+
+def occupied_mask(times_s: np.ndarray | float) -> np.ndarray:
+    """True in BOPTEST's occupied hours: weekdays (day 0 is a Monday) in daytime."""
+    t = np.asarray(times_s, dtype=float)
+    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
+    return weekday & daytime_mask(t)
 
 
 def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """BOPTEST's comfort bounds [C] at ``times_s``: (lower, upper).
 
-    Lower 21 C on weekdays 07:00-19:00, else 15 C; upper 26 C always.
+    Lower 21 C in the occupied hours (weekdays 07:00-19:00), else 15 C; upper 26 C always.
     """
     t = np.asarray(times_s, dtype=float)
-    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
-    occ = weekday & daytime_mask(t)
+    occ = occupied_mask(t)
     lower = np.where(occ, config.BOPTEST_LOWER_OCCUPIED_C, config.BOPTEST_LOWER_UNOCCUPIED_C)
     return lower, np.full_like(lower, config.BOPTEST_UPPER_C)
 

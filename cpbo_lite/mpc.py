@@ -48,7 +48,11 @@ from .config import (
     T0_K,
     THETA_BOUNDS,
     UPPER_BOUND_C,
+    ThetaBounds,
+    check_theta,
+    check_theta_bounds,
 )
+from .inputs import daytime_mask, heating_price
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
@@ -68,9 +72,11 @@ class MPCSettings:
     night_lower_c : lower bound at night [degC] (paper: 15).
     high_price_lower_c : daytime lower bound when the price exceeds theta1 [degC] (paper: 20).
     day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
-        (config: 07-19 h).
+        (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
     control_input : the model input the MPC manipulates (the radiator valve).
     time_limit_s : HiGHS time limit per solve [s]; hitting it counts as a failed solve.
+    theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
+        gives it its tuner's bounds.
     """
 
     horizon: int = MPC_HORIZON
@@ -83,6 +89,7 @@ class MPCSettings:
     day_end_h: float = DAYTIME_END_H
     control_input: str = "oveValRad_u"
     time_limit_s: float = 1.0
+    theta_bounds: ThetaBounds = THETA_BOUNDS
 
     def __post_init__(self) -> None:
         if not isinstance(self.horizon, int | np.integer) or self.horizon < 1:
@@ -97,6 +104,7 @@ class MPCSettings:
             )
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
+        object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,24 +136,29 @@ class MPCResult:
     solve_time_s: float
 
 
-def check_theta(theta: Sequence[float]) -> tuple[float, float]:
-    """Validate theta = (theta1 [EUR/kWh], theta2 [degC]) against Theta; returns floats."""
-    if len(theta) != 2:
-        raise ValueError(f"theta must be (theta1 [EUR/kWh], theta2 [degC]), got {theta!r}")
-    t1, t2 = float(theta[0]), float(theta[1])
-    (lo1, hi1), (lo2, hi2) = THETA_BOUNDS
-    if not (math.isfinite(t1) and lo1 <= t1 <= hi1):
-        raise ValueError(f"theta1 (price threshold) must be in [{lo1}, {hi1}] EUR/kWh, got {t1}")
-    if not (math.isfinite(t2) and lo2 <= t2 <= hi2):
-        raise ValueError(f"theta2 (daytime lower bound) must be in [{lo2}, {hi2}] C, got {t2}")
-    return t1, t2
+def lower_bound_c(
+    times_s: Any, price: Any, theta: Sequence[float], settings: MPCSettings | None = None
+) -> np.ndarray:
+    """The paper's rule: the lower temperature bound [degC] that applies at ``times_s``.
 
+    At night 15 C; in daytime (:func:`cpbo_lite.inputs.daytime_mask` with the settings'
+    hours, 07-19 h) theta2 when the price is at or below theta1, 20 C when it is above.
+    This is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the
+    bounds drawn in Fig. 3 and the violation counts all use it.
 
-def is_daytime(time_s: Any, settings: MPCSettings | None = None) -> np.ndarray:
-    """Whether each time [s of the year, day 0 = Monday 00:00] is daytime (07-19 h)."""
+    Parameters
+    ----------
+    times_s : sample times [s of the year] at which the bound holds.
+    price : the price [EUR/kWh] that decides each bound: for the bound on y(k+1) at
+        t_{k+1}, the price p_{k+1} of the step that starts there (same shape as times_s).
+    theta : (theta1 [EUR/kWh], theta2 [degC]), checked against ``settings.theta_bounds``.
+    settings : bounds and daytime hours (default: the paper's).
+    """
     s = settings or MPCSettings()
-    hour = (np.asarray(time_s, float) % DAY_S) / 3600.0
-    return (hour >= s.day_start_h) & (hour < s.day_end_h)
+    t1, t2 = check_theta(theta, s.theta_bounds)
+    day = daytime_mask(times_s, s.day_start_h, s.day_end_h)
+    p = np.asarray(price, float)
+    return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
 
 
 def lower_bounds(
@@ -154,7 +167,8 @@ def lower_bounds(
     theta: Sequence[float],
     settings: MPCSettings | None = None,
 ) -> np.ndarray:
-    """The paper's lower bounds L_k on y(k+1), k = 0..N-1 [degC].
+    """The paper's lower bounds L_k on y(k+1), k = 0..N-1 [degC] (:func:`lower_bound_c` at
+    t_{k+1} = t_0 + (k+1) step).
 
     Parameters
     ----------
@@ -164,15 +178,13 @@ def lower_bounds(
     theta : (theta1 [EUR/kWh], theta2 [degC]).
     """
     s = settings or MPCSettings()
-    t1, t2 = check_theta(theta)
     p = np.asarray(price, float)
     N = s.horizon
     if p.ndim != 1 or p.shape[0] < N:
         raise ValueError(f"price must have at least horizon={N} entries, got shape {p.shape}")
     p_next = p[1 : N + 1] if p.shape[0] >= N + 1 else np.append(p[1:N], p[N - 1])
     t_next = time_s + s.step_s * np.arange(1, N + 1)
-    day = is_daytime(t_next, s)
-    return np.where(day, np.where(p_next <= t1, t2, s.high_price_lower_c), s.night_lower_c)
+    return lower_bound_c(t_next, p_next, theta, s)
 
 
 def forecast_arrays(
@@ -300,8 +312,8 @@ class EconomicMPC:
         the fallback, see :class:`MPCController`).
         """
         t_start = time.perf_counter()
-        theta = check_theta(theta)
         s, N = self.settings, self._N
+        theta = check_theta(theta, s.theta_bounds)
         exo, price = forecast_arrays(self.model, forecast, s)
         y_free = free_response(self.model, y_hist, u_hist, exo, s.control_input)
         lo = lower_bounds(time_s, price, theta, s)
@@ -389,7 +401,7 @@ class MPCController:
     fallbacks: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
-        self.theta = check_theta(self.theta)
+        self.theta = check_theta(self.theta, self.settings.theta_bounds)
         self.mpc = EconomicMPC(self.model, self.settings)
         self._y: list[float] = []
         self._u: list[np.ndarray] = []
@@ -399,8 +411,8 @@ class MPCController:
         self.last_result: MPCResult | None = None
 
     def set_theta(self, theta: Sequence[float]) -> None:
-        """Change theta (validated)."""
-        self.theta = check_theta(theta)
+        """Change theta (checked against ``settings.theta_bounds``)."""
+        self.theta = check_theta(theta, self.settings.theta_bounds)
 
     def initialise(self, y_hist: Any, u_hist: Any) -> None:
         """Seed the history with measured data (e.g. the end of a warm-up).
@@ -497,8 +509,6 @@ def cheapest_daytime_price(settings: MPCSettings | None = None) -> float:
     effect on the controller. Uses the project's daily price profile
     (:func:`cpbo_lite.inputs.heating_price`) at the sample times t_{k+1} in daytime.
     """
-    from .inputs import heating_price
-
     s = settings or MPCSettings()
     t = np.arange(0.0, DAY_S, s.step_s)
-    return float(heating_price(t)[is_daytime(t, s)].min())
+    return float(heating_price(t)[daytime_mask(t, s.day_start_h, s.day_end_h)].min())

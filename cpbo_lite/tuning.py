@@ -25,6 +25,7 @@ interrupted sweep resumes where it stopped (a run is written atomically when it 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -43,7 +44,7 @@ from . import config, engine, runstore
 from .arx import load_model
 from .building import BuildingLike, open_building
 from .inputs import daytime_mask
-from .mpc import MPCController, MPCSettings, check_theta
+from .mpc import MPCController, MPCSettings
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort, energy_cost_eur
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
@@ -67,12 +68,15 @@ class RunConfig:
     start_day : first tuning day of the year (config: 42).
     n_days : number of tuning days T (config: 60).
     warmup_start_day : start of the warm-up under the baseline controller (config: 28).
-    pbo : settings of the preferential BO tuner.
-    mpc : settings of the economic MPC (None = defaults).
+    pbo : settings of the preferential BO tuner; its ``theta_bounds`` are the run's Theta and
+        its ``context_bounds`` the range the day's context is clipped to.
+    mpc : settings of the economic MPC (None = defaults); the run gives the MPC the tuner's
+        Theta (:meth:`mpc_settings`), so its own ``theta_bounds`` must be left at the paper's
+        or equal the tuner's.
     pmv : PMV inputs of the comfort occupant (recorded for every run).
     noise_scale : Bradley-Terry noise scale of the answers (0 = the paper's noiseless occupant).
-    mapping_points : number of contexts over ``config.CONTEXT_BOUNDS_C`` at which the learned
-        model's theta*(z) is stored at the end of a tuned run (Fig. 6).
+    mapping_points : number of contexts over the tuner's ``context_bounds`` at which the
+        learned model's theta*(z) is stored at the end of a tuned run (Fig. 6).
     fmu_path : the building FMU (relative to the repository root unless absolute); None is
         the FMU the project's runs use, :func:`cpbo_lite.config.fmu_path` (``$CPBO_FMU`` or
         our emulator), looked up when the run needs it. Only its content enters the key.
@@ -120,6 +124,14 @@ class RunConfig:
             raise ValueError(f"noise_scale must be >= 0, got {self.noise_scale}")
         if not isinstance(self.mapping_points, int | np.integer) or self.mapping_points < 2:
             raise ValueError(f"mapping_points must be an integer >= 2, got {self.mapping_points}")
+        if self.mpc is not None and self.mpc.theta_bounds not in (
+            config.THETA_BOUNDS, self.pbo.theta_bounds
+        ):
+            raise ValueError(
+                f"mpc.theta_bounds {self.mpc.theta_bounds} differ from the tuner's "
+                f"pbo.theta_bounds {self.pbo.theta_bounds}: a run's Theta is set once, in "
+                "pbo.theta_bounds, and handed to the MPC"
+            )
 
     @property
     def is_baseline(self) -> bool:
@@ -132,6 +144,11 @@ class RunConfig:
             raise ValueError(f"name must be 'fmu_path' or 'arx_path', got {name!r}")
         value = getattr(self, name)
         return config.fmu_path() if value is None else config.resolve(value)
+
+    def mpc_settings(self) -> MPCSettings:
+        """The economic MPC's settings of this run: ``mpc`` (or the defaults) with the tuner's
+        Theta, so that the MPC accepts every theta the tuner proposes."""
+        return dataclasses.replace(self.mpc or MPCSettings(), theta_bounds=self.pbo.theta_bounds)
 
     def label(self) -> str:
         """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline``."""
@@ -301,8 +318,10 @@ def simulate(cfg: RunConfig) -> RunResult:
         model = load_model(cfg.resolved("arx_path"))
         tuner = make_tuner(cfg)
         ys, us = _warm_up(building, cfg, model.n)
-        mid = tuple(float(np.mean(b)) for b in config.THETA_BOUNDS)
-        ctrl = MPCController(model, mid, cfg.mpc or MPCSettings())
+        settings = cfg.mpc_settings()
+        # the first day's theta replaces this centre of Theta before the first solve
+        centre = tuple(float(np.mean(b)) for b in settings.theta_bounds)
+        ctrl = MPCController(model, centre, settings)
         ctrl.initialise(ys, us)
         policy = engine.mpc_policy(ctrl)
     else:
@@ -322,11 +341,11 @@ def simulate(cfg: RunConfig) -> RunResult:
         theta = (math.nan, math.nan)
         propose_s = 0.0
         if tuned:
-            z_in = float(np.clip(z, *config.CONTEXT_BOUNDS_C))
+            z_in = float(np.clip(z, *cfg.pbo.context_bounds))
             t0 = time.perf_counter()
-            theta = check_theta(tuner.propose(z_in))
+            theta = tuple(float(v) for v in tuner.propose(z_in))
             propose_s = time.perf_counter() - t0
-            ctrl.set_theta(theta)
+            ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
         n_rec0 = len(ctrl.records) if tuned else 0
         table = engine.run_steps(
             building,
@@ -377,7 +396,7 @@ def simulate(cfg: RunConfig) -> RunResult:
     days.insert(0, "method", cfg.method)
     mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
     if tuned:
-        zs = np.linspace(*config.CONTEXT_BOUNDS_C, cfg.mapping_points)
+        zs = np.linspace(*cfg.pbo.context_bounds, cfg.mapping_points)
         best = [tuner.best(float(zz)) for zz in zs]
         mapping = pd.DataFrame(
             {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}

@@ -16,17 +16,9 @@ import numpy as np
 import pandas as pd
 
 from cpbo_lite.arx import ARXModel, ARXSettings, fit_arx
-from cpbo_lite.config import DAY_S, DK1_PRICE_SHAPE_EUR_PER_KWH, STEP_S, T0_K
+from cpbo_lite.config import DAY_S, STEP_S, T0_K
 from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
-
-
-def price_at(time_s: np.ndarray) -> np.ndarray:
-    """The project's heating price [EUR/kWh]: the DK1 shape mapped onto [0.0889, 0.1019]."""
-    shape = np.asarray(DK1_PRICE_SHAPE_EUR_PER_KWH)
-    lo, hi = shape.min(), shape.max()
-    mapped = 0.0889 + (shape - lo) * (0.1019 - 0.0889) / (hi - lo)
-    hour = ((np.asarray(time_s, float) % DAY_S) // 3600).astype(int)
-    return mapped[hour]
+from cpbo_lite.inputs import heating_price
 
 
 def weather_at(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +113,7 @@ class StandInBuilding:
             "oveValRad_u": float(overrides.get("oveValRad_u", np.nan)),
             "weaSta_reaWeaTDryBul_y": float(weather_at(np.array([self.time_s]))[0][0]),
             "weaSta_reaWeaHGloHor_y": float(weather_at(np.array([self.time_s]))[1][0]),
-            "PriceDistrictHeatingPower": float(price_at(np.array([t0]))[0]),
+            "PriceDistrictHeatingPower": float(heating_price(np.array([t0]))[0]),
         }
         self._rows.append(row)
         return dict(row)
@@ -137,7 +129,7 @@ class StandInBuilding:
         t = self.time_s + self.step_s * np.arange(n_steps)
         tout, ghi = weather_at(t)
         return pd.DataFrame(
-            {"time": t, "TDryBul": tout, "HGloHor": ghi, "PriceDistrictHeatingPower": price_at(t)}
+            {"time": t, "TDryBul": tout, "HGloHor": ghi, "PriceDistrictHeatingPower": heating_price(t)}
         )
 
 

@@ -12,7 +12,6 @@ from cpbo_lite import engine
 from cpbo_lite.arx import ARXSettings
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.engine import (
-    active_lower_bound_c,
     arx_data,
     arx_history,
     daily_cost_eur,
@@ -23,6 +22,7 @@ from cpbo_lite.engine import (
 )
 from cpbo_lite.excitation import ExcitationSettings
 from cpbo_lite.experiments import SysIdSettings, run_closed_loop, run_identification
+from cpbo_lite.mpc import lower_bound_c
 
 SHORT = SysIdSettings(
     warmup_start_day=33,
@@ -86,11 +86,13 @@ def test_closed_loop_same_start_state_and_cheaper(sysid):
     assert (m["status"] == "optimal").all() and m["solve_ms"].gt(0).all()
     # daily costs add up to the total
     assert daily_cost_eur(m).sum() == pytest.approx(s["mpc_cost_eur"], rel=1e-12)
+    # the bounds Fig. 3 draws are the ones the MPC imposed on each step's outcome (the last
+    # step's differs only in the price, which the table does not have beyond its end)
+    _, lo, _ = sample_bounds(m, res.theta)
+    np.testing.assert_array_equal(lo[:-1], m["lower_c"].to_numpy()[:-1])
 
 
 def test_cost_and_violation_integrals():
-    import pandas as pd
-
     steps = pd.DataFrame(
         {
             "time_s": [0.0, 900.0],
@@ -110,10 +112,8 @@ def test_active_lower_bound_rule():
     day = 40 * DAY_S
     t = np.array([day + 3 * 3600, day + 8 * 3600, day + 8 * 3600, day + 19 * 3600])
     p = np.array([0.2, 0.09, 0.101, 0.09])
-    lo = active_lower_bound_c(t, p, (0.1, 23.0))
+    lo = lower_bound_c(t, p, (0.1, 23.0))
     np.testing.assert_array_equal(lo, [15.0, 23.0, 20.0, 15.0])
-    import pandas as pd
-
     steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600], "price": [0.09, 0.095]})
     t_end, lo, up = sample_bounds(steps, (0.1, 23.0))
     np.testing.assert_array_equal(t_end, [day + 7 * 3600, day + 7.25 * 3600])

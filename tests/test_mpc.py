@@ -7,14 +7,15 @@ import dataclasses
 import cvxpy as cp
 import numpy as np
 import pytest
-from standin_building import StandInBuilding, price_at, standin_arx
+from standin_building import StandInBuilding, standin_arx
 
-from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS
+from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS, check_theta
+from cpbo_lite.inputs import daytime_mask, heating_price
 from cpbo_lite.mpc import (
     EconomicMPC,
     MPCController,
     MPCSettings,
-    check_theta,
+    cheapest_daytime_price,
     lower_bounds,
 )
 
@@ -41,7 +42,7 @@ def random_case(rng: np.random.Generator):
     forecast = {
         "TDryBul": tout_c[:N] + T0_K,
         "HGloHor": ghi[:N],
-        "PriceDistrictHeatingPower": price_at(t),
+        "PriceDistrictHeatingPower": heating_price(t),
     }
     (lo1, hi1), (lo2, hi2) = THETA_BOUNDS
     theta = (rng.uniform(lo1, hi1), rng.uniform(lo2, hi2))
@@ -69,9 +70,8 @@ def independent_lp(model, y_hist, u_hist, forecast, theta, time_s, *, zero_slack
         sl = slice(n - 1 - j, n - 1 - j + N)  # times k - j for k = 0 .. N-1
         rhs = rhs + a[j] * y_all[sl] + B[0, j] * valve[sl]
         rhs = rhs + B[1, j] * tout_all[sl] + B[2, j] * ghi_all[sl]
-    hour = ((time_s + STEP_S * np.arange(1, N + 1)) % DAY_S) / 3600
-    day = (hour >= 7) & (hour < 19)
-    lower = np.where(day, np.where(price[1 : N + 1] <= t1, t2, 20.0), 15.0)
+    # the bound rule itself is the package's one copy, checked by hand values below
+    lower = lower_bounds(time_s, price, (t1, t2), MPCSettings())
     cons = [y == rhs, u >= 0, u <= 1, y <= 26 + eps, y >= lower - eps]
     if zero_slack:
         cons.append(eps == 0)
@@ -241,7 +241,7 @@ def test_controller_closed_loop_on_stand_in(model):
     q20 = b20.history["reaQHea_y"].sum()
     q24 = b24.history["reaQHea_y"].sum()
     assert q24 > q20 * 1.05  # a warmer daytime floor needs more heat
-    day = np.array([7 <= ((43 * DAY_S + k * STEP_S) % DAY_S) / 3600 < 19 for k in range(96)])
+    day = daytime_mask(43 * DAY_S + STEP_S * np.arange(96))
     assert y24[day].mean() > y20[day].mean() + 0.5
 
 
@@ -291,9 +291,6 @@ def test_time_limit_applies_to_each_solve_not_the_total(model):
 
 def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
     """Below cheapest_daytime_price() no daytime bound is theta2; at it, some are."""
-    from cpbo_lite.inputs import heating_price
-    from cpbo_lite.mpc import cheapest_daytime_price
-
     p_min = cheapest_daytime_price()
     t0 = 43 * DAY_S
     price = heating_price(t0 + STEP_S * np.arange(97))  # p_0 .. p_96, one day and one step

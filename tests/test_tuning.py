@@ -17,6 +17,7 @@ from standin_building import standin_arx
 from cpbo_lite import analysis, runstore, tuning
 from cpbo_lite.arx import save_model
 from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
 
 STANDIN = "standin_building:StandInBuilding"
@@ -183,6 +184,19 @@ def test_bad_inputs_give_clear_errors(arx_file):
         tuning.run_sweep([], n_workers=0)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         runstore.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
+
+
+def test_a_tuner_with_other_bounds_runs_its_own_theta(arx_file):
+    """Theta has one owner in a run: the tuner's bounds are the MPC's, so a tuner searching
+    another Theta is not rejected by a second, fixed check."""
+    other = ((0.0889, 0.1019), (17.0, 19.0))  # every theta2 below the paper's 20 C
+    c = cfg(arx_file, n_days=2, pbo=PBOSettings(grid_size=4, theta_bounds=other))
+    assert c.mpc_settings().theta_bounds == other
+    d = tuning.simulate(c).days
+    assert d["theta2"].between(17.0, 19.0).all() and (d["mpc_solves"] == 96).all()
+    with pytest.raises(ValueError, match="Theta is set once"):
+        cfg(arx_file, pbo=PBOSettings(theta_bounds=other),
+            mpc=MPCSettings(theta_bounds=((0.09, 0.1), (18.0, 19.0))))  # fmt: skip
 
 
 def test_baseline_run_serves_both_occupants(arx_file):

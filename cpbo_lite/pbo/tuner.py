@@ -16,7 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_triangular
 
-from ..config import CONTEXT_BOUNDS_C, THETA_BOUNDS
+from ..config import (
+    CONTEXT_BOUNDS_C,
+    THETA_BOUNDS,
+    ThetaBounds,
+    check_theta,
+    check_theta_bounds,
+)
 from ..kernels import KERNELS, kernel_matrix
 from .algebra import DEFAULT_JITTER, Whitened
 from .fast import mle_alpha, optimistic_improvement, solve_candidates
@@ -53,8 +59,9 @@ class PBOSettings:
     #: First parameter theta_0 (EUR/kWh, deg C); None draws it uniformly from Theta with the
     #: tuner's seed (the paper: "different random initializations", Sec. 5.2).
     theta0: tuple[float, float] | None = None
-    #: Theta, (theta1 EUR/kWh, theta2 deg C) bounds (paper, Sec. 4.2).
-    theta_bounds: tuple[tuple[float, float], tuple[float, float]] = THETA_BOUNDS
+    #: Theta, (theta1 EUR/kWh, theta2 deg C) bounds (paper, Sec. 4.2). A run hands the same
+    #: bounds to its MPC (:meth:`cpbo_lite.tuning.RunConfig.mpc_settings`).
+    theta_bounds: ThetaBounds = THETA_BOUNDS
     #: Context range, daily mean outdoor temperature in deg C (paper, Sec. 4.2).
     context_bounds: tuple[float, float] = CONTEXT_BOUNDS_C
     #: Kernel-diagonal jitter (dimensionless).
@@ -72,27 +79,18 @@ class PBOSettings:
             raise ValueError(f"lengthscales must be 3 positive numbers, got {self.lengthscales}")
         if not (isinstance(self.grid_size, int) and 2 <= self.grid_size <= 200):
             raise ValueError(f"grid_size must be an integer in [2, 200], got {self.grid_size}")
-        for name, (lo, hi) in (("theta_bounds[0]", self.theta_bounds[0]),
-                               ("theta_bounds[1]", self.theta_bounds[1]),
-                               ("context_bounds", self.context_bounds)):
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-                raise ValueError(f"{name} must be finite with lower < upper, got {(lo, hi)}")
+        object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+        lo, hi = self.context_bounds
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"context_bounds must be finite with lower < upper, got {(lo, hi)}")
         if self.theta0 is not None:
-            _check_theta(np.asarray(self.theta0, dtype=float), self.theta_bounds, "theta0")
+            check_theta(self.theta0, self.theta_bounds, name="theta0")
         if not (np.isfinite(self.jitter) and self.jitter >= 0):
             raise ValueError(f"jitter must be finite and >= 0, got {self.jitter}")
 
     def beta(self, t: int) -> float:
         """Confidence-set width (nats) after ``t`` comparisons."""
         return self.beta0 * float(np.sqrt(t + 1))
-
-
-def _check_theta(theta: np.ndarray, bounds, name: str) -> None:
-    lo, hi = np.array(bounds, dtype=float).T
-    if theta.shape != (2,) or not np.all(np.isfinite(theta)):
-        raise ValueError(f"{name} must be two finite numbers (theta1, theta2), got {theta}")
-    if np.any(theta < lo - 1e-12) or np.any(theta > hi + 1e-12):
-        raise ValueError(f"{name} = {theta} outside Theta = {bounds}")
 
 
 @dataclass(frozen=True)
@@ -160,12 +158,11 @@ class PreferenceTuner:
         tuner = cls(settings, contextual=contextual, seed=seed)
         for i, rec in enumerate(history):
             theta, z, q = (rec.theta, rec.z, rec.q) if isinstance(rec, Day) else rec
-            theta = np.asarray(theta, dtype=float)
-            _check_theta(theta, settings.theta_bounds, f"history[{i}].theta")
+            theta = check_theta(theta, settings.theta_bounds, name=f"history[{i}].theta")
             if q is None and 0 < i < len(history) - 1:
                 raise ValueError(f"history[{i}].q is None; only the first and a pending last "
                                  "day may lack a comparison")
-            tuner._days.append(Day(tuple(map(float, theta)), float(z), None))
+            tuner._days.append(Day(theta, float(z), None))
             if q is not None:
                 tuner.observe(q)
         return tuner
