@@ -15,8 +15,16 @@
 ``reaQHea_y``               district-heating power sampled at t_{k+1} [W]
 ``q_mean_w``                mean district-heating power over the step [W] (energy meter)
 ``y_next_c``                zone temperature at t_{k+1} [degC]
+``t_out_next_c``            outdoor dry-bulb measured by the building's weather station
+                            (``weaSta_reaWeaTDryBul_y``) at t_{k+1} [degC]; NaN when the
+                            building has no such output
 ``controller``              "baseline", "excitation" or "mpc"
 ==========================  ==========================================================
+
+This is the convention of every step table the project stores: one row per step,
+``time_s`` the *start* of the step, temperatures in degC (converted from BOPTEST's kelvin
+once, here), and a quantity sampled at the end of the step named ``*_next_*`` (or, for
+BOPTEST's power ``reaQHea_y``, said so above).
 
 MPC rows also hold ``lower_c`` (the MPC's active lower bound on y(1)), ``solve_ms``,
 ``status``, ``success``, ``fallback`` and ``max_slack``. Rows of the ARX data are (``y_c``;
@@ -93,7 +101,6 @@ def run_steps(
     *,
     y_now_c: float = math.nan,
     controller: str = "baseline",
-    outputs: Sequence[str] = (),
     meter: EnergyMeter | None = None,
 ) -> pd.DataFrame:
     """Step the building ``n_steps`` times under ``policy`` and return the step table.
@@ -108,8 +115,6 @@ def run_steps(
         override).
     y_now_c : zone temperature at the current time [degC] (NaN when unknown, e.g. at reset).
     controller : label written to the ``controller`` column.
-    outputs : further building outputs after the step to copy into each row under their
-        BOPTEST names and units (e.g. ``"reaTZon_y"`` [K]).
     meter : the :class:`EnergyMeter` to continue (default: a new one at the building's
         current reading).
 
@@ -130,6 +135,7 @@ def run_steps(
         valve, extra = (None, {}) if policy is None else policy(t, y, rows, fc)
         out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
         y_next = float(out["reaTZon_y"]) - config.T0_K
+        t_out_next = float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - config.T0_K
         rows.append(
             {
                 "time_s": t,
@@ -141,8 +147,8 @@ def run_steps(
                 "reaQHea_y": float(out["reaQHea_y"]),
                 "q_mean_w": meter.mean_power_w(out),
                 "y_next_c": y_next,
+                "t_out_next_c": t_out_next,
                 "controller": controller,
-                **{name: float(out[name]) for name in outputs},
                 **extra,
             }
         )
@@ -281,6 +287,11 @@ def total_cost_eur(steps: pd.DataFrame) -> float:
     Uses the step's mean power ``q_mean_w`` (from the energy meter) when the table has it.
     """
     return energy_cost_eur(mean_power_w(steps), steps["price"].to_numpy(float))
+
+
+def total_energy_kwh(steps: pd.DataFrame) -> float:
+    """District-heating energy over the table [kWh] (from the steps' mean power)."""
+    return float(mean_power_w(steps).sum() * config.STEP_S / 3.6e6)
 
 
 def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:

@@ -23,11 +23,11 @@ from .engine import (
     arx_history,
     excitation_policy,
     last_y_c,
-    mean_power_w,
     mpc_policy,
     run_steps,
     sample_bounds,
     total_cost_eur,
+    total_energy_kwh,
     violation_kh,
 )
 from .excitation import ExcitationSettings
@@ -147,7 +147,7 @@ class ClosedLoopResult:
             _, lo, up = sample_bounds(steps, self.theta, self.controller.settings)
             out[f"{name}_cost_eur"] = total_cost_eur(steps)
             out[f"{name}_violation_kh"] = violation_kh(steps["y_next_c"], lo, up)
-            out[f"{name}_energy_kwh"] = float(mean_power_w(steps).sum() * config.STEP_S / 3.6e6)
+            out[f"{name}_energy_kwh"] = total_energy_kwh(steps)
         out["cost_saving_pct"] = 100.0 * (1.0 - out["mpc_cost_eur"] / out["baseline_cost_eur"])
         solve = self.mpc["solve_ms"].to_numpy(float)
         out["solve_ms_median"] = float(np.median(solve))

@@ -39,7 +39,7 @@ from . import config
 from .inputs import sha256_of
 
 #: Bump when the loop's logic or the stored columns change: old cache entries then miss.
-CACHE_VERSION: int = 1
+CACHE_VERSION: int = 2
 #: The package whose modules' source enters the keys.
 PACKAGE: str = __name__.partition(".")[0]
 #: The module whose imports (transitively) make up the code of a run.
@@ -199,8 +199,9 @@ class RunResult:
         ``q``, MPC solve statistics, ...), plus ``method``, ``occupant``, ``seed``.
     mapping : theta*(z) of the final learned model on a context grid (tuned runs; empty for
         the baseline): ``z``, ``theta1``, ``theta2``.
-    steps : per 900 s step: ``time``, zone temperature, valve, heating power, price, lower
-        bound, solve time (a compact trajectory for diagnostics).
+    steps : one row per 900 s step, in the step-table convention of
+        :mod:`cpbo_lite.engine` (``time_s`` the start of the step, temperatures in degC,
+        ``*_next_*`` sampled at its end); a compact trajectory for diagnostics.
     meta : wall time, versions, label.
     """
 

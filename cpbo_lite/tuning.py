@@ -45,7 +45,7 @@ from .arx import load_model
 from .building import BuildingLike, open_building
 from .inputs import daytime_mask
 from .mpc import MPCController, MPCSettings
-from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort, energy_cost_eur
+from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
 
@@ -198,41 +198,29 @@ class InputsChangedError(RuntimeError):
 def day_metrics(
     steps: pd.DataFrame, pmv: PMVSettings | None = None, *, t_env_c: float | None = None
 ) -> dict[str, float]:
-    """Cost and discomfort of one day from its 96 step rows.
+    """Cost and discomfort of one day from its 96 rows of a step table (:mod:`.engine`).
 
-    ``t_env_c`` is the day's mean outdoor temperature T_env [C]; the loop passes the context
-    z_t, which the paper defines as that same quantity (Sec. 4.2), so that the occupant's
-    T_env and the tuner's z_t are one number. Without it, the mean of the measured
-    ``weaSta_reaWeaTDryBul_y`` samples is used.
-
-    ``steps`` has ``time`` (end of each step [s]), ``q_mean_w`` (the step's mean
-    district-heating power [W], from the FMU's energy meter ``reaEHea_y`` where it has one,
-    else the end-of-step ``reaQHea_y``), ``price`` [EUR/kWh]
-    (during the step), ``reaTZon_y`` [K] and ``weaSta_reaWeaTDryBul_y`` [K] at the end of each
-    step. The daytime mask uses the sample times (end of step).
+    The cost is the integral of the steps' mean power ``q_mean_w`` times the price during
+    each step (:func:`cpbo_lite.engine.total_cost_eur`). The discomfort is taken over the
+    zone temperatures ``y_next_c`` [C], sampled at the ends of the steps t_{k+1}, and the
+    daytime mask is taken at those sample times. ``t_env_c`` is the day's mean outdoor
+    temperature T_env [C]; the loop passes the context z_t, which the paper defines as that
+    same quantity (Sec. 4.2), so that the occupant's T_env and the tuner's z_t are one
+    number. Without it, the mean of the measured ``t_out_next_c`` samples is used.
     """
-    t = steps["time"].to_numpy(float)
-    q = steps["q_mean_w"].to_numpy(float)
-    cost = energy_cost_eur(q, steps["price"].to_numpy(float))
+    t_sample = steps["time_s"].to_numpy(float) + config.STEP_S
     t_out = (
-        steps["weaSta_reaWeaTDryBul_y"].to_numpy(float) - config.T0_K
-        if t_env_c is None
-        else np.array([float(t_env_c)])
+        steps["t_out_next_c"].to_numpy(float) if t_env_c is None else np.array([float(t_env_c)])
     )
-    d = discomfort(
-        steps["reaTZon_y"].to_numpy(float) - config.T0_K,
-        t_out,
-        daytime_mask(t),
-        pmv,
-    )
+    d = discomfort(steps["y_next_c"].to_numpy(float), t_out, daytime_mask(t_sample), pmv)
     return {
-        "cost_eur": cost,
+        "cost_eur": engine.total_cost_eur(steps),
         "discomfort": d.total,
         "ppd_mean_pct": d.ppd_mean_pct,
         "adaptive": d.adaptive,
         "t_ave_c": d.t_ave_c,
         "t_env_c": d.t_env_c,
-        "energy_kwh": float(q.sum() * config.STEP_S / 3.6e6),
+        "energy_kwh": engine.total_energy_kwh(steps),
     }
 
 
@@ -253,8 +241,11 @@ def make_tuner(cfg: RunConfig) -> PreferenceTuner:
     return PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
 
 
-#: Building outputs the step table of a run keeps besides the engine's columns.
-_STEP_OUTPUTS: tuple[str, ...] = ("reaTZon_y", "weaSta_reaWeaTDryBul_y")
+#: The columns of the engine's step table that a run stores (plus ``day``).
+STORED_STEP_COLUMNS: tuple[str, ...] = (
+    "time_s", "y_next_c", "t_out_next_c", "valve", "reaQHea_y", "q_mean_w", "price",
+    "lower_c", "solve_ms", "success",
+)  # fmt: skip
 
 
 def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
@@ -277,29 +268,15 @@ def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.nd
     return ys, us
 
 
-def _day_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
-    """A run's stored rows of one day from its :func:`engine.run_steps` table.
-
-    ``time`` is the end of each step [s] (the sample time of the outputs); the baseline has
-    no MPC, so its ``lower_c`` and ``solve_ms`` are NaN and every step counts as a success.
-    """
-    n = len(table)
-    return pd.DataFrame(
-        {
-            "time": np.rint(table["time_s"].to_numpy(float) + config.STEP_S).astype(np.int64),
-            "reaTZon_y": table["reaTZon_y"].to_numpy(float),
-            "reaQHea_y": table["reaQHea_y"].to_numpy(float),
-            "q_mean_w": table["q_mean_w"].to_numpy(float),
-            "weaSta_reaWeaTDryBul_y": table["weaSta_reaWeaTDryBul_y"].to_numpy(float),
-            # the price of the step as the MPC and notebook 02 see it: the forecast's first
-            # row (from cpbo_lite.experiments' step loop)
-            "price": table["price"].to_numpy(float),
-            "valve": table["valve"].to_numpy(float),
-            "lower_c": table["lower_c"].to_numpy(float) if tuned else np.full(n, math.nan),
-            "solve_ms": table["solve_ms"].to_numpy(float) if tuned else np.full(n, math.nan),
-            "success": table["success"].to_numpy(bool) if tuned else np.ones(n, bool),
-        }
-    )
+def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
+    """The rows of a day's step table that a run stores (:data:`STORED_STEP_COLUMNS`, in the
+    engine's convention: ``time_s`` the start of the step, temperatures in degC). The
+    baseline has no MPC, so its ``lower_c`` and ``solve_ms`` are NaN and every step counts
+    as a success."""
+    out = table.reindex(columns=list(STORED_STEP_COLUMNS))
+    if not tuned:
+        out["success"] = True
+    return out.astype({"success": bool})
 
 
 def simulate(cfg: RunConfig) -> RunResult:
@@ -354,12 +331,11 @@ def simulate(cfg: RunConfig) -> RunResult:
             policy,
             y_now_c=y_now,
             controller="mpc" if tuned else "baseline",
-            outputs=_STEP_OUTPUTS,
             meter=meter,
         )
         y_now = engine.last_y_c(table)
-        steps = _day_steps(table, tuned)
-        metrics = day_metrics(steps, cfg.pmv, t_env_c=z)
+        metrics = day_metrics(table, cfg.pmv, t_env_c=z)
+        steps = _stored_steps(table, tuned)
         j = occupant.utility(cost_eur=metrics["cost_eur"], discomfort_total=metrics["discomfort"])
         q = math.nan
         if tuned and d > 0:

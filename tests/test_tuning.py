@@ -16,7 +16,7 @@ from standin_building import standin_arx
 
 from cpbo_lite import analysis, runstore, tuning
 from cpbo_lite.arx import save_model
-from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
 
@@ -54,8 +54,11 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     d, s = res.days, res.steps
     assert list(d["day"]) == [42, 43, 44]
     assert len(s) == 3 * 96
-    np.testing.assert_allclose(np.diff(s["time"]), STEP_S)  # contiguous 900 s steps
-    assert s["time"].iloc[0] == 42 * DAY_S + STEP_S
+    np.testing.assert_allclose(np.diff(s["time_s"]), STEP_S)  # contiguous 900 s steps
+    assert s["time_s"].iloc[0] == 42 * DAY_S  # the start of the first step
+    # one unit convention in stored tables: degC, no kelvin
+    assert s["y_next_c"].between(5.0, 35.0).all() and s["t_out_next_c"].between(-30, 40).all()
+    assert set(tuning.STORED_STEP_COLUMNS) < set(s.columns)
     # the day's cost is the integral of its steps' power x price (EUR)
     for day, g in s.groupby("day"):
         c = float((g["q_mean_w"] * g["price"]).sum() * STEP_S / 3.6e6)
@@ -74,7 +77,7 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     # the context z_t is the occupant's T_env (the paper defines them as one quantity: the
     # day's mean outdoor temperature, from the forecast) and agrees with the measured samples
     np.testing.assert_array_equal(d["z_c"], d["t_env_c"])
-    measured = s.groupby("day")["weaSta_reaWeaTDryBul_y"].mean().to_numpy() - T0_K
+    measured = s.groupby("day")["t_out_next_c"].mean().to_numpy()  # degC, as every column
     assert np.all(np.abs(d["z_c"].to_numpy() - measured) < 0.5)
 
 
