@@ -14,9 +14,8 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .building import Building
+from .building import Building, ensure_fmu
 from .inputs import occupied_mask
-from .plotting import COLORS, save_figure
 
 DAY_S = config.DAY_S
 
@@ -167,7 +166,10 @@ def plot_calibration(
     quick: bool = False,
 ) -> list[Path]:
     """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37."""
+    # imported here: the metrics above are computed without matplotlib
     import matplotlib.pyplot as plt
+
+    from .plotting import COLORS, save_figure
 
     ref = reference()
     ours = run_baseline(28, 9, fmu_path=fmu_path)
@@ -201,8 +203,6 @@ def plot_calibration(
 
 def main() -> int:
     """``python -m cpbo_lite.calibration``: print the metrics, write figures/calibration.*."""
-    from .building import ensure_fmu
-
     fmu = ensure_fmu()
     rep = calibration_report(fmu_path=fmu)
     for k, v in rep.items():
