@@ -30,11 +30,11 @@ TARGET_S = 15 * 60.0
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--seeds", type=int, default=8)
-    ap.add_argument("--days", type=int, default=config.TUNING_DAYS)
-    ap.add_argument("--grid", type=int, default=20)
+    ap.add_argument("--seeds", type=int, default=config.FULL.n_seeds)
+    ap.add_argument("--days", type=int, default=config.FULL.n_days)
+    ap.add_argument("--grid", type=int, default=config.FULL.grid_size)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--arx", default=config.PATHS.arx_model)
+    ap.add_argument("--arx", default=config.FULL.arx_model)
     ap.add_argument("--cache-dir", default=None, help="results folder (default: a temporary one)")
     args = ap.parse_args()
 

@@ -7,8 +7,13 @@ run and day, with columns ``method``, ``occupant``, ``seed``, ``day``, ``cost_eu
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pandas as pd
+
+from .config import THETA2_BOUNDS_C
+from .occupants import ADAPTIVE_OFFSET_C
 
 #: The per-day loss each occupant type minimises (-J): column of the per-day frame.
 LOSS_COLUMN: dict[str, str] = {"energy": "cost_eur", "comfort": "discomfort"}
@@ -97,6 +102,50 @@ def mapping_slope(mapping: pd.DataFrame, *, column: str = "theta2") -> float:
     ``mapping`` has columns ``z`` and ``column`` (one row per seed and grid context).
     """
     return fitted_slope(mapping["z"].to_numpy(), mapping[column].to_numpy())
+
+
+def contexts_seen(days: pd.DataFrame, method: str = "cpbo") -> tuple[float, float]:
+    """(lowest, highest) day context z_t [C] over the runs of ``method``: where the learned
+    model has data (outside it, it extrapolates)."""
+    z = days.loc[days["method"] == method, "z_c"]
+    if z.empty:
+        raise ValueError(f"no runs of method {method!r}")
+    return float(z.min()), float(z.max())
+
+
+def slope_over_contexts(
+    mapping: pd.DataFrame, z_range: tuple[float, float], *, column: str = "theta2"
+) -> float:
+    """Slope d theta*/dz [C per C] through every seed's predicted mapping at the grid contexts
+    inside ``z_range`` (both ends included), e.g. :func:`contexts_seen`."""
+    lo, hi = z_range
+    return mapping_slope(mapping[mapping["z"].between(lo, hi)], column=column)
+
+
+def theta2_target_c(z_c: float | np.ndarray | pd.Series) -> np.ndarray | pd.Series:
+    """The comfort occupant's preferred daytime mean indoor temperature z + 20 C, clipped to
+    Theta's theta2 range [C]: the theta2 that tracks the adaptive term's target."""
+    return np.clip(z_c + ADAPTIVE_OFFSET_C, *THETA2_BOUNDS_C)
+
+
+def theta2_tracking_error(days: pd.DataFrame, occupant: str = "comfort") -> pd.Series:
+    """Mean |theta2_t - target(z_t)| [C] per tuned method over the second half of the days
+    (:func:`theta2_target_c`; the first half is left out as the tuners' exploration)."""
+    tuned = days[(days["method"] != "baseline") & (days["occupant"] == occupant)]
+    if tuned.empty:
+        raise ValueError(f"no tuned runs for occupant {occupant!r}")
+    late = tuned[tuned["day"] >= tuned["day"].min() + tuned["day"].nunique() // 2]
+    err = (late["theta2"] - theta2_target_c(late["z_c"])).abs()
+    return late.assign(err=err).groupby("method")["err"].mean()
+
+
+def seeds_worse_than_baseline(
+    improvement: pd.DataFrame, methods: Sequence[str] = ("pbo", "cpbo")
+) -> dict[str, int]:
+    """Per method, the number of seeds whose improvement over the baseline is negative
+    (``improvement`` from :func:`improvement_table`)."""
+    return {m: int((improvement.loc[improvement["method"] == m, "improvement_pct"] < 0).sum())
+            for m in methods}  # fmt: skip
 
 
 def _select(days: pd.DataFrame, method: str, occupant: str) -> pd.DataFrame:

@@ -1,36 +1,24 @@
-"""Calibration of our emulator against BOPTEST's own FMU (issue 3).
+"""Calibration of our emulator against BOPTEST's own FMU.
 
 BOPTEST's reference trajectories (``../shared/reference/``) were computed under its baseline
 controller with Copenhagen weather, starting from 20 C everywhere on day 28. We run ours the
-same way and compare zone temperature, district-heating power and monthly energy.
+same way and compare zone temperature, district-heating power and monthly energy. The bands
+our numbers must fall in, and BOPTEST's monthly energies, are in the one table of targets,
+:mod:`cpbo_lite.reproduction` (section ``calibration``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from . import config
+from . import config, reproduction
 from .building import Building, ensure_fmu
 from .inputs import occupied_mask
 
 DAY_S = config.DAY_S
-
-
-@dataclass(frozen=True, kw_only=True)
-class CalibrationTargets:
-    """Acceptance bands of issue 3 and BOPTEST's reference numbers (emulator facts)."""
-
-    rmse_tzon_k: float = 0.6  # zone air RMSE over days 29-37
-    min_occupied_c: float = 20.5  # weekday occupied-hour minimum, days 35-37
-    mean_q_rel: float = 0.20  # mean reaQHea_y, days 28-35 and 35-37
-    max_q_rel: float = 0.25  # max reaQHea_y
-    energy_rel: float = 0.25  # February and March energy
-    feb_mwh: float = 52.6  # BOPTEST yearly baseline run, by month (facts)
-    mar_mwh: float = 37.4
 
 
 #: Days of the year of February and March (non-leap year, day 0 = 1 January).
@@ -108,7 +96,8 @@ def monthly_energy_mwh(hist: pd.DataFrame, d0: int, d1: int) -> float:
 def calibration_report(
     *, fmu_path: str | Path | None = None, parameters: dict[str, float] | None = None
 ) -> dict[str, float]:
-    """Metrics of our baseline against BOPTEST's (see :class:`CalibrationTargets`).
+    """Metrics of our baseline against BOPTEST's (held to the bands of
+    :mod:`cpbo_lite.reproduction`).
 
     Two runs: days 28-37 from 20 C at day 28 (as the reference), and days 0-90 from 20 C at
     day 0 for the February and March energy.
@@ -130,35 +119,17 @@ def calibration_report(
         rep[f"mean_q_{d0}_{d1}_kw_boptest"] = float(b.mean() / 1e3)
         rep[f"max_q_{d0}_{d1}_kw"] = float(o.max() / 1e3)
         rep[f"max_q_{d0}_{d1}_kw_boptest"] = float(b.max() / 1e3)
-    tgt = CalibrationTargets()
     rep["feb_mwh"] = monthly_energy_mwh(yr, *FEB_DAYS)
     rep["mar_mwh"] = monthly_energy_mwh(yr, *MAR_DAYS)
-    rep["feb_mwh_boptest"] = tgt.feb_mwh
-    rep["mar_mwh_boptest"] = tgt.mar_mwh
+    rep["feb_mwh_boptest"] = reproduction.BOPTEST_FEB_MWH
+    rep["mar_mwh_boptest"] = reproduction.BOPTEST_MAR_MWH
     return rep
 
 
-def check_report(rep: dict[str, float], targets: CalibrationTargets | None = None) -> list[str]:
-    """The targets of issue 3 that ``rep`` misses (empty when all hold)."""
-    t = targets or CalibrationTargets()
-    bad = []
-    if rep["rmse_tzon_29_37_k"] > t.rmse_tzon_k:
-        bad.append(f"zone RMSE {rep['rmse_tzon_29_37_k']:.3f} K > {t.rmse_tzon_k} K")
-    if rep["min_occupied_35_37_c"] < t.min_occupied_c:
-        bad.append(f"occupied minimum {rep['min_occupied_35_37_c']:.2f} C < {t.min_occupied_c} C")
-    for key, rel in (
-        ("mean_q_28_35_kw", t.mean_q_rel),
-        ("mean_q_35_37_kw", t.mean_q_rel),
-        ("max_q_28_35_kw", t.max_q_rel),
-        ("max_q_35_37_kw", t.max_q_rel),
-        ("feb_mwh", t.energy_rel),
-        ("mar_mwh", t.energy_rel),
-    ):
-        ratio = rep[key] / rep[key + "_boptest"]
-        if abs(ratio - 1.0) > rel:
-            bad.append(f"{key}: {rep[key]:.1f} vs BOPTEST {rep[key + '_boptest']:.1f} "
-                       f"({100 * (ratio - 1):+.0f} %, band ±{100 * rel:.0f} %)")  # fmt: skip
-    return bad
+def check_report(rep: dict[str, float]) -> list[str]:
+    """The calibration bands of :mod:`cpbo_lite.reproduction` that ``rep`` misses (empty when
+    all hold)."""
+    return reproduction.check({"calibration": rep}, quick=False, sections=("calibration",))
 
 
 def plot_calibration(

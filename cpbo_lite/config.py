@@ -93,13 +93,74 @@ ARX_INPUTS: tuple[str, ...] = ("oveValRad_u", "TDryBul", "HGloHor")  # valve, T_
 # --- Timeline, in days of the year (day 0 is Monday 00:00) ------------------------------
 WARMUP_START_DAY: int = 28  # BOPTEST reference runs start here, 20 C everywhere
 EXCITATION_START_DAY: int = 35  # one week of randomised bang-bang (training data)
-EXCITATION_END_DAY: int = 42
-TEST_START_DAY: int = 42  # two weeks under the baseline controller (test data)
+EXCITATION_END_DAY: int = 42  # then two weeks under the baseline controller (test data)
 TEST_END_DAY: int = 56
 TUNING_START_DAY: int = 42  # 60 days of daily tuning
 TUNING_DAYS: int = 60
 FIG3_START_DAY: int = 43  # the week shown in Fig. 3
 FIG3_DAYS: int = 7
+
+# --- The sweep of Sec. 5 --------------------------------------------------------------------
+N_SEEDS: int = 8  # seeds per tuner and occupant (paper, Sec. 5.2: eight)
+PBO_GRID_SIZE: int = 20  # grid points per theta axis of Algorithm 1's search (20 x 20)
+#: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.select_ridge`).
+ARX_RIDGE_GRID: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSizes:
+    """The sizes of a pipeline run: the paper's (full) or the CI-sized quick one.
+
+    Every notebook's ``parameters`` cell defaults to these (``run_sizes(QUICK)``), and so do
+    the tests of the quick notebooks.
+
+    Attributes
+    ----------
+    quick : whether this is the quick run.
+    sysid_warmup_start_day, excitation_start_day, excitation_end_day, sysid_test_end_day :
+        notebook 01's baseline warm-up from, excitation week (training data), and baseline
+        test data up to [day of year].
+    week_start_day, week_days, week_warmup_start_day : notebook 02's closed-loop span and
+        the start of its baseline warm-up [day of year, days, day of year].
+    tuning_start_day, n_days, n_seeds, grid_size : notebooks 03-05's sweep: first tuning
+        day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
+    arx_model : notebook 01's ARX model file that notebooks 02-05 read.
+    """
+
+    quick: bool
+    sysid_warmup_start_day: int
+    excitation_start_day: int = EXCITATION_START_DAY
+    excitation_end_day: int = EXCITATION_END_DAY
+    sysid_test_end_day: int
+    week_start_day: int = FIG3_START_DAY
+    week_days: int
+    week_warmup_start_day: int
+    tuning_start_day: int = TUNING_START_DAY
+    n_days: int
+    n_seeds: int
+    grid_size: int
+    arx_model: str
+
+
+#: The paper's run (``make reproduce``).
+FULL: RunSizes = RunSizes(
+    quick=False, sysid_warmup_start_day=WARMUP_START_DAY, sysid_test_end_day=TEST_END_DAY,
+    week_days=FIG3_DAYS, week_warmup_start_day=WARMUP_START_DAY, n_days=TUNING_DAYS,
+    n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
+)  # fmt: skip
+#: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
+#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid.
+QUICK: RunSizes = RunSizes(
+    quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
+    week_warmup_start_day=FIG3_START_DAY - 2, n_days=5, n_seeds=2, grid_size=8,
+    arx_model="data/arx_model_quick.json",
+)  # fmt: skip
+
+
+def run_sizes(quick: bool) -> RunSizes:
+    """:data:`QUICK` or :data:`FULL`."""
+    return QUICK if quick else FULL
+
 
 # --- BOPTEST comfort bounds (for its thermal-discomfort KPI; emulator facts) ------------
 BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
@@ -152,14 +213,12 @@ ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
 
 @dataclass(frozen=True, kw_only=True)
 class Paths:
-    """Where the artifact reads and writes, relative to the repository root."""
+    """Where the artifact reads and writes, relative to the repository root (the ARX model
+    files of the full and quick runs are :attr:`RunSizes.arx_model`)."""
 
     data: str = "data"
     #: Where the project builds its own emulator FMU (``make fmu``).
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
-    #: The ARX model of notebook 01's full and quick runs.
-    arx_model: str = "data/arx_model.json"
-    arx_model_quick: str = "data/arx_model_quick.json"
     results: str = "data/results"
     weather_cache: str = "data/weather"
     figures: str = "figures"
@@ -199,7 +258,7 @@ def fmu_path() -> Path:
 
 def arx_model_path(quick: bool = False) -> Path:
     """The ARX model file of a full or quick run (notebook 01 writes it)."""
-    return resolve(PATHS.arx_model_quick if quick else PATHS.arx_model)
+    return resolve(run_sizes(quick).arx_model)
 
 
 def results_dir() -> Path:

@@ -9,8 +9,10 @@ economic MPC and, from the same saved state, under the baseline controller.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -38,7 +40,8 @@ from .mpc import MPCController, MPCSettings
 
 @dataclass(frozen=True, kw_only=True)
 class SysIdSettings:
-    """The system-identification experiment (notebook 01; defaults: config's timeline).
+    """The system-identification experiment (notebook 01; defaults: the full run's, see
+    :func:`sysid_settings` for a quick one).
 
     Attributes
     ----------
@@ -46,7 +49,7 @@ class SysIdSettings:
     excitation_start_day, excitation_end_day : training data under excitation (35-42).
     test_end_day : baseline test data from excitation_end_day to this day (56).
     excitation : the bang-bang settings (bounds, toggle probability, seed).
-    arx : the ARX settings (order, ridge or ridge grid).
+    arx : the ARX settings: order, and lambda selected from ``config.ARX_RIDGE_GRID``.
     """
 
     warmup_start_day: int = config.WARMUP_START_DAY
@@ -54,7 +57,9 @@ class SysIdSettings:
     excitation_end_day: int = config.EXCITATION_END_DAY
     test_end_day: int = config.TEST_END_DAY
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
-    arx: ARXSettings = field(default_factory=ARXSettings)
+    arx: ARXSettings = field(
+        default_factory=lambda: ARXSettings(ridge_grid=config.ARX_RIDGE_GRID)
+    )
 
     def __post_init__(self) -> None:
         days = (
@@ -68,6 +73,48 @@ class SysIdSettings:
                 "need 0 <= warmup_start_day <= excitation_start_day < excitation_end_day "
                 f"< test_end_day <= 365, got {days}"
             )
+
+
+def sysid_settings(
+    quick: bool = False,
+    *,
+    warmup_start_day: int | None = None,
+    excitation_start_day: int | None = None,
+    excitation_end_day: int | None = None,
+    test_end_day: int | None = None,
+    seed: int | None = None,
+    lower_c: float | None = None,
+    upper_c: float | None = None,
+    toggle_probability: float | None = None,
+    n_arx: int | None = None,
+    ridge_grid: tuple[float, ...] | None = None,
+    validation_fraction: float | None = None,
+) -> SysIdSettings:
+    """Notebook 01's settings: the timeline of a full or quick run
+    (:func:`cpbo_lite.config.run_sizes`), the defaults of :class:`ExcitationSettings` and
+    :class:`SysIdSettings`' ARX settings, each replaced where an argument is not None."""
+
+    def pick(obj: Any, **kw: Any) -> Any:
+        return dataclasses.replace(obj, **{k: v for k, v in kw.items() if v is not None})
+
+    size = config.run_sizes(quick)
+    base = SysIdSettings(
+        warmup_start_day=size.sysid_warmup_start_day,
+        excitation_start_day=size.excitation_start_day,
+        excitation_end_day=size.excitation_end_day,
+        test_end_day=size.sysid_test_end_day,
+    )
+    return pick(
+        base,
+        warmup_start_day=warmup_start_day,
+        excitation_start_day=excitation_start_day,
+        excitation_end_day=excitation_end_day,
+        test_end_day=test_end_day,
+        excitation=pick(base.excitation, seed=seed, lower_c=lower_c, upper_c=upper_c,
+                        toggle_probability=toggle_probability),
+        arx=pick(base.arx, n=n_arx, ridge_grid=ridge_grid,
+                 validation_fraction=validation_fraction),
+    )  # fmt: skip
 
 
 @dataclass

@@ -98,7 +98,7 @@ class RunConfig:
     noise_scale: float = 0.0
     mapping_points: int = 41
     fmu_path: str | None = None
-    arx_path: str = config.PATHS.arx_model
+    arx_path: str = config.FULL.arx_model
     building: str = "fmu"
 
     def __post_init__(self) -> None:

@@ -7,7 +7,10 @@ from pathlib import Path
 
 from conftest import full_run_section, quick_notebook_section
 
+from cpbo_lite import config, reproduction
+
 ROOT = Path(__file__).parents[1]
+SIZE = config.run_sizes(quick=True)
 
 
 def test_notebook_01_quick(weather_file):
@@ -15,19 +18,23 @@ def test_notebook_01_quick(weather_file):
     notebook headless with papermill and writes its figure and numbers to figures/quick/."""
     nums = quick_notebook_section("01", "fig2_system_id", "system_identification")
     # quick mode: the same excitation week, a 3-day test span. Sanity bands only (the targets
-    # 0.30 / 0.45 C belong to the full run, checked below): a broken fit or misaligned data
-    # gives errors of a kelvin or more
+    # belong to the full run, checked below): a broken fit or misaligned data gives errors of
+    # a kelvin or more
     assert 0.0 < nums["mae_train_c"] < 0.4
     assert 0.0 < nums["mae_test_c"] < 0.8
-    assert nums["settings"]["quick"] is True and nums["n_train"] == 7 * 96
+    week = (SIZE.excitation_end_day - SIZE.excitation_start_day) * config.STEPS_PER_DAY
+    assert nums["settings"]["quick"] is True and nums["n_train"] == week
     model = json.loads((ROOT / nums["model_path"]).read_text())
     assert model["n"] == 10 and model["input_names"] == ["oveValRad_u", "TDryBul", "HGloHor"]
-    assert model["span"]["start_s"] == 35 * 86400
+    assert model["span"]["start_s"] == SIZE.excitation_start_day * config.DAY_S
 
 
 def test_full_run_numbers_meet_targets():
-    """The committed full-run numbers meet issue 4's targets."""
+    """The committed full-run numbers meet their targets (the bands of the reproduction
+    table) and record the paper's values from that table."""
     nums = full_run_section("system_identification")
     assert nums["settings"]["quick"] is False
-    assert nums["mae_train_c"] <= 0.30
-    assert nums["mae_test_c"] <= 0.45
+    for key in ("mae_train_c", "mae_test_c"):
+        lo, hi = reproduction.band("system_identification", key).full
+        assert lo <= nums[key] <= hi
+        assert nums[f"paper_{key}"] == reproduction.paper_value("system_identification", key)

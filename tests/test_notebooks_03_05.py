@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from conftest import run_quick_notebooks
 
-from cpbo_lite import analysis, tuning
+from cpbo_lite import analysis, config, tuning
 from cpbo_lite.config import figures_dir
 from cpbo_lite.pbo import PBOSettings
 
 pytestmark = pytest.mark.slow  # the quick pipeline: about a minute for 03-05 on 2 cores
 
-QUICK_SEEDS, QUICK_DAYS, QUICK_GRID = 2, 5, 8  # the notebooks' QUICK defaults
+SIZE = config.run_sizes(quick=True)  # what the notebooks' QUICK runs use
 
 
 @pytest.fixture(scope="module")
@@ -28,11 +28,11 @@ def numbers(weather_file):
 
 def quick_runs(occupants):
     cfgs = tuning.sweep_configs(
-        seeds=range(QUICK_SEEDS),
+        seeds=range(SIZE.n_seeds),
         occupants=occupants,
-        n_days=QUICK_DAYS,
-        arx_path="data/arx_model_quick.json",
-        pbo=PBOSettings(grid_size=QUICK_GRID),
+        n_days=SIZE.n_days,
+        arx_path=SIZE.arx_model,
+        pbo=PBOSettings(grid_size=SIZE.grid_size),
     )
     assert not tuning.pending(cfgs), "the notebooks should have cached every quick run"
     return tuning.run_sweep(cfgs, n_workers=1, progress=False)
@@ -56,19 +56,23 @@ def test_energy_numbers_are_those_of_the_cached_runs(numbers):
         v = imp.loc[imp["method"] == m, "improvement_pct"]
         assert e[f"cost_reduction_{m}_pct"] == pytest.approx(v.mean())
         assert e[f"cost_reduction_{m}_max_pct"] == pytest.approx(v.max())
-    assert e["n_seeds"] == QUICK_SEEDS and e["n_days"] == QUICK_DAYS
+    assert e["n_seeds"] == SIZE.n_seeds and e["n_days"] == SIZE.n_days
     assert e["baseline_cost_eur"] > 0 and e["mpc_fallbacks"] >= 0
 
 
 def test_comfort_numbers_are_those_of_the_cached_runs(numbers):
     c = numbers["comfort_occupant"]
-    imp = analysis.improvement_table(quick_results(("comfort",)), "comfort")
+    days = quick_results(("comfort",))
+    imp = analysis.improvement_table(days, "comfort")
     for m in ("pbo", "cpbo"):
         v = imp.loc[imp["method"] == m, "improvement_pct"].to_numpy()
         assert c[f"improvement_{m}_median_pct"] == pytest.approx(np.median(v))
         assert c[f"improvement_{m}_min_pct"] == pytest.approx(v.min())
         assert c[f"improvement_{m}_max_pct"] == pytest.approx(v.max())
-    assert c["n_seeds"] == QUICK_SEEDS
+    assert c["n_seeds"] == SIZE.n_seeds
+    assert c["seeds_worse_than_baseline"] == analysis.seeds_worse_than_baseline(imp)
+    track = analysis.theta2_tracking_error(days, "comfort")
+    assert c["theta2_target_error_c"] == pytest.approx(track.to_dict())
 
 
 def test_mapping_numbers_and_nothing_recomputed(numbers):
@@ -76,12 +80,11 @@ def test_mapping_numbers_and_nothing_recomputed(numbers):
     runs = quick_runs(("energy", "comfort"))
     days = tuning.days_table(runs)
     maps = tuning.mapping_table(runs)
-    z = days.loc[days["method"] == "cpbo", "z_c"]
-    assert m["z_seen_c"] == pytest.approx([z.min(), z.max()])
+    seen = analysis.contexts_seen(days, "cpbo")
+    assert m["z_seen_c"] == pytest.approx(list(seen))
     for occ in ("comfort", "energy"):
         g = maps[(maps["method"] == "cpbo") & (maps["occupant"] == occ)]
-        g = g[g["z"].between(z.min(), z.max())]
-        assert g["theta2"].between(20.0, 26.0).all()
-        assert m[f"theta2_slope_{occ}"] == pytest.approx(analysis.mapping_slope(g))
+        assert g["theta2"].between(*config.THETA2_BOUNDS_C).all()
+        assert m[f"theta2_slope_{occ}"] == pytest.approx(analysis.slope_over_contexts(g, seen))
         assert math.isfinite(m[f"theta2_slope_{occ}"])
     assert m["runs_computed"] == 0  # 05 only reads the runs of 03 and 04 from the cache

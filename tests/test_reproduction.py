@@ -17,6 +17,8 @@ def _all_in_band(quick: bool) -> dict:
             continue
         lo, hi = bounds
         v = lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0)
+        if b.relative_to is not None:  # a relative band: our value equals the reference
+            numbers.setdefault(b.section, {})[b.relative_to] = v = 100.0
         numbers.setdefault(b.section, {})[b.key] = v
     return numbers
 
@@ -32,6 +34,29 @@ def test_a_number_outside_its_band_is_named_with_band_and_notebook() -> None:
     (msg,) = reproduction.check(numbers, quick=False)
     assert "system_identification.mae_test_c = 0.9" in msg
     assert "[0.0, 0.45]" in msg and "01_system_identification" in msg
+
+
+def test_a_relative_band_holds_the_deviation_from_its_reference() -> None:
+    numbers = _all_in_band(False)
+    cal = numbers["calibration"]
+    cal["feb_mwh_boptest"] = reproduction.BOPTEST_FEB_MWH
+    cal["feb_mwh"] = 0.74 * reproduction.BOPTEST_FEB_MWH  # 26 % below, the band is 25 %
+    (msg,) = reproduction.check(numbers, quick=False)
+    assert "calibration.feb_mwh" in msg and "-26.0 % of calibration.feb_mwh_boptest" in msg
+    cal["feb_mwh"] = 0.76 * reproduction.BOPTEST_FEB_MWH
+    assert reproduction.check(numbers, quick=False) == []
+    del cal["feb_mwh_boptest"]
+    (msg,) = reproduction.check(numbers, quick=False)
+    assert "calibration.feb_mwh_boptest missing" in msg
+
+
+def test_paper_values_come_from_the_bands() -> None:
+    assert reproduction.paper_value("system_identification", "mae_train_c") == 0.21
+    assert reproduction.paper_value("energy_occupant", "cost_reduction_cpbo_max_pct") == 18.6
+    with pytest.raises(KeyError, match="no band"):
+        reproduction.band("energy_occupant", "nothing")
+    with pytest.raises(KeyError, match="states no value"):
+        reproduction.paper_value("mpc_validation", "fallbacks")
 
 
 def test_a_missing_number_is_reported() -> None:

@@ -262,6 +262,27 @@ def test_improvement_table_against_the_single_baseline():
 
 
 
+def test_context_theta2_recipes_hand_computed():
+    # two seeds of contextual PBO over 4 days; theta2 vs the target clip(z + 20, [20, 26])
+    days = pd.DataFrame({
+        "method": ["cpbo"] * 8, "occupant": ["comfort"] * 8, "seed": [0] * 4 + [1] * 4,
+        "day": [42, 43, 44, 45] * 2, "z_c": [-1.0, 2.0, 3.0, 7.5] * 2,
+        "theta2": [22.0, 21.0, 24.0, 26.0, 20.0, 23.0, 22.0, 27.0],
+    })  # fmt: skip
+    assert analysis.contexts_seen(days) == (-1.0, 7.5)
+    np.testing.assert_array_equal(analysis.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
+    # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
+    assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
+    z = np.linspace(-10, 10, 5)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})
+    m.loc[m["z"] == 10.0, "theta2"] = 0.0  # outside the range seen: must not count
+    assert analysis.slope_over_contexts(m, (-5.0, 5.0)) == pytest.approx(0.5)
+    imp = pd.DataFrame({"method": ["pbo", "pbo", "cpbo"], "improvement_pct": [-1.0, 2.0, 0.0]})
+    assert analysis.seeds_worse_than_baseline(imp) == {"pbo": 1, "cpbo": 0}
+    with pytest.raises(ValueError, match="no runs"):
+        analysis.contexts_seen(days, "pbo")
+
+
 def test_spread_over_seeds():
     tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
     s = analysis.spread(tab).iloc[0]

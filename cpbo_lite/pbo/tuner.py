@@ -18,6 +18,7 @@ from scipy.linalg import solve_triangular
 
 from ..config import (
     CONTEXT_BOUNDS_C,
+    PBO_GRID_SIZE,
     THETA_BOUNDS,
     ThetaBounds,
     check_theta,
@@ -55,7 +56,7 @@ class PBOSettings:
     #: two). Measured choice.
     lengthscales: tuple[float, float, float] = (0.3, 0.3, 0.3)
     #: Grid points per theta axis for the grid search of Algorithm 1 (20 x 20 = 400).
-    grid_size: int = 20
+    grid_size: int = PBO_GRID_SIZE
     #: First parameter theta_0 (EUR/kWh, deg C); None draws it uniformly from Theta with the
     #: tuner's seed (the paper: "different random initializations", Sec. 5.2).
     theta0: tuple[float, float] | None = None
