@@ -166,7 +166,6 @@ def run_sizes(quick: bool) -> RunSizes:
 BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
 BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
 BOPTEST_UPPER_C: float = 26.0
-BOPTEST_CO2_UPPER_PPM: float = 1000.0
 
 # --- Weather (emulator facts) -----------------------------------------------------------
 WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
@@ -177,9 +176,6 @@ WEATHER_URL: str = (
     f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
     f"{WEATHER_FILE_NAME}"
 )
-LATITUDE_DEG: float = 55.63
-LONGITUDE_DEG: float = 12.67
-TIME_ZONE_H: float = 1.0
 
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
@@ -254,11 +250,6 @@ def emulator_fmu_path() -> Path:
 def fmu_path() -> Path:
     """The FMU the runs use: ``$CPBO_FMU`` if set, else our emulator."""
     return env_path(ENV_FMU) or emulator_fmu_path()
-
-
-def arx_model_path(quick: bool = False) -> Path:
-    """The ARX model file of a full or quick run (notebook 01 writes it)."""
-    return resolve(run_sizes(quick).arx_model)
 
 
 def results_dir() -> Path:

@@ -80,11 +80,6 @@ class RandomBangBang:
         self._rng = np.random.default_rng(self.settings.seed)
         self._on = self._initially_on
 
-    @property
-    def is_on(self) -> bool:
-        """Whether the valve is currently open."""
-        return self._on
-
     def __call__(self, zone_temperature_c: float) -> float:
         """Valve position [-] for the next step given the zone temperature [degC]."""
         y = float(zone_temperature_c)

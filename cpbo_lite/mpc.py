@@ -253,7 +253,6 @@ class EconomicMPC:
         self._cols = np.arange(N, dtype=np.int32)
         self._rows = np.arange(2 * N, dtype=np.int32)
         self._inf = highspy.kHighsInf
-        self.n_solves = 0
 
     def _lp(self) -> highspy.HighsLp:
         N, G = self._N, self.G
@@ -278,14 +277,6 @@ class EconomicMPC:
         lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         return lp
-
-    def bounds(
-        self, forecast: Mapping[str, Any], theta: Sequence[float], time_s: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) bounds on y(1..N) [degC] for this forecast, theta and time."""
-        _, price = forecast_arrays(self.model, forecast, self.settings)
-        lo = lower_bounds(time_s, price, theta, self.settings)
-        return lo, np.full(self._N, self.settings.upper_c)
 
     def solve(
         self,
@@ -333,7 +324,6 @@ class EconomicMPC:
             ok = model_status == highspy.HighsModelStatus.kOptimal
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
-        self.n_solves += 1
         if ok:
             x = np.asarray(h.getSolution().col_value, float)
             u = np.clip(x[:N], 0.0, 1.0)
@@ -407,8 +397,6 @@ class MPCController:
         self._u: list[np.ndarray] = []
         self._plan: np.ndarray | None = None
         self._plan_age = 0
-        self._last_u: float | None = None
-        self.last_result: MPCResult | None = None
 
     def set_theta(self, theta: Sequence[float]) -> None:
         """Change theta (checked against ``settings.theta_bounds``)."""
@@ -432,7 +420,6 @@ class MPCController:
         self._y = list(y[-n:])
         self._u = [row.copy() for row in u[u.shape[0] - (n - 1) :]] if n > 1 else []
         self._plan = None
-        self._last_u = float(u[-1, self.model.input_index(self.settings.control_input)])
 
     def observe(self, y_c: float, inputs_prev: Any) -> None:
         """Append the step just finished: its inputs (model units) and the new measurement."""
@@ -455,7 +442,6 @@ class MPCController:
         y_hist = np.asarray(self._y)
         u_hist = np.asarray(self._u).reshape(-1, self.model.n_inputs)
         res = self.mpc.solve(y_hist, u_hist, forecast, self.theta, time_s)
-        self.last_result = res
         fallback = ""
         if res.success:
             u0 = res.u0
@@ -483,19 +469,7 @@ class MPCController:
                 lower_c=float(res.lower[0]),
             )
         )
-        self._last_u = u0
         return u0
-
-    def step(
-        self,
-        y_c: float,
-        inputs_prev: Any,
-        forecast: Mapping[str, Any],
-        time_s: float,
-    ) -> float:
-        """:meth:`observe` the finished step, then :meth:`act`; returns the valve [-]."""
-        self.observe(y_c, inputs_prev)
-        return self.act(forecast, time_s)
 
     def solve_times_s(self) -> np.ndarray:
         """Wall time of every solve so far [s]."""

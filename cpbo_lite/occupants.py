@@ -20,7 +20,6 @@ answers).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from pythermalcomfort.models import pmv_ppd_iso
@@ -34,7 +33,6 @@ ADAPTIVE_WEIGHT: float = 100.0
 #: Offset of the preferred indoor temperature over the outdoor mean [K] (paper, Sec. 4.2).
 ADAPTIVE_OFFSET_C: float = 20.0
 
-OccupantKind = Literal["energy", "comfort"]
 OCCUPANT_KINDS: tuple[str, ...] = ("energy", "comfort")
 
 
