@@ -46,7 +46,7 @@ bench: venv fmu
 # Regenerate environment.lock (needs uv: `pip install uv`).
 lock:
 	uv pip compile pyproject.toml --extra dev --generate-hashes --python-version 3.11 \
-	  --python-platform x86_64-manylinux_2_28 --index-url https://pypi.org/simple -o environment.lock
+	  --python-platform x86_64-manylinux_2_28 -o environment.lock
 
 clean:
 	rm -rf $(VENV) build data/fmu figures/quick

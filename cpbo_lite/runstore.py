@@ -205,7 +205,7 @@ class RunResult:
     meta : wall time, versions, label.
     """
 
-    config: Any
+    config: Keyed
     key: str
     days: pd.DataFrame
     mapping: pd.DataFrame

@@ -70,3 +70,20 @@ def test_every_cpbo_environment_variable_is_read_in_config() -> None:
     assert "os.environ" in reads
     names = [v for k, v in vars(config).items() if k.startswith("ENV_")]
     assert names and all(n.startswith("CPBO_") for n in names)
+
+
+def _readme_modules() -> list[str]:
+    """The modules the README's "What is where" lists, in its order."""
+    text = (config.repo_root() / "README.md").read_text(encoding="utf-8")
+    section = text.split("## What is where", 1)[1].split("\n## ", 1)[0]
+    rows = [line.split("|")[1].strip() for line in section.splitlines() if line.startswith("| `")]
+    return [r.strip("`") for r in rows if r.startswith("`cpbo_lite/") and r.endswith(".py`")]
+
+
+def test_readme_lists_every_module_exactly() -> None:
+    listed = _readme_modules()
+    assert len(listed) == len(set(listed)), "a module is listed twice"
+    on_disk = {str(p.relative_to(PACKAGE.parent)) for p in PACKAGE.rglob("*.py")
+               if p.name != "__init__.py"}  # fmt: skip
+    assert set(listed) - on_disk == set(), "README lists modules that do not exist"
+    assert on_disk - set(listed) == set(), "modules missing from README's What is where"
