@@ -53,20 +53,14 @@ def standin_model() -> tuple[ARXModel, object]:
 def problem_sequence(model: ARXModel, steps: int, theta: tuple[float, float]) -> list[tuple]:
     """Receding-horizon problems from a closed loop of the MPC on the stand-in building."""
     sys.path.insert(0, str(ROOT / "tests"))
-    from standin_building import StandInBuilding  # noqa: PLC0415
+    from standin_building import StandInBuilding, baseline_history  # noqa: PLC0415
 
     n, N = model.n, MPCSettings().horizon
     b = StandInBuilding()
     b.reset(43 * DAY_S - (n + 1) * STEP_S, 3 * DAY_S)
-    ys, us = [], []
-    for _ in range(n + 1):
-        ys.append(b.measurements()["reaTZon_y"] - T0_K)
-        fc = b.forecast(1)
-        r = b.step({})
-        us.append([r["reaValRad_y"], fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
-    ys.append(b.measurements()["reaTZon_y"] - T0_K)
     ctrl = MPCController(model, theta)
-    ctrl.initialise(np.array(ys), np.array(us))
+    ctrl.initialise(*baseline_history(43 * DAY_S, n, warmup_s=3 * DAY_S))
+    b.reset(43 * DAY_S, 3 * DAY_S + (n + 1) * STEP_S)  # the same state, at the start
     seq = []
     for _ in range(steps):
         fc = b.forecast(N + 1)

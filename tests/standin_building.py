@@ -17,6 +17,7 @@ import pandas as pd
 
 from cpbo_lite.arx import ARXModel, ARXSettings, fit_arx
 from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.engine import arx_history, run_steps
 from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
 from cpbo_lite.inputs import heating_price
 
@@ -151,6 +152,19 @@ def excitation_data(
         ys.append(y)
         us.append([v, fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
     return np.array(ys), np.array(us)
+
+
+def baseline_history(
+    time_s: float, n: int, *, warmup_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ARX history at ``time_s`` [s] of the stand-in under its own (baseline) control,
+    for :meth:`cpbo_lite.mpc.MPCController.initialise`: ``n + 1`` zone temperatures [degC]
+    (the last at ``time_s``) and the ``n`` input rows before it. The stand-in starts
+    ``warmup_s`` before the first of the ``n + 1`` steps the closed-loop engine records."""
+    start = time_s - (n + 1) * STEP_S
+    b = StandInBuilding()
+    b.reset(start, warmup_s)
+    return arx_history(run_steps(b, start, n + 1), n)
 
 
 def standin_arx(settings: ARXSettings | None = None) -> ARXModel:

@@ -7,7 +7,7 @@ import dataclasses
 import cvxpy as cp
 import numpy as np
 import pytest
-from standin_building import StandInBuilding, standin_arx
+from standin_building import StandInBuilding, baseline_history, standin_arx
 
 from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS, check_theta
 from cpbo_lite.inputs import daytime_mask, heating_price
@@ -188,17 +188,8 @@ def run_closed_loop(model, theta, steps=96, fail_at=()):
     b = StandInBuilding()
     b.reset(43 * DAY_S, 3 * DAY_S)
     ctrl = MPCController(model, theta)
-    # seed the ARX history from the warm-up's last steps (zone temperature at step starts)
-    b2 = StandInBuilding()
-    b2.reset(43 * DAY_S - 11 * STEP_S, 3 * DAY_S - 11 * STEP_S)
-    ys, us = [], []
-    for _ in range(11):
-        ys.append(b2.measurements()["reaTZon_y"] - T0_K)
-        fc = b2.forecast(1)
-        r = b2.step({})
-        us.append([r["reaValRad_y"], fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
-    ys.append(b2.measurements()["reaTZon_y"] - T0_K)
-    ctrl.initialise(np.array(ys), np.array(us))
+    # seed the ARX history from the warm-up's last steps (a second stand-in, same warm-up)
+    ctrl.initialise(*baseline_history(43 * DAY_S, model.n, warmup_s=3 * DAY_S - 11 * STEP_S))
     real_solve = ctrl.mpc.solve
     calls = {"n": 0}
 
