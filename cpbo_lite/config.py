@@ -1,9 +1,13 @@
-"""The paper's constants, in one place.
+"""The paper's constants, the run sizes and every path and environment variable, in one place.
 
-Every notebook parameter and every settings dataclass defaults from here. Units are in the
-names or the comments; temperatures are in degrees Celsius unless a name ends in ``_k``.
-Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test case facts
-(``../shared/docs/emulator-facts.md``).
+Every notebook parameter and every settings dataclass defaults from here: Theta and its check
+(:func:`check_theta`), the MPC's and the timeline's constants, the sizes of a full and a quick
+run (:class:`RunSizes`, :func:`run_sizes`), and every path the artifact reads or writes, each
+resolved when asked for (:func:`fmu_path`, :func:`emulator_fmu_path`, :func:`results_dir`,
+:func:`figures_dir`, ...); this module alone reads the ``CPBO_*`` environment variables.
+Units are in the names or the comments; temperatures are in degrees Celsius unless a name
+ends in ``_k``. Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's
+test case facts (``../shared/docs/emulator-facts.md``).
 """
 
 from __future__ import annotations
@@ -212,13 +216,11 @@ class Paths:
     """Where the artifact reads and writes, relative to the repository root (the ARX model
     files of the full and quick runs are :attr:`RunSizes.arx_model`)."""
 
-    data: str = "data"
     #: Where the project builds its own emulator FMU (``make fmu``).
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
     results: str = "data/results"
     weather_cache: str = "data/weather"
     figures: str = "figures"
-    build: str = "build"
 
 
 PATHS: Paths = Paths()
