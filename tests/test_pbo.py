@@ -15,6 +15,7 @@ from cpbo_lite.pbo import (
     Day,
     PBOSettings,
     PreferenceTuner,
+    fast,
     log_likelihood,
     mle,
     mle_reference,
@@ -100,6 +101,43 @@ def test_optimistic_improvement_limits() -> None:
     K, kc, kcc, q, B, _ = random_instance(7)
     v1, v2 = (optimistic_improvement(K, kc, kcc, q, B, b) for b in (0.2, 2.0))
     assert np.all(v2 >= v1 - 1e-9)
+
+
+def _newton_fails_on(monkeypatch, failing):
+    """Make the fast path's batched Newton report a failure (status 2) for the candidates
+    whose index is in ``failing`` (a set filled with every batch size seen)."""
+    real = fast._oi_solve
+
+    def broken(*args, **kwargs):
+        values, status = real(*args, **kwargs)
+        bad = [i for i in sorted(failing) if i < len(status)]
+        values[bad], status[bad] = np.nan, 2
+        return values, status
+
+    monkeypatch.setattr(fast, "_oi_solve", broken)
+
+
+def test_a_newton_failure_falls_back_to_the_reference(monkeypatch) -> None:
+    """The one fallback: candidates Newton fails on are solved by the cvxpy reference, with a
+    warning naming the caller, in optimistic_improvement and in the tuner's proposal."""
+    K, kc, kcc, q, B, beta = random_instance(1)  # 6 visited points, 6 candidates
+    good = optimistic_improvement(K, kc, kcc, q, B, beta)
+    _newton_fails_on(monkeypatch, {0, 2})
+    with pytest.warns(RuntimeWarning, match="optimistic_improvement: Newton did not converge "
+                      "for 2 of"):  # fmt: skip
+        v = optimistic_improvement(K, kc, kcc, q, B, beta)
+    np.testing.assert_allclose(v, good, atol=1e-4)
+    ref = optimistic_improvement_reference(K, kc[[0, 2]], kcc[[0, 2]], q, B, beta)
+    np.testing.assert_allclose(v[[0, 2]], ref, atol=1e-9)
+    # the tuner's pruned grid search takes the same fallback and still proposes in Theta
+    tuner = PreferenceTuner(PBOSettings(grid_size=4), contextual=True, seed=0)
+    tuner.propose(0.0)
+    with pytest.warns(RuntimeWarning, match="propose: Newton did not converge") as caught:
+        tuner.propose(1.0)
+        tuner.observe(1)
+        th = tuner.propose(2.0)
+    assert np.all((LO <= th) & (th <= HI))
+    assert {w.filename for w in caught} == {__file__}  # the warning points at the caller
 
 
 def test_bad_inputs_raise_clear_errors() -> None:
