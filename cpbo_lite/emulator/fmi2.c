@@ -37,7 +37,7 @@ typedef struct {
 static void logmsg(Instance *c, fmi2Status st, const char *cat, const char *fmt, ...) {
     if (!c || !c->cb.logger) return;
     if (st == fmi2OK && !c->loggingOn) return;
-    char buf[1024];
+    char buf[8192];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof(buf), fmt, ap);
@@ -155,7 +155,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         logmsg(&tmp, fmi2Error, "logStatusError", "no resource location given");
         return NULL;
     }
-    char dir[4096], path[4200], err[512];
+    char dir[4096], path[4200], err[8192];
     if (uri_to_path(fmuResourceLocation, dir, sizeof(dir)) != 0) {
         logmsg(&tmp, fmi2Error, "logStatusError", "resource location too long");
         return NULL;
@@ -168,14 +168,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->name = strdup(tmp.name);
     c->loggingOn = loggingOn ? 1 : 0;
     snprintf(path, sizeof(path), "%s/weather.csv", dir);
-    if (table_read(&c->wea, path, err, sizeof(err)) != 0) {
+    if (table_read(&c->wea, path, WEATHER_COLUMNS, N_WEATHER_COLUMNS, err, sizeof(err)) != 0) {
         logmsg(c, fmi2Error, "logStatusError", "%s", err);
         free(c->name);
         free(c);
         return NULL;
     }
     snprintf(path, sizeof(path), "%s/occupancy.csv", dir);
-    if (table_read(&c->occ, path, err, sizeof(err)) != 0) {
+    if (table_read(&c->occ, path, OCCUPANCY_COLUMNS, N_OCCUPANCY_COLUMNS, err, sizeof(err)) !=
+        0) {
         logmsg(c, fmi2Error, "logStatusError", "%s", err);
         table_free(&c->wea);
         free(c->name);

@@ -49,6 +49,23 @@ static const double RSE = 0.04;
 /* outward normals of the facades N, S, E, W in (east, north) */
 static const double FAC_NORMAL[4][2] = {{0.0, 1.0}, {0.0, -1.0}, {1.0, 0.0}, {-1.0, 0.0}};
 
+/* Resource columns and their physical ranges. The ranges only catch a wrong unit, a
+ * missing-value marker (9999) or garbage: air temperature 180-340 K (beyond the records on
+ * Earth), relative humidity as a fraction, hourly irradiance up to 1500 W/m2 (above the solar
+ * constant, 1361 W/m2), occupant counts and internal gains not negative. */
+const ColumnSpec WEATHER_COLUMNS[N_WEATHER_COLUMNS] = {
+    {"TDryBul", 180.0, 340.0, "K"},
+    {"HGloHor", 0.0, 1500.0, "W/m2"},
+    {"HDirNor", 0.0, 1500.0, "W/m2"},
+    {"HDifHor", 0.0, 1500.0, "W/m2"},
+    {"relHum", 0.0, 1.0, "(fraction)"},
+};
+const ColumnSpec OCCUPANCY_COLUMNS[N_OCCUPANCY_COLUMNS] = {
+    {"Occupancy[1]", 0.0, 1e5, "occupants"},
+    {"InternalGainsCon[1]", 0.0, 1e8, "W"},
+    {"InternalGainsRad[1]", 0.0, 1e8, "W"},
+};
+
 static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 /* Two-layer construction (insulation outside, concrete inside) with three nodes:
@@ -197,22 +214,20 @@ int physics_setup(Params *p, const double *r, const int *b, const Tables *tab, c
     double dT1 = 55.0 - 20.0, dT2 = 35.0 - 12.0;
     p->UACoi = p->QCoiNom / ((dT1 - dT2) / log(dT1 / dT2));
 
-    /* table columns */
-    const char *wcols[5] = {"TDryBul", "HGloHor", "HDirNor", "HDifHor", "relHum"};
-    int *wi[5] = {&p->cT, &p->cHGlo, &p->cHDir, &p->cHDif, &p->cRH};
-    for (int i = 0; i < 5; i++) {
-        *wi[i] = table_column(tab->wea, wcols[i]);
+    /* table columns, in the order of WEATHER_COLUMNS and OCCUPANCY_COLUMNS */
+    int *wi[N_WEATHER_COLUMNS] = {&p->cT, &p->cHGlo, &p->cHDir, &p->cHDif, &p->cRH};
+    for (int i = 0; i < N_WEATHER_COLUMNS; i++) {
+        *wi[i] = table_column(tab->wea, WEATHER_COLUMNS[i].name);
         if (*wi[i] < 0) {
-            snprintf(err, errlen, "weather.csv has no column %s", wcols[i]);
+            snprintf(err, errlen, "weather.csv has no column %s", WEATHER_COLUMNS[i].name);
             return -1;
         }
     }
-    const char *ocols[3] = {"Occupancy[1]", "InternalGainsCon[1]", "InternalGainsRad[1]"};
-    int *oi[3] = {&p->cOcc, &p->cGCon, &p->cGRad};
-    for (int i = 0; i < 3; i++) {
-        *oi[i] = table_column(tab->occ, ocols[i]);
+    int *oi[N_OCCUPANCY_COLUMNS] = {&p->cOcc, &p->cGCon, &p->cGRad};
+    for (int i = 0; i < N_OCCUPANCY_COLUMNS; i++) {
+        *oi[i] = table_column(tab->occ, OCCUPANCY_COLUMNS[i].name);
         if (*oi[i] < 0) {
-            snprintf(err, errlen, "occupancy.csv has no column %s", ocols[i]);
+            snprintf(err, errlen, "occupancy.csv has no column %s", OCCUPANCY_COLUMNS[i].name);
             return -1;
         }
     }

@@ -70,6 +70,13 @@ typedef struct {
     const Table *occ;
 } Tables;
 
+/* Columns the model reads from resources/weather.csv and resources/occupancy.csv, with their
+ * physical ranges (checked when the files are read). */
+#define N_WEATHER_COLUMNS 5
+#define N_OCCUPANCY_COLUMNS 3
+extern const ColumnSpec WEATHER_COLUMNS[N_WEATHER_COLUMNS];
+extern const ColumnSpec OCCUPANCY_COLUMNS[N_OCCUPANCY_COLUMNS];
+
 /* Derive the network from the FMU's Real and Boolean variable arrays (value-reference order
  * of variables.py; the par_* / dbg_* entries are read); returns 0 or -1 with a message. */
 int physics_setup(Params *p, const double *r, const int *b, const Tables *tab, char *err,

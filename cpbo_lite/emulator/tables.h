@@ -12,9 +12,23 @@ typedef struct {
     char **names;     /* [ncol] column names */
 } Table;
 
-/* Read a CSV with a header line "time,NAME1,NAME2,...". Returns 0 on success, else writes a
- * message to err (size errlen) and returns -1. */
-int table_read(Table *t, const char *path, char *err, size_t errlen);
+/* A column the model needs, with the physical range of its values (a value outside it is a
+ * wrong unit, a missing-value marker or garbage, never weather). */
+typedef struct {
+    const char *name;
+    double lo, hi;
+    const char *unit;
+} ColumnSpec;
+
+/* Read a CSV with a header line "time,NAME1,NAME2,...": numbers in the C locale, any line
+ * ending (LF, CRLF, CR, mixed), an optional UTF-8 byte-order mark, blank lines skipped, the
+ * final line ending optional, spaces and tabs around fields ignored. Every row must have as
+ * many fields as the header, every value must be a finite number, times strictly increase,
+ * and each of the nreq columns in req must exist with all its values in [lo, hi].
+ * Returns 0 on success, else writes a message naming the file, line and column to err (size
+ * errlen) and returns -1 with t empty. */
+int table_read(Table *t, const char *path, const ColumnSpec *req, size_t nreq, char *err,
+               size_t errlen);
 void table_free(Table *t);
 /* Index of the column called name, or -1. */
 int table_column(const Table *t, const char *name);

@@ -1,0 +1,263 @@
+"""The FMU against bad files: resource CSVs read from disk.
+
+Every probe runs the FMU in a child process (``fmu_probe.py``), so that a crash in C is a
+failed test with its exit status rather than a dead pytest. A resource CSV is either read
+exactly as the original (any line ending, a byte-order mark, blank lines, no final newline:
+bit-identical results) or refused by ``fmi2Instantiate`` with a logged message naming the
+file, the line and the column.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from fmpy import extract
+
+from cpbo_lite.building import ensure_fmu
+
+PROBE = Path(__file__).with_name("fmu_probe.py")
+Mutation = Callable[[bytes], bytes]
+
+
+@pytest.fixture(scope="module")
+def unzipped(weather_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMU, extracted once."""
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    d = tmp_path_factory.mktemp("fmu") / "base"
+    extract(str(ensure_fmu()), str(d))
+    return d
+
+
+def variant(base: Path, dest: Path, file: str, change: Mutation | None) -> Path:
+    """A copy of the unzipped FMU ``base`` at ``dest`` whose ``resources/<file>`` is
+    ``change(original bytes)`` (``change=None``: the file is removed and ``dest`` gets a
+    directory of that name instead). Everything else is symlinked."""
+    dest.mkdir(parents=True)
+    for p in base.iterdir():
+        if p.name != "resources":
+            (dest / p.name).symlink_to(p)
+    (dest / "resources").mkdir()
+    for p in (base / "resources").iterdir():
+        if p.name != file:
+            (dest / "resources" / p.name).symlink_to(p)
+    target = dest / "resources" / file
+    if change is None:
+        target.mkdir()
+    else:
+        target.write_bytes(change((base / "resources" / file).read_bytes()))
+    return dest
+
+
+def probe(*args: str, timeout: float = 300) -> tuple[list[dict], dict[str, list[str]], str]:
+    """Run fmu_probe.py; (results, log lines per folder, stdout). Fails the test if the
+    child crashed or exited with an error, naming the folder it was working on."""
+    r = subprocess.run([sys.executable, str(PROBE), *args], capture_output=True, text=True,
+                       timeout=timeout)  # fmt: skip
+    results, logs, current = [], {}, None
+    for line in r.stdout.splitlines():
+        if line.startswith("BEGIN "):
+            current = line[6:]
+            logs[current] = []
+        elif line.startswith("RESULT "):
+            results.append(json.loads(line[7:]))
+        elif current is not None:
+            logs[current].append(line)
+    assert r.returncode == 0, (
+        f"the FMU probe died with exit status {r.returncode} (negative: killed by that "
+        f"signal) while working on {current}:\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}"
+    )
+    return results, logs, r.stdout
+
+
+# ---------------------------------------------------------------------------------------
+# resource CSVs that mean the same as the original
+# ---------------------------------------------------------------------------------------
+def _lines(b: bytes) -> list[bytes]:
+    return b.rstrip(b"\n").split(b"\n")
+
+
+def _mixed(b: bytes) -> bytes:
+    ends = (b"\r\n", b"\r", b"\n")
+    return b"".join(ln + ends[i % 3] for i, ln in enumerate(_lines(b)))
+
+
+def _blank(b: bytes) -> bytes:
+    ls = _lines(b)
+    out = [b"", ls[0], b"", b"  \t"]
+    for i, ln in enumerate(ls[1:]):
+        out.append(ln)
+        if i % 1000 == 0:
+            out += [b"", b" "]
+    return b"\n".join(out + [b"", b"", b""])
+
+
+def _spaces(b: bytes) -> bytes:
+    ls = _lines(b)
+    return b"\n".join([ls[0], *(b" " + ln.replace(b",", b" ,\t") + b" " for ln in ls[1:])]) + b"\n"
+
+
+SAME: dict[str, Mutation] = {
+    "lf": lambda b: b,
+    "crlf": lambda b: b.replace(b"\n", b"\r\n"),
+    "cr": lambda b: b.replace(b"\n", b"\r"),
+    "lf_header_cr_rows": lambda b: b.replace(b"\n", b"\r").replace(b"\r", b"\n", 1),
+    "mixed_endings": _mixed,
+    "bom": lambda b: b"\xef\xbb\xbf" + b,
+    "no_final_newline": lambda b: b.rstrip(b"\n"),
+    "cr_no_final_newline": lambda b: b.rstrip(b"\n").replace(b"\n", b"\r"),
+    "blank_and_whitespace_lines": _blank,
+    "spaces_around_fields": _spaces,
+    "bom_crlf_blank": lambda b: b"\xef\xbb\xbf" + _blank(b).replace(b"\n", b"\r\n"),
+}
+SAME_FILES = ("weather.csv", "occupancy.csv")
+
+
+@pytest.fixture(scope="module")
+def same_runs(unzipped: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    root = tmp_path_factory.mktemp("same")
+    dirs = {f"{f}:{k}": variant(unzipped, root / f"{f}_{k}", f, m)
+            for f in SAME_FILES for k, m in SAME.items()}  # fmt: skip
+    results, _, _ = probe("run", str(unzipped), *map(str, dirs.values()))
+    by_dir = {r["dir"]: r for r in results}
+    out = {k: by_dir[str(d)] for k, d in dirs.items()}
+    out["original"] = by_dir[str(unzipped)]
+    return out
+
+
+@pytest.mark.parametrize("file", SAME_FILES)
+@pytest.mark.parametrize("kind", list(SAME))
+def test_line_endings_bom_and_blank_lines_give_bit_identical_results(
+    same_runs: dict[str, dict], file: str, kind: str
+) -> None:
+    ref, got = same_runs["original"], same_runs[f"{file}:{kind}"]
+    assert ref["ok"], ref
+    assert got["ok"], f"{file} with {kind} was refused: {got}"
+    assert got["digest"] == ref["digest"], f"{file} with {kind}: results differ"
+
+
+# ---------------------------------------------------------------------------------------
+# resource CSVs that must be refused, with a message naming the line and column
+# ---------------------------------------------------------------------------------------
+def _set_field(line_no: int, col: int, text: bytes) -> Mutation:
+    """Replace field ``col`` (0 = time) of 1-based line ``line_no``."""
+
+    def f(b: bytes) -> bytes:
+        ls = _lines(b)
+        fields = ls[line_no - 1].split(b",")
+        fields[col] = text
+        ls[line_no - 1] = b",".join(fields)
+        return b"\n".join(ls) + b"\n"
+
+    return f
+
+
+def _edit_line(line_no: int, edit: Callable[[bytes], bytes]) -> Mutation:
+    def f(b: bytes) -> bytes:
+        ls = _lines(b)
+        ls[line_no - 1] = edit(ls[line_no - 1])
+        return b"\n".join(ls) + b"\n"
+
+    return f
+
+
+def _swap(a: int, c: int) -> Mutation:
+    def f(b: bytes) -> bytes:
+        ls = _lines(b)
+        ls[a - 1], ls[c - 1] = ls[c - 1], ls[a - 1]
+        return b"\n".join(ls) + b"\n"
+
+    return f
+
+
+def _scale_column(col: int, fn: Callable[[float], float]) -> Mutation:
+    def f(b: bytes) -> bytes:
+        ls = _lines(b)
+        out = [ls[0]]
+        for ln in ls[1:]:
+            fields = ln.split(b",")
+            fields[col] = f"{fn(float(fields[col])):.6f}".encode()
+            out.append(b",".join(fields))
+        return b"\n".join(out) + b"\n"
+
+    return f
+
+
+# weather.csv columns: time,TDryBul,TDewPoi,relHum,pAtm,HGloHor,HDirNor,HDifHor,...
+BAD: dict[str, tuple[str, Mutation | None, tuple[str, ...]]] = {
+    "not_a_number": ("weather.csv", _set_field(10, 1, b"abc"),
+                     ("weather.csv", "line 10", "TDryBul", "abc")),
+    "trailing_garbage": ("weather.csv", _set_field(10, 1, b"280.15x"),
+                         ("line 10", "TDryBul", "280.15x")),
+    "empty_field": ("weather.csv", _set_field(11, 3, b""), ("line 11", "relHum", "empty")),
+    "nan": ("weather.csv", _set_field(12, 5, b"nan"), ("line 12", "HGloHor", "finite")),
+    "inf": ("occupancy.csv", _set_field(12, 1, b"-inf"),
+            ("occupancy.csv", "line 12", "Occupancy[1]", "finite")),
+    "extra_field": ("weather.csv", _edit_line(13, lambda ln: ln + b",1.0"),
+                    ("line 13", "13 fields", "12")),
+    "missing_field": ("weather.csv", _edit_line(14, lambda ln: ln.rsplit(b",", 1)[0]),
+                      ("line 14", "11 fields", "12")),
+    "truncated_last_line": ("weather.csv", lambda b: b.rstrip(b"\n")[:-30],
+                            ("line 8761", "fields")),
+    "time_not_increasing": ("weather.csv", _swap(100, 101), ("line 101", "time", "increasing")),
+    "duplicate_time": ("occupancy.csv", _set_field(20, 0, b"15300.000000"),
+                       ("line 20", "time", "increasing")),
+    "bad_time": ("weather.csv", _set_field(30, 0, b"1e400"), ("line 30", "time")),
+    "empty_file": ("weather.csv", lambda b: b"", ("weather.csv", "empty")),
+    "only_blank_lines": ("weather.csv", lambda b: b"\r\n\n  \r", ("weather.csv", "empty")),
+    "header_only": ("weather.csv", lambda b: b.split(b"\n", 1)[0] + b"\n",
+                    ("weather.csv", "two data rows")),
+    "one_row": ("occupancy.csv", lambda b: b"\n".join(_lines(b)[:2]), ("two data rows",)),
+    "wrong_first_column": ("weather.csv", _edit_line(1, lambda ln: b"t" + ln[4:]),
+                           ("weather.csv", "line 1", "time")),
+    "no_data_column": ("weather.csv", lambda b: b"time\n0\n1\n", ("line 1", "time")),
+    "empty_column_name": ("weather.csv", _edit_line(1, lambda ln: ln.replace(b"relHum", b"")),
+                          ("line 1", "empty", "4")),
+    "duplicate_column": ("weather.csv", _edit_line(1, lambda ln: ln.replace(b"pAtm", b"relHum")),
+                         ("line 1", "relHum", "twice")),
+    "missing_column": ("weather.csv", _edit_line(1, lambda ln: ln.replace(b"TDryBul", b"TAir")),
+                       ("weather.csv", "TDryBul")),
+    "nul_byte": ("weather.csv", lambda b: b[:5000] + b"\0" + b[5000:], ("weather.csv", "NUL")),
+    "utf16": ("weather.csv", lambda b: b"\xff\xfe" + b[:2000].decode().encode("utf-16-le"),
+              ("weather.csv", "line 1", "NUL")),
+    "celsius_not_kelvin": ("weather.csv", _scale_column(1, lambda v: v - 273.15),
+                           ("weather.csv", "TDryBul", "line 2", "[")),
+    "percent_not_fraction": ("weather.csv", _scale_column(3, lambda v: 100 * v),
+                             ("relHum", "[0, 1]")),
+    "missing_value_marker": ("weather.csv", _set_field(4000, 6, b"9999"),
+                             ("line 4000", "HDirNor", "9999")),
+    "negative_occupancy": ("occupancy.csv", _set_field(50, 1, b"-3"),
+                           ("occupancy.csv", "line 50", "Occupancy[1]")),
+    "a_directory": ("weather.csv", None, ("weather.csv", "not a regular file")),
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def bad_runs(unzipped: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple]:
+    root = tmp_path_factory.mktemp("bad")
+    dirs = {k: variant(unzipped, root / k, f, m) for k, (f, m, _) in BAD.items()}
+    missing = root / "missing"
+    variant(unzipped, missing, "occupancy.csv", lambda b: b)
+    (missing / "resources" / "occupancy.csv").unlink()
+    dirs["missing_file"] = missing
+    results, logs, _ = probe("run", *map(str, dirs.values()))
+    by_dir = {r["dir"]: r for r in results}
+    return {k: (by_dir[str(d)], logs[str(d)]) for k, d in dirs.items()}
+
+
+@pytest.mark.parametrize("case", [*BAD, "missing_file"])
+def test_bad_resource_csv_is_refused_with_a_clear_message(
+    bad_runs: dict[str, tuple], case: str
+) -> None:
+    result, log = bad_runs[case]
+    assert not result["ok"] and result["stage"] == "instantiate", result
+    errors = [ln for ln in log if ln.startswith("[ERROR]")]
+    assert errors, f"{case}: refused without a logged fmi2Error message: {log}"
+    expected = ("occupancy.csv", "No such file") if case == "missing_file" else BAD[case][2]
+    for frag in expected:
+        assert any(frag in e for e in errors), f"{case}: {frag!r} not in {errors}"
