@@ -1,10 +1,10 @@
-"""The FMU against bad files: resource CSVs read from disk.
+"""The FMU against bad files: resource CSVs and serialized states read from disk.
 
 Every probe runs the FMU in a child process (``fmu_probe.py``), so that a crash in C is a
 failed test with its exit status rather than a dead pytest. A resource CSV is either read
 exactly as the original (any line ending, a byte-order mark, blank lines, no final newline:
 bit-identical results) or refused by ``fmi2Instantiate`` with a logged message naming the
-file, the line and the column.
+file, the line and the column. A corrupted serialized state is refused with ``fmi2Error``.
 """
 
 from __future__ import annotations
@@ -261,3 +261,17 @@ def test_bad_resource_csv_is_refused_with_a_clear_message(
     expected = ("occupancy.csv", "No such file") if case == "missing_file" else BAD[case][2]
     for frag in expected:
         assert any(frag in e for e in errors), f"{case}: {frag!r} not in {errors}"
+
+
+# ---------------------------------------------------------------------------------------
+# serialized FMU states
+# ---------------------------------------------------------------------------------------
+def test_corrupted_serialized_states_are_refused(unzipped: Path) -> None:
+    """Every 8-byte word of a serialized state overwritten with three patterns (all ones,
+    NaN, 2^31 - 1): each copy is refused with fmi2Error, and the instance still restores the
+    intact bytes to a state that reproduces the reference run to the bit."""
+    results, _, out = probe("state", str(unzipped))
+    (r,) = results
+    assert r["accepted"] == [], f"corrupted states accepted (byte offsets): {r['accepted']}"
+    assert r["refused"] >= 3 * (r["size"] // 8) - 10
+    assert r["same_after"], "the intact state no longer reproduces the reference run"

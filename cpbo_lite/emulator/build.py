@@ -28,7 +28,7 @@ from . import variables as V
 MODEL_IDENTIFIER: str = "singlezone_commercial_hydronic"
 HERE: Path = Path(__file__).resolve().parent
 C_SOURCES: tuple[str, ...] = ("tables.c", "physics.c", "fmi2.c")
-C_HEADERS: tuple[str, ...] = ("tables.h", "physics.h")
+C_HEADERS: tuple[str, ...] = ("tables.h", "physics.h", "state.h")
 #: A C program that drives the FMU's functions directly, for runs under AddressSanitizer.
 HARNESS: str = "harness.c"
 CFLAGS: tuple[str, ...] = (

@@ -8,22 +8,8 @@
 
 #include "fmi2Functions.h"
 #include "physics.h"
+#include "state.h"
 #include "variables.h"
-
-enum { MODE_INSTANTIATED, MODE_INIT, MODE_STEP, MODE_TERMINATED, MODE_ERROR };
-
-#define STATE_MAGIC 0x43504230u /* "CPB0" */
-
-typedef struct {
-    unsigned magic;
-    unsigned nr, nb;
-    int mode;
-    double r[NR];
-    int b[NB];
-    double startTime;
-    Params p; /* derived from the parameters at the end of initialisation */
-    State s;
-} Saved;
 
 typedef struct {
     fmi2CallbackFunctions cb;
@@ -440,32 +426,131 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, si
     (void)comp;
     (void)state;
     if (!size) return fmi2Error;
-    *size = sizeof(Saved);
+    *size = SERIALIZED_STATE_SIZE;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[],
                                  size_t size) {
     Instance *c = (Instance *)comp;
-    if (!state || !bytes || size < sizeof(Saved)) {
+    if (!state || !bytes || size < SERIALIZED_STATE_SIZE) {
         logmsg(c, fmi2Error, "logStatusError", "serialisation buffer too small");
         return fmi2Error;
     }
+    uint64_t sum = state_checksum(state, sizeof(Saved));
     memcpy(bytes, state, sizeof(Saved));
+    memcpy(bytes + sizeof(Saved), &sum, sizeof(sum));
     return fmi2OK;
+}
+
+/* Physical bounds of a restored state: node temperatures above absolute zero and below
+ * 1000 C, zone CO2 in [0, 1e6] ppm. */
+#define STATE_T_MIN_C (-273.15)
+#define STATE_T_MAX_C 1000.0
+#define STATE_CO2_MAX 1e6
+/* check_saved reads the algebraic values as an array: Alg must hold doubles only */
+typedef char alg_holds_doubles_only[sizeof(Alg) % sizeof(double) == 0 ? 1 : -1];
+
+/* Everything a deserialised state restores, checked against what this instance can produce:
+ * 0, or -1 with the reason in err. Values this FMU clamps or rejects when they are set
+ * (inputs, parameters) must lie in their declared ranges; in step mode the derived network
+ * (Params: column indices, capacities, conductances, ...) must be exactly what the
+ * parameters give with this instance's tables, and the dynamic state must be finite and
+ * physical. Outside step mode nothing reads Params or State before fmi2ExitInitializationMode
+ * recomputes them. */
+static int check_saved(const Instance *c, const Saved *sv, char *err, size_t n) {
+    if (sv->mode < MODE_INSTANTIATED || sv->mode > MODE_ERROR) {
+        snprintf(err, n, "unknown mode %d", sv->mode);
+        return -1;
+    }
+    for (int i = 0; i < NR; i++) {
+        double v = sv->r[i];
+        if (!isfinite(v) || (R_KIND[i] != KIND_OUTPUT && (v < R_MIN[i] || v > R_MAX[i]))) {
+            snprintf(err, n, "%s = %g is not in [%g, %g]", R_NAME[i], v, R_MIN[i], R_MAX[i]);
+            return -1;
+        }
+    }
+    for (int i = 0; i < NB; i++) {
+        if (sv->b[i] != 0 && sv->b[i] != 1) {
+            snprintf(err, n, "Boolean %s holds %d, neither 0 nor 1", B_NAME[i], sv->b[i]);
+            return -1;
+        }
+    }
+    if (!isfinite(sv->startTime)) {
+        snprintf(err, n, "start time %g is not finite", sv->startTime);
+        return -1;
+    }
+    if (sv->mode != MODE_STEP) return 0;
+    const State *s = &sv->s;
+    if (!isfinite(s->t)) {
+        snprintf(err, n, "time %g is not finite", s->t);
+        return -1;
+    }
+    for (int i = 0; i < NX; i++) {
+        if (!(s->x[i] > STATE_T_MIN_C && s->x[i] < STATE_T_MAX_C)) {
+            snprintf(err, n, "temperature of node %d, %g C, is not in (%g, %g) C", i, s->x[i],
+                     STATE_T_MIN_C, STATE_T_MAX_C);
+            return -1;
+        }
+    }
+    if (!(s->yVal >= 0.0 && s->yVal <= 1.0) || !(s->co2 >= 0.0 && s->co2 <= STATE_CO2_MAX) ||
+        !isfinite(s->iPI) || !isfinite(s->iFan) || !isfinite(s->eHea)) {
+        snprintf(err, n, "valve %g, CO2 %g ppm or an integral (%g, %g, %g) out of range",
+                 s->yVal, s->co2, s->iPI, s->iFan, s->eHea);
+        return -1;
+    }
+    const double *alg = (const double *)&s->alg; /* Alg holds doubles only */
+    for (size_t i = 0; i < sizeof(Alg) / sizeof(double); i++) {
+        if (!isfinite(alg[i])) {
+            snprintf(err, n, "algebraic value %zu is not finite", i);
+            return -1;
+        }
+    }
+    if (!(s->alg.mRad >= 0.0 && s->alg.mCoi >= 0.0)) {
+        snprintf(err, n, "negative water flow (%g, %g kg/s)", s->alg.mRad, s->alg.mCoi);
+        return -1;
+    }
+    Params p;
+    char why[512];
+    if (physics_setup(&p, sv->r, sv->b, &c->tabs, why, sizeof(why)) != 0) {
+        snprintf(err, n, "its parameters do not set up: %s", why);
+        return -1;
+    }
+    /* physics_setup zeroes p before filling it, as it did for the saved copy */
+    if (memcmp(&p, &sv->p, sizeof(Params)) != 0) {
+        snprintf(err, n, "its derived network (table columns, capacities, conductances) is "
+                 "not what its parameters give with this instance's resources");
+        return -1;
+    }
+    return 0;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size,
                                    fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
-    if (!bytes || !state || size != sizeof(Saved)) {
-        logmsg(c, fmi2Error, "logStatusError", "serialised state has the wrong size");
+    if (!c || !bytes || !state) return fmi2Error;
+    if (size != SERIALIZED_STATE_SIZE) {
+        logmsg(c, fmi2Error, "logStatusError", "serialised state has %zu bytes, expected %zu",
+               size, (size_t)SERIALIZED_STATE_SIZE);
         return fmi2Error;
     }
     Saved tmp;
+    uint64_t sum;
     memcpy(&tmp, bytes, sizeof(Saved));
+    memcpy(&sum, bytes + sizeof(Saved), sizeof(sum));
     if (tmp.magic != STATE_MAGIC || tmp.nr != NR || tmp.nb != NB) {
         logmsg(c, fmi2Error, "logStatusError", "not a serialised state of this FMU");
+        return fmi2Error;
+    }
+    if (sum != state_checksum(&tmp, sizeof(Saved))) {
+        logmsg(c, fmi2Error, "logStatusError",
+               "serialised state refused: its checksum does not match (corrupted, or written "
+               "by another build of this FMU)");
+        return fmi2Error;
+    }
+    char err[1024];
+    if (check_saved(c, &tmp, err, sizeof(err)) != 0) {
+        logmsg(c, fmi2Error, "logStatusError", "serialised state refused: %s", err);
         return fmi2Error;
     }
     Saved *sv = (Saved *)(*state);
