@@ -5,6 +5,7 @@ failed test with its exit status rather than a dead pytest. A resource CSV is ei
 exactly as the original (any line ending, a byte-order mark, blank lines, no final newline:
 bit-identical results) or refused by ``fmi2Instantiate`` with a logged message naming the
 file, the line and the column. A corrupted serialized state is refused with ``fmi2Error``.
+The sanitizer harness (``harness.c``) fuzzes both under AddressSanitizer and UBSan.
 """
 
 from __future__ import annotations
@@ -275,3 +276,63 @@ def test_corrupted_serialized_states_are_refused(unzipped: Path) -> None:
     assert r["accepted"] == [], f"corrupted states accepted (byte offsets): {r['accepted']}"
     assert r["refused"] >= 3 * (r["size"] // 8) - 10
     assert r["same_after"], "the intact state no longer reproduces the reference run"
+
+
+# ---------------------------------------------------------------------------------------
+# the same paths under AddressSanitizer and UBSan
+# ---------------------------------------------------------------------------------------
+ASAN_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0:exitcode=23",
+            "UBSAN_OPTIONS": "print_stacktrace=1"}  # fmt: skip
+SANITIZER_REPORT = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime error:")
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from cpbo_lite.emulator import build
+
+    try:
+        return build.build_harness(tmp_path_factory.mktemp("asan"))
+    except RuntimeError as e:
+        pytest.skip(f"cannot build with -fsanitize=address here: {e}")
+
+
+def run_harness(exe: Path, *args: str, timeout: float = 300) -> str:
+    """Run the sanitizer harness; its stdout. Fails on any sanitizer report or exit status."""
+    r = subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout,
+                       env={**os.environ, **ASAN_ENV})  # fmt: skip
+    report = [s for s in SANITIZER_REPORT if s in r.stderr]
+    assert r.returncode == 0 and not report, (
+        f"harness {' '.join(args)}: exit status {r.returncode}, sanitizer reports {report}\n"
+        f"{r.stdout[-2000:]}\n{r.stderr[-6000:]}"
+    )
+    return r.stdout
+
+
+@pytest.mark.parametrize("kind", ["lf_header_cr_rows", "cr", "mixed_endings", "bom_crlf_blank"])
+def test_line_ending_variants_run_clean_under_sanitizers(
+    harness: Path, unzipped: Path, tmp_path: Path, kind: str
+) -> None:
+    """Both resource CSVs rewritten with other line endings, a byte-order mark and blank
+    lines: a day of the harness (state save/restore, reset) without a sanitizer report."""
+    d = variant(unzipped, tmp_path / kind, "weather.csv", SAME[kind])
+    occ = d / "resources" / "occupancy.csv"
+    data = occ.read_bytes()
+    occ.unlink()
+    occ.write_bytes(SAME[kind](data))
+    assert "1 days OK" in run_harness(harness, str(d / "resources"), "1")
+
+
+def test_fuzzed_resource_csvs_and_states_under_sanitizers(harness: Path, unzipped: Path) -> None:
+    """Random mutations of the resource CSVs and of a serialized state (seeded; at least 300
+    of each, more for up to 4 s), and 24 targeted corruptions of a state's fields behind a
+    valid checksum: each is accepted and runs, or is refused with fmi2Error and a message;
+    no sanitizer report, no leak."""
+    out = run_harness(harness, "fuzz", str(unzipped / "resources"), "20240", "300", "4")
+    line = out.strip().splitlines()[-1]
+    n = {k: int(v) for k, v in (w.split("=") for w in line.split()[2:])}
+    assert n["seed"] == 20240 and n["state_targets_refused"] == 24, line
+    # both outcomes occur for both kinds of input, so neither check is vacuous
+    assert n["csv_tried"] >= 300 and n["csv_accepted"] >= 20 and n["csv_refused"] >= 100, line
+    assert n["state_tried"] >= 300 and n["state_accepted"] >= 10 and n["state_refused"] >= 100
+    assert n["csv_accepted"] + n["csv_refused"] == n["csv_tried"], line
+    assert n["state_accepted"] + n["state_refused"] == n["state_tried"], line
