@@ -29,13 +29,15 @@ _MOS_COLUMNS: dict[str, int] = {
     "TDewPoi": 3,  # dew point [C] -> K
     "relHum": 4,  # relative humidity [%] -> 1
     "pAtm": 5,  # station pressure [Pa]
+    "HHorIR": 8,  # horizontal infrared radiation [Wh/m2] over the hour -> W/m2
     "HGloHor": 9,  # global horizontal [Wh/m2] over the hour -> W/m2
     "HDirNor": 10,  # direct normal [Wh/m2] -> W/m2
     "HDifHor": 11,  # diffuse horizontal [Wh/m2] -> W/m2
-    "winDir": 16,  # wind direction [deg]
+    "winDir": 16,  # wind direction [deg] -> rad
     "winSpe": 17,  # wind speed [m/s]
     "nTot": 18,  # total sky cover [tenths] -> 1
     "nOpa": 19,  # opaque sky cover [tenths] -> 1
+    "ceiHei": 21,  # ceiling height [m]
 }
 #: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format).
 _EPW_COLUMNS: dict[str, int] = {
@@ -43,6 +45,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "TDewPoi": 7,
     "relHum": 8,
     "pAtm": 9,
+    "HHorIR": 12,
     "HGloHor": 13,
     "HDirNor": 14,
     "HDifHor": 15,
@@ -50,6 +53,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "winSpe": 21,
     "nTot": 22,
     "nOpa": 23,
+    "ceiHei": 25,
 }
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
@@ -163,6 +167,7 @@ def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     df["relHum"] /= 100.0
     df["nTot"] /= 10.0
     df["nOpa"] /= 10.0
+    df["winDir"] = np.deg2rad(df["winDir"])
     return df[list(WEATHER_COLUMNS)]
 
 
@@ -225,7 +230,7 @@ def read_epw(path: str | Path) -> pd.DataFrame:
     except OSError as e:
         raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
     data = [ln.split(",") for ln in lines[8:] if ln.strip()]
-    if not data or any(len(r) < 24 for r in data):
+    if not data or any(len(r) <= max(_EPW_COLUMNS.values()) for r in data):
         raise WeatherFileError(f"weather file {path} is not an EPW file (8 header lines + data)")
     num = pd.DataFrame(data).apply(pd.to_numeric, errors="coerce")
     raw = pd.DataFrame({k: num[c] for k, c in _EPW_COLUMNS.items()})
@@ -241,8 +246,9 @@ def read_weather(path: str | Path | None = None) -> pd.DataFrame:
     Returns
     -------
     DataFrame indexed by ``time`` [s of the year], hourly, columns ``TDryBul`` [K], ``TDewPoi``
-    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HGloHor``, ``HDirNor``, ``HDifHor`` [W/m2],
-    ``winDir`` [deg], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1].
+    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HHorIR``, ``HGloHor``, ``HDirNor``, ``HDifHor``
+    [W/m2], ``winDir`` [rad], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1], ``ceiHei`` [m]
+    (BOPTEST's names and units).
     """
     p = resolve_weather_path(path)
     return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)

@@ -69,7 +69,7 @@ def test_reset_again_starts_afresh(bld: Building) -> None:
         ({"oveValRad_activate": 1.0}, "unknown input 'oveValRad_activate'"),
         ({"oveValRad_u": 1.5}, r"oveValRad_u must be in \[0.0, 1.0\]"),
         ({"oveValRad_u": float("nan")}, "oveValRad_u must be in"),
-        ({"oveTZonSet_u": 22.0}, r"oveTZonSet_u must be in \[278.15, 308.15\] K"),
+        ({"oveTZonSet_u": 22.0}, r"oveTZonSet_u must be in \[283.15, 303.15\] K"),
         ({"ovePum_u": "high"}, "ovePum_u must be a number"),
     ],
 )

@@ -176,14 +176,14 @@ def test_out_of_range_input_is_clamped_with_a_warning(raw) -> None:
     s.setReal([vr["oveValRad_u"]], [7.0])  # fmi2Warning: fmpy does not raise
     assert s.getReal([vr["oveValRad_u"]]) == [1.0]
     s.setReal([vr["dh_oveTSupSetHea_u"]], [1e6])
-    assert s.getReal([vr["dh_oveTSupSetHea_u"]]) == [353.15]
+    assert s.getReal([vr["dh_oveTSupSetHea_u"]]) == [333.15]  # BOPTEST's maximum
     s.setBoolean([vr["oveValRad_activate"], vr["dh_oveTSupSetHea_activate"]], [True, True])
     s.doStep(35 * DAY, 900.0)
     out = s.getReal([vr["reaValRad_y"], vr["dh_reaTSupHyd_y"]])
     assert out[0] == pytest.approx(1.0, abs=1e-2)  # after the 120 s actuator lag
-    # capped by the 65 C primary supply minus the approach, and by the 590 kW exchanger when
-    # the full flow comes back cold
-    assert 313.15 < out[1] <= 338.15 - 2.0
+    # at most the clamped 60 C setpoint, less where the 590 kW exchanger caps it when the full
+    # flow comes back cold
+    assert 313.15 < out[1] <= 333.15 + 1e-9
 
 
 def test_bad_calls_are_fmi_errors(raw) -> None:

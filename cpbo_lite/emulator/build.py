@@ -48,6 +48,8 @@ _UNITS: dict[str, tuple[dict[str, int], float]] = {
     "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
     "J/K": ({"kg": 1, "m": 2, "s": -2, "K": -1}, 1.0),
     "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0),
+    "m": ({"m": 1}, 1.0),
+    "m/s": ({"m": 1, "s": -1}, 1.0),
     "m3": ({"m": 3}, 1.0),
     "m3/s": ({"m": 3, "s": -1}, 1.0),
     "kg": ({"kg": 1}, 1.0),
@@ -91,9 +93,13 @@ def _guid(digest: str) -> str:
 # ---------------------------------------------------------------------------------------
 # generated files
 # ---------------------------------------------------------------------------------------
-def variables_header(guid: str) -> str:
-    """C header with value references, start values, ranges and names of all variables."""
-    reals, bools = V.real_variables(), V.bool_variables()
+def variables_header(
+    guid: str, reals: list[V.Var] | None = None, bools: list[V.Var] | None = None
+) -> str:
+    """C header with value references, start values, ranges and names of all variables
+    (default: this FMU's, :func:`.variables.real_variables` and ``bool_variables``)."""
+    reals = V.real_variables() if reals is None else reals
+    bools = V.bool_variables() if bools is None else bools
     kind = {"input": "KIND_INPUT", "output": "KIND_OUTPUT", "parameter": "KIND_PARAMETER",
             "activate": "KIND_INPUT", "bool_parameter": "KIND_PARAMETER"}  # fmt: skip
     lines = [
@@ -127,9 +133,19 @@ def variables_header(guid: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def model_description(guid: str) -> str:
-    """The FMI 2.0 ``modelDescription.xml`` of the FMU."""
-    reals, bools = V.real_variables(), V.bool_variables()
+def model_description(
+    guid: str,
+    reals: list[V.Var] | None = None,
+    bools: list[V.Var] | None = None,
+    *,
+    model_identifier: str = MODEL_IDENTIFIER,
+    description: str = "cpbo-lite emulator of BOPTEST's singlezone_commercial_hydronic (own physics)",
+    can_serialize: bool = True,
+) -> str:
+    """The FMI 2.0 co-simulation ``modelDescription.xml`` of an FMU with these variables
+    (default: this FMU's, see :func:`variables_header`)."""
+    reals = V.real_variables() if reals is None else reals
+    bools = V.bool_variables() if bools is None else bools
     rows: list[tuple[str, str]] = []  # (xml, kind) in ModelVariables order
     for i, v in enumerate(reals):
         attrs = f'unit="{escape(v.unit)}"'
@@ -171,17 +187,17 @@ def model_description(guid: str) -> str:
     return f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription
   fmiVersion="2.0"
-  modelName="{MODEL_IDENTIFIER}"
+  modelName="{model_identifier}"
   guid="{guid}"
-  description="cpbo-lite emulator of BOPTEST's singlezone_commercial_hydronic (own physics)"
+  description="{escape(description)}"
   generationTool="cpbo_lite.emulator.build"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
   <CoSimulation
-    modelIdentifier="{MODEL_IDENTIFIER}"
+    modelIdentifier="{model_identifier}"
     canHandleVariableCommunicationStepSize="true"
     canGetAndSetFMUstate="true"
-    canSerializeFMUstate="true"
+    canSerializeFMUstate="{str(can_serialize).lower()}"
     canNotUseMemoryManagementFunctions="true"/>
   <UnitDefinitions>
 {chr(10).join(unit_xml)}
@@ -222,13 +238,17 @@ def compile_library(
     shared: bool = True,
     extra_flags: tuple[str, ...] = (),
     sources: tuple[Path, ...] = (),
+    model_sources: tuple[Path, ...] | None = None,
 ) -> Path:
-    """Compile the C sources (plus ``sources``) into ``out`` with the system ``cc``.
+    """Compile the model's C sources (default: this FMU's, :data:`C_SOURCES`) plus ``sources``
+    into ``out`` with the system ``cc``, against fmpy's FMI 2 headers.
 
-    ``gen_dir`` holds the generated ``variables.h``. ``shared=False`` links an executable (a
-    test harness); ``extra_flags`` are appended (e.g. ``-fsanitize=address``; an ``-O`` flag
-    there replaces ``-O2``).
+    ``gen_dir`` holds the generated ``variables.h``; the headers of this folder are on the
+    include path too. ``shared=False`` links an executable (a test harness); ``extra_flags`` are
+    appended (e.g. ``-fsanitize=address``; an ``-O`` flag there replaces ``-O2``).
     """
+    if model_sources is None:
+        model_sources = tuple(HERE / s for s in C_SOURCES)
     cc = shutil.which(os.environ.get("CC", "cc"))
     if cc is None:
         raise RuntimeError("no C compiler: install one providing `cc` (e.g. gcc)")
@@ -236,7 +256,7 @@ def compile_library(
     if any(f.startswith("-O") for f in extra_flags):
         flags = [f for f in flags if not f.startswith("-O")]
     cmd = [cc, *flags, *extra_flags, f"-I{fmi_headers()}", f"-I{gen_dir}", f"-I{HERE}",
-           *[str(HERE / s) for s in C_SOURCES], *[str(s) for s in sources],
+           *[str(s) for s in model_sources], *[str(s) for s in sources],
            "-o", str(out), "-lm"]  # fmt: skip
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
@@ -244,7 +264,7 @@ def compile_library(
     return out
 
 
-def _write_zip(out: Path, files: dict[str, Path]) -> None:
+def write_zip(out: Path, files: dict[str, Path]) -> None:
     """Zip ``files`` (archive name -> path) with fixed time stamps, so builds are identical."""
     tmp = out.with_suffix(".fmu.part")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -299,7 +319,7 @@ def build_fmu(
         for name in (*C_SOURCES, *C_HEADERS):
             files[f"sources/{name}"] = HERE / name
         files["sources/variables.h"] = tmp / "variables.h"
-        _write_zip(out, files)
+        write_zip(out, files)
         stamp.write_text(f"{digest}\n{src}\n")
     return out
 

@@ -112,6 +112,36 @@ static void write_outputs(Instance *c) {
     r[R_reaEHea_y] = c->d.s.eHea;
     r[R_reaOcc_y] = a->occ;
     r[R_dbg_QLos_y] = a->QLos;
+    /* the signals applied in place of the overridable inputs */
+    r[R_oveValRad_y] = a->yValCmd;
+    r[R_oveTZonSet_y] = a->TSet + K;
+    r[R_oveTSupSetAir_y] = a->TSupSetAir + K;
+    r[R_dh_oveTSupSetHea_y] = a->TSupSetHea + K;
+    r[R_ahu_oveFanSup_y] = a->yFanSup;
+    r[R_ahu_oveFanRet_y] = a->yFanRet;
+    r[R_oveCO2ZonSet_y] = a->CO2Set;
+    r[R_ovePum_y] = a->dpPum;
+    r[R_oveValCoi_y] = a->yCoi;
+    /* the rest of the weather station, at the FMU's time */
+    Weather w;
+    physics_weather(&c->d.p, &c->tabs, c->d.s.t, &w);
+    r[R_weaSta_reaWeaTDewPoi_y] = w.TDewPoi;
+    r[R_weaSta_reaWeaTWetBul_y] = w.TWetBul;
+    r[R_weaSta_reaWeaTBlaSky_y] = w.TBlaSky;
+    r[R_weaSta_reaWeaPAtm_y] = w.pAtm;
+    r[R_weaSta_reaWeaHHorIR_y] = w.HHorIR;
+    r[R_weaSta_reaWeaNTot_y] = w.nTot;
+    r[R_weaSta_reaWeaNOpa_y] = w.nOpa;
+    r[R_weaSta_reaWeaCeiHei_y] = w.ceiHei;
+    r[R_weaSta_reaWeaWinSpe_y] = w.winSpe;
+    r[R_weaSta_reaWeaWinDir_y] = w.winDir;
+    r[R_weaSta_reaWeaCloTim_y] = w.cloTim;
+    r[R_weaSta_reaWeaSolTim_y] = w.solTim;
+    r[R_weaSta_reaWeaSolHouAng_y] = w.solHouAng;
+    r[R_weaSta_reaWeaSolDec_y] = w.solDec;
+    r[R_weaSta_reaWeaSolZen_y] = w.solZen;
+    r[R_weaSta_reaWeaLat_y] = w.lat;
+    r[R_weaSta_reaWeaLon_y] = w.lon;
 }
 
 /* ---------------------------------------------------------------------------------------
@@ -246,7 +276,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
         c->d.mode = MODE_ERROR;
         return fmi2Error;
     }
-    physics_init(&c->d.s, &c->d.p, &c->tabs, c->d.startTime);
+    physics_init(&c->d.s, &c->d.p, &c->tabs, c->d.r, c->d.b, c->d.startTime);
     write_outputs(c);
     c->d.mode = MODE_STEP;
     return fmi2OK;

@@ -17,6 +17,8 @@
 #define HEX_APPROACH 2.0    /* K, exchanger approach to the primary supply */
 #define REG_DT 0.05         /* K, regularisation of |dT|^n near zero */
 #define PI_ 3.14159265358979323846
+#define CO2_SET 970.0       /* ppm, baseline zone CO2 setpoint of the supply fan (facts) */
+#define T_SUP_AIR_SET 20.0  /* C, baseline AHU supply air setpoint (facts) */
 
 /* Fans: flow against speed and electric power against flow, fitted to BOPTEST's reference
  * (days 28-35, all signals): V = a*y + b [m3/s]; P = c0 + c1*V^c2 [W] while running. */
@@ -103,6 +105,18 @@ static double valve_flow(double y, double a) {
     y = clamp(y, 0.0, 1.0);
     return y / sqrt(a + (1.0 - a) * y * y);
 }
+
+/* Return fan speed whose extract flow equals the supply flow VSup [m3/s] (the baseline: the
+ * extract follows the supply). */
+static double ret_fan_speed(double VSup) {
+    return clamp((VSup - FAN_EXT_B) / FAN_EXT_A, 0.0, 1.0);
+}
+
+/* Weather columns read only for the weaSta_* outputs (looked up by name when they are written,
+ * so that no column index of theirs lives in the FMU state). */
+static const char *const WEA_EXTRA[] = {"TDewPoi", "pAtm", "HHorIR", "nTot", "nOpa", "ceiHei",
+                                        "winSpe", "winDir"};
+#define N_WEA_EXTRA ((int)(sizeof(WEA_EXTRA) / sizeof(WEA_EXTRA[0])))
 
 int physics_setup(Params *p, const double *r, const int *b, const Tables *tab, char *err,
                   size_t errlen) {
@@ -207,6 +221,12 @@ int physics_setup(Params *p, const double *r, const int *b, const Tables *tab, c
             return -1;
         }
     }
+    for (int i = 0; i < N_WEA_EXTRA; i++) {
+        if (table_column(tab->wea, WEA_EXTRA[i]) < 0) {
+            snprintf(err, errlen, "weather.csv has no column %s", WEA_EXTRA[i]);
+            return -1;
+        }
+    }
     const char *ocols[3] = {"Occupancy[1]", "InternalGainsCon[1]", "InternalGainsRad[1]"};
     int *oi[3] = {&p->cOcc, &p->cGCon, &p->cGRad};
     for (int i = 0; i < 3; i++) {
@@ -250,6 +270,28 @@ static double iam(double cosi) {
     return clamp(1.0 - 0.2 * (1.0 / cosi - 1.0), 0.0, 1.0);
 }
 
+/* Solar position at ty [s of the year], local standard time (Spencer's declination and
+ * equation of time): declination [rad], solar time minus clock time [s], and the sun's
+ * direction cosines (up, east, north). */
+typedef struct { double decl, corr, sz, se, sn; } Sun;
+
+static Sun sun_position(const Params *p, double ty) {
+    Sun s;
+    double B = 2.0 * PI_ * (ty / 86400.0) / 365.0;
+    double decl = 0.006918 - 0.399912 * cos(B) + 0.070257 * sin(B) - 0.006758 * cos(2 * B) +
+                  0.000907 * sin(2 * B) - 0.002697 * cos(3 * B) + 0.00148 * sin(3 * B);
+    double eot = 229.18 * (0.000075 + 0.001868 * cos(B) - 0.032077 * sin(B) -
+                           0.014615 * cos(2 * B) - 0.04089 * sin(2 * B)); /* minutes */
+    double hour = fmod(ty, 86400.0) / 3600.0 + (4.0 * (p->lon - 15.0 * p->timZon) + eot) / 60.0;
+    double w = (hour - 12.0) * 15.0 * PI_ / 180.0;
+    s.decl = decl;
+    s.corr = 60.0 * (4.0 * (p->lon - 15.0 * p->timZon) + eot);
+    s.sz = sin(p->lat) * sin(decl) + cos(p->lat) * cos(decl) * cos(w);
+    s.se = -cos(decl) * sin(w);
+    s.sn = cos(p->lat) * sin(decl) - sin(p->lat) * cos(decl) * cos(w);
+    return s;
+}
+
 static void boundary(Boundary *bc, const Params *p, const Tables *tab, double t) {
     double ty = year_time(t);
     double tr = year_time(t + 1800.0); /* hourly radiation sums are centred on the hour */
@@ -262,17 +304,8 @@ static void boundary(Boundary *bc, const Params *p, const Tables *tab, double t)
     bc->gCon = p->occSca * fmax(0.0, table_value(tab->occ, p->cGCon, ty, 0));
     bc->gRad = p->occSca * fmax(0.0, table_value(tab->occ, p->cGRad, ty, 0));
 
-    /* solar position (Spencer's declination and equation of time), local standard time */
-    double B = 2.0 * PI_ * (ty / 86400.0) / 365.0;
-    double decl = 0.006918 - 0.399912 * cos(B) + 0.070257 * sin(B) - 0.006758 * cos(2 * B) +
-                  0.000907 * sin(2 * B) - 0.002697 * cos(3 * B) + 0.00148 * sin(3 * B);
-    double eot = 229.18 * (0.000075 + 0.001868 * cos(B) - 0.032077 * sin(B) -
-                           0.014615 * cos(2 * B) - 0.04089 * sin(2 * B)); /* minutes */
-    double hour = fmod(ty, 86400.0) / 3600.0 + (4.0 * (p->lon - 15.0 * p->timZon) + eot) / 60.0;
-    double w = (hour - 12.0) * 15.0 * PI_ / 180.0;
-    double sz = sin(p->lat) * sin(decl) + cos(p->lat) * cos(decl) * cos(w);
-    double se = -cos(decl) * sin(w);
-    double sn = cos(p->lat) * sin(decl) - sin(p->lat) * cos(decl) * cos(w);
+    Sun sun = sun_position(p, ty);
+    double sz = sun.sz, se = sun.se, sn = sun.sn;
     bc->solAlt = asin(clamp(sz, -1.0, 1.0));
 
     double sca = p->solSca;
@@ -395,7 +428,7 @@ static void substep(State *s, const Params *p, const Tables *tab, const double *
         TSupWat = a->TRetWat + p->QHexMax / (mPrev * CP_WAT);
 
     /* --- AHU: CO2-driven supply fan, heat recovery, coil -------------------------------- */
-    double CO2Set = b[B_oveCO2ZonSet_activate] ? r[R_oveCO2ZonSet_u] : 970.0;
+    double CO2Set = b[B_oveCO2ZonSet_activate] ? r[R_oveCO2ZonSet_u] : CO2_SET;
     double eF = (s->co2 - CO2Set) / CO2Set;
     double yFUn = p->kFan * (eF + s->iFan / p->TiFan);
     double yFan = clamp(yFUn, p->yFanMin, 1.0);
@@ -407,7 +440,8 @@ static void substep(State *s, const Params *p, const Tables *tab, const double *
                       : VSup;
     double mSup = RHO_AIR * VSup, mExt = RHO_AIR * VExt;
     double mInfTot = p->mInf + fmax(0.0, mExt - mSup);
-    double TSupAirSet = b[B_oveTSupSetAir_activate] ? r[R_oveTSupSetAir_u] - 273.15 : 20.0;
+    double TSupAirSet = b[B_oveTSupSetAir_activate] ? r[R_oveTSupSetAir_u] - 273.15
+                                                    : T_SUP_AIR_SET;
     double eps = clamp(1.0 - (1.0 - p->epsHeaRec) * VSup / p->VAirNom, 0.0, 0.99);
     if (mSup > 0.0 && mExt < mSup) eps *= mExt / mSup;
     double THr = bc.TOut;
@@ -529,6 +563,14 @@ static void substep(State *s, const Params *p, const Tables *tab, const double *
     a->TSet = TSet;
     a->yVal = s->yVal;
     a->yCoi = yCoi;
+    a->yValCmd = cmd;
+    a->TSupSetHea = TSupSet;
+    a->TSupSetAir = TSupAirSet;
+    a->yFanSup = ySup;
+    a->yFanRet = b[B_ahu_oveFanRet_activate] ? clamp(r[R_ahu_oveFanRet_u], 0.0, 1.0)
+                                             : ret_fan_speed(VSup);
+    a->CO2Set = CO2Set;
+    a->dpPum = dp;
     a->mRad = mRad;
     a->mCoi = mCoi;
     a->TSupWat = TSupWat;
@@ -553,7 +595,8 @@ static void substep(State *s, const Params *p, const Tables *tab, const double *
     s->t = t1;
 }
 
-void physics_init(State *s, const Params *p, const Tables *tab, double t0) {
+void physics_init(State *s, const Params *p, const Tables *tab, const double *r, const int *b,
+                  double t0) {
     memset(s, 0, sizeof(*s));
     s->t = t0;
     for (int i = 0; i < NX; i++) s->x[i] = 20.0;
@@ -570,11 +613,76 @@ void physics_init(State *s, const Params *p, const Tables *tab, double t0) {
     a->relHum = bc.relHum;
     a->solAlt = bc.solAlt;
     a->occ = bc.occ;
-    a->TSet = schedule(t0);
     a->TSupWat = 20.0;
     a->TCoiRet = 20.0;
     a->THeaRec = 20.0;
     a->TSupAir = 20.0;
+    /* signals applied at t0: the overrides, else the baseline controllers at the initial state
+     * with empty integrators (the radiator valve itself starts closed, the coil valve and the
+     * fans' air flows at zero) */
+    a->TSet = b[B_oveTZonSet_activate] ? r[R_oveTZonSet_u] - 273.15 : schedule(t0);
+    a->yValCmd = b[B_oveValRad_activate] ? clamp(r[R_oveValRad_u], 0.0, 1.0)
+                                         : clamp(p->kPI * (a->TSet - s->x[N_ZON]), 0.0, 1.0);
+    a->yCoi = b[B_oveValCoi_activate] ? clamp(r[R_oveValCoi_u], 0.0, 1.0) : 0.0;
+    a->TSupSetHea = b[B_dh_oveTSupSetHea_activate] ? r[R_dh_oveTSupSetHea_u] - 273.15
+                                                   : reset_curve(bc.TOut);
+    a->TSupSetAir = b[B_oveTSupSetAir_activate] ? r[R_oveTSupSetAir_u] - 273.15 : T_SUP_AIR_SET;
+    a->CO2Set = b[B_oveCO2ZonSet_activate] ? r[R_oveCO2ZonSet_u] : CO2_SET;
+    a->yFanSup = b[B_ahu_oveFanSup_activate]
+                     ? clamp(r[R_ahu_oveFanSup_u], 0.0, 1.0)
+                     : clamp(p->kFan * (s->co2 - a->CO2Set) / a->CO2Set, p->yFanMin, 1.0);
+    a->yFanRet = b[B_ahu_oveFanRet_activate]
+                     ? clamp(r[R_ahu_oveFanRet_u], 0.0, 1.0)
+                     : ret_fan_speed(fmax(0.0, FAN_SUP_A * a->yFanSup + FAN_SUP_B));
+    a->dpPum = b[B_ovePum_activate] ? fmax(0.0, r[R_ovePum_u]) : DP_NOM;
+}
+
+/* Wet bulb temperature [C] at dry bulb T [C], relative humidity phi [1] and pressure pa [Pa]:
+ * the psychrometric equation over water (ASHRAE Fundamentals), solved by bisection. */
+static double p_sat(double T) { return 611.657 * exp(17.2799 - 4102.99 / (T + 273.15 - 35.719)); }
+
+static double wet_bulb(double T, double phi, double pa) {
+    double pw = clamp(phi, 0.0, 1.0) * p_sat(T);
+    double W = 0.621945 * pw / fmax(pa - pw, 1.0);
+    double lo = T - 60.0, hi = T;
+    for (int i = 0; i < 60; i++) {
+        double tw = 0.5 * (lo + hi), ps = p_sat(tw);
+        double Ws = 0.621945 * ps / fmax(pa - ps, 1.0);
+        double Wt = ((2501.0 - 2.326 * tw) * Ws - 1.006 * (T - tw)) /
+                    (2501.0 + 1.86 * T - 4.186 * tw);
+        if (Wt > W) hi = tw; else lo = tw;
+    }
+    return 0.5 * (lo + hi);
+}
+
+void physics_weather(const Params *p, const Tables *tab, double t, Weather *w) {
+    const Table *wt = tab->wea;
+    double ty = year_time(t);
+    double TOut = p->constWea ? p->dbgTOut : table_value(wt, p->cT, ty, 0) - 273.15;
+    w->TDewPoi = table_value(wt, table_column(wt, "TDewPoi"), ty, 0);
+    w->pAtm = table_value(wt, table_column(wt, "pAtm"), ty, 0);
+    w->HHorIR = table_value(wt, table_column(wt, "HHorIR"), ty, 0);
+    w->nTot = table_value(wt, table_column(wt, "nTot"), ty, 0);
+    w->nOpa = table_value(wt, table_column(wt, "nOpa"), ty, 0);
+    w->ceiHei = table_value(wt, table_column(wt, "ceiHei"), ty, 0);
+    w->winSpe = table_value(wt, table_column(wt, "winSpe"), ty, 0);
+    w->winDir = table_value(wt, table_column(wt, "winDir"), ty, 0);
+    double relHum = table_value(wt, p->cRH, ty, 0);
+    w->TWetBul = wet_bulb(TOut, relHum, w->pAtm) + 273.15;
+    /* sky emissivity from dew point and opaque sky cover in tenths (Clark and Allen, with
+     * Walton's cloud correction, as the Modelica Buildings weather reader) */
+    double n = 10.0 * clamp(w->nOpa, 0.0, 1.0);
+    double eps = (0.787 + 0.764 * log(fmax(w->TDewPoi, 1.0) / 273.15)) *
+                 (1.0 + 0.0224 * n - 0.0035 * n * n + 0.00028 * n * n * n);
+    w->TBlaSky = (TOut + 273.15) * pow(fmax(eps, 0.0), 0.25);
+    Sun sun = sun_position(p, ty);
+    w->cloTim = ty;
+    w->solTim = ty + sun.corr;
+    w->solHouAng = 2.0 * PI_ * w->solTim / 86400.0 - PI_;
+    w->solDec = sun.decl;
+    w->solZen = 0.5 * PI_ - asin(clamp(sun.sz, -1.0, 1.0));
+    w->lat = p->lat;
+    w->lon = p->lon * PI_ / 180.0;
 }
 
 void physics_advance(State *s, const Params *p, const Tables *tab, const double *r,

@@ -52,7 +52,17 @@ typedef struct {
     double TSet, yVal, yCoi, mRad, mCoi, TSupWat, TRetWat, TCoiRet;
     double VSup, VExt, THeaRec, TSupAir, PFanSup, PFanExt, PPum;
     double QHea, QRad, QCoi, QPip, QLos;
+    /* signals applied in place of the overridable inputs (the <name>_y outputs; TSet and yCoi
+     * above are two of them): valve command, heating water and supply air setpoints [C],
+     * supply and return fan speeds, zone CO2 setpoint [ppm], pump head [Pa] */
+    double yValCmd, TSupSetHea, TSupSetAir, yFanSup, yFanRet, CO2Set, dpPum;
 } Alg;
+
+/* Weather-station values of BOPTEST's weaSta_* outputs not kept in Alg, SI units (K, rad). */
+typedef struct {
+    double TDewPoi, TWetBul, TBlaSky, pAtm, HHorIR, nTot, nOpa, ceiHei, winSpe, winDir;
+    double cloTim, solTim, solHouAng, solDec, solZen, lat, lon;
+} Weather;
 
 typedef struct {
     double t;          /* time [s] */
@@ -74,11 +84,15 @@ typedef struct {
  * of variables.py; the par_* / dbg_* entries are read); returns 0 or -1 with a message. */
 int physics_setup(Params *p, const double *r, const int *b, const Tables *tab, char *err,
                   size_t errlen);
-/* Initial state at time t0: 20 C everywhere, outdoor CO2. */
-void physics_init(State *s, const Params *p, const Tables *tab, double t0);
+/* Initial state at time t0: 20 C everywhere, outdoor CO2. r, b: as for physics_advance (the
+ * overrides already activated give the applied signals at t0). */
+void physics_init(State *s, const Params *p, const Tables *tab, const double *r, const int *b,
+                  double t0);
 /* Advance by h seconds (internal steps of at most p->dtMax). r, b: the FMU's Real and
  * Boolean arrays, of which the inputs (*_u) and their activations (*_activate) are read. */
 void physics_advance(State *s, const Params *p, const Tables *tab, const double *r,
                      const int *b, double h);
+/* Weather-station values at time t (the same weather and sun as the physics). */
+void physics_weather(const Params *p, const Tables *tab, double t, Weather *w);
 
 #endif

@@ -1,10 +1,17 @@
 """The FMU's variables: one list from which both ``modelDescription.xml`` and the C header
 ``variables.h`` are generated, so that names, value references, units and ranges agree.
 
-Names, units and the ``_u`` / ``_activate`` convention are BOPTEST's (emulator facts); input
-ranges are ours (BOPTEST declares similar ones). Additions of ours are marked in their
-description. ``par_*`` are physical parameters (defaults: the facts and the calibration,
-see ``cpbo_lite/emulator/README.md``); ``dbg_*`` exist for tests only.
+Names, units, input ranges and the ``_u`` / ``_activate`` / ``_y`` convention are BOPTEST's
+(emulator facts and ``../shared/reference/boptest_interface/``): every input ``<name>_u`` has a
+Boolean ``<name>_activate`` and a Real output ``<name>_y``, the signal actually applied (the
+override while activated, else the baseline controller's value); both are generated from
+:data:`INPUTS`. Additions of ours are marked in their description. ``par_*`` are physical
+parameters (defaults: the facts and the calibration, see ``cpbo_lite/emulator/README.md``);
+``dbg_*`` exist for tests only.
+
+BOPTEST's forecast points are not FMU variables: they are columns of the CSV files in the FMU's
+``resources/`` folder (``time`` in seconds of the year, BOPTEST's column names and units), from
+which BOPTEST serves forecasts (see ``cpbo_lite/emulator/README.md``, "Interface notes").
 """
 
 from __future__ import annotations
@@ -16,8 +23,9 @@ from dataclasses import dataclass
 class Var:
     """One FMU variable.
 
-    ``kind`` is ``"input"`` (a BOPTEST ``_u`` signal; its ``_activate`` Boolean is implied),
-    ``"output"``, ``"parameter"`` (Real) or ``"bool_parameter"``.
+    ``kind`` is ``"input"`` (a BOPTEST ``_u`` signal; its ``_activate`` Boolean and its
+    ``_y`` output are implied), ``"output"``, ``"parameter"`` (Real), ``"bool_parameter"`` or
+    ``"activate"`` (generated).
     """
 
     name: str
@@ -34,24 +42,26 @@ class Var:
         return self.name.replace("[", "_").replace("]", "").replace(".", "_")
 
 
-#: Overridable inputs (BOPTEST names). The start value is the baseline signal's typical value.
+#: Overridable inputs (BOPTEST's names, units and ranges). The start value is the baseline
+#: signal's typical value.
 INPUTS: tuple[Var, ...] = (
     Var(name="oveValRad_u", kind="input", unit="1", start=0.0, min=0.0, max=1.0,
-        description="Radiator valve position (0 closed, 1 open)"),
-    Var(name="oveTZonSet_u", kind="input", unit="K", start=294.15, min=278.15, max=308.15,
+        description="Radiator valve position command (0 closed, 1 open; the valve follows "
+        "it with a first-order actuator lag, see reaValRad_y)"),
+    Var(name="oveTZonSet_u", kind="input", unit="K", start=294.15, min=283.15, max=303.15,
         description="Zone air temperature setpoint of the radiator-valve PI"),
-    Var(name="oveTSupSetAir_u", kind="input", unit="K", start=293.15, min=278.15, max=318.15,
+    Var(name="oveTSupSetAir_u", kind="input", unit="K", start=293.15, min=288.15, max=313.15,
         description="AHU supply air temperature setpoint"),
     Var(name="dh_oveTSupSetHea_u", kind="input", unit="K", start=313.15, min=283.15,
-        max=353.15, description="Heating water supply temperature setpoint (capped at the "
+        max=333.15, description="Heating water supply temperature setpoint (capped at the "
         "district-heating primary temperature minus the exchanger approach)"),
     Var(name="ahu_oveFanSup_u", kind="input", unit="1", start=0.3, min=0.0, max=1.0,
         description="AHU supply fan speed"),
     Var(name="ahu_oveFanRet_u", kind="input", unit="1", start=0.22, min=0.0, max=1.0,
         description="AHU extract (return) fan speed"),
-    Var(name="oveCO2ZonSet_u", kind="input", unit="ppm", start=970.0, min=400.0, max=2000.0,
+    Var(name="oveCO2ZonSet_u", kind="input", unit="ppm", start=970.0, min=400.0, max=1000.0,
         description="Zone CO2 setpoint of the supply fan control"),
-    Var(name="ovePum_u", kind="input", unit="Pa", start=50000.0, min=0.0, max=100000.0,
+    Var(name="ovePum_u", kind="input", unit="Pa", start=50000.0, min=0.0, max=50000.0,
         description="Heating pump pressure head setpoint"),
     Var(name="oveValCoi_u", kind="input", unit="1", start=0.0, min=0.0, max=1.0,
         description="AHU heating coil valve position"),
@@ -92,8 +102,37 @@ OUTPUTS: tuple[Var, ...] = (
     Var(name="weaSta_reaWeaRelHum_y", kind="output", unit="1",
         description="Outdoor relative humidity"),
     Var(name="weaSta_reaWeaSolAlt_y", kind="output", unit="rad", description="Solar altitude"),
+    Var(name="weaSta_reaWeaSolZen_y", kind="output", unit="rad", description="Solar zenith angle"),
+    Var(name="weaSta_reaWeaSolDec_y", kind="output", unit="rad",
+        description="Solar declination angle"),
+    Var(name="weaSta_reaWeaSolTim_y", kind="output", unit="s",
+        description="Solar time: clock time plus equation of time and longitude correction"),
+    Var(name="weaSta_reaWeaSolHouAng_y", kind="output", unit="rad",
+        description="Solar hour angle (2 pi solar time / 1 day - pi, not wrapped, as BOPTEST)"),
+    Var(name="weaSta_reaWeaCloTim_y", kind="output", unit="s",
+        description="Clock time, seconds of the year"),
+    Var(name="weaSta_reaWeaLat_y", kind="output", unit="rad", description="Latitude"),
+    Var(name="weaSta_reaWeaLon_y", kind="output", unit="rad", description="Longitude"),
+    Var(name="weaSta_reaWeaTDewPoi_y", kind="output", unit="K", start=273.15,
+        description="Outdoor dew point temperature"),
+    Var(name="weaSta_reaWeaTWetBul_y", kind="output", unit="K", start=273.15,
+        description="Outdoor wet bulb temperature (psychrometric, over water)"),
+    Var(name="weaSta_reaWeaTBlaSky_y", kind="output", unit="K", start=273.15,
+        description="Black-body sky temperature from dry bulb, dew point and opaque sky cover"),
+    Var(name="weaSta_reaWeaHHorIR_y", kind="output", unit="W/m2",
+        description="Horizontal infrared irradiation"),
+    Var(name="weaSta_reaWeaPAtm_y", kind="output", unit="Pa", start=101325.0,
+        description="Atmospheric pressure"),
+    Var(name="weaSta_reaWeaNTot_y", kind="output", unit="1", description="Total sky cover"),
+    Var(name="weaSta_reaWeaNOpa_y", kind="output", unit="1", description="Opaque sky cover"),
+    Var(name="weaSta_reaWeaCeiHei_y", kind="output", unit="m",
+        description="Cloud ceiling height"),
+    Var(name="weaSta_reaWeaWinSpe_y", kind="output", unit="m/s", description="Wind speed"),
+    Var(name="weaSta_reaWeaWinDir_y", kind="output", unit="rad",
+        description="Wind direction (0 north, pi/2 east)"),
     Var(name="reaValRad_y", kind="output", unit="1",
-        description="Applied radiator valve position after the actuator lag (addition)"),
+        description="Radiator valve position after the actuator lag (addition; oveValRad_y is "
+        "the command)"),
     Var(name="reaValCoi_y", kind="output", unit="1",
         description="Applied heating coil valve position (addition)"),
     Var(name="reaTZonSet_y", kind="output", unit="K", start=292.15,
@@ -212,24 +251,51 @@ BOOL_PARAMETERS: tuple[Var, ...] = (
         description="Test only: constant outdoor temperature dbg_TDryBul instead of the weather"),
 )  # fmt: skip
 
-#: Name of the Boolean that activates input ``name_u``.
 def activate_name(u_name: str) -> str:
-    """``"oveValRad_u"`` -> ``"oveValRad_activate"``."""
+    """Name of the Boolean that activates input ``u_name``: ``"oveValRad_u"`` ->
+    ``"oveValRad_activate"``."""
+    return _stem(u_name) + "_activate"
+
+
+def applied_name(u_name: str) -> str:
+    """Name of the output reporting the signal applied in place of input ``u_name``:
+    ``"oveValRad_u"`` -> ``"oveValRad_y"``."""
+    return _stem(u_name) + "_y"
+
+
+def _stem(u_name: str) -> str:
     if not u_name.endswith("_u"):
         raise ValueError(f"input names end with _u, got {u_name!r}")
-    return u_name[:-2] + "_activate"
+    return u_name[:-2]
 
 
-def real_variables() -> list[Var]:
-    """Real variables in value-reference order: inputs, outputs, parameters."""
-    return [*INPUTS, *OUTPUTS, *PARAMETERS]
+def applied_outputs(inputs: tuple[Var, ...] = INPUTS) -> list[Var]:
+    """The ``<name>_y`` output of every input ``<name>_u``, with the input's unit."""
+    return [
+        Var(name=applied_name(v.name), kind="output", unit=v.unit, start=v.start,
+            description=f"Applied {v.description[0].lower()}{v.description[1:]}: the override "
+            "while activated, else the baseline controller's value")
+        for v in inputs
+    ]  # fmt: skip
 
 
-def bool_variables() -> list[Var]:
+def real_variables(
+    inputs: tuple[Var, ...] = INPUTS,
+    outputs: tuple[Var, ...] = OUTPUTS,
+    parameters: tuple[Var, ...] = PARAMETERS,
+) -> list[Var]:
+    """Real variables in value-reference order: inputs, outputs, applied-signal outputs,
+    parameters (default: this FMU's)."""
+    return [*inputs, *outputs, *applied_outputs(inputs), *parameters]
+
+
+def bool_variables(
+    inputs: tuple[Var, ...] = INPUTS, bool_parameters: tuple[Var, ...] = BOOL_PARAMETERS
+) -> list[Var]:
     """Boolean variables in value-reference order: the activations, then parameters."""
     acts = [
         Var(name=activate_name(v.name), kind="activate", start=0.0,
             description=f"Activation of {v.name}")
-        for v in INPUTS
+        for v in inputs
     ]  # fmt: skip
-    return [*acts, *BOOL_PARAMETERS]
+    return [*acts, *bool_parameters]
