@@ -15,6 +15,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("CPBO_SHARED_DIR", ROOT.parent / "shared"))
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
+INTERFACE_REL = Path("reference/boptest_interface")
 
 
 def shared_path(rel: str | Path) -> Path:
@@ -42,6 +43,17 @@ def weather_file() -> Path:
     if env and Path(env).is_file():
         return Path(env)
     return shared_path(WEATHER_REL)
+
+
+@pytest.fixture(scope="session")
+def boptest_interface() -> Path:
+    """``../shared/reference/boptest_interface/`` with BOPTEST's inputs, measurements and
+    forecast points (skips, naming the missing file, when one is absent)."""
+    from boptest_contract import INTERFACE_FILES
+
+    for name in INTERFACE_FILES:
+        shared_path(INTERFACE_REL / name)
+    return SHARED / INTERFACE_REL
 
 
 _QUICK_RUNS: dict[str, object] = {}

@@ -86,7 +86,8 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
-def _guid(digest: str) -> str:
+def guid_from_digest(digest: str) -> str:
+    """An FMU GUID (``{8-4-4-4-12}``) from the first 32 hex digits of a sha256 digest."""
     return "{" + str(uuid.UUID(digest[:32])) + "}"
 
 
@@ -306,7 +307,7 @@ def build_fmu(
         stamp = stamp_path(out)
         if not force and out.is_file() and _stamp(out)[0] == digest:
             return out
-        guid = _guid(src)
+        guid = guid_from_digest(src)
         (tmp / "variables.h").write_text(variables_header(guid))
         (tmp / "modelDescription.xml").write_text(model_description(guid))
         so = tmp / f"{MODEL_IDENTIFIER}.so"
@@ -345,7 +346,7 @@ def build_harness(dest: str | Path, *, sanitize: bool = True) -> Path:
     """
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    (dest / "variables.h").write_text(variables_header(_guid(source_digest())))
+    (dest / "variables.h").write_text(variables_header(guid_from_digest(source_digest())))
     flags = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
              "-fno-sanitize-recover=all") if sanitize else ()  # fmt: skip
     return compile_library(dest / "harness", dest, shared=False, extra_flags=flags,

@@ -251,6 +251,7 @@ BOOL_PARAMETERS: tuple[Var, ...] = (
         description="Test only: constant outdoor temperature dbg_TDryBul instead of the weather"),
 )  # fmt: skip
 
+
 def activate_name(u_name: str) -> str:
     """Name of the Boolean that activates input ``u_name``: ``"oveValRad_u"`` ->
     ``"oveValRad_activate"``."""
