@@ -56,6 +56,17 @@ def boptest_interface() -> Path:
     return SHARED / INTERFACE_REL
 
 
+@pytest.fixture(scope="session")
+def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A stand-in for BOPTEST's ``wrapped.fmu`` (``tests/standin_fmu/``: exactly BOPTEST's
+    interface, crude physics, BOPTEST's resources layout), compiled once per session with the
+    system C compiler into a temporary folder. Point ``CPBO_FMU`` at it to run the pipeline on
+    an FMU that is not ours."""
+    from standin_fmu import build_standin
+
+    return build_standin(tmp_path_factory.mktemp("standin_fmu") / "wrapped.fmu")
+
+
 _QUICK_RUNS: dict[str, object] = {}
 
 

@@ -1,0 +1,148 @@
+"""The stand-in for BOPTEST's wrapped.fmu (``tests/standin_fmu/``): a valid FMI 2.0
+co-simulation FMU with exactly BOPTEST's interface and BOPTEST's resources layout, whose crude
+physics responds sanely, and whose ``<name>_y`` outputs report the signals applied."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from boptest_contract import (
+    forecast_point_problems,
+    load_forecast_points,
+    load_variables,
+    variable_mismatches,
+)
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+from standin_fmu import INPUTS, MEASUREMENTS
+
+from cpbo_lite import config
+from cpbo_lite.building import Building
+from cpbo_lite.emulator.variables import activate_name, applied_name
+
+DAY = config.DAY_S
+K0 = config.T0_K
+#: Overrides within BOPTEST's ranges, different from the baseline's values.
+OVERRIDES = {
+    "oveValRad_u": 0.37, "oveTZonSet_u": 296.0, "oveTSupSetAir_u": 291.0,
+    "dh_oveTSupSetHea_u": 318.0, "ahu_oveFanSup_u": 0.6, "ahu_oveFanRet_u": 0.5,
+    "oveCO2ZonSet_u": 800.0, "ovePum_u": 40000.0, "oveValCoi_u": 0.2,
+}  # fmt: skip
+
+
+def _sha256(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def test_standin_is_a_valid_fmi2_cosimulation_fmu(standin_fmu: Path) -> None:
+    assert validate_fmu(str(standin_fmu)) == []
+    md = read_model_description(str(standin_fmu))
+    assert md.fmiVersion == "2.0" and md.coSimulation.modelIdentifier == "wrapped"
+    assert md.coSimulation.canGetAndSetFMUstate
+    names = {v.name: v for v in md.modelVariables}
+    assert len(names) == 3 * len(INPUTS) + len(MEASUREMENTS) == 65
+    for u in INPUTS:
+        assert names[u.name].causality == "input" and names[u.name].type == "Real"
+        assert names[activate_name(u.name)].type == "Boolean"
+        assert names[applied_name(u.name)].causality == "output"
+    # nothing of our emulator's additions
+    assert not {"reaValRad_y", "reaEHea_y", "reaTZonSet_y", "dbg_QLos_y"} & set(names)
+    assert not [v for v in md.modelVariables if v.causality == "parameter"]
+
+
+def test_standin_has_exactly_boptest_interface(standin_fmu: Path, boptest_interface: Path) -> None:
+    problems = variable_mismatches(
+        standin_fmu, load_variables(boptest_interface), extras_allowed=False
+    )
+    assert not problems, "the stand-in differs from BOPTEST's interface:\n" + "\n".join(problems)
+
+
+def test_standin_resources_serve_every_forecast_point(
+    standin_fmu: Path, boptest_interface: Path
+) -> None:
+    points = load_forecast_points(boptest_interface)
+    problems, absent = forecast_point_problems(standin_fmu, points, required=points)
+    assert not problems, "\n".join(problems)
+    assert absent == []
+
+
+def _day(b: Building, overrides: dict[str, float] | None = None) -> pd.DataFrame:
+    n0 = len(b.history)
+    for _ in range(96):
+        b.step(overrides)
+    return b.history.iloc[n0:]
+
+
+def test_a_day_with_and_without_overrides(standin_fmu: Path) -> None:
+    before = _sha256(standin_fmu)
+    with Building(standin_fmu) as b:
+        b.reset(36 * DAY)  # a Tuesday
+        base = _day(b)
+        over = _day(b, OVERRIDES)
+        fc = b.forecast(4)
+        now = b.history.iloc[-1]
+    assert _sha256(standin_fmu) == before  # read, never written
+    for h in (base, over):
+        assert np.isfinite(h.drop(columns=list(OVERRIDES)).to_numpy()).all()
+        assert h["reaTZon_y"].between(10 + K0, 30 + K0).all()
+        assert h["reaCO2Zon_y"].between(400.0, 2000.0).all()
+        assert (h["reaQHea_y"] >= 0).all() and (h["reaPPum_y"] > 0).all()
+    # baseline: BOPTEST's setpoint schedule held within a kelvin or so while occupied
+    hour = (base.index.to_numpy() % DAY) / 3600.0
+    occupied = base["reaTZon_y"][(hour >= 9) & (hour < 19)] - K0
+    assert occupied.mean() == pytest.approx(22.0, abs=1.0)
+    assert 20e3 < base["reaQHea_y"].mean() < 340e3
+    # overrides: the applied signals are the overrides, and the plant follows them
+    for u, value in OVERRIDES.items():
+        assert np.allclose(over[applied_name(u)].iloc[1:], value, rtol=1e-12), u
+    assert np.allclose(over["ahu_reaFloSupAir_y"].iloc[1:], 36.1 * 0.6 - 5.6)
+    assert np.allclose(over["ahu_reaFloExtAir_y"].iloc[1:], 32.6 * 0.5 - 2.1)
+    assert np.allclose(over["dh_reaTSupHyd_y"].iloc[1:], 318.0)
+    # forecasts come from its resources: the outdoor temperature of the weather station now
+    assert fc["TDryBul"].iloc[0] == pytest.approx(now["weaSta_reaWeaTDryBul_y"], rel=1e-9)
+    assert (fc["PriceDistrictHeatingPower"] == 0.0828).all()
+
+
+def test_the_zone_warms_when_the_valve_opens(standin_fmu: Path) -> None:
+    with Building(standin_fmu) as b:
+        b.reset(40 * DAY, warmup_s=DAY)
+        closed = _day(b, {"oveValRad_u": 0.0})
+        st = b.get_state()
+        opened = _day(b, {"oveValRad_u": 1.0})
+        b.set_state(st)
+        shut = _day(b, {"oveValRad_u": 0.0})
+    tz_open, tz_shut = opened["reaTZon_y"].to_numpy(), shut["reaTZon_y"].to_numpy()
+    assert closed["reaTZon_y"].iloc[-1] < closed["reaTZon_y"].iloc[0] - 1.0  # cools, valve shut
+    assert tz_open[-1] > tz_open[0] + 2.0  # warms with the valve open
+    assert (tz_open[1:] > tz_shut[1:]).all()
+    assert opened["reaQHea_y"].mean() > shut["reaQHea_y"].mean() + 100e3  # the radiator's heat
+    assert (opened["dh_reaTRetHyd_y"].iloc[1:] < opened["dh_reaTSupHyd_y"].iloc[1:]).all()
+
+
+def test_applied_signals_follow_the_baseline_controllers(standin_fmu: Path) -> None:
+    with Building(standin_fmu) as b:
+        b.reset(35 * DAY)  # a Monday
+        h = pd.concat([_day(b), _day(b)])
+    t = h.index.to_numpy()
+    hour, weekday = (t % DAY) / 3600.0, (t // DAY) % 7
+    on = ((weekday == 0) & (hour >= 3) & (hour < 19)) | ((weekday == 1) & (hour >= 5) & (hour < 19))
+    # evaluated at the start of the last internal minute of each step
+    on_before = np.roll(on, 1)
+    sure = on == on_before
+    assert np.allclose(h["oveTZonSet_y"][sure], np.where(on, 22.0, 19.0)[sure] + K0)
+    cmd = h["oveValRad_y"]
+    assert cmd.between(0.0, 1.0).all() and cmd.max() == 1.0 and cmd.min() == 0.0
+    below = (h["oveTZonSet_y"] - h["reaTZon_y"]) > 1.0
+    assert (cmd[below] > 0.2).all()  # the PI opens the valve when the zone is cold
+    assert h["ahu_oveFanSup_y"].between(0.3, 1.0).all()
+    assert np.allclose(h["ahu_reaFloExtAir_y"], h["ahu_reaFloSupAir_y"], atol=1e-9)
+    assert (h["ovePum_y"] == 50000.0).all() and (h["oveCO2ZonSet_y"] == 970.0).all()
+    assert np.allclose(h["oveTSupSetAir_y"], 293.15)
+    assert h["dh_oveTSupSetHea_y"].between(35 + K0, 55 + K0).all()
+    assert h["oveValCoi_y"].between(0.0, 1.0).all()
+    assert np.allclose(h["weaSta_reaWeaLat_y"], math.radians(55.63))
