@@ -77,7 +77,9 @@ def load_variables(folder: Path) -> dict[str, Expected]:
                 "output", "Real", d["Unit"], source=f"get_inputs.json ({name}'s applied signal)"
             )
         else:
-            raise ValueError(f"{folder / 'get_inputs.json'}: {name!r} ends neither in _u nor _activate")
+            raise ValueError(
+                f"{folder / 'get_inputs.json'}: {name!r} ends neither in _u nor _activate"
+            )
     for name, d in measurements.items():
         out[name] = Expected("output", "Real", d["Unit"], source="get_measurements.json")
     return out
@@ -85,7 +87,10 @@ def load_variables(folder: Path) -> dict[str, Expected]:
 
 def load_forecast_points(folder: Path) -> dict[str, str | None]:
     """BOPTEST's forecast points with their units."""
-    return {k: v["Unit"] for k, v in json.loads((folder / "get_forecast_points.json").read_text()).items()}
+    return {
+        k: v["Unit"]
+        for k, v in json.loads((folder / "get_forecast_points.json").read_text()).items()
+    }
 
 
 def _float(x: object) -> float | None:

@@ -166,5 +166,7 @@ def test_weather_station_outputs(fmu: Path) -> None:
     assert (dec.abs() < math.radians(23.5)).all()
     tdb, twb = h["weaSta_reaWeaTDryBul_y"], h["weaSta_reaWeaTWetBul_y"]
     assert (h["weaSta_reaWeaTDewPoi_y"] <= twb + 1e-6).all() and (twb <= tdb + 1e-9).all()
-    assert (h["weaSta_reaWeaTBlaSky_y"] < tdb).all() and (h["weaSta_reaWeaTBlaSky_y"] > tdb - 40).all()
+    assert (h["weaSta_reaWeaTBlaSky_y"] < tdb).all() and (
+        h["weaSta_reaWeaTBlaSky_y"] > tdb - 40
+    ).all()
     assert h["weaSta_reaWeaWinDir_y"].between(0.0, 2 * math.pi).all()
