@@ -17,6 +17,7 @@ from cpbo_lite import config  # noqa: E402 (after the BLAS threads are set)
 ROOT = config.repo_root()
 SHARED = config.shared_dir()
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
+INTERFACE_REL = Path("reference/boptest_interface")
 
 
 def shared_path(rel: str | Path) -> Path:
@@ -44,6 +45,28 @@ def weather_file() -> Path:
     if env is not None and env.is_file():
         return env
     return shared_path(WEATHER_REL)
+
+
+@pytest.fixture(scope="session")
+def boptest_interface() -> Path:
+    """``../shared/reference/boptest_interface/`` with BOPTEST's inputs, measurements and
+    forecast points (skips, naming the missing file, when one is absent)."""
+    from boptest_contract import INTERFACE_FILES
+
+    for name in INTERFACE_FILES:
+        shared_path(INTERFACE_REL / name)
+    return SHARED / INTERFACE_REL
+
+
+@pytest.fixture(scope="session")
+def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A stand-in for BOPTEST's ``wrapped.fmu`` (``tests/standin_fmu/``: exactly BOPTEST's
+    interface, crude physics, BOPTEST's resources layout), compiled once per session with the
+    system C compiler into a temporary folder. Point ``CPBO_FMU`` at it to run the pipeline on
+    an FMU that is not ours."""
+    from standin_fmu import build_standin
+
+    return build_standin(tmp_path_factory.mktemp("standin_fmu") / "wrapped.fmu")
 
 
 _QUICK_RUNS: dict[str, object] = {}
