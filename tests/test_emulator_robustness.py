@@ -21,6 +21,7 @@ import pytest
 from fmpy import extract
 
 from cpbo_lite.building import ensure_fmu
+from cpbo_lite.inputs import WEATHER_COLUMNS
 
 PROBE = Path(__file__).with_name("fmu_probe.py")
 Mutation = Callable[[bytes], bytes]
@@ -145,13 +146,18 @@ def test_line_endings_bom_and_blank_lines_give_bit_identical_results(
 # ---------------------------------------------------------------------------------------
 # resource CSVs that must be refused, with a message naming the line and column
 # ---------------------------------------------------------------------------------------
-def _set_field(line_no: int, col: int, text: bytes) -> Mutation:
-    """Replace field ``col`` (0 = time) of 1-based line ``line_no``."""
+def _index(header: bytes, col: int | str) -> int:
+    """The field index of column ``col``: an index (0 = time) or a name of the header line."""
+    return col if isinstance(col, int) else header.split(b",").index(col.encode())
+
+
+def _set_field(line_no: int, col: int | str, text: bytes) -> Mutation:
+    """Replace field ``col`` (an index, 0 = time, or a column name) of 1-based line ``line_no``."""
 
     def f(b: bytes) -> bytes:
         ls = _lines(b)
         fields = ls[line_no - 1].split(b",")
-        fields[col] = text
+        fields[_index(ls[0], col)] = text
         ls[line_no - 1] = b",".join(fields)
         return b"\n".join(ls) + b"\n"
 
@@ -176,33 +182,35 @@ def _swap(a: int, c: int) -> Mutation:
     return f
 
 
-def _scale_column(col: int, fn: Callable[[float], float]) -> Mutation:
+def _scale_column(col: int | str, fn: Callable[[float], float]) -> Mutation:
     def f(b: bytes) -> bytes:
         ls = _lines(b)
+        col_i = _index(ls[0], col)
         out = [ls[0]]
         for ln in ls[1:]:
             fields = ln.split(b",")
-            fields[col] = f"{fn(float(fields[col])):.6f}".encode()
+            fields[col_i] = f"{fn(float(fields[col_i])):.6f}".encode()
             out.append(b",".join(fields))
         return b"\n".join(out) + b"\n"
 
     return f
 
 
-# weather.csv columns: time,TDryBul,TDewPoi,relHum,pAtm,HGloHor,HDirNor,HDifHor,...
+# weather.csv: "time" then the weather columns, by name; _N_WEA fields per row
+_N_WEA = 1 + len(WEATHER_COLUMNS)
 BAD: dict[str, tuple[str, Mutation | None, tuple[str, ...]]] = {
-    "not_a_number": ("weather.csv", _set_field(10, 1, b"abc"),
+    "not_a_number": ("weather.csv", _set_field(10, "TDryBul", b"abc"),
                      ("weather.csv", "line 10", "TDryBul", "abc")),
-    "trailing_garbage": ("weather.csv", _set_field(10, 1, b"280.15x"),
+    "trailing_garbage": ("weather.csv", _set_field(10, "TDryBul", b"280.15x"),
                          ("line 10", "TDryBul", "280.15x")),
-    "empty_field": ("weather.csv", _set_field(11, 3, b""), ("line 11", "relHum", "empty")),
-    "nan": ("weather.csv", _set_field(12, 5, b"nan"), ("line 12", "HGloHor", "finite")),
+    "empty_field": ("weather.csv", _set_field(11, "relHum", b""), ("line 11", "relHum", "empty")),
+    "nan": ("weather.csv", _set_field(12, "HGloHor", b"nan"), ("line 12", "HGloHor", "finite")),
     "inf": ("occupancy.csv", _set_field(12, 1, b"-inf"),
             ("occupancy.csv", "line 12", "Occupancy[1]", "finite")),
     "extra_field": ("weather.csv", _edit_line(13, lambda ln: ln + b",1.0"),
-                    ("line 13", "13 fields", "12")),
+                    ("line 13", f"{_N_WEA + 1} fields", f"{_N_WEA}")),
     "missing_field": ("weather.csv", _edit_line(14, lambda ln: ln.rsplit(b",", 1)[0]),
-                      ("line 14", "11 fields", "12")),
+                      ("line 14", f"{_N_WEA - 1} fields", f"{_N_WEA}")),
     "truncated_last_line": ("weather.csv", lambda b: b.rstrip(b"\n")[:-30],
                             ("line 8761", "fields")),
     "time_not_increasing": ("weather.csv", _swap(100, 101), ("line 101", "time", "increasing")),
@@ -226,11 +234,11 @@ BAD: dict[str, tuple[str, Mutation | None, tuple[str, ...]]] = {
     "nul_byte": ("weather.csv", lambda b: b[:5000] + b"\0" + b[5000:], ("weather.csv", "NUL")),
     "utf16": ("weather.csv", lambda b: b"\xff\xfe" + b[:2000].decode().encode("utf-16-le"),
               ("weather.csv", "line 1", "NUL")),
-    "celsius_not_kelvin": ("weather.csv", _scale_column(1, lambda v: v - 273.15),
+    "celsius_not_kelvin": ("weather.csv", _scale_column("TDryBul", lambda v: v - 273.15),
                            ("weather.csv", "TDryBul", "line 2", "[")),
-    "percent_not_fraction": ("weather.csv", _scale_column(3, lambda v: 100 * v),
+    "percent_not_fraction": ("weather.csv", _scale_column("relHum", lambda v: 100 * v),
                              ("relHum", "[0, 1]")),
-    "missing_value_marker": ("weather.csv", _set_field(4000, 6, b"9999"),
+    "missing_value_marker": ("weather.csv", _set_field(4000, "HDirNor", b"9999"),
                              ("line 4000", "HDirNor", "9999")),
     "negative_occupancy": ("occupancy.csv", _set_field(50, 1, b"-3"),
                            ("occupancy.csv", "line 50", "Occupancy[1]")),

@@ -218,9 +218,9 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     int bad = type != fmi2CoSimulation || !guid || strcmp(guid, MODEL_GUID) != 0;
     if (bad) say(c, fmi2Error, "co-simulation with GUID %s only", MODEL_GUID);
     snprintf(path, sizeof(path), "%s/weather.csv", dir);
-    if (!bad && (bad = table_read(&c->wea, path, err, sizeof(err)) != 0)) say(c, fmi2Error, "%s", err);
+    if (!bad && (bad = table_read(&c->wea, path, NULL, 0, err, sizeof(err)) != 0)) say(c, fmi2Error, "%s", err);
     snprintf(path, sizeof(path), "%s/occupancy_internalgains.csv", dir);
-    if (!bad && (bad = table_read(&c->occ, path, err, sizeof(err)) != 0)) say(c, fmi2Error, "%s", err);
+    if (!bad && (bad = table_read(&c->occ, path, NULL, 0, err, sizeof(err)) != 0)) say(c, fmi2Error, "%s", err);
     const char *W = "weather.csv", *O = "occupancy_internalgains.csv";
     if (!bad) bad = column(c, &c->wea, W, "TDryBul", &c->cT) | column(c, &c->wea, W, "HGloHor", &c->cH) |
                     column(c, &c->occ, O, "Occupancy[1]", &c->cOcc) |
