@@ -1,9 +1,13 @@
-"""The paper's constants, in one place.
+"""The paper's constants, the run sizes and every path and environment variable, in one place.
 
-Every notebook parameter and every settings dataclass defaults from here. Units are in the
-names or the comments; temperatures are in degrees Celsius unless a name ends in ``_k``.
-Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test case facts
-(``../shared/docs/emulator-facts.md``).
+Every notebook parameter and every settings dataclass defaults from here: Theta and its check
+(:func:`check_theta`), the MPC's and the timeline's constants, the sizes of a full and a quick
+run (:class:`RunSizes`, :func:`run_sizes`), and every path the artifact reads or writes, each
+resolved when asked for (:func:`fmu_path`, :func:`emulator_fmu_path`, :func:`results_dir`,
+:func:`figures_dir`, ...); this module alone reads the ``CPBO_*`` environment variables.
+Units are in the names or the comments; temperatures are in degrees Celsius unless a name
+ends in ``_k``. Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's
+test case facts (``../shared/docs/emulator-facts.md``).
 """
 
 from __future__ import annotations
@@ -166,7 +170,6 @@ def run_sizes(quick: bool) -> RunSizes:
 BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
 BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
 BOPTEST_UPPER_C: float = 26.0
-BOPTEST_CO2_UPPER_PPM: float = 1000.0
 
 # --- Weather (emulator facts) -----------------------------------------------------------
 WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
@@ -177,9 +180,6 @@ WEATHER_URL: str = (
     f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
     f"{WEATHER_FILE_NAME}"
 )
-LATITUDE_DEG: float = 55.63
-LONGITUDE_DEG: float = 12.67
-TIME_ZONE_H: float = 1.0
 
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
@@ -216,13 +216,11 @@ class Paths:
     """Where the artifact reads and writes, relative to the repository root (the ARX model
     files of the full and quick runs are :attr:`RunSizes.arx_model`)."""
 
-    data: str = "data"
     #: Where the project builds its own emulator FMU (``make fmu``).
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
     results: str = "data/results"
     weather_cache: str = "data/weather"
     figures: str = "figures"
-    build: str = "build"
 
 
 PATHS: Paths = Paths()
@@ -254,11 +252,6 @@ def emulator_fmu_path() -> Path:
 def fmu_path() -> Path:
     """The FMU the runs use: ``$CPBO_FMU`` if set, else our emulator."""
     return env_path(ENV_FMU) or emulator_fmu_path()
-
-
-def arx_model_path(quick: bool = False) -> Path:
-    """The ARX model file of a full or quick run (notebook 01 writes it)."""
-    return resolve(run_sizes(quick).arx_model)
 
 
 def results_dir() -> Path:
