@@ -14,6 +14,10 @@ export OMP_NUM_THREADS ?= 1
 
 .PHONY: venv fmu test reproduce quick lab bench lock clean
 
+# Our emulator is built only when it is the FMU the run uses: an FMU named by CPBO_FMU (e.g.
+# BOPTEST's wrapped.fmu) is only ever read, and the pipeline checks it before it runs.
+EMULATOR := $(if $(CPBO_FMU),,fmu)
+
 $(STAMP): environment.lock pyproject.toml
 	@$(PY) -c 'import sys; assert sys.version_info[:2] == (3, 11), f"cpbo-lite needs Python 3.11, found {sys.version.split()[0]}: set PY=/path/to/python3.11"'
 	rm -rf $(VENV)
@@ -31,13 +35,13 @@ test: venv fmu
 	$(BIN)/ruff check .
 	$(BIN)/pytest
 
-reproduce: venv fmu
+reproduce: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline
 
-quick: venv fmu
+quick: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline --quick
 
-lab: venv fmu
+lab: venv $(EMULATOR)
 	$(BIN)/jupyter lab notebooks/
 
 bench: venv fmu

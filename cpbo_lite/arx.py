@@ -34,7 +34,6 @@ from .config import ARX_INPUTS, N_ARX, STEP_S
 SIGNAL_UNITS: dict[str, str] = {
     "reaTZon_y": "degC",
     "oveValRad_u": "1",
-    "reaValRad_y": "1",
     "TDryBul": "degC",
     "HGloHor": "W/m2",
 }

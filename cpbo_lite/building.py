@@ -1,9 +1,20 @@
 """The building: a thin wrapper around an FMU with BOPTEST's variable names.
 
 Works with our own emulator (``data/fmu/singlezone_commercial_hydronic.fmu``, built by
-:mod:`cpbo_lite.emulator.build`) and with BOPTEST's ``wrapped.fmu`` of the same test case:
-both use the ``*_u`` / ``*_activate`` override convention and the ``rea*_y`` outputs. This is
-the only module that talks FMI (through fmpy).
+:mod:`cpbo_lite.emulator.build`) and with BOPTEST's ``wrapped.fmu`` of the same test case.
+BOPTEST's interface is the contract (``../shared/reference/boptest_interface/``): the
+pipeline reads only the names of :data:`REQUIRED_VARIABLES` and :data:`FORECAST_POINTS`, and
+uses our emulator's extras (its energy meter ``reaEHea_y``) when an FMU has them, never
+requiring them. Opening an FMU checks it (:func:`check_fmu`); the FMU file is only ever read.
+This is the only module that talks FMI (through fmpy).
+
+Forecasts (:meth:`Building.forecast`) are served as BOPTEST serves them: weather points from
+the CSV files of the FMU's ``resources/`` folder, interpolated linearly; the irradiation of our
+emulator is read 1800 s late (a correction that belongs to our reading of the hourly weather
+file, see :data:`RADIATION_SHIFT_S`). The heating price is always the project's
+(:func:`cpbo_lite.inputs.heating_price`), whatever the FMU's resources say: BOPTEST prices this
+test case's district heating at a constant 0.0828 EUR/kWh, which would leave the paper's price
+threshold nothing to decide (``../shared/docs/emulator-facts.md``).
 
 History convention: the row at time ``t`` holds the outputs measured at ``t`` and the
 overrides applied from ``t`` to the next step (NaN where a signal was not overridden, and in
@@ -12,15 +23,21 @@ the newest row until the next step is taken).
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import io
 import math
+import os
 import shutil
 import tempfile
-from collections.abc import Mapping
-from dataclasses import dataclass
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import fmpy
 import numpy as np
 import pandas as pd
 from fmpy import extract, read_model_description
@@ -28,14 +45,242 @@ from fmpy.fmi2 import FMU2Slave
 
 from . import config
 from .emulator import build
-from .inputs import price_table, read_weather
+from .inputs import heating_price
 
-#: Hourly radiation sums of the weather file are centred on the half hour: the emulator (like
-#: the Modelica weather reader BOPTEST uses) reads them 1800 s later than the time stamp.
+#: Hourly radiation sums of our weather file are centred on the half hour: our emulator (like
+#: the Modelica weather reader BOPTEST uses) reads them 1800 s later than the time stamp, and so
+#: does the forecast of our emulator. BOPTEST's resources hold the weather reader's output, so
+#: another FMU's irradiation is served as its resources have it.
 RADIATION_SHIFT_S: float = 1800.0
 #: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
 #: horizontal irradiation [W/m2], heating price [EUR/kWh].
 FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
+
+
+@dataclass(frozen=True)
+class Need:
+    """A variable the pipeline reads of an FMU: causality, FMI type, what it is for."""
+
+    causality: str
+    type: str
+    purpose: str
+
+
+#: The variables of BOPTEST's interface the pipeline reads, and what each is for.
+REQUIRED_VARIABLES: dict[str, Need] = {
+    "oveValRad_u": Need("input", "Real", "the radiator valve the MPC and the excitation set"),
+    "oveValRad_activate": Need("input", "Boolean", "switches the valve override on"),
+    "oveValRad_y": Need("output", "Real", "the valve position applied, the ARX model's valve "
+                        "input under the baseline controller"),  # fmt: skip
+    "reaTZon_y": Need("output", "Real", "zone air temperature, the controlled output"),
+    "reaQHea_y": Need("output", "Real", "district-heating power, the energy and cost of a run"),
+}
+#: Forecast points the pipeline reads from the FMU's resources, and what each is for (the
+#: price is the project's, never the FMU's).
+FORECAST_POINTS: dict[str, str] = {
+    "TDryBul": "outdoor temperature: ARX input, MPC forecast and the day's context",
+    "HGloHor": "global horizontal irradiation: ARX input and MPC forecast",
+}
+#: Plausible ranges of the forecast points in BOPTEST's units (a table in C or in % is refused).
+FORECAST_RANGES: dict[str, tuple[float, float, str]] = {
+    "TDryBul": (180.0, 350.0, "K"),
+    "HGloHor": (0.0, 1500.0, "W/m2"),
+}
+#: Our emulator's cumulative district-heating energy meter [J] (an extra: used when present).
+ENERGY_METER: str = "reaEHea_y"
+
+
+class FMUError(ValueError):
+    """An FMU the pipeline cannot use; the message (one line) names the FMU and what is wrong."""
+
+
+@dataclass(frozen=True)
+class FMUInfo:
+    """What :func:`check_fmu` found in an FMU.
+
+    Attributes
+    ----------
+    path : the FMU file.
+    sha256 : its sha256 [hex].
+    model_description : fmpy's model description.
+    ours : whether it is this project's emulator (generated by :mod:`cpbo_lite.emulator.build`).
+    has_meter : whether it has our energy meter output :data:`ENERGY_METER`.
+    forecast_files : for each of :data:`FORECAST_POINTS`, the resource file holding it.
+    """
+
+    path: Path
+    sha256: str
+    model_description: Any = field(repr=False)
+    ours: bool
+    has_meter: bool
+    forecast_files: dict[str, str]
+
+    def record(self) -> dict[str, Any]:
+        """What records (ARX model files, sections of ``numbers.json``) say of this FMU: its
+        path (relative to the repository when inside it), sha256 and whether it is ours."""
+        try:
+            shown = str(self.path.resolve().relative_to(config.repo_root()))
+        except ValueError:
+            shown = str(self.path)
+        return {"path": shown, "sha256": self.sha256, "ours": self.ours}
+
+    def label(self) -> str:
+        """``path (our emulator | another FMU, sha256 0123456789ab…)``, for messages."""
+        kind = "our emulator" if self.ours else "not our emulator"
+        return f"{self.path} ({kind}, sha256 {self.sha256[:12]}…)"
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _first_line(e: BaseException) -> str:
+    text = str(e).strip() or type(e).__name__
+    line = text.splitlines()[0].strip("[]'\" ")
+    return line if len(line) <= 200 else line[:200] + "…"
+
+
+def _csv_columns(z: zipfile.ZipFile, name: str) -> list[str]:
+    """The header of a CSV file in the zip (after any ``#`` comment lines)."""
+    with z.open(name) as f:
+        for raw in io.TextIOWrapper(f, encoding="utf-8-sig", errors="replace"):
+            line = raw.strip()
+            if line and not line.startswith("#"):
+                return [c.strip().strip('"') for c in line.split(",")]
+    return []
+
+
+def check_fmu(
+    path: str | Path, *, named_by: str | None = None, instantiate: bool = False
+) -> FMUInfo:
+    """Check that ``path`` is an FMU the pipeline can run on, and say what it is.
+
+    An FMI 2.0 co-simulation FMU with a binary for this platform, every variable of
+    :data:`REQUIRED_VARIABLES` with its causality and type, and every forecast point of
+    :data:`FORECAST_POINTS` in a CSV file (with a ``time`` column) of its ``resources/``. (Other
+    inputs ``<name>_u`` are overridable when they have a Boolean ``<name>_activate``.) The file is only read. ``named_by`` (e.g.
+    ``"CPBO_FMU"``) says in a message where the path came from; ``instantiate`` also loads its
+    binary and instantiates it once (in a temporary folder).
+
+    Raises
+    ------
+    FMUError, one line naming the FMU and everything that is wrong (for missing variables,
+    what each is for).
+    """
+    p = Path(path)
+
+    def fail(what: str) -> FMUError:
+        return FMUError(f"FMU {p}{f' (named by {named_by})' if named_by else ''}: {what}")
+
+    if not p.exists():
+        raise fail("no such file")
+    if p.is_dir():
+        raise fail("is a folder, not an FMU file (an FMU is a zip archive ending in .fmu)")
+    try:
+        if not zipfile.is_zipfile(p):
+            raise fail("not an FMU: not a zip archive")
+        with zipfile.ZipFile(p) as z:
+            names = set(z.namelist())
+            if "modelDescription.xml" not in names:
+                raise fail("not an FMU: the zip archive has no modelDescription.xml")
+            try:
+                root = ET.fromstring(z.read("modelDescription.xml"))
+            except ET.ParseError as e:
+                raise fail(f"modelDescription.xml is not valid XML ({_first_line(e)})") from e
+            version = root.get("fmiVersion")
+            if root.tag != "fmiModelDescription" or version is None:
+                raise fail("modelDescription.xml is not an FMI model description")
+            if version != "2.0":
+                raise fail(f"FMI version {version}; the pipeline needs FMI 2.0 (co-simulation)")
+            csvs = {n: _csv_columns(z, n) for n in sorted(names)
+                    if n.startswith("resources/") and n.endswith(".csv")}  # fmt: skip
+        try:
+            md = read_model_description(str(p))
+        except Exception as e:  # fmpy's schema validation, a broken archive member
+            raise fail(f"unreadable modelDescription.xml ({_first_line(e)})") from e
+        sha = _sha256(p)
+    except (OSError, zipfile.BadZipFile, zipfile.LargeZipFile, RuntimeError) as e:
+        raise fail(f"cannot be read ({_first_line(e)})") from e
+    if md.coSimulation is None:
+        raise fail("a model-exchange FMU; the pipeline needs a co-simulation FMU")
+    ident = md.coSimulation.modelIdentifier
+    binary = f"binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}"
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names
+                       if n.startswith("binaries/") and n.count("/") > 1})  # fmt: skip
+        raise fail(f"has no binary for this platform ({binary}; it has {have or 'none'})")
+    problems = _variable_problems(md)
+    files: dict[str, str] = {}
+    for point, purpose in FORECAST_POINTS.items():
+        holders = [n for n, cols in csvs.items() if "time" in cols and point in cols]
+        if holders:
+            files[point] = holders[0]
+        else:
+            problems.append(f"forecast point {point} in no resources/*.csv with a time column "
+                            f"({purpose})")  # fmt: skip
+    if problems:
+        raise fail("lacks what the pipeline needs: " + "; ".join(problems))
+    if instantiate:
+        _instantiate(p, md, fail).close()
+    have = {v.name: v for v in md.modelVariables}
+    meter = have.get(ENERGY_METER)
+    ours = md.generationTool == build.GENERATION_TOOL and ident == build.MODEL_IDENTIFIER
+    return FMUInfo(
+        path=p, sha256=sha, model_description=md, ours=ours,
+        has_meter=meter is not None and meter.causality == "output" and meter.type == "Real",
+        forecast_files=files,
+    )  # fmt: skip
+
+
+class _Instance:
+    """An instantiated FMU in its own extracted folder (freed by :meth:`close`)."""
+
+    def __init__(self, fmu: FMU2Slave, folder: Path) -> None:
+        self.fmu, self.folder = fmu, folder
+
+    def close(self) -> None:
+        try:
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _instantiate(
+    path: Path, md: Any, fail: Callable[[str], FMUError] | None = None
+) -> _Instance:
+    """Extract the FMU to a temporary folder, load its binary and instantiate it; an
+    :class:`FMUError` (made by ``fail`` from what is wrong) when that fails: a binary that does
+    not load, an instantiation refused."""
+    folder = Path(tempfile.mkdtemp(prefix="cpbo_building_"))
+    cwd = os.getcwd()
+    try:
+        extract(str(path), str(folder))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="building")
+        fmu.instantiate()
+    except Exception as e:
+        os.chdir(cwd)  # fmpy leaves the working directory in the folder when a binary fails
+        shutil.rmtree(folder, ignore_errors=True)
+        what = f"cannot be instantiated ({_first_line(e)})"
+        raise (fail(what) if fail else FMUError(f"FMU {path}: {what}")) from e
+    return _Instance(fmu, folder)
+
+
+def _variable_problems(md: Any) -> list[str]:
+    have = {v.name: v for v in md.modelVariables}
+    problems = []
+    for name, need in REQUIRED_VARIABLES.items():
+        v = have.get(name)
+        if v is None:
+            problems.append(f"{name} missing ({need.purpose})")
+        elif (v.causality, v.type) != (need.causality, need.type):
+            problems.append(f"{name} is a {v.type} {v.causality}, need a {need.type} "
+                            f"{need.causality} ({need.purpose})")  # fmt: skip
+    return problems
 
 
 class BuildingLike(Protocol):
@@ -78,11 +323,13 @@ def ensure_fmu(path: str | Path | None = None) -> Path:
 
 @dataclass(frozen=True)
 class BuildingState:
-    """A saved state of a :class:`Building` (FMU state, time, history length)."""
+    """A saved state of a :class:`Building` (FMU state, time, history length, and the heat
+    energy integrated so far when the FMU has no meter)."""
 
     fmu_state: Any
     time: float
     n_history: int
+    energy_j: float = 0.0
 
 
 class Building:
@@ -90,10 +337,14 @@ class Building:
 
     Parameters
     ----------
-    fmu_path : FMU file (default: our emulator, see :func:`ensure_fmu`).
+    fmu_path : FMU file (default: our emulator, see :func:`ensure_fmu`); checked by
+        :func:`check_fmu` (an :class:`FMUError` when it cannot be used) and only read.
     step_s : communication step [s] (default ``config.STEP_S`` = 900 s).
     parameters : FMU parameter values applied at every :meth:`reset` (e.g. ``par_*`` of our
         emulator); unknown names raise ``ValueError``.
+    use_energy_meter : read the heat energy from the FMU's meter ``reaEHea_y`` when it has
+        one (our emulator); False integrates ``reaQHea_y`` sampled every
+        ``config.ENERGY_SAMPLE_S`` as for an FMU without a meter (:attr:`heat_energy_j`).
     """
 
     def __init__(
@@ -102,51 +353,45 @@ class Building:
         *,
         step_s: float = config.STEP_S,
         parameters: dict[str, float | bool] | None = None,
+        use_energy_meter: bool = True,
     ) -> None:
         if not (math.isfinite(step_s) and 1.0 <= step_s <= 86_400.0):
             raise ValueError(f"step_s must be in [1, 86400] s, got {step_s}")
         self.path = Path(fmu_path) if fmu_path is not None else ensure_fmu()
         self.step_s = float(step_s)
-        self.model_description = md = read_model_description(str(self.path))
-        if md.coSimulation is None:
-            raise ValueError(f"{self.path} is not a co-simulation FMU")
+        self.info = check_fmu(self.path)
+        self.model_description = md = self.info.model_description
         self._vars = {v.name: v for v in md.modelVariables}
-        self.inputs: dict[str, Any] = {
-            n: v for n, v in self._vars.items()
-            if v.causality == "input" and n.endswith("_u") and v.type == "Real"
-        }  # fmt: skip
+
+        def overridable(n: str, v: Any) -> bool:
+            a = self._vars.get(n[:-2] + "_activate")
+            return (v.causality == "input" and n.endswith("_u") and v.type == "Real"
+                    and a is not None and a.type == "Boolean")  # fmt: skip
+
+        self.inputs: dict[str, Any] = {n: v for n, v in self._vars.items() if overridable(n, v)}
         self.outputs: list[str] = [v.name for v in md.modelVariables if v.causality == "output"
                                    and v.type == "Real"]  # fmt: skip
-        self._act: dict[str, int] = {}
-        for n in self.inputs:
-            a = self._vars.get(n[:-2] + "_activate")
-            if a is None:
-                raise ValueError(f"{self.path}: input {n} has no {n[:-2]}_activate")
-            self._act[n] = a.valueReference
-        self._act_is_bool = all(self._vars[n[:-2] + "_activate"].type == "Boolean"
-                                for n in self.inputs)  # fmt: skip
+        self._act = {n: self._vars[n[:-2] + "_activate"].valueReference for n in self.inputs}
         self._in_vr = {n: v.valueReference for n, v in self.inputs.items()}
         self._out_vr = [self._vars[n].valueReference for n in self.outputs]
+        #: where :attr:`heat_energy_j` comes from: the FMU's meter, or sampled reaQHea_y
+        self.energy_source = ENERGY_METER if self.info.has_meter and use_energy_meter else (
+            f"reaQHea_y every {config.ENERGY_SAMPLE_S:g} s")  # fmt: skip
+        self._q_vr = self._vars["reaQHea_y"].valueReference
         self.parameters = dict(parameters or {})
         for n in self.parameters:
             v = self._vars.get(n)
             if v is None or v.causality != "parameter":
                 raise ValueError(f"{n!r} is not a parameter of {self.path.name}")
-        self._dir = Path(tempfile.mkdtemp(prefix="cpbo_building_"))
-        extract(str(self.path), str(self._dir))
-        self._fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=str(self._dir),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName="building",
-        )
-        self._fmu.instantiate()
+        instance = _instantiate(self.path, md)
+        self._dir, self._fmu = instance.folder, instance.fmu
         self._initialized = False
         self._time = float("nan")
         self._rows: list[dict[str, float]] = []
         self._history_cache: pd.DataFrame | None = None
         self._states: list[Any] = []
-        self._tables: dict[str, pd.DataFrame] = {}
+        self._series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._energy_j = 0.0
         self._closed = False
 
     # ------------------------------------------------------------------------------------
@@ -164,6 +409,18 @@ class Building:
     def resources(self) -> Path:
         """The FMU's extracted ``resources/`` folder."""
         return self._dir / "resources"
+
+    @property
+    def heat_energy_j(self) -> float:
+        """District-heating energy [J] up to now, from :attr:`energy_source`: the FMU's meter
+        ``reaEHea_y`` when it has one (counted from the FMU's start time), else the trapezoidal
+        integral of ``reaQHea_y`` sampled every ``config.ENERGY_SAMPLE_S`` since the reset, as
+        BOPTEST's KPIs integrate it. NaN before :meth:`reset`. Differences are what count."""
+        if not self._rows:
+            return math.nan
+        if self.energy_source == ENERGY_METER:
+            return float(self._rows[-1][ENERGY_METER])
+        return self._energy_j
 
     # ------------------------------------------------------------------------------------
     def reset(self, start_time_s: float, *, warmup_s: float = 0.0) -> dict[str, float]:
@@ -198,6 +455,7 @@ class Building:
             self._time += h
         self._rows = []
         self._history_cache = None
+        self._energy_j = 0.0
         out = self._read_outputs()
         self._rows.append({"time": self._time, **out})
         return out
@@ -221,12 +479,29 @@ class Building:
         last = self._rows[-1]
         for n in self.inputs:
             last[n] = values.get(n, float("nan"))
-        self._fmu.doStep(currentCommunicationPoint=self._time, communicationStepSize=self.step_s)
+        if self.energy_source == ENERGY_METER:
+            self._fmu.doStep(currentCommunicationPoint=self._time,
+                             communicationStepSize=self.step_s)  # fmt: skip
+        else:
+            self._energy_j += self._step_sampling_heat(float(last["reaQHea_y"]))
         self._time += self.step_s
         out = self._read_outputs()
         self._rows.append({"time": self._time, **out})
         self._history_cache = None
         return out
+
+    def _step_sampling_heat(self, q_start_w: float) -> float:
+        """One communication step in sub-steps of at most ``config.ENERGY_SAMPLE_S``; returns
+        the trapezoidal integral of ``reaQHea_y`` over them [J]."""
+        n = max(1, math.ceil(self.step_s / config.ENERGY_SAMPLE_S - 1e-9))
+        h = self.step_s / n
+        q0, energy = q_start_w, 0.0
+        for i in range(n):
+            self._fmu.doStep(currentCommunicationPoint=self._time + i * h, communicationStepSize=h)
+            q1 = float(self._fmu.getReal([self._q_vr])[0])
+            energy += 0.5 * (q0 + q1) * h
+            q0 = q1
+        return energy
 
     @property
     def history(self) -> pd.DataFrame:
@@ -241,35 +516,47 @@ class Building:
     def forecast(self, n_steps: int) -> pd.DataFrame:
         """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
         [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
-        forecast, from the FMU's resources (falling back to :mod:`cpbo_lite.inputs` when the
-        FMU has no such tables). Row k's price holds during step k, from t + k·step on."""
+        forecast: the weather from the FMU's resources, interpolated linearly (our emulator's
+        irradiation read :data:`RADIATION_SHIFT_S` late, as it simulates it), and the project's
+        heating price (:func:`cpbo_lite.inputs.heating_price`; row k's price holds during
+        step k, from t + k·step on)."""
         self._check_ready()
         if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
             raise ValueError(f"n_steps must be an integer in [1, 10000], got {n_steps}")
         t = self._time + self.step_s * np.arange(n_steps, dtype=float)
-        wea, price = self._table("weather"), self._table("prices")
-        ty = np.mod(t, config.YEAR_S)
-        tr = np.mod(t + RADIATION_SHIFT_S, config.YEAR_S)
-        tw = wea.index.to_numpy(dtype=float)
+        shift = RADIATION_SHIFT_S if self.info.ours else 0.0
         out = pd.DataFrame(
             {
-                "TDryBul": np.interp(ty, tw, wea["TDryBul"].to_numpy(dtype=float)),
-                "HGloHor": np.interp(tr, tw, wea["HGloHor"].to_numpy(dtype=float)),
-                "PriceDistrictHeatingPower": _hold(price, "PriceDistrictHeatingPower", t),
+                "TDryBul": np.interp(np.mod(t, config.YEAR_S), *self._point("TDryBul")),
+                "HGloHor": np.interp(np.mod(t + shift, config.YEAR_S), *self._point("HGloHor")),
+                "PriceDistrictHeatingPower": heating_price(t),
             },
             index=pd.Index(t, name="time"),
         )
         return out
 
-    def _table(self, name: str) -> pd.DataFrame:
-        if name not in self._tables:
-            p = self.resources / f"{name}.csv"
-            if p.is_file():
-                df = pd.read_csv(p).set_index("time")
-            else:
-                df = read_weather() if name == "weather" else price_table(3600)
-            self._tables[name] = df
-        return self._tables[name]
+    def _point(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(times [s], values) of forecast point ``name`` from the FMU's resource file holding
+        it (:attr:`FMUInfo.forecast_files`), checked: increasing times, finite values in the
+        point's plausible range (:data:`FORECAST_RANGES`)."""
+        if name not in self._series:
+            file = self.info.forecast_files[name]
+            where = f"FMU {self.path}: forecast point {name} in {file}"
+            try:
+                df = pd.read_csv(self._dir / file, comment="#", usecols=["time", name])
+                t, v = df["time"].to_numpy(float), df[name].to_numpy(float)
+            except (OSError, ValueError) as e:
+                raise FMUError(f"{where} cannot be read ({_first_line(e)})") from e
+            lo, hi, unit = FORECAST_RANGES[name]
+            if len(t) < 2 or not (np.isfinite(t).all() and np.all(np.diff(t) > 0)):
+                raise FMUError(f"{where}: time must be finite and strictly increasing")
+            if not (np.isfinite(v).all() and ((v >= lo) & (v <= hi)).all()):
+                raise FMUError(
+                    f"{where}: values in [{np.nanmin(v):.4g}, {np.nanmax(v):.4g}] outside "
+                    f"[{lo:g}, {hi:g}] {unit} (BOPTEST's unit is {unit})"
+                )
+            self._series[name] = (t, v)
+        return self._series[name]
 
     # ------------------------------------------------------------------------------------
     def get_state(self) -> BuildingState:
@@ -279,7 +566,8 @@ class Building:
             raise RuntimeError(f"{self.path.name} cannot save its state")
         st = self._fmu.getFMUstate()
         self._states.append(st)
-        return BuildingState(fmu_state=st, time=self._time, n_history=len(self._rows))
+        return BuildingState(fmu_state=st, time=self._time, n_history=len(self._rows),
+                             energy_j=self._energy_j)  # fmt: skip
 
     def set_state(self, state: BuildingState) -> None:
         """Restore a state from :meth:`get_state`; the history is cut back to that time."""
@@ -290,6 +578,7 @@ class Building:
             raise ValueError("state is newer than this history (saved before a reset?)")
         self._fmu.setFMUstate(state.fmu_state)
         self._time = state.time
+        self._energy_j = state.energy_j
         self._rows = self._rows[: state.n_history]
         last = self._rows[-1]
         for n in self.inputs:
@@ -348,12 +637,7 @@ class Building:
         return values
 
     def _set_activations(self, values: dict[str, float]) -> None:
-        vrs = list(self._act.values())
-        flags = [n in values for n in self._act]
-        if self._act_is_bool:
-            self._fmu.setBoolean(vrs, flags)
-        else:
-            self._fmu.setReal(vrs, [1.0 if f else 0.0 for f in flags])
+        self._fmu.setBoolean(list(self._act.values()), [n in values for n in self._act])
 
     def _apply_parameters(self) -> None:
         for name, value in self.parameters.items():
@@ -367,27 +651,61 @@ class Building:
         return dict(zip(self.outputs, self._fmu.getReal(self._out_vr), strict=True))
 
 
-def _hold(df: pd.DataFrame, column: str, t: np.ndarray) -> np.ndarray:
-    """Zero-order hold of ``df[column]`` (indexed by time) at times ``t`` (clamped)."""
-    tt = df.index.to_numpy(dtype=float)
-    i = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, len(tt) - 1)
-    return df[column].to_numpy(dtype=float)[i]
-
-
 def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> BuildingLike:
     """The building to simulate.
 
     Parameters
     ----------
     spec : ``"fmu"`` opens a :class:`Building` on ``fmu_path``, by default the FMU the
-        project's runs use (:func:`cpbo_lite.config.fmu_path`); ``"module:callable"`` calls
-        a factory of a stand-in with the same interface (tests use a small linear one).
+        project's runs use (:func:`cpbo_lite.config.fmu_path`: the one ``CPBO_FMU`` names,
+        only read, else our emulator, built when missing); ``"module:callable"`` calls a
+        factory of a stand-in with the same interface (tests use a small linear one).
     fmu_path : the FMU file for ``spec="fmu"`` (relative to the repository root unless
         absolute).
     """
     if spec == "fmu":
-        return Building(config.resolve(fmu_path) if fmu_path is not None else config.fmu_path())
+        if fmu_path is not None:
+            return Building(config.resolve(fmu_path))
+        return Building(config.fmu_path() if config.fmu_named() else ensure_fmu())
     module, sep, attr = spec.partition(":")
     if not sep or not module or not attr:
         raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")
     return getattr(importlib.import_module(module), attr)()
+
+
+def building_record(
+    spec: str = "fmu", building: Any = None, fmu_path: str | Path | None = None
+) -> dict[str, Any]:
+    """What a record (an ARX model file, a section of ``numbers.json``) says of the building a
+    result came from: :meth:`FMUInfo.record` of the FMU (that of ``building`` when it is a
+    :class:`Building`, else of ``fmu_path`` or :func:`cpbo_lite.config.fmu_path`, checked), or
+    ``{"stand_in": spec}`` for a stand-in ``"module:callable"``."""
+    if spec != "fmu":
+        return {"stand_in": spec}
+    info = getattr(building, "info", None)
+    if not isinstance(info, FMUInfo):
+        info = check_fmu(config.resolve(fmu_path) if fmu_path is not None else config.fmu_path())
+    return info.record()
+
+
+def record_key(record: Mapping[str, Any]) -> str | None:
+    """What identifies the building of a :func:`building_record` record: the FMU's sha256 (its
+    content, wherever the file is) or the stand-in's spec; None for an empty record."""
+    if record.get("sha256"):
+        return f"sha256:{record['sha256']}"
+    return f"stand-in:{record['stand_in']}" if record.get("stand_in") else None
+
+
+def same_building(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Whether two :func:`building_record` records name the same building."""
+    return record_key(a) is not None and record_key(a) == record_key(b)
+
+
+def record_label(record: Mapping[str, Any]) -> str:
+    """A :func:`building_record` record for messages: ``FMU path (sha256 0123456789ab…)``."""
+    if record.get("sha256"):
+        kind = "our emulator, " if record.get("ours") else ""
+        return f"FMU {record.get('path', '?')} ({kind}sha256 {str(record['sha256'])[:12]}…)"
+    if record.get("stand_in"):
+        return f"the stand-in {record['stand_in']}"
+    return "an unrecorded building"

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from . import config, reproduction
-from .building import Building, ensure_fmu
+from .building import Building, check_fmu, ensure_fmu
 from .inputs import occupied_mask
 
 DAY_S = config.DAY_S
@@ -173,8 +173,10 @@ def plot_calibration(
 
 
 def main() -> int:
-    """``python -m cpbo_lite.calibration``: print the metrics, write figures/calibration.*."""
+    """``python -m cpbo_lite.calibration``: print the metrics of our emulator (always: the
+    calibration is our FMU's, whatever ``CPBO_FMU`` names), write figures/calibration.*."""
     fmu = ensure_fmu()
+    print(f"calibration of {check_fmu(fmu).label()} against BOPTEST's reference trajectories")
     rep = calibration_report(fmu_path=fmu)
     for k, v in rep.items():
         print(f"{k:34s} {v:10.3f}")

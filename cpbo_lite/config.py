@@ -27,6 +27,9 @@ YEAR_S: int = 365 * DAY_S
 
 #: Kelvin offset.
 T0_K: float = 273.15
+#: Sampling of reaQHea_y when an FMU has no energy meter [s]: BOPTEST's KPIs integrate it
+#: from 30 s samples (``cpbo_lite.building.Building.heat_energy_j``).
+ENERGY_SAMPLE_S: float = 30.0
 
 # --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
 # The paper's Theta. A tuner may be given other bounds (``PBOSettings.theta_bounds``); a run
@@ -252,6 +255,12 @@ def emulator_fmu_path() -> Path:
 def fmu_path() -> Path:
     """The FMU the runs use: ``$CPBO_FMU`` if set, else our emulator."""
     return env_path(ENV_FMU) or emulator_fmu_path()
+
+
+def fmu_named() -> bool:
+    """Whether the user named the FMU (``$CPBO_FMU`` is set): that file is only ever read, and
+    our emulator is built only when it is the FMU used (this is False)."""
+    return env_path(ENV_FMU) is not None
 
 
 def results_dir() -> Path:

@@ -9,11 +9,13 @@
 ``time_s``                  start of the step t_k [s of the year]
 ``y_c``                     zone temperature at t_k [degC] (the previous step's output)
 ``valve``                   radiator valve over the step [-]: the override when one was
-                            set, else the building's ``reaValRad_y`` after the step
+                            set, else the valve the building's baseline controller applied,
+                            BOPTEST's ``oveValRad_y``, after the step
 ``TDryBul_c``, ``HGloHor``  weather at t_k from the building's forecast [degC, W/m2]
 ``price``                   heating price during the step [EUR/kWh]
 ``reaQHea_y``               district-heating power sampled at t_{k+1} [W]
-``q_mean_w``                mean district-heating power over the step [W] (energy meter)
+``q_mean_w``                mean district-heating power over the step [W]
+                            (:class:`EnergyMeter`)
 ``y_next_c``                zone temperature at t_{k+1} [degC]
 ``t_out_next_c``            outdoor dry-bulb measured by the building's weather station
                             (``weaSta_reaWeaTDryBul_y``) at t_{k+1} [degC]; NaN when the
@@ -35,7 +37,7 @@ metrics of a table (cost, bounds, violations) are at the end of this module.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -140,7 +142,7 @@ def run_steps(
             {
                 "time_s": t,
                 "y_c": y,
-                "valve": float(out["reaValRad_y"]) if valve is None else float(valve),
+                "valve": float(out["oveValRad_y"]) if valve is None else float(valve),
                 "TDryBul_c": float(fc["TDryBul"].iloc[0]) - config.T0_K,
                 "HGloHor": float(fc["HGloHor"].iloc[0]),
                 "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
@@ -157,21 +159,30 @@ def run_steps(
 
 
 class EnergyMeter:
-    """Mean district-heating power of each step [W] from the FMU's cumulative energy meter
-    ``reaEHea_y`` [J] (the exact integral of ``reaQHea_y``); a building without one falls back
-    to the end-of-step sample of ``reaQHea_y``."""
+    """Mean district-heating power of each step [W] from the building's cumulative heat energy
+    [J]: :attr:`cpbo_lite.building.Building.heat_energy_j` (our FMU's meter ``reaEHea_y``, the
+    exact integral of ``reaQHea_y``, or for an FMU without one ``reaQHea_y`` integrated from
+    30 s samples as BOPTEST's KPIs do); for a stand-in without it, a ``reaEHea_y`` in its
+    outputs, else the end-of-step sample of ``reaQHea_y``."""
 
     def __init__(self, building: BuildingLike) -> None:
+        self._building = building
         self._e_prev = _energy_now(building)
 
-    def mean_power_w(self, out: dict[str, float]) -> float:
-        e_now = float(out.get("reaEHea_y", math.nan))
+    def mean_power_w(self, out: Mapping[str, float]) -> float:
+        e_now = _energy_now(self._building, out)
         dq = (e_now - self._e_prev) / config.STEP_S
         self._e_prev = e_now
         return float(dq) if math.isfinite(dq) else float(out["reaQHea_y"])
 
 
-def _energy_now(building: BuildingLike) -> float:
+def _energy_now(building: BuildingLike, out: Mapping[str, float] | None = None) -> float:
+    """The building's cumulative heat energy now [J] (NaN when it has none)."""
+    energy = getattr(building, "heat_energy_j", None)
+    if energy is not None:
+        return float(energy)
+    if out is not None:
+        return float(out.get("reaEHea_y", math.nan))
     try:
         hist = building.history
         return float(hist["reaEHea_y"].iloc[-1]) if "reaEHea_y" in hist.columns else math.nan

@@ -3,7 +3,13 @@
 Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` (quick); they
 are build products and never committed. The run stops at the first failing notebook and says
 which notebook, which cell and what error. ``--quick`` runs the CI-sized version (figures and
-numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached upstream results.
+numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached upstream results;
+``--check`` checks the FMU and says what a run would do, running nothing.
+
+The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or stale); it is
+checked before anything runs, and an FMU that cannot be used stops the run with one line
+saying which FMU and what is wrong. The calibration step compares our emulator with BOPTEST's
+reference trajectories: on another FMU it is skipped, and said so.
 """
 
 from __future__ import annotations
@@ -17,11 +23,15 @@ import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import reproduction
+from . import config, reproduction
 from .config import figures_dir, fmu_path, repo_root
 from .numbers import read_numbers, record_numbers
 from .plotting import save_figure
+
+if TYPE_CHECKING:
+    from .building import FMUInfo
 
 #: Packages whose versions are recorded with every run.
 RECORDED_PACKAGES: tuple[str, ...] = (
@@ -95,6 +105,22 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
 
 
+def prepare_fmu() -> FMUInfo:
+    """The FMU the run uses, checked (:func:`cpbo_lite.building.check_fmu`) and instantiated
+    once (its binary loads): the one ``$CPBO_FMU`` names, only read; else our emulator, built
+    first when missing or stale.
+
+    Raises
+    ------
+    FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong.
+    """
+    from .building import check_fmu, ensure_fmu
+
+    named = config.fmu_named()
+    path = fmu_path() if named else ensure_fmu()
+    return check_fmu(path, named_by=config.ENV_FMU if named else None, instantiate=True)
+
+
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
     from .inputs import sha256_of
@@ -139,45 +165,80 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
 
 
 def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
-    """Record run metadata, write REPRODUCTION.md, return the numbers outside their bands."""
+    """Record run metadata, write REPRODUCTION.md, return the numbers outside their bands
+    (but the calibration's when it was skipped)."""
     old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
     record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
     numbers = read_numbers(quick)
     reproduction.write_markdown(numbers, figures_dir(quick) / "REPRODUCTION.md", quick=quick)
-    return reproduction.check(numbers, quick=quick)
+    skipped = {s for s, d in numbers.items() if isinstance(d, dict) and d.get("skipped")}
+    sections = tuple(sorted({b.section for b in reproduction.BANDS} - skipped))
+    return reproduction.check(numbers, quick=quick, sections=sections)
 
 
-def calibrate(*, quick: bool) -> dict | None:
-    """Our FMU against BOPTEST's reference trajectories: numbers and ``calibration`` figure.
-
-    Needs ``../shared/reference/``; without it the step is skipped with a message.
-    """
+def calibration_skip_reason(fmu: FMUInfo | None = None) -> str | None:
+    """Why the calibration step would be skipped on ``fmu`` (default: the run's FMU), or
+    None when it runs: it calibrates our emulator against BOPTEST's reference trajectories
+    (``../shared/reference/``), so it needs those, and it says nothing of another FMU."""
     from . import calibration
-    from .building import ensure_fmu
 
+    fmu = fmu or prepare_fmu()
+    if not fmu.ours:
+        return (f"{fmu.label()} is not this project's emulator; the calibration compares our "
+                "emulator with BOPTEST's reference trajectories (its parameters were fitted to "
+                "them), which says nothing of another FMU")  # fmt: skip
     try:
         calibration.reference()
     except FileNotFoundError as e:
-        print(f"[pipeline] calibration skipped: {e}", flush=True)
+        return str(e)
+    return None
+
+
+def calibrate(*, quick: bool, fmu: FMUInfo | None = None) -> dict | None:
+    """Our FMU against BOPTEST's reference trajectories: numbers (with the FMU's record) and
+    the ``calibration`` figure, on ``fmu`` (default: the run's) when it is our emulator.
+
+    Skipped, with a message saying why (:func:`calibration_skip_reason`), on another FMU or
+    without ``../shared/reference/``; the section then records why, and None is returned.
+    """
+    from . import calibration
+
+    fmu = fmu or prepare_fmu()
+    why = calibration_skip_reason(fmu)
+    if why is not None:
+        print(f"[pipeline] calibration skipped: {why}", flush=True)
+        record_numbers("calibration", {"skipped": why, "fmu": fmu.record()}, quick=quick)
         return None
-    fmu = ensure_fmu()
-    rep = calibration.calibration_report(fmu_path=fmu)
-    calibration.plot_calibration(fmu_path=fmu, report=rep, quick=quick)
-    record_numbers("calibration", rep, quick=quick)
-    print(f"[pipeline] calibration: zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K", flush=True)
+    rep = calibration.calibration_report(fmu_path=fmu.path)
+    calibration.plot_calibration(fmu_path=fmu.path, report=rep, quick=quick)
+    record_numbers("calibration", {**rep, "fmu": fmu.record()}, quick=quick)
+    print(f"[pipeline] calibration of {fmu.label()}: zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K",
+          flush=True)  # fmt: skip
     return rep
 
 
-def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookRun]:
-    """Draw Fig. 1, run the selected notebooks in order (printing each one's wall time),
-    record the run's metadata and write ``REPRODUCTION.md``."""
+def run(
+    *, quick: bool = False, only: list[str] | None = None, check: bool = False
+) -> list[NotebookRun]:
+    """Check the FMU, draw Fig. 1, calibrate, run the selected notebooks in order (printing
+    each one's wall time), record the run's metadata and write ``REPRODUCTION.md``. With
+    ``check`` only the FMU is checked and what the run would do is printed."""
+    root = repo_root()
+    names = select(only)
+    fmu = prepare_fmu()
+    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    if check:
+        why = calibration_skip_reason(fmu)
+        print(f"[pipeline] calibration: {'skipped, ' + why if why else 'runs'}", flush=True)
+        print(f"[pipeline] notebooks: {', '.join(names)} ({'quick' if quick else 'full'})",
+              flush=True)  # fmt: skip
+        return []
     from .diagram import draw_problem_setting
 
-    root = repo_root()
     runs: list[NotebookRun] = []
     save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
-    calibrate(quick=quick)
-    for name in select(only):
+    calibrate(quick=quick, fmu=fmu)
+    for name in names:
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
             continue
@@ -200,9 +261,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cpbo_lite.pipeline", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="CI-sized run (figures/quick/)")
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
+    ap.add_argument("--check", action="store_true",
+                    help="check the FMU and print what a run would do; run nothing")
     args = ap.parse_args(argv)
     try:
-        run(quick=args.quick, only=args.only)
+        run(quick=args.quick, only=args.only, check=args.check)
     except (PipelineError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
         return 1

@@ -110,7 +110,7 @@ class StandInBuilding:
             "time": self.time_s,
             "reaTZon_y": self._x[0] + T0_K,
             "reaQHea_y": q_sum / sub,
-            "reaValRad_y": self._valve,
+            "oveValRad_y": self._valve,
             "oveValRad_u": float(overrides.get("oveValRad_u", np.nan)),
             "weaSta_reaWeaTDryBul_y": float(weather_at(np.array([self.time_s]))[0][0]),
             "weaSta_reaWeaHGloHor_y": float(weather_at(np.array([self.time_s]))[1][0]),

@@ -12,6 +12,8 @@ import pytest
 from cpbo_lite import config, inputs
 from cpbo_lite.building import Building, ensure_fmu, open_building
 from cpbo_lite.emulator import build
+from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
+from cpbo_lite.excitation import ExcitationSettings
 
 DAY = config.DAY_S
 
@@ -50,9 +52,10 @@ def test_override_applies_for_one_step_and_is_recorded(bld: Building) -> None:
     # row at t holds what was applied from t on: the override in row 0, baseline (NaN) after
     assert h["oveValRad_u"].iloc[0] == 0.7
     assert np.isnan(h["oveValRad_u"].iloc[1])
+    assert h["oveValRad_y"].iloc[1] == 0.7  # BOPTEST's applied signal: the override
     assert h["reaValRad_y"].iloc[1] == pytest.approx(0.7, abs=0.01)  # after 120 s lag
     # Tuesday 00:15, zone above the 19 C night setpoint: the baseline PI closes the valve
-    assert h["reaValRad_y"].iloc[2] < 0.05
+    assert h["oveValRad_y"].iloc[2] < 0.05 and h["reaValRad_y"].iloc[2] < 0.05
 
 
 def test_reset_again_starts_afresh(bld: Building) -> None:
@@ -169,3 +172,39 @@ def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, 
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
     monkeypatch.chdir(tmp_path)
     assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"
+
+
+def test_without_a_meter_the_energy_integrates_30_s_samples_within_1_pct(fmu: Path) -> None:
+    """An FMU without an energy meter (BOPTEST's) gets its heat energy from reaQHea_y sampled
+    every 30 s within each 900 s step, as BOPTEST's KPIs integrate it. On our FMU, over a week
+    of bang-bang excitation (the valve jumps between 0 and 1), that agrees with our meter
+    reaEHea_y within 1 %, where the end-of-step samples alone are off by several %."""
+    weeks = {}
+    for use_meter in (True, False):
+        with Building(fmu, use_energy_meter=use_meter) as b:
+            b.reset(35 * DAY, warmup_s=DAY)
+            assert b.energy_source == ("reaEHea_y" if use_meter else "reaQHea_y every 30 s")
+            weeks[use_meter] = run_steps(b, b.time, 7 * 96, excitation_policy(ExcitationSettings()))
+    meter_kwh, sampled_kwh = (total_energy_kwh(weeks[m]) for m in (True, False))
+    end_of_step_kwh = weeks[True]["reaQHea_y"].sum() * 900 / 3.6e6
+    assert 10_000 < meter_kwh < 25_000
+    assert sampled_kwh == pytest.approx(meter_kwh, rel=0.01)
+    assert abs(end_of_step_kwh / meter_kwh - 1) > 0.03  # why the sampling is needed
+
+
+def test_sampled_energy_follows_reset_and_state(fmu: Path) -> None:
+    with Building(fmu, use_energy_meter=False) as b:
+        b.reset(40 * DAY)
+        assert b.heat_energy_j == 0.0
+        b.step({"oveValRad_u": 1.0})
+        e1 = b.heat_energy_j
+        assert e1 > 0
+        st = b.get_state()
+        b.step({"oveValRad_u": 1.0})
+        e2 = b.heat_energy_j
+        b.set_state(st)
+        assert b.heat_energy_j == e1
+        b.step({"oveValRad_u": 1.0})
+        assert b.heat_energy_j == e2
+        b.reset(40 * DAY)
+        assert b.heat_energy_j == 0.0

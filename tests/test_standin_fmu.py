@@ -24,6 +24,7 @@ from standin_fmu import INPUTS, MEASUREMENTS
 from cpbo_lite import config
 from cpbo_lite.building import Building
 from cpbo_lite.emulator.variables import activate_name, applied_name
+from cpbo_lite.inputs import heating_price
 
 DAY = config.DAY_S
 K0 = config.T0_K
@@ -103,9 +104,10 @@ def test_a_day_with_and_without_overrides(standin_fmu: Path) -> None:
     assert np.allclose(over["ahu_reaFloSupAir_y"].iloc[1:], 36.1 * 0.6 - 5.6)
     assert np.allclose(over["ahu_reaFloExtAir_y"].iloc[1:], 32.6 * 0.5 - 2.1)
     assert np.allclose(over["dh_reaTSupHyd_y"].iloc[1:], 318.0)
-    # forecasts come from its resources: the outdoor temperature of the weather station now
+    # the weather forecast comes from its resources: the outdoor temperature of the weather
+    # station now; the price is the project's, not the 0.0828 EUR/kWh of its resources
     assert fc["TDryBul"].iloc[0] == pytest.approx(now["weaSta_reaWeaTDryBul_y"], rel=1e-9)
-    assert (fc["PriceDistrictHeatingPower"] == 0.0828).all()
+    np.testing.assert_array_equal(fc["PriceDistrictHeatingPower"], heating_price(fc.index))
 
 
 def test_the_zone_warms_when_the_valve_opens(standin_fmu: Path) -> None:

@@ -26,6 +26,8 @@ from .. import config
 from . import variables as V
 
 MODEL_IDENTIFIER: str = "singlezone_commercial_hydronic"
+#: The ``generationTool`` of our emulator's model description: how an FMU is known as ours.
+GENERATION_TOOL: str = "cpbo_lite.emulator.build"
 HERE: Path = Path(__file__).resolve().parent
 C_SOURCES: tuple[str, ...] = ("tables.c", "physics.c", "fmi2.c")
 C_HEADERS: tuple[str, ...] = ("tables.h", "physics.h", "state.h")
@@ -187,7 +189,7 @@ def model_description(
   modelName="{model_identifier}"
   guid="{guid}"
   description="{escape(description)}"
-  generationTool="cpbo_lite.emulator.build"
+  generationTool="{GENERATION_TOOL}"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
   <CoSimulation
