@@ -108,6 +108,9 @@ class ARXModel:
     settings : the ARXSettings used, as a dict.
     span : the data the model was fitted on (start/end time [s of the year], samples, step).
     info : free-form metadata (selection table, metrics, ...), JSON-able.
+    fitted_on : the building the data came from (:func:`cpbo_lite.building.building_record`:
+        the FMU's path, sha256 and whether it is ours, or the stand-in); {} when unknown.
+        :func:`load_model` refuses a model fitted on another building.
     """
 
     n: int
@@ -123,6 +126,7 @@ class ARXModel:
     settings: dict[str, Any] = field(default_factory=dict)
     span: dict[str, Any] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    fitted_on: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_inputs(self) -> int:
@@ -338,6 +342,7 @@ def fit_arx(
     *,
     time_s: Any = None,
     info: dict[str, Any] | None = None,
+    fitted_on: dict[str, Any] | None = None,
 ) -> ARXModel:
     """Fit the ARX model to measured data.
 
@@ -349,6 +354,7 @@ def fit_arx(
     settings : order, inputs, ridge weight or grid; defaults to ``ARXSettings()``.
     time_s : optional sample times [s of the year], stored as the model's data span.
     info : optional metadata to store with the model.
+    fitted_on : the record of the building the data came from (see :class:`ARXModel`).
 
     Returns
     -------
@@ -367,7 +373,8 @@ def fit_arx(
     else:
         lam = settings.ridge
     model = _fit_fixed(y, U, settings, lam)
-    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta})
+    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta,
+                       "fitted_on": dict(fitted_on or {})})  # fmt: skip
 
 
 # --- simulation -------------------------------------------------------------------------
@@ -550,6 +557,7 @@ def model_to_dict(model: ARXModel) -> dict[str, Any]:
         "settings": model.settings,
         "span": model.span,
         "info": model.info,
+        "fitted_on": model.fitted_on,
     }
 
 
@@ -576,6 +584,7 @@ def model_from_dict(d: dict[str, Any]) -> ARXModel:
         settings=dict(d.get("settings", {})),
         span=dict(d.get("span", {})),
         info=dict(d.get("info", {})),
+        fitted_on=dict(d.get("fitted_on") or {}),
     )
 
 
@@ -587,11 +596,31 @@ def save_model(model: ARXModel, path: str | Path) -> Path:
     return p
 
 
-def load_model(path: str | Path) -> ARXModel:
-    """Read a model written by :func:`save_model`."""
+def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> ARXModel:
+    """Read a model written by :func:`save_model`.
+
+    With ``fitted_on`` (the record of the building a run uses,
+    :func:`cpbo_lite.building.building_record`), a model fitted on another building (another
+    FMU's content, or unrecorded) is refused with a ValueError naming both and the remedy.
+    """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(
             f"no ARX model at {p}; run notebooks/01_system_identification first"
         )
-    return model_from_dict(json.loads(p.read_text()))
+    model = model_from_dict(json.loads(p.read_text()))
+    if fitted_on is not None:
+        from .building import record_label, same_building  # the rule of which buildings agree
+
+        if not model.fitted_on:
+            raise ValueError(
+                f"ARX model {p} does not record the building it was fitted on (an older file); "
+                f"this run uses {record_label(fitted_on)}: rerun notebook 01 on it"
+            )
+        if not same_building(model.fitted_on, fitted_on):
+            raise ValueError(
+                f"ARX model {p} was fitted on {record_label(model.fitted_on)}, not on "
+                f"{record_label(fitted_on)}, which this run uses: rerun notebook 01 on it "
+                "(make reproduce does), or point CPBO_FMU at the FMU the model was fitted on"
+            )
+    return model

@@ -131,11 +131,18 @@ class SysIdResult:
     mae_test_c: float
 
 
-def run_identification(building: BuildingLike, settings: SysIdSettings | None = None) -> SysIdResult:
+def run_identification(
+    building: BuildingLike,
+    settings: SysIdSettings | None = None,
+    *,
+    fitted_on: dict[str, Any] | None = None,
+) -> SysIdResult:
     """Warm-up, excitation (training) and baseline (test) runs, ARX fit, open-loop MAEs.
 
     The MAEs are open-loop over each whole span [degC]: the free run starts from the span's
     first ``n`` measured temperatures and is fed only measured inputs afterwards.
+    ``fitted_on`` is the building's record (:func:`cpbo_lite.building.building_record`), kept
+    in the model so that runs on another building refuse it.
     """
     s = settings or SysIdSettings()
     d, day_s = config.STEPS_PER_DAY, config.DAY_S
@@ -158,7 +165,8 @@ def run_identification(building: BuildingLike, settings: SysIdSettings | None = 
         y_now_c=last_y_c(train),
     )
     y, U, t = arx_data(train)
-    model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"})
+    model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"},
+                    fitted_on=fitted_on)  # fmt: skip
     n = model.n
     y_hat_train = predict_free_run(model, y[:n], U)
     yt, Ut, _ = arx_data(test)

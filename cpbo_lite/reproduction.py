@@ -185,6 +185,37 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
+def fmu_lines(numbers: dict[str, Any]) -> list[str]:
+    """REPRODUCTION.md's account of the FMU each section ran on (its ``fmu`` record,
+    :func:`cpbo_lite.building.building_record`), flagging sections that ran on different FMUs
+    or did not record theirs, and saying why a skipped calibration was skipped."""
+    from .building import record_key, record_label  # the rule of which records agree
+
+    sections = {s: d for s, d in numbers.items() if isinstance(d, dict) and s != "run"}
+    lines = ["", "| section | ran on |", "|---|---|"]
+    keys: dict[str, list[str]] = {}
+    unrecorded = []
+    for s, d in sections.items():
+        rec = d.get("fmu")
+        key = record_key(rec) if isinstance(rec, dict) else None
+        if key is None:
+            unrecorded.append(s)
+            lines.append(f"| {s} | not recorded |")
+        else:
+            keys.setdefault(key, []).append(s)
+            lines.append(f"| {s} | {record_label(rec)} |")
+        if d.get("skipped"):
+            lines.append(f"| | skipped: {d['skipped']} |")
+    if len(keys) > 1:
+        groups = "; ".join(", ".join(v) for v in keys.values())
+        lines += ["", f"**Mixed FMUs: these sections ran on different FMUs ({groups}), so their "
+                  "numbers do not come from one run; rerun the pipeline on one FMU.**"]  # fmt: skip
+    if unrecorded and keys:
+        lines += ["", f"**FMU not recorded for {', '.join(unrecorded)}** (written before sections "
+                  "named their FMU): they may come from another FMU."]  # fmt: skip
+    return lines
+
+
 def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
     """Write the reviewer's table: for each number, the paper's value, ours and our band."""
     run = numbers.get("run", {})
@@ -195,6 +226,7 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         f"- run: {'quick (CI-sized)' if quick else 'full'}; git commit `{run.get('git_commit', '?')}`",
         f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
+        *fmu_lines(numbers),
         "",
         "| figure / notebook | number | paper | ours | band | holds | why this band |",
         "|---|---|---|---|---|---|---|",

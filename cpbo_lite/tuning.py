@@ -42,7 +42,7 @@ from tqdm.auto import tqdm
 
 from . import config, engine, runstore
 from .arx import load_model
-from .building import BuildingLike, open_building
+from .building import BuildingLike, building_record, open_building
 from .inputs import daytime_mask
 from .mpc import MPCController, MPCSettings
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
@@ -144,6 +144,13 @@ class RunConfig:
             raise ValueError(f"name must be 'fmu_path' or 'arx_path', got {name!r}")
         value = getattr(self, name)
         return config.fmu_path() if value is None else config.resolve(value)
+
+    def building_record(self) -> dict[str, Any]:
+        """The record of the building this run simulates
+        (:func:`cpbo_lite.building.building_record`: the FMU at ``fmu_path``, checked, or
+        the stand-in ``building``)."""
+        fmu = self.resolved("fmu_path") if self.building == "fmu" else None
+        return building_record(self.building, fmu_path=fmu)
 
     def mpc_settings(self) -> MPCSettings:
         """The economic MPC's settings of this run: ``mpc`` (or the defaults) with the tuner's
@@ -292,7 +299,8 @@ def simulate(cfg: RunConfig) -> RunResult:
     tuned = not cfg.is_baseline
     ctrl = tuner = policy = None
     if tuned:
-        model = load_model(cfg.resolved("arx_path"))
+        record = building_record(cfg.building, building)
+        model = load_model(cfg.resolved("arx_path"), fitted_on=record)
         tuner = make_tuner(cfg)
         ys, us = _warm_up(building, cfg, model.n)
         settings = cfg.mpc_settings()
@@ -462,6 +470,7 @@ def run_sweep(
     configs = list(configs)
     cache = runstore.results_dir(cache_dir)
     todo = pending(configs, cache)
+    check_models(todo)
     if todo:
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
         if n_workers == 1 or len(todo) == 1:
@@ -501,6 +510,18 @@ def run_sweep(
 
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def check_models(configs: Iterable[RunConfig]) -> None:
+    """Refuse, before any run starts, an ARX model fitted on another building than the one
+    its tuned runs simulate (a ValueError naming both; :func:`cpbo_lite.arx.load_model`)."""
+    seen: set[tuple[Path, str]] = set()
+    for c in configs:
+        key = (c.resolved("arx_path"), c.building)
+        if c.is_baseline or key in seen:
+            continue
+        seen.add(key)
+        load_model(key[0], fitted_on=c.building_record())
 
 
 def sweep_configs(

@@ -167,7 +167,12 @@ def baseline_history(
     return arx_history(run_steps(b, start, n + 1), n)
 
 
+#: The spec of :class:`StandInBuilding` for ``RunConfig.building`` / the notebooks' ``BUILDING``.
+SPEC = "standin_building:StandInBuilding"
+
+
 def standin_arx(settings: ARXSettings | None = None) -> ARXModel:
-    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`."""
+    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`, recorded as
+    fitted on the stand-in (:data:`SPEC`)."""
     ys, us = excitation_data()
-    return fit_arx(ys, us, settings or ARXSettings())
+    return fit_arx(ys, us, settings or ARXSettings(), fitted_on={"stand_in": SPEC})

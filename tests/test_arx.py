@@ -227,3 +227,25 @@ def test_error_cases(system):
 def test_settings_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ARXSettings(**kwargs)
+
+
+def test_a_model_is_refused_on_another_building_than_it_was_fitted_on(system, tmp_path):
+    """The model file records the FMU it was fitted on (path, sha256); loaded for a run on
+    another FMU, or with no record, it is refused with both named and the remedy."""
+    _, _, _, y, U = system
+    ours = {"path": "data/fmu/ours.fmu", "sha256": "a" * 64, "ours": True}
+    path = save_model(fit_arx(y, U, fitted_on=ours), tmp_path / "arx.json")
+    assert json.loads(path.read_text())["fitted_on"] == ours
+    moved = {**ours, "path": "/elsewhere/copy.fmu"}  # the same content elsewhere: the same FMU
+    assert load_model(path, fitted_on=moved).fitted_on == ours
+    other = {"path": "/home/user/wrapped.fmu", "sha256": "b" * 64, "ours": False}
+    with pytest.raises(ValueError, match=r"was fitted on FMU data/fmu/ours.fmu \(our emulator, "
+                       r"sha256 aaaaaaaaaaaa…\), not on FMU /home/user/wrapped.fmu \(sha256 "
+                       r"bbbbbbbbbbbb…\), which this run uses: rerun notebook 01"):  # fmt: skip
+        load_model(path, fitted_on=other)
+    with pytest.raises(ValueError, match="the stand-in m:f"):
+        load_model(path, fitted_on={"stand_in": "m:f"})
+    old = save_model(fit_arx(y, U), tmp_path / "old.json")
+    with pytest.raises(ValueError, match="does not record the building it was fitted on"):
+        load_model(old, fitted_on=ours)
+    assert load_model(old).fitted_on == {}  # read as such, when no check is asked for

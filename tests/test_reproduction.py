@@ -101,3 +101,39 @@ def test_a_failing_notebook_is_named_with_its_cell_and_error(tmp_path) -> None:
     assert "99_broken" in msg and "ValueError" in msg and "theta2 outside [20, 26]" in msg
     assert "cell 4" in msg  # the injected-parameters cell shifts the count by one
     assert (tmp_path / "build" / "notebooks-quick" / "99_broken.ipynb").is_file()
+
+
+def test_report_names_each_sections_fmu_and_flags_a_mix(tmp_path) -> None:
+    ours = {"path": "data/fmu/ours.fmu", "sha256": "a" * 64, "ours": True}
+    theirs = {"path": "/u/wrapped.fmu", "sha256": "b" * 64, "ours": False}
+    numbers = _all_in_band(False)
+    for sec in numbers.values():
+        sec["fmu"] = ours
+    text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
+    assert "| system_identification | FMU data/fmu/ours.fmu (our emulator, sha256 aaaa" in text
+    assert "Mixed FMUs" not in text and "not recorded" not in text
+    numbers["energy_occupant"]["fmu"] = theirs
+    numbers["calibration"] = {"skipped": "not our emulator", "fmu": theirs}
+    del numbers["comfort_occupant"]["fmu"]
+    text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
+    assert "| energy_occupant | FMU /u/wrapped.fmu (sha256 bbbb" in text
+    assert "**Mixed FMUs: these sections ran on different FMUs" in text
+    assert "| | skipped: not our emulator |" in text
+    assert "| comfort_occupant | not recorded |" in text
+    assert "**FMU not recorded for comfort_occupant**" in text
+
+
+def test_a_skipped_calibration_is_not_held_to_its_bands(tmp_path, monkeypatch) -> None:
+    """On another FMU the calibration (our emulator's) is skipped: the pipeline's check leaves
+    its bands out, and holds every other section to its own."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    values = _all_in_band(False)
+    values["calibration"] = {"skipped": "not our emulator"}
+    for section, v in values.items():
+        nums.record_numbers(section, v)
+    assert pipeline.finish(repo_root(), quick=False, seconds={}) == []
+    nums.record_numbers("calibration", {})
+    assert any("calibration." in p for p in pipeline.finish(repo_root(), quick=False, seconds={}))
