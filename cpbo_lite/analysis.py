@@ -113,13 +113,38 @@ def contexts_seen(days: pd.DataFrame, method: str = "cpbo") -> tuple[float, floa
     return float(z.min()), float(z.max())
 
 
+def narrow_contexts(z: np.ndarray | pd.Series, z_range: tuple[float, float]) -> bool:
+    """Whether fewer than two distinct grid contexts ``z`` lie inside ``z_range`` (both ends
+    included): the contexts seen span less than one step of the grid, so no slope can be
+    fitted over the grid contexts inside them alone."""
+    zz = np.asarray(z, dtype=float)
+    lo, hi = z_range
+    return np.unique(zz[(zz >= lo) & (zz <= hi)]).size < 2
+
+
+def context_window(z: np.ndarray | pd.Series, z_range: tuple[float, float]) -> np.ndarray:
+    """Mask of the grid contexts ``z`` over which quantities over the contexts seen
+    ``z_range`` (e.g. :func:`contexts_seen`) are taken: those inside it, both ends included;
+    when that is fewer than two distinct grid contexts (:func:`narrow_contexts`), the
+    consecutive grid contexts that bracket it (at least two, where the grid has two)."""
+    zz = np.asarray(z, dtype=float)
+    lo, hi = z_range
+    inside = (zz >= lo) & (zz <= hi)
+    grid = np.unique(zz)
+    if not narrow_contexts(zz, z_range) or grid.size < 2:
+        return inside
+    i = int(np.clip(np.searchsorted(grid, lo, side="right") - 1, 0, grid.size - 2))
+    j = int(min(max(np.searchsorted(grid, hi, side="left"), i + 1), grid.size - 1))
+    return (zz >= grid[i]) & (zz <= grid[j])
+
+
 def slope_over_contexts(
     mapping: pd.DataFrame, z_range: tuple[float, float], *, column: str = "theta2"
 ) -> float:
     """Slope d theta*/dz [C per C] through every seed's predicted mapping at the grid contexts
-    inside ``z_range`` (both ends included), e.g. :func:`contexts_seen`."""
-    lo, hi = z_range
-    return mapping_slope(mapping[mapping["z"].between(lo, hi)], column=column)
+    of :func:`context_window` over ``z_range``, e.g. :func:`contexts_seen`: those inside it
+    (both ends included), or the two that bracket a range narrower than the grid's step."""
+    return mapping_slope(mapping[context_window(mapping["z"], z_range)], column=column)
 
 
 def theta2_target_c(z_c: float | np.ndarray | pd.Series) -> np.ndarray | pd.Series:
