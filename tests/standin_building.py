@@ -110,7 +110,7 @@ class StandInBuilding:
             "time": self.time_s,
             "reaTZon_y": self._x[0] + T0_K,
             "reaQHea_y": q_sum / sub,
-            "reaValRad_y": self._valve,
+            "oveValRad_y": self._valve,
             "oveValRad_u": float(overrides.get("oveValRad_u", np.nan)),
             "weaSta_reaWeaTDryBul_y": float(weather_at(np.array([self.time_s]))[0][0]),
             "weaSta_reaWeaHGloHor_y": float(weather_at(np.array([self.time_s]))[1][0]),
@@ -167,7 +167,12 @@ def baseline_history(
     return arx_history(run_steps(b, start, n + 1), n)
 
 
+#: The spec of :class:`StandInBuilding` for ``RunConfig.building`` / the notebooks' ``BUILDING``.
+SPEC = "standin_building:StandInBuilding"
+
+
 def standin_arx(settings: ARXSettings | None = None) -> ARXModel:
-    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`."""
+    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`, recorded as
+    fitted on the stand-in (:data:`SPEC`)."""
     ys, us = excitation_data()
-    return fit_arx(ys, us, settings or ARXSettings())
+    return fit_arx(ys, us, settings or ARXSettings(), fitted_on={"stand_in": SPEC})
