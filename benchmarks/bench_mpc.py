@@ -37,7 +37,7 @@ from cpbo_lite.mpc import (  # noqa: E402
     EconomicMPC,
     MPCController,
     MPCSettings,
-    forecast_arrays,
+    horizon_inputs,
     lower_bounds,
 )
 
@@ -84,7 +84,7 @@ def cvxpy_rebuild_solve(model: ARXModel, case: tuple, settings: MPCSettings) -> 
     y_hist, u_hist, fc, theta, time_s = case
     a, B, c = model.physical()
     n, N = model.n, settings.horizon
-    exo, price = forecast_arrays(model, fc, settings)
+    exo, price = horizon_inputs(model, fc, settings)
     lo = lower_bounds(time_s, price, theta, settings)
     u = cp.Variable(N)
     eps = cp.Variable(N, nonneg=True)
@@ -123,7 +123,7 @@ class CvxpyParam:
 
     def solve(self, case: tuple) -> float:
         y_hist, u_hist, fc, theta, time_s = case
-        exo, price = forecast_arrays(self.model, fc, self.s)
+        exo, price = horizon_inputs(self.model, fc, self.s)
         y_free, _ = prediction_matrices(self.model, y_hist, u_hist, exo)
         lo = lower_bounds(time_s, price, theta, self.s)
         self.p.value = price[: self.s.horizon]

@@ -16,7 +16,7 @@ import importlib
 import math
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -24,7 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 
 from . import config
 from .emulator import build
@@ -36,6 +36,70 @@ RADIATION_SHIFT_S: float = 1800.0
 #: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
 #: horizontal irradiation [W/m2], heating price [EUR/kWh].
 FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
+#: Steps past the end of the year that a building's precomputed forecast grid covers (a
+#: forecast may look beyond the year's last step; its prices and weather wrap as BOPTEST's).
+FORECAST_GRID_EXTRA_STEPS: int = 2 * config.STEPS_PER_DAY
+
+
+class Forecast(Mapping[str, np.ndarray]):
+    """A forecast window: read-only arrays by BOPTEST column name (:data:`FORECAST_COLUMNS`),
+    one entry per sample time ``time`` [s of the year], t_0 = now, t_0 + step, ...
+
+    This is the form the closed loop passes around (no DataFrame per step);
+    :meth:`to_frame` gives BOPTEST's table (indexed by ``time``) where a reader wants one.
+    As a mapping its keys are the columns; ``n_steps`` is the number of sample times.
+    """
+
+    __slots__ = ("_columns", "time")
+
+    def __init__(self, time: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
+        self.time = time
+        self._columns = dict(columns)
+
+    @classmethod
+    def from_frame(cls, frame: pd.DataFrame, time_s: float, step_s: float) -> Forecast:
+        """The arrays of a forecast table (a ``time`` column or index, else times from
+        ``time_s`` on at ``step_s``); a ValueError names the missing columns."""
+        missing = set(FORECAST_COLUMNS) - set(frame.columns)
+        if missing:
+            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
+        if "time" in frame.columns:
+            times = frame["time"].to_numpy(float)
+        elif frame.index.name == "time":
+            times = frame.index.to_numpy(float)
+        else:
+            times = time_s + step_s * np.arange(len(frame))
+        return cls(times, {c: frame[c].to_numpy(float) for c in FORECAST_COLUMNS})
+
+    @property
+    def n_steps(self) -> int:
+        """Number of sample times."""
+        return int(self.time.shape[0])
+
+    def head(self, n_steps: int) -> Forecast:
+        """The first ``n_steps`` sample times (views, no copy)."""
+        return Forecast(self.time[:n_steps], {k: v[:n_steps] for k, v in self._columns.items()})
+
+    def to_frame(self) -> pd.DataFrame:
+        """BOPTEST's forecast table: the columns by ``time`` [s]."""
+        return pd.DataFrame(
+            {c: np.array(v) for c, v in self._columns.items()},
+            index=pd.Index(np.array(self.time), name="time"),
+        )
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    def __repr__(self) -> str:
+        t = self.time
+        span = f"{t[0]:.0f} .. {t[-1]:.0f} s" if t.size else "empty"
+        return f"Forecast({self.n_steps} steps, {span}, columns {list(self._columns)})"
 
 
 class BuildingLike(Protocol):
@@ -51,7 +115,8 @@ class BuildingLike(Protocol):
         ...
 
     def forecast(self, n_steps: int) -> pd.DataFrame:
-        """:data:`FORECAST_COLUMNS` at ``n_steps`` sample times from now on."""
+        """:data:`FORECAST_COLUMNS` at ``n_steps`` sample times from now on (a building may
+        also offer ``forecast_arrays(n_steps) -> Forecast``, which the closed loop prefers)."""
         ...
 
     def get_state(self) -> Any:
@@ -127,6 +192,18 @@ class Building:
                                 for n in self.inputs)  # fmt: skip
         self._in_vr = {n: v.valueReference for n, v in self.inputs.items()}
         self._out_vr = [self._vars[n].valueReference for n in self.outputs]
+        # the step's FMI calls reuse these ctypes arrays (fmpy's getReal builds new ones)
+        self._out_vr_c = (fmi2ValueReference * len(self._out_vr))(*self._out_vr)
+        self._out_buf = (fmi2Real * len(self._out_vr))()
+        self._act_vr_c = (fmi2ValueReference * len(self._act))(*self._act.values())
+        self._act_flags: dict[frozenset[str], Any] = {}
+        self._in_range = {
+            n: (-math.inf if v.min is None else float(v.min),
+                math.inf if v.max is None else float(v.max))
+            for n, v in self.inputs.items()
+        }  # fmt: skip
+        self._in_pos = {n: i for i, n in enumerate(self.inputs)}
+        self._no_overrides = (math.nan,) * len(self.inputs)
         self.parameters = dict(parameters or {})
         for n in self.parameters:
             v = self._vars.get(n)
@@ -143,10 +220,15 @@ class Building:
         self._fmu.instantiate()
         self._initialized = False
         self._time = float("nan")
-        self._rows: list[dict[str, float]] = []
+        # history: sample times, the outputs at each, the overrides applied from each on (one
+        # fewer: the newest row's are not known until the next step)
+        self._t_hist: list[float] = []
+        self._out_hist: list[list[float]] = []
+        self._in_hist: list[tuple[float, ...]] = []
         self._history_cache: pd.DataFrame | None = None
         self._states: list[Any] = []
         self._tables: dict[str, pd.DataFrame] = {}
+        self._grid: Forecast | None = None
         self._closed = False
 
     # ------------------------------------------------------------------------------------
@@ -196,11 +278,10 @@ class Building:
             h = min(self.step_s, end - self._time)
             self._fmu.doStep(currentCommunicationPoint=self._time, communicationStepSize=h)
             self._time += h
-        self._rows = []
+        values = self._read_values()
+        self._t_hist, self._out_hist, self._in_hist = [self._time], [values], []
         self._history_cache = None
-        out = self._read_outputs()
-        self._rows.append({"time": self._time, **out})
-        return out
+        return dict(zip(self.outputs, values, strict=True))
 
     def step(self, overrides: dict[str, float] | None = None) -> dict[str, float]:
         """Advance one communication step with ``overrides`` (``{"oveValRad_u": 0.3}``).
@@ -209,32 +290,42 @@ class Building:
         follows the FMU's baseline control. Returns the outputs at the end of the step.
         """
         self._check_ready()
-        overrides = dict(overrides or {})
-        values = self._validate(overrides)
+        values = self._validate(overrides) if overrides else {}
         if self._time + self.step_s > config.YEAR_S + 1e-6:
             raise ValueError(
                 f"a step from t = {self._time} s would end beyond the year [0, {config.YEAR_S}] s"
             )
+        applied = self._no_overrides
         if values:
             self._fmu.setReal([self._in_vr[n] for n in values], list(values.values()))
+            row = list(applied)
+            for n, v in values.items():
+                row[self._in_pos[n]] = v
+            applied = tuple(row)
         self._set_activations(values)
-        last = self._rows[-1]
-        for n in self.inputs:
-            last[n] = values.get(n, float("nan"))
         self._fmu.doStep(currentCommunicationPoint=self._time, communicationStepSize=self.step_s)
         self._time += self.step_s
-        out = self._read_outputs()
-        self._rows.append({"time": self._time, **out})
+        out = self._read_values()
+        self._in_hist.append(applied)
+        self._t_hist.append(self._time)
+        self._out_hist.append(out)
         self._history_cache = None
-        return out
+        return dict(zip(self.outputs, out, strict=True))
 
     @property
     def history(self) -> pd.DataFrame:
         """Outputs (BOPTEST units) and applied overrides by ``time`` [s] since the reset."""
         if self._history_cache is None:
-            cols = ["time", *self.outputs, *self.inputs]
-            df = pd.DataFrame(self._rows, columns=cols).set_index("time")
-            self._history_cache = df.astype(float)
+            n = len(self._t_hist)
+            applied = np.full((n, len(self.inputs)), np.nan)
+            if self._in_hist:
+                applied[: len(self._in_hist)] = self._in_hist
+            values = np.hstack([np.array(self._out_hist, float).reshape(n, -1), applied])
+            self._history_cache = pd.DataFrame(
+                values,
+                index=pd.Index(np.array(self._t_hist, float), name="time"),
+                columns=[*self.outputs, *self.inputs],
+            )
         return self._history_cache.copy()
 
     # ------------------------------------------------------------------------------------
@@ -242,24 +333,56 @@ class Building:
         """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
         [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
         forecast, from the FMU's resources (falling back to :mod:`cpbo_lite.inputs` when the
-        FMU has no such tables). Row k's price holds during step k, from t + k·step on."""
+        FMU has no such tables). Row k's price holds during step k, from t + k·step on.
+
+        The table of :meth:`forecast_arrays`, which the closed loop reads instead.
+        """
+        return self.forecast_arrays(n_steps).to_frame()
+
+    def forecast_arrays(self, n_steps: int) -> Forecast:
+        """The forecast of :meth:`forecast` as read-only arrays (:class:`Forecast`).
+
+        On the step grid (now a whole number of steps into the year, whole-second steps) the
+        window is a slice of a table computed once per building for every step of the year
+        (and :data:`FORECAST_GRID_EXTRA_STEPS` beyond); elsewhere it is computed afresh. Both
+        evaluate the same interpolation at the same times, so the values are identical.
+        """
         self._check_ready()
         if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
             raise ValueError(f"n_steps must be an integer in [1, 10000], got {n_steps}")
-        t = self._time + self.step_s * np.arange(n_steps, dtype=float)
+        step = self.step_s
+        i = int(self._time // step)
+        if step == int(step) and i * step == self._time and i >= 0:
+            grid = self._forecast_grid()
+            if i + n_steps <= grid.n_steps:
+                return Forecast(
+                    grid.time[i : i + n_steps],
+                    {c: grid[c][i : i + n_steps] for c in FORECAST_COLUMNS},
+                )
+        return self._forecast_at(self._time + step * np.arange(n_steps, dtype=float))
+
+    def _forecast_grid(self) -> Forecast:
+        """The forecast at every step t_i = i·step of the year (and a little beyond)."""
+        if self._grid is None:
+            n = int(config.YEAR_S // self.step_s) + FORECAST_GRID_EXTRA_STEPS + 1
+            self._grid = self._forecast_at(self.step_s * np.arange(n, dtype=float))
+        return self._grid
+
+    def _forecast_at(self, t: np.ndarray) -> Forecast:
+        """:data:`FORECAST_COLUMNS` at the sample times ``t`` [s], as read-only arrays."""
         wea, price = self._table("weather"), self._table("prices")
         ty = np.mod(t, config.YEAR_S)
         tr = np.mod(t + RADIATION_SHIFT_S, config.YEAR_S)
         tw = wea.index.to_numpy(dtype=float)
-        out = pd.DataFrame(
-            {
-                "TDryBul": np.interp(ty, tw, wea["TDryBul"].to_numpy(dtype=float)),
-                "HGloHor": np.interp(tr, tw, wea["HGloHor"].to_numpy(dtype=float)),
-                "PriceDistrictHeatingPower": _hold(price, "PriceDistrictHeatingPower", t),
-            },
-            index=pd.Index(t, name="time"),
-        )
-        return out
+        cols = {
+            "TDryBul": np.interp(ty, tw, wea["TDryBul"].to_numpy(dtype=float)),
+            "HGloHor": np.interp(tr, tw, wea["HGloHor"].to_numpy(dtype=float)),
+            "PriceDistrictHeatingPower": _hold(price, "PriceDistrictHeatingPower", t),
+        }
+        t = np.array(t, dtype=float)
+        for v in (t, *cols.values()):
+            v.setflags(write=False)
+        return Forecast(t, cols)
 
     def _table(self, name: str) -> pd.DataFrame:
         if name not in self._tables:
@@ -279,21 +402,20 @@ class Building:
             raise RuntimeError(f"{self.path.name} cannot save its state")
         st = self._fmu.getFMUstate()
         self._states.append(st)
-        return BuildingState(fmu_state=st, time=self._time, n_history=len(self._rows))
+        return BuildingState(fmu_state=st, time=self._time, n_history=len(self._t_hist))
 
     def set_state(self, state: BuildingState) -> None:
         """Restore a state from :meth:`get_state`; the history is cut back to that time."""
         self._check_ready()
         if not isinstance(state, BuildingState) or state.fmu_state not in self._states:
             raise ValueError("state must come from get_state() of this Building")
-        if state.n_history > len(self._rows):
+        if state.n_history > len(self._t_hist):
             raise ValueError("state is newer than this history (saved before a reset?)")
         self._fmu.setFMUstate(state.fmu_state)
         self._time = state.time
-        self._rows = self._rows[: state.n_history]
-        last = self._rows[-1]
-        for n in self.inputs:
-            last.pop(n, None)
+        k = state.n_history
+        self._t_hist, self._out_hist = self._t_hist[:k], self._out_hist[:k]
+        self._in_hist = self._in_hist[: k - 1]
         self._history_cache = None
 
     # ------------------------------------------------------------------------------------
@@ -327,33 +449,37 @@ class Building:
         if not self._initialized:
             raise RuntimeError("call reset(start_time_s) first")
 
-    def _validate(self, overrides: dict[str, float]) -> dict[str, float]:
+    def _validate(self, overrides: Mapping[str, float]) -> dict[str, float]:
         values: dict[str, float] = {}
         for name, value in overrides.items():
-            var = self.inputs.get(name)
-            if var is None:
+            bounds = self._in_range.get(name)
+            if bounds is None:
                 raise ValueError(
                     f"unknown input {name!r}; overridable inputs are {sorted(self.inputs)}"
                 )
-            lo = -math.inf if var.min is None else float(var.min)
-            hi = math.inf if var.max is None else float(var.max)
+            lo, hi = bounds
             try:
                 v = float(value)
             except (TypeError, ValueError) as e:
                 raise ValueError(f"{name} must be a number in [{lo}, {hi}], got {value!r}") from e
             if not (math.isfinite(v) and lo <= v <= hi):
-                unit = f" {var.unit}" if var.unit else ""
+                unit = self.inputs[name].unit
+                unit = f" {unit}" if unit else ""
                 raise ValueError(f"{name} must be in [{lo}, {hi}]{unit}, got {value!r}")
             values[name] = v
         return values
 
-    def _set_activations(self, values: dict[str, float]) -> None:
-        vrs = list(self._act.values())
-        flags = [n in values for n in self._act]
-        if self._act_is_bool:
-            self._fmu.setBoolean(vrs, flags)
-        else:
-            self._fmu.setReal(vrs, [1.0 if f else 0.0 for f in flags])
+    def _set_activations(self, values: Mapping[str, float]) -> None:
+        """Set every input's ``_activate``: on for the overridden ones, off for the rest."""
+        key = frozenset(values)
+        flags = self._act_flags.get(key)
+        if flags is None:
+            on = [n in key for n in self._act]
+            flags = (fmi2Boolean * len(on))(*on) if self._act_is_bool else \
+                (fmi2Real * len(on))(*(1.0 if f else 0.0 for f in on))  # fmt: skip
+            self._act_flags[key] = flags
+        set_values = self._fmu.fmi2SetBoolean if self._act_is_bool else self._fmu.fmi2SetReal
+        set_values(self._fmu.component, self._act_vr_c, len(flags), flags)
 
     def _apply_parameters(self) -> None:
         for name, value in self.parameters.items():
@@ -363,8 +489,11 @@ class Building:
             else:
                 self._fmu.setReal([v.valueReference], [float(value)])
 
-    def _read_outputs(self) -> dict[str, float]:
-        return dict(zip(self.outputs, self._fmu.getReal(self._out_vr), strict=True))
+    def _read_values(self) -> list[float]:
+        """The outputs' values, in the order of ``outputs``."""
+        self._fmu.fmi2GetReal(self._fmu.component, self._out_vr_c, len(self._out_buf),
+                              self._out_buf)  # fmt: skip
+        return self._out_buf[:]
 
 
 def _hold(df: pd.DataFrame, column: str, t: np.ndarray) -> np.ndarray:

@@ -42,52 +42,48 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .building import FORECAST_COLUMNS, BuildingLike
+from .building import BuildingLike, Forecast
 from .excitation import ExcitationSettings, RandomBangBang
 from .mpc import MPCController, MPCSettings, lower_bound_c
 from .occupants import energy_cost_eur
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
-#: ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra columns)``; the
-#: forecast starts at ``time_s`` and has ``policy.forecast_steps`` rows (1 when unset).
-Policy = Callable[
-    [float, float, list[dict[str, Any]], pd.DataFrame], tuple[float | None, dict[str, Any]]
-]
+#: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
+#: (:class:`cpbo_lite.building.Forecast`) starts at ``time_s`` and has
+#: ``policy.forecast_steps`` sample times (1 when unset); the extra columns are the same
+#: names at every step.
+Policy = Callable[[float, float, Forecast], tuple[float | None, dict[str, Any]]]
 
 
 class ForecastReader:
-    """Forecast rows from the *current* time t_0 on, checked against the building's clock.
+    """Forecast arrays from the *current* time t_0 on, checked against the building's clock.
 
     BOPTEST's forecast, and :meth:`cpbo_lite.building.Building.forecast`, start at the current
     time; a building whose forecast starts elsewhere is an error rather than a silent shift of
-    prices and weather by a step.
+    prices and weather by a step. A building with ``forecast_arrays`` (our
+    :class:`cpbo_lite.building.Building`) serves slices of arrays computed once; any other
+    building's ``forecast`` table is converted here.
     """
 
     def __init__(self, building: BuildingLike, step_s: float = config.STEP_S) -> None:
         self.building = building
         self.step_s = float(step_s)
+        self._arrays = getattr(building, "forecast_arrays", None)
 
-    def __call__(self, n_steps: int, time_s: float) -> pd.DataFrame:
-        """``n_steps`` rows at t_0 .. t_{n-1} with t_0 = ``time_s``, indexed by ``time``."""
-        fc = self.building.forecast(n_steps)
-        missing = set(FORECAST_COLUMNS) - set(fc.columns)
-        if missing:
-            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
-        if "time" in fc.columns:
-            times = fc["time"].to_numpy(float)
-        elif fc.index.name == "time":
-            times = fc.index.to_numpy(float)
+    def __call__(self, n_steps: int, time_s: float) -> Forecast:
+        """``n_steps`` sample times t_0 .. t_{n-1} with t_0 = ``time_s``."""
+        if self._arrays is not None:
+            fc = self._arrays(n_steps)
         else:
-            times = time_s + self.step_s * np.arange(len(fc))
-        if abs(times[0] - time_s) > 1e-6:
+            frame = self.building.forecast(n_steps)
+            fc = Forecast.from_frame(frame, time_s, self.step_s).head(n_steps)
+        t0 = fc.time[0]
+        if abs(t0 - time_s) > 1e-6:
             raise ValueError(
-                f"the building's forecast starts at {times[0]} s, not now ({time_s} s); "
+                f"the building's forecast starts at {t0} s, not now ({time_s} s); "
                 "forecasts must start at the current time, as BOPTEST's do"
             )
-        if fc.index.name == "time" and len(fc) == n_steps and tuple(fc.columns) == FORECAST_COLUMNS:
-            return fc  # already in this form (Building.forecast's): skip the copy
-        cols = {c: fc[c].to_numpy(float) for c in FORECAST_COLUMNS}
-        return pd.DataFrame(cols, index=pd.Index(times, name="time")).iloc[:n_steps]
+        return fc
 
 
 # --- the step loop ----------------------------------------------------------------------
@@ -110,9 +106,8 @@ def run_steps(
     building : the building (:class:`cpbo_lite.building.BuildingLike`), at ``start_time_s``.
     start_time_s : the building's current time [s of the year].
     n_steps : number of 900 s steps.
-    policy : ``policy(time_s, y_c, rows_so_far, forecast) -> (valve or None, extra
-        columns)`` (see :data:`Policy`); None means the building's own baseline control (no
-        override).
+    policy : ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)`` (see
+        :data:`Policy`); None means the building's own baseline control (no override).
     y_now_c : zone temperature at the current time [degC] (NaN when unknown, e.g. at reset).
     controller : label written to the ``controller`` column.
     meter : the :class:`EnergyMeter` to continue (default: a new one at the building's
@@ -124,36 +119,50 @@ def run_steps(
     """
     if n_steps < 0:
         raise ValueError(f"n_steps must be >= 0, got {n_steps}")
-    rows: list[dict[str, Any]] = []
     y = float(y_now_c)
     reader = ForecastReader(building)
     meter = meter or EnergyMeter(building)
     n_fc = int(getattr(policy, "forecast_steps", 1))
+    t0_k, step_s = config.T0_K, config.STEP_S
+    cols: dict[str, list[Any]] = {c: [] for c in _STEP_COLUMNS}
+    extra_cols: dict[str, list[Any]] = {}
     for k in range(n_steps):
-        t = float(start_time_s) + k * config.STEP_S
+        t = float(start_time_s) + k * step_s
         fc = reader(n_fc, t)
-        valve, extra = (None, {}) if policy is None else policy(t, y, rows, fc)
+        valve, extra = (None, {}) if policy is None else policy(t, y, fc)
         out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
-        y_next = float(out["reaTZon_y"]) - config.T0_K
-        t_out_next = float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - config.T0_K
-        rows.append(
-            {
-                "time_s": t,
-                "y_c": y,
-                "valve": float(out["reaValRad_y"]) if valve is None else float(valve),
-                "TDryBul_c": float(fc["TDryBul"].iloc[0]) - config.T0_K,
-                "HGloHor": float(fc["HGloHor"].iloc[0]),
-                "price": float(fc["PriceDistrictHeatingPower"].iloc[0]),
-                "reaQHea_y": float(out["reaQHea_y"]),
-                "q_mean_w": meter.mean_power_w(out),
-                "y_next_c": y_next,
-                "t_out_next_c": t_out_next,
-                "controller": controller,
-                **extra,
-            }
-        )
+        y_next = float(out["reaTZon_y"]) - t0_k
+        cols["time_s"].append(t)
+        cols["y_c"].append(y)
+        cols["valve"].append(float(out["reaValRad_y"]) if valve is None else float(valve))
+        cols["TDryBul_c"].append(float(fc["TDryBul"][0]) - t0_k)
+        cols["HGloHor"].append(float(fc["HGloHor"][0]))
+        cols["price"].append(float(fc["PriceDistrictHeatingPower"][0]))
+        cols["reaQHea_y"].append(float(out["reaQHea_y"]))
+        cols["q_mean_w"].append(meter.mean_power_w(out))
+        cols["y_next_c"].append(y_next)
+        cols["t_out_next_c"].append(float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - t0_k)
+        for name, v in extra.items():
+            col = extra_cols.get(name)
+            if col is None:
+                col = extra_cols[name] = [math.nan] * k  # NaN where a step gave no value
+            col.append(v)
+        for col in extra_cols.values():
+            if len(col) <= k:
+                col.append(math.nan)
         y = y_next
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(cols)
+    table["controller"] = controller
+    for name, col in extra_cols.items():
+        table[name] = col
+    return table
+
+
+#: The columns of every step table, in order (then ``controller`` and a policy's extras).
+_STEP_COLUMNS: tuple[str, ...] = (
+    "time_s", "y_c", "valve", "TDryBul_c", "HGloHor", "price", "reaQHea_y", "q_mean_w",
+    "y_next_c", "t_out_next_c",
+)  # fmt: skip
 
 
 class EnergyMeter:
@@ -218,9 +227,7 @@ def excitation_policy(settings: ExcitationSettings) -> Policy:
     """Randomised bang-bang on the valve (:class:`cpbo_lite.excitation.RandomBangBang`)."""
     ctrl = RandomBangBang(settings)
 
-    def policy(
-        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
-    ) -> tuple[float, dict]:
+    def policy(time_s: float, y_c: float, fc: Forecast) -> tuple[float, dict]:
         # before the first measurement keep the valve closed
         return (ctrl(y_c) if np.isfinite(y_c) else settings.valve_off), {}
 
@@ -237,18 +244,12 @@ def mpc_policy(controller: MPCController) -> Policy:
     """
     last_inputs: list[float] | None = None
 
-    def policy(
-        time_s: float, y_c: float, rows: list[dict[str, Any]], fc: pd.DataFrame
-    ) -> tuple[float, dict]:
+    def policy(time_s: float, y_c: float, fc: Forecast) -> tuple[float, dict]:
         nonlocal last_inputs
         if last_inputs is not None:
             controller.observe(y_c, last_inputs)
         u = controller.act(fc, time_s)
-        last_inputs = [
-            float(u),
-            float(fc["TDryBul"].iloc[0]) - config.T0_K,
-            float(fc["HGloHor"].iloc[0]),
-        ]
+        last_inputs = [float(u), float(fc["TDryBul"][0]) - config.T0_K, float(fc["HGloHor"][0])]
         rec = controller.records[-1]
         extra = {
             "lower_c": rec.lower_c,

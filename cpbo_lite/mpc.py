@@ -157,8 +157,14 @@ def lower_bound_c(
     s = settings or MPCSettings()
     t1, t2 = check_theta(theta, s.theta_bounds)
     day = daytime_mask(times_s, s.day_start_h, s.day_end_h)
-    p = np.asarray(price, float)
-    return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
+    return _lower_bound_rule(day, np.asarray(price, float), t1, t2, s)
+
+
+def _lower_bound_rule(
+    day: np.ndarray, price: np.ndarray, theta1: float, theta2: float, s: MPCSettings
+) -> np.ndarray:
+    """The rule of :func:`lower_bound_c` on a daytime mask, theta already checked."""
+    return np.where(day, np.where(price <= theta1, theta2, s.high_price_lower_c), s.night_lower_c)
 
 
 def lower_bounds(
@@ -187,7 +193,7 @@ def lower_bounds(
     return lower_bound_c(t_next, p_next, theta, s)
 
 
-def forecast_arrays(
+def horizon_inputs(
     model: ARXModel, forecast: Mapping[str, Any], settings: MPCSettings
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exogenous inputs (N, n_u - 1) in model units and the price array from a forecast.
@@ -195,6 +201,17 @@ def forecast_arrays(
     ``forecast`` maps BOPTEST column names to arrays (a DataFrame works): every model input
     other than the control, with ``TDryBul`` in kelvin, and ``PriceDistrictHeatingPower``.
     """
+    cols, price = _horizon_columns(model, forecast, settings)
+    N = settings.horizon
+    exo = np.column_stack([v for _, v in cols]) if cols else np.zeros((N, 0))
+    return exo, price
+
+
+def _horizon_columns(
+    model: ARXModel, forecast: Mapping[str, Any], settings: MPCSettings
+) -> tuple[list[tuple[str, np.ndarray]], np.ndarray]:
+    """The checks and unit conversions of :func:`horizon_inputs`: each exogenous input over
+    steps 0..N-1 in model units (in model input order) and the prices p_0..p_N [EUR/kWh]."""
     N = settings.horizon
     cols = []
     for name in model.input_names:
@@ -208,24 +225,25 @@ def forecast_arrays(
                 f"forecast[{name!r}] must have at least horizon={N} entries, got {v.shape}"
             )
         v = v[:N]
+        if not np.isfinite(v).all():
+            raise ValueError(f"forecast contains NaN/inf (in {name!r})")
         if name in KELVIN_COLUMNS:
-            if np.nanmin(v) < 150.0:
+            if v.min() < 150.0:
                 raise ValueError(
                     f"forecast[{name!r}] must be in kelvin (BOPTEST units); got values down to "
-                    f"{np.nanmin(v):.2f}, which look like degC"
+                    f"{v.min():.2f}, which look like degC"
                 )
             v = v - T0_K
-        cols.append(v)
+        cols.append((name, v))
     if PRICE_COLUMN not in forecast:
         raise ValueError(f"forecast lacks column {PRICE_COLUMN!r}")
     price = np.asarray(forecast[PRICE_COLUMN], float)
     if price.ndim != 1 or price.shape[0] < N:
         raise ValueError(f"forecast[{PRICE_COLUMN!r}] must have at least {N} entries")
     price = price[: N + 1]
-    exo = np.column_stack(cols) if cols else np.zeros((N, 0))
-    if not (np.isfinite(exo).all() and np.isfinite(price).all()):
-        raise ValueError("forecast contains NaN/inf")
-    return exo, price
+    if not np.isfinite(price).all():
+        raise ValueError(f"forecast contains NaN/inf (in {PRICE_COLUMN!r})")
+    return cols, price
 
 
 class EconomicMPC:
@@ -254,6 +272,19 @@ class EconomicMPC:
         self._rows = np.arange(2 * N, dtype=np.int32)
         self._inf = highspy.kHighsInf
         self.n_solves = 0
+        # row bounds: y_free + G u - eps <= upper and y_free + G u + eps >= lower
+        self._row_lo = np.full(2 * N, -self._inf)
+        self._row_up = np.full(2 * N, self._inf)
+        self._upper = np.full(N, s.upper_c)
+        self._upper.setflags(write=False)
+        self._t_ahead = s.step_s * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
+        self._theta: tuple[float, float] | None = None
+
+    def check_theta(self, theta: Sequence[float]) -> tuple[float, float]:
+        """theta as checked against the settings' Theta (:func:`cpbo_lite.config.check_theta`);
+        :meth:`solve` trusts the very tuple returned by the last call without a new check."""
+        self._theta = check_theta(theta, self.settings.theta_bounds)
+        return self._theta
 
     def _lp(self) -> highspy.HighsLp:
         N, G = self._N, self.G
@@ -283,7 +314,7 @@ class EconomicMPC:
         self, forecast: Mapping[str, Any], theta: Sequence[float], time_s: float
     ) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) bounds on y(1..N) [degC] for this forecast, theta and time."""
-        _, price = forecast_arrays(self.model, forecast, self.settings)
+        _, price = horizon_inputs(self.model, forecast, self.settings)
         lo = lower_bounds(time_s, price, theta, self.settings)
         return lo, np.full(self._N, self.settings.upper_c)
 
@@ -302,7 +333,7 @@ class EconomicMPC:
         y_hist : measured zone temperatures [degC], last entry = now; >= n entries.
         u_hist : model inputs of the past steps (m >= n-1, n_u), model units (valve [-],
             outdoor temperature [degC], GHI [W/m2]); last row = the step just finished.
-        forecast : BOPTEST columns over the horizon (see :func:`forecast_arrays`).
+        forecast : BOPTEST columns over the horizon (see :func:`horizon_inputs`).
         theta : (theta1 [EUR/kWh], theta2 [degC]) in Theta.
         time_s : current time.
 
@@ -312,25 +343,41 @@ class EconomicMPC:
         the fallback, see :class:`MPCController`).
         """
         t_start = time.perf_counter()
-        s, N = self.settings, self._N
-        theta = check_theta(theta, s.theta_bounds)
-        exo, price = forecast_arrays(self.model, forecast, s)
-        y_free = free_response(self.model, y_hist, u_hist, exo, s.control_input)
-        lo = lower_bounds(time_s, price, theta, s)
-        up = np.full(N, s.upper_c)
+        s, N, n = self.settings, self._N, self.model.n
+        if theta is not self._theta:  # (the controller's theta is checked once, when set)
+            theta = self.check_theta(theta)
+        t1, t2 = theta
+        cols, price = _horizon_columns(self.model, forecast, s)
+        yh = np.asarray(y_hist, float).ravel()
+        uh = np.asarray(u_hist, float)
+        if yh.shape[0] < n:
+            raise ValueError(f"y_hist needs at least n={n} past outputs, got {yh.shape[0]}")
+        if uh.ndim != 2 or uh.shape[1] != self.model.n_inputs or uh.shape[0] < n - 1:
+            raise ValueError(
+                f"u_hist must have shape (m >= {n - 1}, {self.model.n_inputs}) (past inputs), "
+                f"got {uh.shape}"
+            )
+        yh, uh = yh[-n:], uh[uh.shape[0] - (n - 1) :]
+        if not (np.isfinite(yh).all() and np.isfinite(uh).all()):
+            raise ValueError("y_hist or u_hist contains NaN/inf")
+        exo = np.column_stack([v for _, v in cols]) if cols else np.zeros((N, 0))
+        y_free = free_response(self.model, yh, uh, exo, s.control_input)
+        p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
+        day = daytime_mask(time_s + self._t_ahead, s.day_start_h, s.day_end_h)
+        lo = _lower_bound_rule(day, p_next, t1, t2, s)
         h = self._h
-        h.changeColsCost(N, self._cols, price[:N].astype(float))
-        row_lo = np.concatenate([np.full(N, -self._inf), lo - y_free])
-        row_up = np.concatenate([up - y_free, np.full(N, self._inf)])
-        h.changeRowsBounds(2 * N, self._rows, row_lo, row_up)
+        h.changeColsCost(N, self._cols, price[:N])
+        np.subtract(lo, y_free, out=self._row_lo[N:])
+        np.subtract(s.upper_c, y_free, out=self._row_up[:N])
+        h.changeRowsBounds(2 * N, self._rows, self._row_lo, self._row_up)
         try:
             # HiGHS's time limit counts the object's whole run time, not one solve: move it
             # forward so that every solve gets time_limit_s of its own
             h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
             h.run()
             model_status = h.getModelStatus()
-            status = h.modelStatusToString(model_status).lower()
             ok = model_status == highspy.HighsModelStatus.kOptimal
+            status = "optimal" if ok else h.modelStatusToString(model_status).lower()
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         self.n_solves += 1
@@ -339,7 +386,7 @@ class EconomicMPC:
             u = np.clip(x[:N], 0.0, 1.0)
             eps = np.maximum(x[N:], 0.0)
             y = y_free + self.G @ u
-            cost = float(h.getInfo().objective_function_value)
+            cost = float(h.getObjectiveValue())
         else:
             # start the next solve from scratch rather than from a broken basis
             h.clearSolver()
@@ -353,7 +400,7 @@ class EconomicMPC:
             y=y,
             slack=eps,
             lower=lo,
-            upper=up,
+            upper=self._upper,
             cost=cost,
             status=status,
             success=ok,
@@ -401,18 +448,21 @@ class MPCController:
     fallbacks: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
-        self.theta = check_theta(self.theta, self.settings.theta_bounds)
         self.mpc = EconomicMPC(self.model, self.settings)
-        self._y: list[float] = []
-        self._u: list[np.ndarray] = []
+        self.theta = self.mpc.check_theta(self.theta)
+        n, nu = self.model.n, self.model.n_inputs
+        # the ARX history as fixed-size arrays, oldest first: n outputs (last = now) and the
+        # inputs of the n - 1 steps before now; None until initialise()
+        self._y: np.ndarray | None = None
+        self._u = np.zeros((n - 1, nu))
         self._plan: np.ndarray | None = None
         self._plan_age = 0
         self._last_u: float | None = None
         self.last_result: MPCResult | None = None
 
     def set_theta(self, theta: Sequence[float]) -> None:
-        """Change theta (checked against ``settings.theta_bounds``)."""
-        self.theta = check_theta(theta, self.settings.theta_bounds)
+        """Change theta (checked against ``settings.theta_bounds``, once)."""
+        self.theta = self.mpc.check_theta(theta)
 
     def initialise(self, y_hist: Any, u_hist: Any) -> None:
         """Seed the history with measured data (e.g. the end of a warm-up).
@@ -429,8 +479,13 @@ class MPCController:
             raise ValueError(
                 f"need >= {n} outputs and >= {n - 1} input rows, got {y.shape} and {u.shape}"
             )
-        self._y = list(y[-n:])
-        self._u = [row.copy() for row in u[u.shape[0] - (n - 1) :]] if n > 1 else []
+        if u.shape[1] != self.model.n_inputs:
+            raise ValueError(
+                f"u_hist must have {self.model.n_inputs} columns {self.model.input_names}, "
+                f"got {u.shape}"
+            )
+        self._y = y[-n:].copy()
+        self._u = u[u.shape[0] - (n - 1) :].copy()
         self._plan = None
         self._last_u = float(u[-1, self.model.input_index(self.settings.control_input)])
 
@@ -442,18 +497,19 @@ class MPCController:
                 f"inputs_prev must have {self.model.n_inputs} entries {self.model.input_names}, "
                 f"got {row.shape}"
             )
-        n = self.model.n
-        self._u.append(row)
-        self._y.append(float(y_c))
-        self._u = self._u[-(n - 1) :] if n > 1 else []
-        self._y = self._y[-n:]
+        if self._y is None:
+            raise RuntimeError("MPCController: call initialise() with measured history first")
+        if self._u.shape[0]:
+            self._u[:-1] = self._u[1:]
+            self._u[-1] = row
+        self._y[:-1] = self._y[1:]
+        self._y[-1] = float(y_c)
 
     def act(self, forecast: Mapping[str, Any], time_s: float) -> float:
         """Solve at ``time_s`` and return the valve position to apply over the next step."""
-        if len(self._y) < self.model.n:
+        if self._y is None:
             raise RuntimeError("MPCController: call initialise() with measured history first")
-        y_hist = np.asarray(self._y)
-        u_hist = np.asarray(self._u).reshape(-1, self.model.n_inputs)
+        y_hist, u_hist = self._y, self._u
         res = self.mpc.solve(y_hist, u_hist, forecast, self.theta, time_s)
         self.last_result = res
         fallback = ""

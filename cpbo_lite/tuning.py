@@ -314,7 +314,7 @@ def simulate(cfg: RunConfig) -> RunResult:
         day = cfg.start_day + d
         t_day = day * config.DAY_S
         fc_day = reader(config.STEPS_PER_DAY, t_day)
-        z = float(fc_day["TDryBul"].to_numpy(float).mean() - config.T0_K)
+        z = float(fc_day["TDryBul"].mean() - config.T0_K)
         theta = (math.nan, math.nan)
         propose_s = 0.0
         if tuned:

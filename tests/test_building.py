@@ -7,10 +7,11 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cpbo_lite import config, inputs
-from cpbo_lite.building import Building, ensure_fmu, open_building
+from cpbo_lite.building import FORECAST_COLUMNS, Building, ensure_fmu, open_building
 from cpbo_lite.emulator import build
 
 DAY = config.DAY_S
@@ -169,3 +170,39 @@ def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, 
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
     monkeypatch.chdir(tmp_path)
     assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"
+
+
+def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The forecast at times ``t`` straight from the FMU's resource tables."""
+    wea = pd.read_csv(b.resources / "weather.csv").set_index("time")
+    price = pd.read_csv(b.resources / "prices.csv").set_index("time")
+    tw = wea.index.to_numpy(float)
+    i = np.clip(np.searchsorted(price.index.to_numpy(float), t, side="right") - 1, 0, None)
+    return {
+        "TDryBul": np.interp(np.mod(t, config.YEAR_S), tw, wea["TDryBul"].to_numpy(float)),
+        "HGloHor": np.interp(np.mod(t + 1800.0, config.YEAR_S), tw,
+                             wea["HGloHor"].to_numpy(float)),  # fmt: skip
+        "PriceDistrictHeatingPower": price["PriceDistrictHeatingPower"].to_numpy(float)[i],
+    }
+
+
+@pytest.mark.parametrize(
+    ("start_s", "n"),
+    [(36 * DAY, 65), (36 * DAY + 450.0, 65), (config.YEAR_S - DAY, 400)],
+    ids=["on the step grid", "between grid points", "past the year's end"],
+)
+def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n: int) -> None:
+    """Whether served from the table computed once (on the grid) or computed afresh (off
+    it, or beyond the table), the forecast is exactly the resources' interpolation."""
+    with Building(fmu) as b:
+        b.reset(start_s)
+        fc = b.forecast_arrays(n)
+        t = start_s + 900.0 * np.arange(n)
+        np.testing.assert_array_equal(fc.time, t)
+        ref = _reference_forecast(b, t)
+        for c in FORECAST_COLUMNS:
+            np.testing.assert_array_equal(fc[c], ref[c])
+            assert not fc[c].flags.writeable  # a slice of the shared table is read-only
+        pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
+        assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
+
