@@ -507,6 +507,95 @@ def free_response(
     return y[n:]
 
 
+@dataclass(frozen=True, eq=False)
+class FreeResponseMap:
+    """:func:`free_response` as one matrix product, for a fixed model and horizon N.
+
+    The free response is affine in the measured history and the exogenous forecast, so
+    ``y_free(1..N) = M @ z`` with ``z`` = [y(-n+1..0) (n), the past inputs u(-n+1..-1) row
+    by row ((n-1) n_u), each exogenous input over steps 0..N-1 (N per input, in model input
+    order without the control), 1]. :meth:`__call__` lays ``z`` out and multiplies; the MPC
+    fills :meth:`slices` of its own buffer instead. ``M`` is built once, propagating the
+    ARX recursion in extended precision; the product differs from the step-by-step
+    recursion of :func:`free_response` only by rounding (about 1e-15 relative for the
+    project's ARX(10)), at a fraction of its cost.
+
+    Attributes
+    ----------
+    matrix : M, shape (N, len(z)).
+    n, n_inputs, horizon : the model's order and inputs, N.
+    exo_names : the exogenous inputs, in the order of their blocks of ``z``.
+    """
+
+    matrix: np.ndarray
+    n: int
+    n_inputs: int
+    horizon: int
+    exo_names: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        """len(z)."""
+        return int(self.matrix.shape[1])
+
+    def slices(self) -> dict[str, slice]:
+        """Where each part of ``z`` lies: "y", "u", each exogenous input's name, "one"."""
+        n, nu, N = self.n, self.n_inputs, self.horizon
+        out = {"y": slice(0, n), "u": slice(n, n + (n - 1) * nu)}
+        off = n + (n - 1) * nu
+        for name in self.exo_names:
+            out[name] = slice(off, off + N)
+            off += N
+        out["one"] = slice(off, off + 1)
+        return out
+
+    def __call__(self, y_hist: Any, u_hist: Any, exo_forecast: Any) -> np.ndarray:
+        """y_free(1..N) [degC]; arguments as :func:`free_response` (exo_forecast with N rows)."""
+        n, N = self.n, self.horizon
+        yh = np.asarray(y_hist, float).ravel()[-n:]
+        uh = np.asarray(u_hist, float)
+        ex = np.asarray(exo_forecast, float).reshape(N, -1)
+        z = np.concatenate([yh, uh[uh.shape[0] - (n - 1) :].ravel(), ex.T.ravel(), [1.0]])
+        return self.matrix @ z
+
+
+def free_response_map(
+    model: ARXModel, horizon: int, control: str = "oveValRad_u"
+) -> FreeResponseMap:
+    """The :class:`FreeResponseMap` of ``model`` over ``horizon`` steps (control held at 0)."""
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    n, nu, N = model.n, model.n_inputs, int(horizon)
+    ci = model.input_index(control)
+    exo = [i for i in range(nu) if i != ci]
+    a, B, c = model.physical()
+    ld = np.longdouble
+    a, B = a.astype(ld), B.astype(ld)
+    size = n + (n - 1) * nu + N * len(exo) + 1
+    # coefficient rows of y(k) for k = -n+1 .. N and of u_i(k) for k = -n+1 .. N-1 over z
+    Y = np.zeros((n + N, size), dtype=ld)
+    Y[np.arange(n), np.arange(n)] = 1.0
+    U = np.zeros((n - 1 + N, nu, size), dtype=ld)
+    for k in range(n - 1):
+        for i in range(nu):
+            U[k, i, n + k * nu + i] = 1.0
+    off = n + (n - 1) * nu
+    for b, i in enumerate(exo):
+        U[n - 1 + np.arange(N), i, off + b * N + np.arange(N)] = 1.0
+    const = np.zeros(size, dtype=ld)
+    const[-1] = ld(c)
+    for k in range(N):  # y(k+1) = sum_j a_j y(k-j) + sum_ij B_ij u_i(k-j) + c
+        rows = n - 1 + k - np.arange(n)  # y(k - j) and u(k - j), j = 0 .. n-1
+        Y[n + k] = a @ Y[rows] + np.einsum("ij,jis->s", B, U[rows]) + const
+    return FreeResponseMap(
+        matrix=np.ascontiguousarray(Y[n:].astype(float)),
+        n=n,
+        n_inputs=nu,
+        horizon=N,
+        exo_names=tuple(model.input_names[i] for i in exo),
+    )
+
+
 def prediction_matrices(
     model: ARXModel,
     y_hist: Any,

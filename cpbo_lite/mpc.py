@@ -14,7 +14,9 @@ with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 dur
 the cost uses ``p_k u_k`` as the paper writes it (valve position times price, not energy).
 
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
-lower-triangular valve-response matrix (:func:`cpbo_lite.arx.prediction_matrices`). The LP in
+lower-triangular valve-response matrix (:func:`cpbo_lite.arx.prediction_matrices`) and the
+free response ``y_free`` one matrix product of the measured history and the forecast
+(:class:`cpbo_lite.arx.FreeResponseMap`, built once). The LP in
 (u, eps) then has a *constant* constraint matrix ``[[G, -I], [G, I]]``; each step only the row
 bounds (``26 - y_free``, ``L - y_free``) and the costs (``p``) change. The HiGHS model is
 passed once and re-solved from the previous optimal basis (dual simplex warm start); this was
@@ -35,7 +37,7 @@ from typing import Any
 import highspy
 import numpy as np
 
-from .arx import ARXModel, free_response, valve_response_matrix
+from .arx import ARXModel, free_response_map, valve_response_matrix
 from .config import (
     DAY_S,
     DAYTIME_END_H,
@@ -272,6 +274,13 @@ class EconomicMPC:
         self._rows = np.arange(2 * N, dtype=np.int32)
         self._inf = highspy.kHighsInf
         self.n_solves = 0
+        # the free response as one product M @ z, z laid out in a buffer reused every solve
+        self._free = free_response_map(model, N, s.control_input)
+        parts = self._free.slices()
+        self._z = np.zeros(self._free.size)
+        self._z[parts["one"]] = 1.0
+        self._z_y, self._z_u = parts["y"], parts["u"]
+        self._z_in = {name: parts[name] for name in self._free.exo_names}
         # row bounds: y_free + G u - eps <= upper and y_free + G u + eps >= lower
         self._row_lo = np.full(2 * N, -self._inf)
         self._row_up = np.full(2 * N, self._inf)
@@ -357,11 +366,14 @@ class EconomicMPC:
                 f"u_hist must have shape (m >= {n - 1}, {self.model.n_inputs}) (past inputs), "
                 f"got {uh.shape}"
             )
-        yh, uh = yh[-n:], uh[uh.shape[0] - (n - 1) :]
-        if not (np.isfinite(yh).all() and np.isfinite(uh).all()):
+        z = self._z
+        z[self._z_y] = yh[-n:]
+        z[self._z_u] = uh[uh.shape[0] - (n - 1) :].ravel()
+        if not np.isfinite(z[: self._z_u.stop]).all():
             raise ValueError("y_hist or u_hist contains NaN/inf")
-        exo = np.column_stack([v for _, v in cols]) if cols else np.zeros((N, 0))
-        y_free = free_response(self.model, yh, uh, exo, s.control_input)
+        for name, v in cols:
+            z[self._z_in[name]] = v
+        y_free = self._free.matrix @ z
         p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
         day = daytime_mask(time_s + self._t_ahead, s.day_start_h, s.day_end_h)
         lo = _lower_bound_rule(day, p_next, t1, t2, s)

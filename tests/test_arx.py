@@ -10,6 +10,8 @@ import pytest
 from cpbo_lite.arx import (
     ARXSettings,
     fit_arx,
+    free_response,
+    free_response_map,
     load_model,
     mae,
     predict_free_run,
@@ -178,6 +180,28 @@ def test_prediction_matrices_are_the_model(system):
     np.testing.assert_array_equal(G, valve_response_matrix(model, H))
     # Toeplitz: G[t, s] depends on t - s only
     np.testing.assert_allclose(G[10:, 10:], G[:-10, :-10], atol=1e-15)
+
+
+def test_free_response_map_is_the_recursion(system):
+    """The free response as one matrix product equals the ARX recursion to rounding, for
+    histories, inputs and horizons of every kind (an order-10 model with poles near 1)."""
+    *_, y, U = system
+    model = fit_arx(y, U)
+    rng = np.random.default_rng(4)
+    for horizon in (1, 9, 10, 64):
+        fr = free_response_map(model, horizon)
+        assert fr.matrix.shape == (horizon, fr.size) and fr.exo_names == ("TDryBul", "HGloHor")
+        for _ in range(20):
+            k = int(rng.integers(20, 1400 - horizon))
+            y_hist = y[k - 12 : k + 1] + rng.normal(0, 0.5)
+            u_hist = U[k - 11 : k]
+            exo = U[k : k + horizon, 1:] * rng.uniform(0.5, 1.5)
+            ref = free_response(model, y_hist, u_hist, exo)
+            np.testing.assert_allclose(fr(y_hist, u_hist, exo), ref, rtol=1e-12, atol=0)
+    with pytest.raises(ValueError, match="horizon"):
+        free_response_map(model, 0)
+    with pytest.raises(ValueError, match="not an input"):
+        free_response_map(model, 4, control="nope")
 
 
 def test_error_cases(system):
