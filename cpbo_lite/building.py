@@ -27,7 +27,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 
 from . import config
-from .emulator import build
 from .inputs import price_table, read_weather
 
 #: Hourly radiation sums of the weather file are centred on the half hour: the emulator (like
@@ -135,6 +134,8 @@ def ensure_fmu(path: str | Path | None = None) -> Path:
     A changed weather file or schedule is picked up by ``make fmu`` (``python -m
     cpbo_lite.emulator.build``), which also checks the resources.
     """
+    from .emulator import build  # the build tools, only when an FMU may need building
+
     p = Path(path) if path is not None else build.fmu_path()
     if p.is_file() and not build.sources_changed(p):
         return p

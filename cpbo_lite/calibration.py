@@ -16,7 +16,6 @@ import pandas as pd
 from . import config
 from .building import Building
 from .inputs import occupied_mask
-from .plotting import COLORS, save_figure
 
 DAY_S = config.DAY_S
 
@@ -168,6 +167,8 @@ def plot_calibration(
 ) -> list[Path]:
     """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37."""
     import matplotlib.pyplot as plt
+
+    from .plotting import COLORS, save_figure
 
     ref = reference()
     ours = run_baseline(28, 9, fmu_path=fmu_path)

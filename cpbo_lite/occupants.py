@@ -19,11 +19,12 @@ answers).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
-from pythermalcomfort.models import pmv_ppd_iso
 
 from .config import STEP_S
 
@@ -88,7 +89,7 @@ def ppd_percent(t_air_c: np.ndarray | float, settings: PMVSettings | None = None
     if not np.all(np.isfinite(t)):
         raise ValueError("t_air_c must be finite temperatures in C (got NaN or inf)")
     flat = np.atleast_1d(t).ravel()
-    res = pmv_ppd_iso(
+    res = _pmv_ppd_iso()(
         tdb=flat,
         tr=flat,
         vr=s.air_speed_m_s,
@@ -101,6 +102,16 @@ def ppd_percent(t_air_c: np.ndarray | float, settings: PMVSettings | None = None
         round_output=False,
     )
     return np.asarray(res.ppd, dtype=float).reshape(t.shape)
+
+
+@functools.cache
+def _pmv_ppd_iso() -> Callable[..., Any]:
+    """pythermalcomfort's ISO 7730 PMV/PPD, imported at the first PPD: the package compiles
+    its models with numba when imported (about a second), which a process that computes no
+    PPD should not pay."""
+    from pythermalcomfort.models import pmv_ppd_iso
+
+    return pmv_ppd_iso
 
 
 def energy_cost_eur(

@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
 
 from . import config, engine, runstore
 from .arx import load_model
@@ -463,6 +462,8 @@ def run_sweep(
     cache = runstore.results_dir(cache_dir)
     todo = pending(configs, cache)
     if todo:
+        from tqdm.auto import tqdm  # (a worker never shows progress: not at import)
+
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
         if n_workers == 1 or len(todo) == 1:
             for c in todo:
