@@ -24,6 +24,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 
 from . import config
@@ -418,6 +419,55 @@ class Building:
         self._t_hist, self._out_hist = self._t_hist[:k], self._out_hist[:k]
         self._in_hist = self._in_hist[: k - 1]
         self._history_cache = None
+
+    @property
+    def can_serialize_state(self) -> bool:
+        """Whether the FMU can save its state as bytes (``canSerializeFMUstate``)."""
+        cs = self.model_description.coSimulation
+        return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+
+    def serialize_state(self) -> bytes:
+        """The FMU's current state as bytes (FMI 2.0 state serialisation), for
+        :meth:`deserialize_state` in this or another instance of the same FMU."""
+        self._check_ready()
+        if not self.can_serialize_state:
+            raise RuntimeError(f"{self.path.name} cannot serialise its state")
+        st = self._fmu.getFMUstate()
+        try:
+            return bytes(self._fmu.serializeFMUstate(st))
+        finally:
+            self._fmu.freeFMUstate(st)
+
+    def deserialize_state(self, data: bytes, time_s: float) -> dict[str, float]:
+        """Continue from a state of :meth:`serialize_state` taken at ``time_s`` [s of the
+        year]: as after :meth:`reset` with a warm-up ending there, the history starts anew
+        with the outputs at ``time_s``, which are returned.
+
+        The FMU checks that the bytes are a state of this FMU (size and tag); a state of
+        another FMU or a damaged one raises ValueError.
+        """
+        self._check_open()
+        if not self.can_serialize_state:
+            raise RuntimeError(f"{self.path.name} cannot serialise its state")
+        if not (math.isfinite(time_s) and 0.0 <= time_s <= config.YEAR_S):
+            raise ValueError(f"time_s must be in [0, {config.YEAR_S}] s, got {time_s}")
+        if not self._initialized:
+            self.reset(time_s)
+        try:
+            st = self._fmu.deSerializeFMUstate(bytes(data))
+        except FMICallException as e:
+            raise ValueError(f"{self.path.name} rejected the serialised state: {e}") from e
+        try:
+            self._fmu.setFMUstate(st)
+        except FMICallException as e:
+            raise ValueError(f"{self.path.name} could not set the serialised state: {e}") from e
+        finally:
+            self._fmu.freeFMUstate(st)
+        self._time = float(time_s)
+        values = self._read_values()
+        self._t_hist, self._out_hist, self._in_hist = [self._time], [values], []
+        self._history_cache = None
+        return dict(zip(self.outputs, values, strict=True))
 
     # ------------------------------------------------------------------------------------
     def close(self) -> None:

@@ -14,6 +14,10 @@ A finished run is a folder ``<label>-<key[:16]>`` in the results folder
 ``mapping.csv``, ``steps.csv.gz`` and a ``config.json`` sidecar with the full key, the
 configuration, the payload and the run's metadata. It is written atomically (to a temporary
 folder, then renamed), so an interrupted run leaves nothing behind.
+
+A *saved state* (:func:`write_state`, :func:`load_state`) is stored the same way, under a key
+of its own payload: a building's serialised state and the exact arrays that go with it (e.g.
+the end of a warm-up that many runs share), checked against their sha256 when read.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -215,10 +219,8 @@ class RunResult:
 
 def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
     """Write a run atomically (to a temporary folder, then renamed into place); its folder."""
-    path = run_path(res.config, cache_dir)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    try:
+
+    def write(tmp: Path) -> None:
         res.days.to_csv(tmp / "days.csv", index=False)
         res.mapping.to_csv(tmp / "mapping.csv", index=False)
         res.steps.to_csv(tmp / "steps.csv.gz", index=False, float_format="%.6g")
@@ -229,13 +231,68 @@ def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
             "meta": canonical(res.meta),
         }
         (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
+
+    return _write_folder(run_path(res.config, cache_dir), write)
+
+
+def _write_folder(path: Path, write: Callable[[Path], None]) -> Path:
+    """Create the folder ``path`` atomically: ``write(tmp)`` fills a temporary folder next to
+    it, which is then renamed into place (replacing an older one)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
+    try:
+        write(tmp)
         if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
+            shutil.rmtree(path, ignore_errors=True)
+        try:
+            os.replace(tmp, path)
+        except OSError:
+            if not (path / "config.json").is_file():
+                raise
+            shutil.rmtree(tmp, ignore_errors=True)  # another process wrote it meanwhile
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return path
+
+
+def write_state(
+    cfg: Keyed, state: bytes, arrays: dict[str, np.ndarray], cache_dir: str | Path | None = None
+) -> Path:
+    """Store a saved state under ``cfg``'s key: ``state.bin`` (the bytes), ``arrays.npz``
+    (exact float arrays) and ``config.json`` (key, payload, both files' sha256)."""
+
+    def write(tmp: Path) -> None:
+        (tmp / "state.bin").write_bytes(state)
+        np.savez(tmp / "arrays.npz", **{k: np.asarray(v) for k, v in arrays.items()})
+        sidecar = {
+            "key": run_key(cfg),
+            "payload": cfg.key_payload(),
+            "sha256": {f: sha256_of(tmp / f) for f in ("state.bin", "arrays.npz")},
+        }
+        (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
+
+    return _write_folder(run_path(cfg, cache_dir), write)
+
+
+def load_state(
+    cfg: Keyed, cache_dir: str | Path | None = None
+) -> tuple[bytes, dict[str, np.ndarray]] | None:
+    """The saved state of ``cfg`` (bytes, arrays), or None when there is none under its key
+    or its files do not match the sha256 recorded with them (then it is recomputed)."""
+    path = run_path(cfg, cache_dir)
+    try:
+        sidecar = json.loads((path / "config.json").read_text())
+        if sidecar.get("key") != run_key(cfg):
+            return None
+        sums = sidecar["sha256"]
+        if any(sha256_of(path / f) != sums[f] for f in ("state.bin", "arrays.npz")):
+            return None
+        with np.load(path / "arrays.npz", allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        return (path / "state.bin").read_bytes(), arrays
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
 
 
 def is_cached(cfg: Keyed, cache_dir: str | Path | None = None) -> bool:

@@ -21,6 +21,9 @@ package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hash
 (:meth:`RunConfig.key_payload`). :func:`run` loads a finished run or simulates and stores it;
 :func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
 interrupted sweep resumes where it stopped (a run is written atomically when it finishes).
+The warm-up is the same for all runs on one building and span of days: its end state (the
+FMU's serialised state and the warm-up's step table) is stored once under a key of its own
+(:class:`WarmUpKey`) and every later run continues from it, with identical results.
 """
 
 from __future__ import annotations
@@ -247,14 +250,77 @@ STORED_STEP_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class WarmUpKey:
+    """What the end state of a run's warm-up depends on, as a key of the run store.
+
+    The warm-up (baseline control from ``warmup_start_day`` to ``start_day``) is the same for
+    every run on the same building and days, whatever the method, occupant or seed, so it is
+    computed once and its end state (the FMU's serialised state and the warm-up's step table)
+    stored under this key (:func:`cpbo_lite.runstore.write_state`): the store's version, the
+    two days, the building and the FMU's sha256, and the code of the run's modules. The
+    payload is taken when the key is made (:meth:`of`), before the building is opened.
+    """
+
+    payload: dict[str, Any]
+    days: tuple[int, int]
+
+    @classmethod
+    def of(cls, cfg: RunConfig) -> WarmUpKey:
+        """The key of ``cfg``'s warm-up, with the input files hashed now."""
+        payload: dict[str, Any] = {
+            "cache_version": runstore.CACHE_VERSION,
+            "kind": "warm-up end state",
+            "warmup_start_day": cfg.warmup_start_day,
+            "start_day": cfg.start_day,
+            "step_s": config.STEP_S,
+            "building": cfg.building,
+            "code_sha256": runstore.code_sha256(),
+        }
+        if cfg.building == "fmu":
+            payload["fmu_sha256"] = runstore.file_sha256(cfg.resolved("fmu_path"))
+        return cls(payload=payload, days=(cfg.warmup_start_day, cfg.start_day))
+
+    def key_payload(self) -> dict[str, Any]:
+        """The payload the key hashes."""
+        return self.payload
+
+    def label(self) -> str:
+        """``warmup-d<first day>-d<start day>``."""
+        return f"warmup-d{self.days[0]}-d{self.days[1]}"
+
+
+#: The columns of the warm-up's step table that its saved end state keeps (exact floats).
+WARM_UP_COLUMNS: tuple[str, ...] = ("time_s", "y_c", "y_next_c", *engine.ARX_COLUMNS)
+
+
+def _warm_up(
+    building: BuildingLike,
+    cfg: RunConfig,
+    n_hist: int,
+    store: str | Path | None = None,
+    key: WarmUpKey | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
     temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
-    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps."""
+    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps.
+
+    With a results folder ``store`` and a building that serialises its state, the warm-up's
+    end state is read from the store under ``key`` (default :meth:`WarmUpKey.of` ``cfg``)
+    when it is there, else computed and stored (unless an input file changed meanwhile): the
+    building then continues from exactly the state the warm-up reaches.
+    """
     t_start = cfg.warmup_start_day * config.DAY_S
-    building.reset(t_start)
     n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
-    warm = engine.run_steps(building, t_start, n_steps)
+    reuse = store is not None and bool(getattr(building, "can_serialize_state", False))
+    key = key or (WarmUpKey.of(cfg) if reuse else None)
+    warm = _saved_warm_up(building, key, store, n_steps) if reuse else None
+    if warm is None:
+        building.reset(t_start)
+        warm = engine.run_steps(building, t_start, n_steps)
+        if reuse and WarmUpKey.of(cfg).payload == key.payload:
+            arrays = {c: warm[c].to_numpy(float) for c in WARM_UP_COLUMNS}
+            runstore.write_state(key, building.serialize_state(), arrays, store)
     ok = n_steps >= n_hist + 1
     if ok:
         ys, us = engine.arx_history(warm, n_hist)
@@ -265,6 +331,26 @@ def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.nd
             "start the warm-up earlier (warmup_start_day)"
         )
     return ys, us
+
+
+def _saved_warm_up(
+    building: BuildingLike, key: WarmUpKey, store: str | Path | None, n_steps: int
+) -> pd.DataFrame | None:
+    """The warm-up's step table with the building set to its end state, from the store; None
+    when it is not there (or does not fit: then the warm-up is computed afresh)."""
+    hit = runstore.load_state(key, store)
+    if hit is None:
+        return None
+    state, arrays = hit
+    t_end = key.days[1] * config.DAY_S
+    expected_t = t_end - config.STEP_S * np.arange(n_steps, 0, -1, dtype=float)
+    if set(arrays) != set(WARM_UP_COLUMNS) or not np.array_equal(arrays["time_s"], expected_t):
+        return None
+    try:
+        building.deserialize_state(state, t_end)  # type: ignore[attr-defined]
+    except ValueError:
+        return None
+    return pd.DataFrame({c: arrays[c] for c in WARM_UP_COLUMNS})
 
 
 def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
@@ -278,13 +364,17 @@ def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
     return out.astype({"success": bool})
 
 
-def simulate(cfg: RunConfig) -> RunResult:
-    """Simulate one run (no cache); see the module docstring for the daily loop.
+def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunResult:
+    """Simulate one run (no cache of runs); see the module docstring for the daily loop.
 
     The steps are :func:`cpbo_lite.engine.run_steps`, one call per day, under
     :func:`cpbo_lite.engine.mpc_policy` (tuned runs) or the FMU's own control.
+    ``warm_up_store`` is a results folder from which the warm-up's end state is reused (and
+    to which it is saved) when the building can serialise its state (see :func:`_warm_up`);
+    the result is the same with or without it.
     """
     t_wall = time.perf_counter()
+    warm_key = WarmUpKey.of(cfg) if warm_up_store is not None else None
     building = make_building(cfg)
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)
@@ -293,7 +383,7 @@ def simulate(cfg: RunConfig) -> RunResult:
     if tuned:
         model = load_model(cfg.resolved("arx_path"))
         tuner = make_tuner(cfg)
-        ys, us = _warm_up(building, cfg, model.n)
+        ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
         settings = cfg.mpc_settings()
         # the first day's theta replaces this centre of Theta before the first solve
         centre = tuple(float(np.mean(b)) for b in settings.theta_bounds)
@@ -301,7 +391,7 @@ def simulate(cfg: RunConfig) -> RunResult:
         ctrl.initialise(ys, us)
         policy = engine.mpc_policy(ctrl)
     else:
-        ys, _ = _warm_up(building, cfg, 1)
+        ys, _ = _warm_up(building, cfg, 1, warm_up_store, warm_key)
     y_now = float(ys[-1])
     reader = engine.ForecastReader(building)
     meter = engine.EnergyMeter(building)
@@ -402,7 +492,7 @@ def run(cfg: RunConfig, *, cache_dir: str | Path | None = None, force: bool = Fa
         if hit is not None:
             return hit
     key = runstore.run_key(cfg)
-    res = simulate(cfg)
+    res = simulate(cfg, warm_up_store=runstore.results_dir(cache_dir))
     if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
         raise InputsChangedError(
             f"run {cfg.label()}: the FMU or the ARX model file changed during the simulation; "

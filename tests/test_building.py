@@ -206,3 +206,22 @@ def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n:
         pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
         assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
 
+
+def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:
+    """The bytes of serialize_state() put a fresh instance where the first one is: the same
+    outputs now and the same trajectory under the same overrides."""
+    valves = np.random.default_rng(1).uniform(size=48)
+    with Building(fmu) as a, Building(fmu) as b:
+        assert a.can_serialize_state
+        a.reset(35 * DAY, warmup_s=DAY)
+        for v in valves[:8]:
+            a.step({"oveValRad_u": float(v)})
+        data, t = a.serialize_state(), a.time
+        out_b = b.deserialize_state(data, t)
+        assert out_b == dict(a.history.iloc[-1][a.outputs])
+        ya = [a.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        yb = [b.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        assert ya == yb and b.time == a.time
+        assert len(b.history) == len(valves) - 8 + 1  # the history starts at the state
+        with pytest.raises(ValueError, match="serialised state"):
+            b.deserialize_state(data[:-1], t)  # truncated: the FMU rejects it

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cpbo_lite import runstore
@@ -75,3 +76,31 @@ def test_code_hash_names_a_missing_module() -> None:
         runstore.code_sha256(["cpbo_lite.no_such_module"])
     with pytest.raises(ValueError, match="not a module"):
         runstore.run_modules("cpbo_lite.no_such_module")
+
+
+class _Key:
+    """A minimal keyed configuration."""
+
+    def __init__(self, payload: dict) -> None:
+        self.payload = payload
+
+    def key_payload(self) -> dict:
+        return self.payload
+
+    def label(self) -> str:
+        return "state"
+
+
+def test_a_saved_state_is_read_back_exactly_or_not_at_all(tmp_path: Path) -> None:
+    key = _Key({"what": "test", "n": 1})
+    x = np.array([0.1, 1 / 3, -2.5e-300])
+    runstore.write_state(key, b"\x00state\xff", {"x": x}, tmp_path)
+    state, arrays = runstore.load_state(key, tmp_path)
+    assert state == b"\x00state\xff" and arrays["x"].tobytes() == x.tobytes()  # exact floats
+    assert runstore.load_state(_Key({"what": "test", "n": 2}), tmp_path) is None  # other key
+    folder = runstore.run_path(key, tmp_path)
+    (folder / "state.bin").write_bytes(b"\x00stAte\xff")  # damaged: its sha256 no longer fits
+    assert runstore.load_state(key, tmp_path) is None
+    runstore.write_state(key, b"new", {"x": x}, tmp_path)  # rewritten in place
+    assert runstore.load_state(key, tmp_path)[0] == b"new"
+    assert [p.name for p in tmp_path.iterdir()] == [folder.name]  # no temporary folders left

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pandas as pd
@@ -16,6 +17,7 @@ from standin_building import standin_arx
 
 from cpbo_lite import analysis, runstore, tuning
 from cpbo_lite.arx import save_model
+from cpbo_lite.building import ensure_fmu
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
@@ -98,7 +100,7 @@ def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
     assert side["key"] == runstore.run_key(c)
     assert side["payload"]["arx_sha256"] == runstore.file_sha256(arx_file)
 
-    def boom(_cfg):
+    def boom(_cfg, **_kw):
         raise AssertionError("a cached run must not be recomputed")
 
     monkeypatch.setattr(tuning, "simulate", boom)
@@ -112,11 +114,11 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
     real = tuning.simulate
     calls = []
 
-    def failing_on_seed_2(c):
+    def failing_on_seed_2(c, **kw):
         calls.append(c.label())
         if c.seed == 2 and not c.is_baseline:
             raise KeyboardInterrupt  # the sweep is interrupted during its last run
-        return real(c)
+        return real(c, **kw)
 
     monkeypatch.setattr(tuning, "simulate", failing_on_seed_2)
     with pytest.raises(KeyboardInterrupt):
@@ -126,7 +128,7 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
     calls.clear()
-    monkeypatch.setattr(tuning, "simulate", lambda c: (calls.append(c.label()), real(c))[1])
+    monkeypatch.setattr(tuning, "simulate", lambda c, **kw: (calls.append(c.label()), real(c, **kw))[1])
     out = tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     assert calls == ["cpbo-comfort-s2"]  # only the missing run is computed
     assert [r.config.label() for r in out] == ["baseline", "cpbo-comfort-s1", "cpbo-comfort-s2"]
@@ -266,3 +268,46 @@ def test_spread_over_seeds():
     tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
     s = analysis.spread(tab).iloc[0]
     assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
+
+
+# --- the saved warm-up on the FMU -----------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmu(weather_file):
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    return ensure_fmu()
+
+
+def test_a_saved_warm_up_gives_the_same_runs(fmu, tmp_path, monkeypatch):
+    """The warm-up's end state is computed once and reused by later runs (tuned or baseline)
+    on the same building and days; every run is identical with it, without it, and after
+    its file was damaged (then it is recomputed)."""
+    c = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=1,
+                         warmup_start_day=39, fmu_path=str(fmu),
+                         pbo=PBOSettings(grid_size=4), mapping_points=3)  # fmt: skip
+    loads = []
+    real_load = runstore.load_state
+    monkeypatch.setattr(runstore, "load_state",
+                        lambda *a, **k: (lambda r: (loads.append(r is not None), r)[1])(
+                            real_load(*a, **k)))  # fmt: skip
+
+    def tables(res):
+        return res.days.drop(columns=TIMING), res.steps.drop(columns=["solve_ms"])
+
+    ref = tables(tuning.simulate(c))  # no store: computed
+    assert loads == []
+    for _ in range(2):  # computed and stored, then loaded
+        got = tables(tuning.simulate(c, warm_up_store=tmp_path))
+        for r, g in zip(ref, got, strict=True):
+            pd.testing.assert_frame_equal(r, g, check_exact=True)
+    assert loads == [False, True]
+    (folder,) = [p for p in tmp_path.iterdir() if p.name.startswith("warmup-d39-d42-")]
+    (folder / "state.bin").write_bytes(b"not a state")
+    got = tables(tuning.simulate(c, warm_up_store=tmp_path))
+    pd.testing.assert_frame_equal(ref[1], got[1], check_exact=True)
+    assert loads == [False, True, False]  # damaged: recomputed (and stored again)
+    base = dataclasses.replace(c, method="baseline")
+    b_ref = tuning.simulate(base).steps
+    b_got = tuning.simulate(base, warm_up_store=tmp_path).steps
+    pd.testing.assert_frame_equal(b_ref, b_got, check_exact=True)
+    assert loads == [False, True, False, True]  # the baseline reuses the tuned run's warm-up
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("warmup-")]) == 1
