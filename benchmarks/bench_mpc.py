@@ -1,82 +1,104 @@
-"""Benchmark of the economic MPC solve: production path vs rebuilding the problem every step.
+"""Benchmark of the economic MPC solve on LPs captured from a tuning run on the FMU.
 
-Run:  .venv/bin/python benchmarks/bench_mpc.py [--model data/arx_model.json] [--steps 192]
+Run:  .venv/bin/python benchmarks/bench_mpc.py [--days 10] [--rebuild-steps 60]
 
-All paths solve the same receding-horizon sequence of problems (a closed loop of ``--steps``
-steps of 900 s), in one run:
+A contextual-PBO run for the comfort occupant (``--days`` days, our FMU, notebook 01's ARX
+model) is simulated once and every call of the MPC's solve is captured (history, forecast,
+theta, time). The captured sequence, with theta changing from day to day as in a run, is
+then replayed in this process by:
 
-* ``production``: :class:`cpbo_lite.mpc.EconomicMPC`, one persistent HiGHS LP, only bounds and
-  costs updated, warm-started from the previous basis;
-* ``highs_rebuild``: a new EconomicMPC (matrices and HiGHS model) built for every step;
-* ``cvxpy_param``: a cvxpy problem built once with parameters (DPP), HiGHS, re-solved;
-* ``cvxpy_rebuild``: the LP formulated from scratch in cvxpy every step (non-condensed, the ARX
-  as equality constraints) and solved with HiGHS: the rebuild-every-step reference.
+* ``production``: :meth:`cpbo_lite.mpc.EconomicMPC.solve` on one persistent, warm-started
+  HiGHS model (the call a run makes: forecast checks, free response, bounds, HiGHS, result);
+* ``bare highspy``: the same LPs (the costs and row bounds ``production`` gave HiGHS) on
+  one warm-started model of the same LP with nothing but ``changeColsCost``,
+  ``changeRowsBounds``, ``run`` and ``getSolution``: the floor of any wrapper;
+* ``highs_rebuild``: a new EconomicMPC (matrices and HiGHS model) for every problem;
+* ``cvxpy_param``: the condensed LP as a cvxpy problem with parameters (DPP), built once;
+* ``cvxpy_rebuild``: the LP formulated from scratch in cvxpy every step (the ARX as equality
+  constraints), solved with HiGHS: the rebuild-every-step reference.
 
-Prints the median and 95th percentile solve time of each and the ratios to production, and the
-largest relative difference of the optimal costs. Targets (issue 5): production median <= 3 ms
-and >= 10x faster than ``cvxpy_rebuild``. Without a model file it identifies one on the tests'
-stand-in building (and says so).
+Prints the median and 95th percentile per call of each, the ratios to ``production`` and the
+largest relative difference of the optimal costs. Targets: ``production`` median <= 350 us,
+and >= 10x faster than ``cvxpy_rebuild``.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-from pathlib import Path
+import os
 
-import cvxpy as cp
-import numpy as np
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # as make and the sweep's workers set it
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cvxpy as cp  # noqa: E402
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from cpbo_lite import config, tuning  # noqa: E402
 from cpbo_lite.arx import ARXModel, load_model, prediction_matrices  # noqa: E402
-from cpbo_lite.config import DAY_S, STEP_S, T0_K  # noqa: E402
-from cpbo_lite.mpc import (  # noqa: E402
-    EconomicMPC,
-    MPCController,
-    MPCSettings,
-    horizon_inputs,
-    lower_bounds,
-)
+from cpbo_lite.mpc import EconomicMPC, MPCSettings, horizon_inputs, lower_bounds  # noqa: E402
+from cpbo_lite.pbo import PBOSettings  # noqa: E402
+
+TARGET_US = 350.0
 
 
-def standin_model() -> tuple[ARXModel, object]:
-    """ARX identified on a week of excitation of the tests' stand-in building."""
-    sys.path.insert(0, str(ROOT / "tests"))
-    from standin_building import StandInBuilding, standin_arx  # noqa: PLC0415
+def capture(days: int) -> tuple[ARXModel, list[tuple]]:
+    """Every solve call of a ``days``-day contextual-PBO run on the FMU (copied arguments)."""
+    cfg = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=days,
+                           pbo=PBOSettings(grid_size=8))  # fmt: skip
+    cases: list[tuple] = []
+    solve = EconomicMPC.solve
 
-    return standin_arx(), StandInBuilding
+    def recording(self, y_hist, u_hist, forecast, theta, time_s):
+        fc = {k: np.array(forecast[k]) for k in forecast}
+        cases.append((np.array(y_hist), np.array(u_hist), fc, tuple(theta), float(time_s)))
+        return solve(self, y_hist, u_hist, forecast, theta, time_s)
+
+    EconomicMPC.solve = recording
+    try:
+        tuning.simulate(cfg)
+    finally:
+        EconomicMPC.solve = solve
+    return load_model(cfg.resolved("arx_path")), cases
 
 
-def problem_sequence(model: ARXModel, steps: int, theta: tuple[float, float]) -> list[tuple]:
-    """Receding-horizon problems from a closed loop of the MPC on the stand-in building."""
-    sys.path.insert(0, str(ROOT / "tests"))
-    from standin_building import StandInBuilding  # noqa: PLC0415
+def lp_data(model: ARXModel, cases: list[tuple], settings: MPCSettings) -> list[tuple]:
+    """The (costs, row lower, row upper) that ``production`` passes to HiGHS for each case."""
+    mpc = EconomicMPC(model, settings)
+    h, out = mpc._h, []
+    cost_fn, bounds_fn = h.changeColsCost, h.changeRowsBounds
+    rec: dict[str, np.ndarray] = {}
+    h.changeColsCost = lambda n, i, c: (rec.__setitem__("c", np.array(c)), cost_fn(n, i, c))[1]
+    h.changeRowsBounds = lambda n, i, lo, up: (
+        rec.update(lo=np.array(lo), up=np.array(up)), bounds_fn(n, i, lo, up))[1]  # fmt: skip
+    for case in cases:
+        mpc.solve(*case)
+        out.append((rec["c"], rec["lo"], rec["up"]))
+    return out
 
-    n, N = model.n, MPCSettings().horizon
-    b = StandInBuilding()
-    b.reset(43 * DAY_S - (n + 1) * STEP_S, 3 * DAY_S)
-    ys, us = [], []
-    for _ in range(n + 1):
-        ys.append(b.measurements()["reaTZon_y"] - T0_K)
-        fc = b.forecast(1)
-        r = b.step({})
-        us.append([r["reaValRad_y"], fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]])
-    ys.append(b.measurements()["reaTZon_y"] - T0_K)
-    ctrl = MPCController(model, theta)
-    ctrl.initialise(np.array(ys), np.array(us))
-    seq = []
-    for _ in range(steps):
-        fc = b.forecast(N + 1)
-        y_hist, u_hist = np.array(ctrl._y), np.array(ctrl._u)
-        seq.append((y_hist, u_hist, {k: fc[k].to_numpy() for k in fc.columns}, theta, b.time_s))
-        u = ctrl.act(fc, b.time_s)
-        row = b.step({"oveValRad_u": u})
-        exo = [fc["TDryBul"].iloc[0] - T0_K, fc["HGloHor"].iloc[0]]
-        ctrl.observe(row["reaTZon_y"] - T0_K, [u, *exo])
-    return seq
+
+def bare_highspy(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tuple:
+    """Per-call times [s] and optimal costs of bare highspy on the captured LPs."""
+    h = EconomicMPC(model, settings)._h  # the same LP, passed once, nothing else used
+    N = settings.horizon
+    cols = np.arange(N, dtype=np.int32)
+    rows = np.arange(2 * N, dtype=np.int32)
+    times, costs = [], []
+    for c, lo, up in lps:
+        t0 = time.perf_counter()
+        h.changeColsCost(N, cols, c)
+        h.changeRowsBounds(2 * N, rows, lo, up)
+        h.run()
+        h.getSolution()
+        times.append(time.perf_counter() - t0)
+        costs.append(h.getObjectiveValue())
+    return np.array(times), np.array(costs)
 
 
 def cvxpy_rebuild_solve(model: ARXModel, case: tuple, settings: MPCSettings) -> float:
@@ -144,55 +166,47 @@ def timed(fn, cases) -> tuple[np.ndarray, np.ndarray]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default=str(ROOT / "data" / "arx_model.json"))
-    ap.add_argument("--steps", type=int, default=192, help="closed-loop steps (problems)")
+    ap.add_argument("--days", type=int, default=10, help="days of the captured run")
     ap.add_argument("--rebuild-steps", type=int, default=60, help="problems for the slow paths")
-    ap.add_argument("--theta1", type=float, default=0.1)
-    ap.add_argument("--theta2", type=float, default=22.0)
+    ap.add_argument("--repeat", type=int, default=3, help="replays of the fast paths")
     args = ap.parse_args()
-    if Path(args.model).is_file():
-        model = load_model(args.model)
-        source = args.model
-    else:
-        model, _ = standin_model()
-        source = "ARX identified on the tests' stand-in building (no model file found)"
+    print(f"capturing the MPC's LPs from a {args.days}-day contextual-PBO run on "
+          f"{config.fmu_path().name} ...", flush=True)
+    model, cases = capture(args.days)
     settings = MPCSettings()
-    theta = (args.theta1, args.theta2)
-    cases = problem_sequence(model, args.steps, theta)
     slow = cases[: args.rebuild_steps]
-
+    lps = lp_data(model, cases, settings)
+    results: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     prod = EconomicMPC(model, settings)
-    results = {}
-    results["production"] = timed(lambda c: prod.solve(*c).cost, cases)
+    prod_runs = [timed(lambda c: prod.solve(*c).cost, cases) for _ in range(args.repeat)]
+    bare_runs = [bare_highspy(model, lps, settings) for _ in range(args.repeat)]
+    results["production"] = (np.concatenate([t for t, _ in prod_runs]), prod_runs[0][1])
+    results["bare highspy"] = (np.concatenate([t for t, _ in bare_runs]), bare_runs[0][1])
     results["highs_rebuild"] = timed(lambda c: EconomicMPC(model, settings).solve(*c).cost, slow)
     par = CvxpyParam(model, settings)
-    par.solve(cases[0])  # first call compiles the DPP problem; not a per-step cost
+    par.solve(cases[0])  # the first call compiles the DPP problem; not a per-step cost
     results["cvxpy_param"] = timed(par.solve, slow)
     results["cvxpy_rebuild"] = timed(lambda c: cvxpy_rebuild_solve(model, c, settings), slow)
 
-    print(f"model: {source}")
-    print(
-        f"problems: {len(cases)} (slow paths: {len(slow)}), N = {settings.horizon}, theta = {theta}"
-    )
+    thetas = len({c[3] for c in cases})
+    print(f"problems: {len(cases)} captured ({thetas} thetas; slow paths: the first "
+          f"{len(slow)}), N = {settings.horizon}; fast paths replayed {args.repeat}x; load "
+          f"average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     med_prod = np.median(results["production"][0])
-    print(
-        f"{'path':<15}{'median ms':>11}{'p95 ms':>9}{'x production':>14}{'max rel cost diff':>19}"
-    )
+    print(f"{'path':<15}{'median us':>11}{'p95 us':>9}{'x production':>14}"
+          f"{'max rel cost diff':>19}")  # fmt: skip
     ref_cost = results["production"][1]
     for name, (t, c) in results.items():
         ref = ref_cost[: len(c)]
         diff = np.max(np.abs(c - ref) / np.maximum(np.abs(ref), 1e-9))
-        print(
-            f"{name:<15}{1e3 * np.median(t):>11.3f}{1e3 * np.percentile(t, 95):>9.3f}"
-            f"{np.median(t) / med_prod:>14.1f}{diff:>19.2e}"
-        )
+        print(f"{name:<15}{1e6 * np.median(t):>11.0f}{1e6 * np.percentile(t, 95):>9.0f}"
+              f"{np.median(t) / med_prod:>14.2f}{diff:>19.2e}")  # fmt: skip
     ratio = np.median(results["cvxpy_rebuild"][0]) / med_prod
-    ok_abs = med_prod <= 3e-3
-    ok_ratio = ratio >= 10.0
-    print(
-        f"production median {1e3 * med_prod:.3f} ms (target <= 3 ms: {'met' if ok_abs else 'MISSED'}); "
-        f"{ratio:.1f}x faster than cvxpy_rebuild (target >= 10x: {'met' if ok_ratio else 'MISSED'})"
-    )
+    bare = np.median(results["bare highspy"][0])
+    print(f"production median {1e6 * med_prod:.0f} us (target <= {TARGET_US:.0f} us: "
+          f"{'met' if 1e6 * med_prod <= TARGET_US else 'MISSED'}), {med_prod / bare:.2f}x bare "
+          f"highspy on the same LPs; {ratio:.0f}x faster than cvxpy_rebuild (target >= 10x: "
+          f"{'met' if ratio >= 10.0 else 'MISSED'})")
 
 
 if __name__ == "__main__":

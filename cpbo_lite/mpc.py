@@ -287,7 +287,23 @@ class EconomicMPC:
         self._upper = np.full(N, s.upper_c)
         self._upper.setflags(write=False)
         self._t_ahead = s.step_s * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
+        self._day_masks: dict[float, np.ndarray] = {}
         self._theta: tuple[float, float] | None = None
+
+    def _daytime_ahead(self, time_s: float) -> np.ndarray:
+        """:func:`cpbo_lite.inputs.daytime_mask` at t_{k+1} = ``time_s`` + (k+1) step, k =
+        0..N-1. At whole seconds the mask depends on the time of day only (the arithmetic
+        is exact), so it is kept per time of day; other times compute it afresh."""
+        s = self.settings
+        if time_s != int(time_s) or s.step_s != int(s.step_s):
+            return daytime_mask(time_s + self._t_ahead, s.day_start_h, s.day_end_h)
+        phase = time_s % DAY_S
+        mask = self._day_masks.get(phase)
+        if mask is None:
+            mask = daytime_mask(phase + self._t_ahead, s.day_start_h, s.day_end_h)
+            mask.setflags(write=False)
+            self._day_masks[phase] = mask
+        return mask
 
     def check_theta(self, theta: Sequence[float]) -> tuple[float, float]:
         """theta as checked against the settings' Theta (:func:`cpbo_lite.config.check_theta`);
@@ -375,8 +391,7 @@ class EconomicMPC:
             z[self._z_in[name]] = v
         y_free = self._free.matrix @ z
         p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
-        day = daytime_mask(time_s + self._t_ahead, s.day_start_h, s.day_end_h)
-        lo = _lower_bound_rule(day, p_next, t1, t2, s)
+        lo = _lower_bound_rule(self._daytime_ahead(time_s), p_next, t1, t2, s)
         h = self._h
         h.changeColsCost(N, self._cols, price[:N])
         np.subtract(lo, y_free, out=self._row_lo[N:])

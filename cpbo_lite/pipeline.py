@@ -170,9 +170,10 @@ def calibrate(*, quick: bool) -> dict | None:
 
 def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookRun]:
     """Draw Fig. 1, run the selected notebooks in order (printing each one's wall time),
-    record the run's metadata and write ``REPRODUCTION.md``."""
+    record the run's metadata and write ``REPRODUCTION.md``; prints the whole wall time."""
     from .diagram import draw_problem_setting
 
+    t_start = time.perf_counter()
     root = repo_root()
     runs: list[NotebookRun] = []
     save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
@@ -193,6 +194,8 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     problems = finish(root, quick=quick, seconds=timing)
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
+    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall (Fig. 1, calibration "
+          f"and {len(runs)} notebooks)", flush=True)
     return runs
 
 
