@@ -221,8 +221,9 @@ def run(
     *, quick: bool = False, only: list[str] | None = None, check: bool = False
 ) -> list[NotebookRun]:
     """Check the FMU, draw Fig. 1, calibrate, run the selected notebooks in order (printing
-    each one's wall time), record the run's metadata and write ``REPRODUCTION.md``. With
+    each one's wall time), record the run's metadata and write ``REPRODUCTION.md``; prints the whole wall time. With
     ``check`` only the FMU is checked and what the run would do is printed."""
+    t_start = time.perf_counter()
     root = repo_root()
     names = select(only)
     fmu = prepare_fmu()
@@ -254,6 +255,8 @@ def run(
     problems = finish(root, quick=quick, seconds=timing)
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
+    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall (Fig. 1, calibration "
+          f"and {len(runs)} notebooks)", flush=True)
     return runs
 
 

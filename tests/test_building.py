@@ -7,10 +7,11 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cpbo_lite import config, inputs
-from cpbo_lite.building import Building, ensure_fmu, open_building
+from cpbo_lite.building import FORECAST_COLUMNS, Building, ensure_fmu, open_building
 from cpbo_lite.emulator import build
 from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
 from cpbo_lite.excitation import ExcitationSettings
@@ -208,3 +209,58 @@ def test_sampled_energy_follows_reset_and_state(fmu: Path) -> None:
         assert b.heat_energy_j == e2
         b.reset(40 * DAY)
         assert b.heat_energy_j == 0.0
+
+
+def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The forecast at times ``t`` straight from the FMU's resource tables."""
+    wea = pd.read_csv(b.resources / "weather.csv").set_index("time")
+    price = pd.read_csv(b.resources / "prices.csv").set_index("time")
+    tw = wea.index.to_numpy(float)
+    i = np.clip(np.searchsorted(price.index.to_numpy(float), t, side="right") - 1, 0, None)
+    return {
+        "TDryBul": np.interp(np.mod(t, config.YEAR_S), tw, wea["TDryBul"].to_numpy(float)),
+        "HGloHor": np.interp(np.mod(t + 1800.0, config.YEAR_S), tw,
+                             wea["HGloHor"].to_numpy(float)),  # fmt: skip
+        "PriceDistrictHeatingPower": price["PriceDistrictHeatingPower"].to_numpy(float)[i],
+    }
+
+
+@pytest.mark.parametrize(
+    ("start_s", "n"),
+    [(36 * DAY, 65), (36 * DAY + 450.0, 65), (config.YEAR_S - DAY, 400)],
+    ids=["on the step grid", "between grid points", "past the year's end"],
+)
+def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n: int) -> None:
+    """Whether served from the table computed once (on the grid) or computed afresh (off
+    it, or beyond the table), the forecast is exactly the resources' interpolation."""
+    with Building(fmu) as b:
+        b.reset(start_s)
+        fc = b.forecast_arrays(n)
+        t = start_s + 900.0 * np.arange(n)
+        np.testing.assert_array_equal(fc.time, t)
+        ref = _reference_forecast(b, t)
+        for c in FORECAST_COLUMNS:
+            np.testing.assert_array_equal(fc[c], ref[c])
+            assert not fc[c].flags.writeable  # a slice of the shared table is read-only
+        pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
+        assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
+
+
+def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:
+    """The bytes of serialize_state() put a fresh instance where the first one is: the same
+    outputs now and the same trajectory under the same overrides."""
+    valves = np.random.default_rng(1).uniform(size=48)
+    with Building(fmu) as a, Building(fmu) as b:
+        assert a.can_serialize_state
+        a.reset(35 * DAY, warmup_s=DAY)
+        for v in valves[:8]:
+            a.step({"oveValRad_u": float(v)})
+        data, t = a.serialize_state(), a.time
+        out_b = b.deserialize_state(data, t)
+        assert out_b == dict(a.history.iloc[-1][a.outputs])
+        ya = [a.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        yb = [b.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        assert ya == yb and b.time == a.time
+        assert len(b.history) == len(valves) - 8 + 1  # the history starts at the state
+        with pytest.raises(ValueError, match="serialised state"):
+            b.deserialize_state(data[:-1], t)  # truncated: the FMU rejects it
