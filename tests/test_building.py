@@ -212,16 +212,16 @@ def test_sampled_energy_follows_reset_and_state(fmu: Path) -> None:
 
 
 def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
-    """The forecast at times ``t`` straight from the FMU's resource tables."""
+    """The forecast at times ``t`` straight from the FMU's weather table (irradiation read
+    1800 s late on our emulator), and the project's heating price, which is the price of every
+    run whatever its FMU's resources say."""
     wea = pd.read_csv(b.resources / "weather.csv").set_index("time")
-    price = pd.read_csv(b.resources / "prices.csv").set_index("time")
     tw = wea.index.to_numpy(float)
-    i = np.clip(np.searchsorted(price.index.to_numpy(float), t, side="right") - 1, 0, None)
     return {
         "TDryBul": np.interp(np.mod(t, config.YEAR_S), tw, wea["TDryBul"].to_numpy(float)),
         "HGloHor": np.interp(np.mod(t + 1800.0, config.YEAR_S), tw,
                              wea["HGloHor"].to_numpy(float)),  # fmt: skip
-        "PriceDistrictHeatingPower": price["PriceDistrictHeatingPower"].to_numpy(float)[i],
+        "PriceDistrictHeatingPower": inputs.heating_price(t),
     }
 
 
