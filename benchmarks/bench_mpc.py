@@ -13,7 +13,7 @@ steps of 900 s), in one run:
   as equality constraints) and solved with HiGHS: the rebuild-every-step reference.
 
 Prints the median and 95th percentile solve time of each and the ratios to production, and the
-largest relative difference of the optimal costs. Targets (issue 5): production median <= 3 ms
+largest relative difference of the optimal costs. Targets (the MPC's speed targets): production median <= 3 ms
 and >= 10x faster than ``cvxpy_rebuild``. Without a model file it identifies one on the tests'
 stand-in building (and says so).
 """

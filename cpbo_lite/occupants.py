@@ -41,12 +41,13 @@ class PMVSettings:
     """Inputs of the ISO 7730 PMV/PPD model other than the air temperature.
 
     The paper keeps "all parameters in the PMV model at standard default values, except for
-    indoor temperature" (Sec. 4.2); the values below are the ones issue 7 fixes for it.
+    indoor temperature" (Sec. 4.2); the paper does not list them,
+    so the values below are ISO 7730's for a sedentary office occupant in winter.
     """
 
-    #: Relative air speed [m/s]; 0.1 m/s is ISO 7730's still indoor air (issue 7).
+    #: Relative air speed [m/s]; 0.1 m/s is ISO 7730's still indoor air.
     air_speed_m_s: float = 0.1
-    #: Relative humidity [%] (issue 7; mid-range of ISO 7730's comfortable 30-70 %).
+    #: Relative humidity [%]; mid-range of ISO 7730's comfortable 30-70 %.
     rel_humidity_pct: float = 50.0
     #: Metabolic rate [met]; 1.2 met = sedentary office work (ISO 7730, Table B.1).
     met: float = 1.2
@@ -54,7 +55,8 @@ class PMVSettings:
     clo: float = 1.0
     #: External work [met]; 0 for office occupants (ISO 7730 default).
     external_work_met: float = 0.0
-    #: Mean radiant temperature is taken equal to the air temperature (issue 7).
+    #: Mean radiant temperature is taken equal to the air temperature (the zone model has
+    #: no separate radiant temperature).
     radiant_equals_air: bool = True
     #: ISO 7730 edition passed to pythermalcomfort (both editions use the same equations).
     iso_edition: str = "7730-2005"
@@ -195,7 +197,9 @@ class Occupant:
     ----------
     kind : "energy" (J = -c_t) or "comfort" (J = -d_t).
     noise_scale : Bradley-Terry scale s in J's units (EUR for energy, discomfort points for
-        comfort); 0 (default) is the paper's noiseless occupant, q = 1 iff J_t >= J_{t-1}.
+        comfort); 0 (default) is the noiseless occupant, q = 1 iff J_t >= J_{t-1}: the
+        paper's indicator of Sec. 3 (whether its simulated occupant answers noisily, the
+        paper does not say).
     seed : seed of the answers' noise (only used when ``noise_scale > 0``).
     pmv : PMV inputs of the comfort occupant.
     """

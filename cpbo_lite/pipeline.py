@@ -3,7 +3,9 @@
 Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` (quick); they
 are build products and never committed. The run stops at the first failing notebook and says
 which notebook, which cell and what error. ``--quick`` runs the CI-sized version (figures and
-numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached upstream results.
+numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached upstream results;
+``--report`` only rewrites ``REPRODUCTION.md`` (and, for a full run, the README's results
+table) from the recorded ``numbers.json``.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from . import reproduction
+from . import choices, claims, reproduction
 from .config import figures_dir, fmu_path, repo_root
 from .numbers import read_numbers, record_numbers
 from .plotting import save_figure
@@ -138,13 +140,40 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     }
 
 
-def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
-    """Record run metadata, write REPRODUCTION.md, return the numbers outside their bands."""
-    old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
-    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+def write_reports(root: Path, *, quick: bool) -> list[str]:
+    """Write REPRODUCTION.md from the recorded numbers and, for a full run, the README's
+    results table; return the numbers outside their bands."""
     numbers = read_numbers(quick)
     reproduction.write_markdown(numbers, figures_dir(quick) / "REPRODUCTION.md", quick=quick)
+    if not quick:  # the README shows the committed full run
+        write_readme(numbers, root / "README.md")
     return reproduction.check(numbers, quick=quick)
+
+
+def readme_blocks(numbers: dict) -> list[tuple[str, str, str]]:
+    """The README's generated blocks as (block, first line, last line): the results table
+    (:func:`cpbo_lite.claims.readme_block`) and the choices
+    (:func:`cpbo_lite.choices.readme_block`)."""
+    return [(claims.readme_block(numbers), claims.README_BEGIN, claims.README_END),
+            (choices.readme_block(), choices.README_BEGIN, choices.README_END)]  # fmt: skip
+
+
+def write_readme(numbers: dict, path: Path) -> Path:
+    """Rewrite the README's generated blocks (:func:`readme_blocks`); the rest is kept."""
+    text = new = path.read_text(encoding="utf-8")
+    for block, begin, end in readme_blocks(numbers):
+        new = claims.replace_block(new, block, begin, end, what=str(path))
+    if new != text:
+        path.write_text(new, encoding="utf-8")
+    return path
+
+
+def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
+    """Record run metadata, write the reports (:func:`write_reports`), return the numbers
+    outside their bands."""
+    old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
+    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+    return write_reports(root, quick=quick)
 
 
 def calibrate(*, quick: bool) -> dict | None:
@@ -200,8 +229,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cpbo_lite.pipeline", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="CI-sized run (figures/quick/)")
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
+    ap.add_argument("--report", action="store_true",
+                    help="only rewrite REPRODUCTION.md (and the README's results table) from "
+                         "the recorded numbers.json")  # fmt: skip
     args = ap.parse_args(argv)
     try:
+        if args.report:
+            for msg in write_reports(repo_root(), quick=args.quick):
+                print(f"[pipeline] outside its band: {msg}", flush=True)
+            return 0
         run(quick=args.quick, only=args.only)
     except (PipelineError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)

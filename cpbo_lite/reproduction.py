@@ -58,6 +58,8 @@ class Band:
 
 
 _CALIBRATION = "calibration (pipeline)"
+_SANITY = ("the upper end is a sanity limit far from any result (a broken meter or price "
+           "would show there), not a claim")
 _CAL_WHY = "our FMU against BOPTEST's own, baseline control from 20 °C on day 28"
 _REL = dict(section="calibration", paper=None, notebook=_CALIBRATION)
 
@@ -90,18 +92,22 @@ BANDS: tuple[Band, ...] = (
          why="<= 0.45 °C on the full run (paper 0.30 on BOPTEST's own FMU)"),
     Band(section="mpc_validation", key="fallbacks", paper=None, full=(0, 0), quick=(0, 0),
          notebook="02_mpc_validation", why="every MPC solve of the week must succeed"),
-    Band(section="mpc_validation", key="cost_saving_pct", paper=None, full=(0.0, 100.0),
+    Band(section="mpc_validation", key="cost_saving_pct", paper=None, full=(5.0, 60.0),
          quick=None, unit="%", notebook="02_mpc_validation",
-         why="Fig. 3: the economic MPC at theta2 = 20 °C heats for less than the 22 °C baseline"),
+         why=f"Fig. 3: the economic MPC at theta2 = 20 °C heats clearly (> 5 %) for less than "
+             f"the 22 °C baseline; {_SANITY}"),
     Band(section="mpc_validation", key="violation_kh", paper=None, full=(0.0, 7.0),
          quick=(0.0, 7.0), unit="K·h", notebook="02_mpc_validation",
          why="soft bounds with weight 1000: at most 1 K·h a day of model-mismatch violation"),
-    Band(section="energy_occupant", key="cost_reduction_cpbo_pct", paper=None, full=(0.0, 100.0),
+    Band(section="energy_occupant", key="cost_reduction_cpbo_pct", paper=None, full=(5.0, 60.0),
          quick=None, unit="%", notebook="03_energy_occupant",
-         why="Fig. 4: contextual PBO's cumulative cost is below the baseline's"),
-    Band(section="energy_occupant", key="cost_reduction_pbo_pct", paper=None, full=(0.0, 100.0),
+         why=f"Fig. 4: contextual PBO's cumulative cost is clearly (> 5 %, beyond the seed "
+             f"spread of a few points) below the baseline's, on average over the seeds; "
+             f"{_SANITY}"),
+    Band(section="energy_occupant", key="cost_reduction_pbo_pct", paper=None, full=(5.0, 60.0),
          quick=None, unit="%", notebook="03_energy_occupant",
-         why="Fig. 4: static PBO's cumulative cost is below the baseline's"),
+         why=f"Fig. 4: static PBO's cumulative cost is clearly (> 5 %) below the baseline's, "
+             f"on average over the seeds; {_SANITY}"),
     Band(section="energy_occupant", key="cost_reduction_cpbo_max_pct", paper=18.6,
          full=(5.0, 60.0), quick=None, unit="%", notebook="03_energy_occupant",
          why="paper: up to 18.6 % on BOPTEST's FMU; on ours we hold the claim of a clear "
@@ -111,10 +117,10 @@ BANDS: tuple[Band, ...] = (
          why="paper: both tuners up to 18.6 %; as for contextual PBO, the claim held is a "
              "clear saving (> 5 %)"),
     Band(section="comfort_occupant", key="improvement_cpbo_max_pct", paper=23.0,
-         full=(0.0, 100.0), quick=None, unit="%", notebook="04_comfort_occupant",
-         why="paper: up to 23 %; the claim held is that contextual PBO improves on the "
-             "baseline. Ours is larger: the adaptive term 100 (T_ave - (z + 20))^2 dominates "
-             "the discomfort (notebook 04 prints both parts)"),
+         full=(5.0, 100.0), quick=None, unit="%", notebook="04_comfort_occupant",
+         why="paper: up to 23 %; the band holds a clear improvement on the baseline (> 5 %); "
+             "the discomfort is >= 0, so 100 % is its ceiling. Whether ours matches the "
+             "paper's value is the claim comfort_up_to_23 (REPRODUCTION.md)"),
     Band(section="context_mapping", key="theta2_slope_comfort", paper=None, full=(0.0, INF),
          quick=None, unit="°C/°C", notebook="05_context_theta_mapping",
          why="Fig. 6: for the comfort occupant theta2* rises with the outdoor temperature"),
@@ -185,20 +191,93 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
-def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
-    """Write the reviewer's table: for each number, the paper's value, ours and our band."""
+#: Numbers reported for both protocols side by side: (section, key, what, unit). The
+#: every-day protocol's twin of a section carries the suffix ``_everyday``.
+HEADLINE: tuple[tuple[str, str, str, str], ...] = (
+    ("energy_occupant", "cost_reduction_pbo_pct", "energy: static PBO's cost reduction, mean", "%"),
+    ("energy_occupant", "cost_reduction_cpbo_pct", "energy: contextual PBO's cost reduction, mean",
+     "%"),
+    ("energy_occupant", "cost_reduction_pbo_max_pct", "energy: static PBO, best seed", "%"),
+    ("energy_occupant", "cost_reduction_cpbo_max_pct", "energy: contextual PBO, best seed", "%"),
+    ("energy_occupant", "cost_reduction_weekdays_cpbo_pct",
+     "energy: contextual PBO's reduction on weekdays", "%"),
+    ("energy_occupant", "cost_reduction_weekends_cpbo_pct",
+     "energy: contextual PBO's reduction on weekends", "%"),
+    ("comfort_occupant", "improvement_pbo_median_pct", "comfort: static PBO's improvement, median",
+     "%"),
+    ("comfort_occupant", "improvement_pbo_min_pct", "comfort: static PBO, worst seed", "%"),
+    ("comfort_occupant", "improvement_cpbo_median_pct",
+     "comfort: contextual PBO's improvement, median", "%"),
+    ("comfort_occupant", "improvement_cpbo_max_pct", "comfort: contextual PBO, best seed", "%"),
+    ("context_mapping", "theta2_slope_comfort", "dθ2*/dz, comfort occupant", "°C/°C"),
+    ("context_mapping", "theta2_slope_energy", "dθ2*/dz, energy occupant", "°C/°C"),
+    ("context_mapping", "theta2_active_share_comfort", "share of θ* where θ2 acts, comfort", ""),
+    ("context_mapping", "theta2_active_share_energy", "share of θ* where θ2 acts, energy", ""),
+)  # fmt: skip
+
+#: The paper's Fig. 3 reads two ways; ``REPRODUCTION.md`` says so.
+FIG3_NOTE = (
+    "The paper's Fig. 3 reads two ways. Its caption describes a closed-loop week from day 43 "
+    "with the lower setpoint set to 20 °C; Sec. 5.1 describes the same figure as a week of "
+    "online tuning for the energy-focused occupant, with θ chosen daily by contextual PBO "
+    "and the day-45 example (q45 = 1 because day 44 explored a higher bound). The artifact "
+    "draws both: Fig. 3a is the caption's reading (notebook 02, section `mpc_validation`), "
+    "Fig. 3b the text's (section `online_week`, one cached contextual-PBO run of the energy "
+    "occupant, its seed stated)."
+)
+
+
+def _claims():  # noqa: ANN202
+    """:mod:`cpbo_lite.claims`, which reads the paper's values from this module (so it is
+    imported when a report is written, not when this module is)."""
+    from . import claims
+
+    return claims
+
+
+def _section_notebook() -> dict[str, str]:
+    return {b.section: b.notebook for b in BANDS}
+
+
+def _sections_table(numbers: dict[str, Any]) -> list[str]:
+    """For each recorded section: the notebook, the protocol and the FMU it ran on."""
     run = numbers.get("run", {})
-    lines = [
-        "# Reproduction report",
-        "",
-        "Generated by `python -m cpbo_lite.pipeline` from `numbers.json`; do not edit by hand.",
-        "",
-        f"- run: {'quick (CI-sized)' if quick else 'full'}; git commit `{run.get('git_commit', '?')}`",
-        f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
-        "",
-        "| figure / notebook | number | paper | ours | band | holds | why this band |",
-        "|---|---|---|---|---|---|---|",
-    ]
+    run_fmu = run.get("fmu_sha256")
+    nb, claims = _section_notebook(), _claims()
+    lines = ["| section | notebook | protocol | FMU sha256 |", "|---|---|---|---|"]
+    for name, sec in numbers.items():
+        if name == "run" or not isinstance(sec, dict):
+            continue
+        base = name.removesuffix("_everyday")
+        settings = sec.get("settings")
+        fmu = sec.get("fmu_sha256") or (
+            settings.get("fmu_sha256") if isinstance(settings, dict) else None)
+        fmu_text = f"`{str(fmu)[:16]}…`" if fmu else (
+            f"`{str(run_fmu)[:16]}…` (the run's)" if run_fmu else "not recorded")
+        if name == "calibration" and not fmu:
+            fmu_text = "our emulator (the calibration always runs on it)"
+        protocol = sec.get("protocol") or ("not recorded" if base in claims.TWINNED_SECTIONS
+                                           else "–")  # fmt: skip
+        lines.append(f"| `{name}` | {nb.get(base, '–')} | {protocol} | {fmu_text} |")
+    return lines
+
+
+def _headline_table(numbers: dict[str, Any]) -> list[str]:
+    """The headline numbers of both protocols side by side."""
+    claims = _claims()
+    head = "| number | " + " | ".join(f"{claims.PROTOCOL_LABEL[p]} protocol"
+                                     for p in claims.PROTOCOLS) + " |"  # fmt: skip
+    lines = [head, "|---|" + "---|" * len(claims.PROTOCOLS)]
+    for section, key, what, unit in HEADLINE:
+        cells = [_fmt(lookup(numbers, section + suffix, key), unit)
+                 for suffix in claims.PROTOCOLS.values()]  # fmt: skip
+        lines.append(f"| {what} (`{key}`) | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
+    lines = ["| figure / notebook | number | paper | ours | band | holds | why this band |",
+             "|---|---|---|---|---|---|---|"]
     for b in BANDS:
         bounds = b.bounds(quick)
         v = lookup(numbers, b.section, b.key)
@@ -216,6 +295,56 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
             f"| {b.notebook} | `{b.section}.{b.key}` | {_fmt(b.paper, b.unit)} | "
             f"{_fmt(v, b.unit)} | {band_text} | {ok} | {b.why} |"
         )
+    return lines
+
+
+def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
+    """Write ``REPRODUCTION.md``: the paper's claims and their verdicts
+    (:func:`cpbo_lite.claims.evaluate`), both protocols' headline numbers side by side, the
+    FMU and protocol of each section, the note on the paper's Fig. 3, every band CI holds a
+    number to, and the other recorded numbers."""
+    run = numbers.get("run", {})
+    claims = _claims()
+    lines = [
+        "# Reproduction report",
+        "",
+        "Generated by `python -m cpbo_lite.pipeline` from `numbers.json`; do not edit by hand.",
+        "",
+        f"- run: {'quick (CI-sized)' if quick else 'full'}; git commit `{run.get('git_commit', '?')}`",
+        f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
+        "",
+        "## The paper's claims",
+        "",
+        "Each claim of the paper's Sections 4-5 with the criterion that decides it from the "
+        "numbers below, the tolerance of a number and why, what this run measured and the "
+        "verdict (`cpbo_lite/claims.py`). Verdicts are reported, not asserted: CI holds the "
+        "numbers to the bands further down. The default protocol is "
+        f"{claims.PROTOCOL_TEXT['occupied']}; the every-day protocol is "
+        f"{claims.PROTOCOL_TEXT['everyday']}.",
+        "",
+        claims.markdown_table(numbers, full=True),
+        "",
+        claims.summary_sentence(numbers),
+        "",
+        "## Both protocols side by side",
+        "",
+        "The paper does not say on which days the occupant is present; the artifact runs both "
+        "readings and reports their headline numbers (– : not recorded).",
+        "",
+        *_headline_table(numbers),
+        "",
+        "## The FMU and protocol of each section",
+        "",
+        *_sections_table(numbers),
+        "",
+        "## The paper's Fig. 3",
+        "",
+        FIG3_NOTE,
+        "",
+        "## The bands CI holds the numbers to",
+        "",
+        *_bands_table(numbers, quick),
+    ]
     extra = [(s, k, v) for s, d in numbers.items() if isinstance(d, dict) for k, v in d.items()
              if isinstance(v, int | float) and not isinstance(v, bool)
              and not any(b.section == s and b.key == k for b in BANDS) and s != "run"]  # fmt: skip

@@ -1,4 +1,5 @@
-"""Calibration of our FMU against BOPTEST's own trajectories (issue 3's acceptance bands)."""
+"""Calibration of our FMU against BOPTEST's own trajectories (the calibration bands of
+``cpbo_lite.reproduction``)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ def report(weather_file: Path) -> dict[str, float]:
 
 @pytest.mark.shared
 def test_baseline_matches_boptest_within_the_bands(report: dict[str, float]) -> None:
-    """Bands of issue 3: zone RMSE <= 0.6 K (days 29-37), weekday occupied minimum >= 20.5 C
+    """The calibration bands: zone RMSE <= 0.6 K (days 29-37), weekday occupied minimum >= 20.5 C
     (days 35-37), mean heat within 20 % (days 28-35 and 35-37), max within 25 %, February and
     March energy within 25 % of BOPTEST's 52.6 and 37.4 MWh."""
     print("\ncalibration of our FMU against BOPTEST (baseline from 20 C at day 28):")

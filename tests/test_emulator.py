@@ -34,7 +34,7 @@ def test_fmpy_validation_reports_no_problems(fmu: Path) -> None:
     md = read_model_description(str(fmu))
     assert md.coSimulation.canGetAndSetFMUstate
     names = {v.name: v for v in md.modelVariables}
-    # BOPTEST's interface: every _u has a Boolean _activate; the outputs of issue 3 exist
+    # BOPTEST's interface: every _u has a Boolean _activate; the calibration's outputs exist
     for u in [n for n, v in names.items() if v.causality == "input" and n.endswith("_u")]:
         assert names[u[:-2] + "_activate"].type == "Boolean"
         assert names[u].min is not None and names[u].max is not None

@@ -28,6 +28,9 @@ from ..kernels import KERNELS, kernel_matrix
 from .algebra import DEFAULT_JITTER, Whitened
 from .fast import mle_alpha, optimistic_improvement, solve_candidates
 
+#: How the confidence-set width grows with the comparisons (:attr:`PBOSettings.beta_growth`).
+BETA_GROWTHS: tuple[str, ...] = ("sqrt", "constant")
+
 
 @dataclass(frozen=True, kw_only=True)
 class PBOSettings:
@@ -50,6 +53,9 @@ class PBOSettings:
     #: so far; the sqrt(t) growth follows the likelihood-ratio confidence sets of Xu et al.
     #: (2024), the constant beta0 is a measured choice.
     beta0: float = 0.5
+    #: "sqrt": beta(t) = beta0 * sqrt(t + 1) (ours); "constant": beta(t) = beta0, the one
+    #: fixed beta that the paper's Algorithm 1 writes (run as a variant in notebook 04).
+    beta_growth: str = "sqrt"
     #: "se" (squared exponential) or "matern52".
     kernel: str = "se"
     #: Lengthscales of (theta1, theta2, z) in scaled [0, 1] units (static PBO uses the first
@@ -73,6 +79,8 @@ class PBOSettings:
             raise ValueError(f"B must be finite and > 0, got {self.B}")
         if not (np.isfinite(self.beta0) and self.beta0 > 0):
             raise ValueError(f"beta0 must be finite and > 0, got {self.beta0}")
+        if self.beta_growth not in BETA_GROWTHS:
+            raise ValueError(f"beta_growth must be one of {BETA_GROWTHS}, got {self.beta_growth!r}")
         if self.kernel not in KERNELS:
             raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         ls = np.asarray(self.lengthscales, dtype=float)
@@ -91,6 +99,8 @@ class PBOSettings:
 
     def beta(self, t: int) -> float:
         """Confidence-set width (nats) after ``t`` comparisons."""
+        if self.beta_growth == "constant":
+            return float(self.beta0)
         return self.beta0 * float(np.sqrt(t + 1))
 
 

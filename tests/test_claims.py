@@ -1,0 +1,258 @@
+"""The paper's claims: each criterion holds on a small synthetic run and fails when the number
+it reads moves; missing numbers read "not evaluated"; the reports read the one evaluation."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable
+
+import pytest
+
+from cpbo_lite import choices, claims, pipeline, reproduction
+from cpbo_lite.config import figures_dir, repo_root
+from cpbo_lite.numbers import read_numbers
+from cpbo_lite.pbo import PBOSettings
+
+
+def holding() -> dict:
+    """A synthetic numbers.json on which every claim holds."""
+    return {
+        "calibration": {"rmse_tzon_29_37_k": 0.13},
+        "system_identification": {"mae_train_c": 0.20, "mae_test_c": 0.36,
+                                  "mae_one_step_test_c": 0.03},
+        "mpc_validation": {"cost_saving_pct": 20.0, "week_cost_eur": 1000.0,
+                           "baseline_week_cost_eur": 1250.0, "fallbacks": 0,
+                           "violation_kh": 1.0, "settings": {"days": 7}},
+        "energy_occupant": {
+            "protocol": "occupied", "n_seeds": 8, "n_days": 60,
+            "cost_reduction_pbo_pct": 18.0, "cost_reduction_pbo_max_pct": 20.0,
+            "cost_reduction_pbo_min_pct": 16.0, "cost_reduction_cpbo_pct": 17.5,
+            "cost_reduction_cpbo_max_pct": 19.5, "cost_reduction_cpbo_min_pct": 15.5,
+            "theta_last_week_mean": {"theta1": {"pbo": 0.093, "cpbo": 0.094},
+                                     "theta2": {"pbo": 23.0, "cpbo": 22.4}},
+            "running_average_decreases_baseline": 1, "running_average_decreases_pbo": 1,
+            "running_average_decreases_cpbo": 1,
+        },
+        "comfort_occupant": {
+            "protocol": "occupied", "n_seeds": 8, "n_days": 60,
+            "improvement_cpbo_max_pct": 25.0, "improvement_cpbo_min_pct": 15.0,
+            "improvement_cpbo_mean_pct": 20.0, "improvement_cpbo_median_pct": 20.0,
+            "improvement_pbo_max_pct": 30.0, "improvement_pbo_min_pct": -30.0,
+            "improvement_pbo_mean_pct": 5.0, "improvement_pbo_median_pct": 10.0,
+            "seeds_worse_than_baseline": 3, "seeds_worse_than_baseline_cpbo": 0,
+        },
+        "context_mapping": {
+            "protocol": "occupied", "cheapest_daytime_price_eur_per_kwh": 0.0982,
+            "adaptive_target_slope": 0.6, "theta2_slope_comfort": 0.4,
+            "theta2_slope_energy": 0.05, "z_seen_c": [-4.0, 9.0],
+            "theta2_active_share_energy": 0.1, "theta2_active_share_comfort": 0.6,
+        },
+        "online_week": {"seed": 0, "start_day": 43, "q_d45": 1, "cost_d44_eur": 150.0,
+                        "cost_d45_eur": 120.0, "effective_lower_d43_c": 20.0,
+                        "effective_lower_d44_c": 23.0, "effective_lower_d45_c": 20.0},
+    }  # fmt: skip
+
+
+def verdicts(numbers: dict, protocol: str = "occupied") -> dict[str, claims.Verdict]:
+    return {v.claim.key: v for v in claims.evaluate(numbers, protocol)}
+
+
+def _set(section: str, key: str, value, *path: str) -> Callable[[dict], None]:
+    def change(n: dict) -> None:
+        d = n[section]
+        for p in path:
+            d = d[p]
+        d[key] = value
+
+    return change
+
+
+def _both(*changes: Callable[[dict], None]) -> Callable[[dict], None]:
+    def change(n: dict) -> None:
+        for c in changes:
+            c(n)
+
+    return change
+
+
+#: For each claim, changes of the synthetic run that make it fail (each on its own).
+FAILING: dict[str, list[Callable[[dict], None]]] = {
+    "arx_train_mae": [_set("system_identification", "mae_train_c", 0.40),
+                      _set("system_identification", "mae_train_c", 0.05)],
+    "arx_test_mae": [_set("system_identification", "mae_test_c", 0.45),
+                     _set("calibration", "rmse_tzon_29_37_k", 0.05)],
+    "mpc_cheaper": [_set("mpc_validation", "cost_saving_pct", -1.0)],
+    "mpc_constraints": [_set("mpc_validation", "violation_kh", 7 * 24 * 0.05),
+                        _set("mpc_validation", "fallbacks", 1)],
+    "tuners_below_baseline": [_set("energy_occupant", "cost_reduction_cpbo_min_pct", -0.5)],
+    "energy_up_to_18_6": [_both(_set("energy_occupant", "cost_reduction_pbo_max_pct", 25.0),
+                                _set("energy_occupant", "cost_reduction_pbo_min_pct", 24.0)),
+                          _set("energy_occupant", "cost_reduction_cpbo_max_pct", 16.0)],
+    "energy_tuners_close": [_set("energy_occupant", "cost_reduction_cpbo_pct", 10.0)],
+    "energy_lowest_threshold": [_set("energy_occupant", "cpbo", 0.099,
+                                     "theta_last_week_mean", "theta1")],
+    "running_average_decreases": [_set("energy_occupant", "running_average_decreases_pbo", 0)],
+    "comfort_up_to_23": [_both(_set("comfort_occupant", "improvement_cpbo_max_pct", 45.0),
+                               _set("comfort_occupant", "improvement_cpbo_min_pct", 40.0))],
+    "cpbo_beats_baseline": [_set("comfort_occupant", "improvement_cpbo_mean_pct", -1.0),
+                            _set("energy_occupant", "cost_reduction_cpbo_pct", -1.0)],
+    "pbo_worse_in_several": [_set("comfort_occupant", "seeds_worse_than_baseline", 1)],
+    "pbo_more_variable": [_both(_set("comfort_occupant", "improvement_pbo_max_pct", 21.0),
+                                _set("comfort_occupant", "improvement_pbo_min_pct", 19.0))],
+    "cpbo_beats_pbo": [_set("comfort_occupant", "improvement_pbo_median_pct", 25.0)],
+    "theta2_flat_energy": [_set("context_mapping", "theta2_slope_energy", -0.2)],
+    "theta2_rises_comfort": [_set("context_mapping", "theta2_slope_comfort", 0.1),
+                             _set("context_mapping", "adaptive_target_slope", 2.0)],
+    "day45_example": [_set("online_week", "q_d45", 0),
+                      _set("online_week", "cost_d45_eur", 160.0),
+                      _set("online_week", "effective_lower_d44_c", 20.0)],
+    "context_range": [_set("context_mapping", "z_seen_c", [-12.0, 9.0])],
+    "eight_runs_two_months": [_set("comfort_occupant", "n_seeds", 2)],
+}  # fmt: skip
+
+
+def test_every_claim_has_a_failing_case():
+    assert set(FAILING) == {c.key for c in claims.CLAIMS}
+
+
+def test_every_claim_holds_on_the_synthetic_run():
+    bad = {k: (v.verdict, v.measured) for k, v in verdicts(holding()).items()
+           if v.verdict != claims.HOLDS}  # fmt: skip
+    assert bad == {}
+
+
+@pytest.mark.parametrize(
+    ("key", "case"), [(k, i) for k, cs in FAILING.items() for i in range(len(cs))]
+)
+def test_a_claim_fails_when_its_number_moves(key: str, case: int):
+    n = holding()
+    FAILING[key][case](n)
+    v = verdicts(n)[key]
+    assert v.verdict == claims.FAILS, v.measured
+    assert v.measured  # the measured reason is said
+
+
+@pytest.mark.parametrize("key", sorted(FAILING))
+def test_a_claim_without_its_numbers_is_not_evaluated(key: str):
+    """Dropping every section the claim reads leaves it not evaluated, naming what is missing."""
+    n = holding()
+    for s in _sections_read(key):
+        m = copy.deepcopy(n)
+        del m[s]
+        v = verdicts(m)[key]
+        assert v.verdict == claims.NOT_EVALUATED and s in v.measured
+
+
+def _sections_read(key: str) -> set[str]:
+    """The sections a claim reads: those whose removal changes its verdict's text."""
+    base = verdicts(holding())[key].measured
+    out = set()
+    for s in holding():
+        m = holding()
+        del m[s]
+        if verdicts(m)[key].measured != base:
+            out.add(s)
+    assert out, f"claim {key} reads no section"
+    return out
+
+
+def test_an_undefined_number_says_why():
+    n = holding()
+    n["context_mapping"]["theta2_slope_energy"] = None
+    n["context_mapping"]["theta2_slope_energy_reason"] = "fewer than 2 points where theta2 acts"
+    v = verdicts(n)["theta2_flat_energy"]
+    assert v.verdict == claims.NOT_EVALUATED
+    assert "undefined" in v.measured and "fewer than 2 points" in v.measured
+
+
+def test_a_section_of_the_other_protocol_is_not_read_as_this_one():
+    n = holding()
+    n["energy_occupant"]["protocol"] = "everyday"
+    v = verdicts(n)["energy_tuners_close"]
+    assert v.verdict == claims.NOT_EVALUATED and "protocol 'everyday'" in v.measured
+
+
+def test_the_every_day_protocol_reads_the_twins():
+    n = holding()
+    for s in claims.TWINNED_SECTIONS:
+        twin = copy.deepcopy(n[s])
+        twin["protocol"] = "everyday"
+        n[s + "_everyday"] = twin
+    n["comfort_occupant_everyday"]["seeds_worse_than_baseline"] = 0
+    every = verdicts(n, "everyday")
+    assert every["pbo_worse_in_several"].verdict == claims.FAILS
+    assert verdicts(n)["pbo_worse_in_several"].verdict == claims.HOLDS
+    # claims on protocol-independent sections are the same under both
+    assert every["arx_test_mae"].verdict == claims.SAME
+    assert every["day45_example"].verdict == claims.SAME
+    del n["energy_occupant_everyday"]
+    assert verdicts(n, "everyday")["energy_tuners_close"].verdict == claims.NOT_EVALUATED
+
+
+def test_seeds_worse_than_baseline_read_as_a_dict_by_method():
+    n = holding()
+    n["comfort_occupant"]["seeds_worse_than_baseline"] = {"pbo": 1, "cpbo": 0}
+    del n["comfort_occupant"]["seeds_worse_than_baseline_cpbo"]
+    v = verdicts(n)
+    assert v["pbo_worse_in_several"].verdict == claims.FAILS
+    assert "0 (contextual) and 1 (static)" in v["cpbo_beats_pbo"].measured
+
+
+def test_reports_read_the_one_evaluation(tmp_path):
+    n = holding()
+    FAILING["comfort_up_to_23"][0](n)
+    text = claims.markdown_table(n)
+    assert text.count("**does not hold**") == 1 and "`comfort_up_to_23`" in text
+    assert "1 does not" in claims.summary_sentence(n)
+    nb = claims.notebook_markdown(n, "04_comfort_occupant")
+    assert "up to 23 %" in nb and claims.FAILS in nb and "ARX" not in nb
+    with pytest.raises(ValueError, match="no claim"):
+        claims.notebook_markdown(n, "99_nothing")
+    p = reproduction.write_markdown(n, tmp_path / "R.md")
+    body = p.read_text()
+    assert text in body and "## Both protocols side by side" in body
+    assert "Fig. 3 reads two ways" in body
+
+
+def test_replace_block_needs_both_markers_once():
+    text = "a\n<b>\nold\n</b>\nc\n"
+    assert claims.replace_block(text, "<b>\nnew\n</b>", "<b>", "</b>", what="t") == (
+        "a\n<b>\nnew\n</b>\nc\n")
+    with pytest.raises(ValueError, match="README.md must hold the markers"):
+        claims.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")
+
+
+def test_readme_and_report_are_generated_from_the_committed_numbers():
+    """The README's generated blocks and figures/REPRODUCTION.md are what the pipeline
+    writes from the committed numbers.json (``python -m cpbo_lite.pipeline --report``)."""
+    numbers = read_numbers(quick=False)
+    readme = (repo_root() / "README.md").read_text(encoding="utf-8")
+    for block, begin, end in pipeline.readme_blocks(numbers):
+        assert begin + readme.split(begin, 1)[1].split(end, 1)[0] + end == block, (
+            "README.md is stale: run python -m cpbo_lite.pipeline --report")
+    committed = (figures_dir(False) / "REPRODUCTION.md").read_text(encoding="utf-8")
+    expected = reproduction.write_markdown(numbers, repo_root() / "build" / "REPRODUCTION.md")
+    assert committed == expected.read_text(encoding="utf-8"), (
+        "figures/REPRODUCTION.md is stale: run python -m cpbo_lite.pipeline --report")
+
+
+def test_the_tuner_table_lists_every_setting_from_the_dataclass():
+    rows = choices.tuner_choices(PBOSettings(grid_size=8, beta_growth="constant", beta0=2.0))
+    fields = {f.name for f in dataclasses.fields(PBOSettings)} - {"beta_growth"}
+    assert {r.key for r in rows} == fields
+    ours = {r.key: r.ours for r in rows}
+    assert ours["grid_size"].startswith("8 × 8") and ours["beta0"] == "β = 2, constant"
+    assert "√(t + 1)" in {r.key: r.ours for r in choices.tuner_choices()}["beta0"]
+    with pytest.raises(KeyError, match="no choice"):
+        choices.markdown(rows, keys=("nothing",))
+
+
+def test_the_constant_beta_variant_keeps_the_mean_width():
+    s = PBOSettings()
+    v = choices.constant_beta_variant(s, 60)
+    assert v.beta_growth == "constant" and v.beta(0) == v.beta(58) == pytest.approx(
+        sum(s.beta(t) for t in range(59)) / 59)
+    assert s.beta(3) == pytest.approx(0.5 * 2.0)
+    with pytest.raises(ValueError, match="beta_growth"):
+        PBOSettings(beta_growth="linear")
