@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .arx import ARXModel, ARXSettings, fit_arx, mae, predict_free_run
+from .arx import ARXModel, ARXSettings, fit_arx, mae, predict_free_run, predict_one_step
 from .building import BuildingLike
 from .engine import (
     arx_data,
@@ -173,6 +173,71 @@ def run_identification(building: BuildingLike, settings: SysIdSettings | None = 
         mae_train_c=mae(y_hat_train, y),
         mae_test_c=mae(y_hat_test, yt),
     )
+
+
+#: A valve position within this of 0 or 1 counts as closed or fully open [-].
+VALVE_SATURATED_TOL: float = 0.02
+
+
+def arx_error_sources(res: SysIdResult, *, tol: float = VALVE_SATURATED_TOL) -> dict[str, float]:
+    """Where the identified model errs: the valve's operating range in the training and the
+    test data, and the ARX's one-step-ahead error after a closed or fully open valve and
+    after a partly open one.
+
+    Returns ``valve_saturated_share_{train,test}`` (share of steps with the valve within
+    ``tol`` of 0 or 1), ``valve_partial_median_test`` (median test opening when partly open),
+    ``mae_one_step_{train,test}_c`` and ``mae_one_step_test_{saturated,partial}_c`` [degC],
+    the last two over the test steps that follow a saturated / a partly open valve (NaN
+    when there are none).
+    """
+    out: dict[str, float] = {}
+    n = res.model.n
+    for name, steps in (("train", res.train), ("test", res.test)):
+        y, U, _ = arx_data(steps)
+        valve = U[:, 0]
+        sat = (valve <= tol) | (valve >= 1.0 - tol)
+        err = np.abs(predict_one_step(res.model, y, U) - y[n:])
+        out[f"valve_saturated_share_{name}"] = float(np.mean(sat))
+        out[f"mae_one_step_{name}_c"] = float(np.mean(err))
+        if name == "test":
+            prev = sat[n - 1 : len(y) - 1]  # the input that drives each predicted step
+            for key, mask in (("saturated", prev), ("partial", ~prev)):
+                out[f"mae_one_step_test_{key}_c"] = (float(np.mean(err[mask])) if mask.any()
+                                                     else float("nan"))  # fmt: skip
+            partial = valve[~sat]
+            out["valve_partial_median_test"] = (float(np.median(partial)) if partial.size
+                                                else float("nan"))  # fmt: skip
+    return out
+
+
+def arx_error_text(sysid: dict[str, Any], paper_mae_test_c: float) -> str:
+    """Why our open-loop test error differs from the paper's, in words generated from the
+    numbers notebook 01 records (``sysid``: its section, with :func:`arx_error_sources`)."""
+    ours, paper = float(sysid["mae_test_c"]), float(paper_mae_test_c)
+    if ours <= paper:
+        return (f"Our open-loop test error, {ours:.2f} °C, is at or below the paper's "
+                f"{paper:.2f} °C.")  # fmt: skip
+    a = 100 * sysid["valve_saturated_share_train"]
+    b = 100 * sysid["valve_saturated_share_test"]
+    p, q = sysid["mae_one_step_test_partial_c"], sysid["mae_one_step_test_saturated_c"]
+    text = (f"Our open-loop test error, {ours:.2f} °C, is {ours - paper:.2f} °C above the "
+            f"paper's {paper:.2f} °C. The two data sets use the valve differently: it is "
+            f"closed or fully open in {a:.0f} % of the training steps (the bang-bang "
+            f"excitation) but in {b:.0f} % of the test steps, where the baseline's PI "
+            f"controller holds it partly open (median opening "
+            f"{sysid['valve_partial_median_test']:.2f}). ")
+    if not (np.isfinite(p) and np.isfinite(q)):
+        return text + "The test data have no steps of one of the two kinds to compare."
+    if p > q:
+        return text + (
+            f"The model errs more after a partly open valve: its one-step error is {p:.3f} °C "
+            f"there against {q:.3f} °C after a closed or fully open one ({p / q:.1f} times). "
+            "A model linear in the valve position is exact at 0 and 1 but interpolates in "
+            f"between, from training data that are partly open in {100 - a:.0f} % of the "
+            "steps.")
+    return text + (
+        f"That does not explain the gap, though: the one-step error after a partly open valve "
+        f"({p:.3f} °C) is not above that after a closed or fully open one ({q:.3f} °C).")
 
 
 # --- notebook 02 ------------------------------------------------------------------------
