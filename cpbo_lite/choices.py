@@ -146,7 +146,8 @@ def other_choices() -> list[Choice]:
                f"Bradley-Terry noise of scale {noise:g}",
                "the paper's definition of the indicator (Sec. 3); a noise scale is an option "
                "(`RunConfig.noise_scale`), so results are the tuner's, not an answer's luck"),
-        Choice("context", "the context z_t", "the daily average outdoor temperature T_env (Sec. 4.2); "
+        Choice("context", "the context z_t",
+               "the daily average outdoor temperature T_env (Sec. 4.2); "
                "Algorithm 1 needs z_t to propose θ_t, before day t",
                "the mean of the day's 96 outdoor temperatures of the weather file the building "
                "runs on: a perfect forecast, known in the morning; the comfort occupant's "

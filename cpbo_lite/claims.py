@@ -229,7 +229,9 @@ def _close(r: Reader) -> tuple[bool, str]:
 
 
 def _lowest_threshold(r: Reader) -> tuple[bool, str]:
-    p_min = r.get("context_mapping", "cheapest_daytime_price_eur_per_kwh")
+    key = "cheapest_daytime_price_eur_per_kwh"  # a property of the price: either section's
+    p_min = r.optional("energy_occupant", key)
+    p_min = r.get("context_mapping", key) if p_min is None else p_min
     t1 = {m: r.get("energy_occupant", "theta_last_week_mean", "theta1", m) for m in ("pbo", "cpbo")}
     text = (f"last-week mean θ1: static {t1['pbo']:.4f}, contextual {t1['cpbo']:.4f} EUR/kWh; "
             f"cheapest daytime price {p_min:.4f}")
@@ -442,7 +444,7 @@ CLAIMS: tuple[Claim, ...] = (
           criterion="dθ2*/dz over the contexts seen ≥ threshold",
           tolerance="the same threshold as for the energy occupant",
           decide=_rises_comfort),
-    Claim(key="day45_example", where="Sec. 5.1, Fig. 3 (text)", notebook="02_mpc_validation",
+    Claim(key="day45_example", where="Sec. 5.1, Fig. 3 (text)", notebook="03_energy_occupant",
           paper="At the end of day 45 the occupant prefers today (q45 = 1), day 45 being "
                 "cheaper than day 44, which cost more because the tuner explored a higher "
                 "lower bound.",

@@ -275,6 +275,28 @@ def _headline_table(numbers: dict[str, Any]) -> list[str]:
     return lines
 
 
+#: The section of the paper's constant-beta variant (notebook 04).
+CONSTANT_BETA_SECTION = "comfort_occupant_constant_beta"
+
+
+def _variant_table(numbers: dict[str, Any]) -> list[str]:
+    """Ours against the paper's constant beta (comfort occupant), when it was run."""
+    var = numbers.get(CONSTANT_BETA_SECTION)
+    if not isinstance(var, dict):
+        return ["Not run (notebook 04 records it)."]
+    beta = lookup(numbers, CONSTANT_BETA_SECTION, "beta")
+    lines = [f"Comfort occupant, improvement over the baseline [%]; constant β = {_fmt(beta, '')} "
+             "(the mean of our schedule over the run).", "",
+             "| | ours, β(t) = β0 √(t + 1) | the paper's constant β |", "|---|---|---|"]
+    for m, name in (("pbo", "static PBO"), ("cpbo", "contextual PBO")):
+        for k in ("median", "min", "max"):
+            key = f"improvement_{m}_{k}_pct"
+            ours = _fmt(lookup(numbers, "comfort_occupant", key), "%")
+            lines.append(f"| {name}, {k} over seeds | {ours} | "
+                         f"{_fmt(lookup(numbers, CONSTANT_BETA_SECTION, key), '%')} |")
+    return lines
+
+
 def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
     lines = ["| figure / notebook | number | paper | ours | band | holds | why this band |",
              "|---|---|---|---|---|---|---|"]
@@ -336,6 +358,10 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "## The FMU and protocol of each section",
         "",
         *_sections_table(numbers),
+        "",
+        "## The paper's constant β, as a variant",
+        "",
+        *_variant_table(numbers),
         "",
         "## The paper's Fig. 3",
         "",
