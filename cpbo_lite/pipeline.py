@@ -10,6 +10,8 @@ The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or
 checked before anything runs, and an FMU that cannot be used stops the run with one line
 saying which FMU and what is wrong. The calibration step compares our emulator with BOPTEST's
 reference trajectories: on another FMU it is skipped, and said so.
+``--report`` only rewrites ``REPRODUCTION.md`` (and, for a full run, the README's results
+table) from the recorded ``numbers.json``.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import config, reproduction
+from . import choices, claims, config, reproduction
 from .config import figures_dir, fmu_path, repo_root
 from .numbers import read_numbers, record_numbers
 from .plotting import save_figure
@@ -164,16 +166,42 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     }
 
 
-def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
-    """Record run metadata, write REPRODUCTION.md, return the numbers outside their bands
-    (but the calibration's when it was skipped)."""
-    old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
-    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+def write_reports(root: Path, *, quick: bool) -> list[str]:
+    """Write REPRODUCTION.md from the recorded numbers and, for a full run, the README's
+    results table; return the numbers outside their bands."""
     numbers = read_numbers(quick)
     reproduction.write_markdown(numbers, figures_dir(quick) / "REPRODUCTION.md", quick=quick)
+    if not quick:  # the README shows the committed full run
+        write_readme(numbers, root / "README.md")
     skipped = {s for s, d in numbers.items() if isinstance(d, dict) and d.get("skipped")}
     sections = tuple(sorted({b.section for b in reproduction.BANDS} - skipped))
     return reproduction.check(numbers, quick=quick, sections=sections)
+
+
+def readme_blocks(numbers: dict) -> list[tuple[str, str, str]]:
+    """The README's generated blocks as (block, first line, last line): the results table
+    (:func:`cpbo_lite.claims.readme_block`) and the choices
+    (:func:`cpbo_lite.choices.readme_block`)."""
+    return [(claims.readme_block(numbers), claims.README_BEGIN, claims.README_END),
+            (choices.readme_block(), choices.README_BEGIN, choices.README_END)]  # fmt: skip
+
+
+def write_readme(numbers: dict, path: Path) -> Path:
+    """Rewrite the README's generated blocks (:func:`readme_blocks`); the rest is kept."""
+    text = new = path.read_text(encoding="utf-8")
+    for block, begin, end in readme_blocks(numbers):
+        new = claims.replace_block(new, block, begin, end, what=str(path))
+    if new != text:
+        path.write_text(new, encoding="utf-8")
+    return path
+
+
+def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
+    """Record run metadata, write the reports (:func:`write_reports`), return the numbers
+    outside their bands (but the calibration's when it was skipped)."""
+    old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
+    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+    return write_reports(root, quick=quick)
 
 
 def calibration_skip_reason(fmu: FMUInfo | None = None) -> str | None:
@@ -266,8 +294,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
     ap.add_argument("--check", action="store_true",
                     help="check the FMU and print what a run would do; run nothing")
+    ap.add_argument("--report", action="store_true",
+                    help="only rewrite REPRODUCTION.md (and the README's results table) from "
+                         "the recorded numbers.json")  # fmt: skip
     args = ap.parse_args(argv)
     try:
+        if args.report:
+            for msg in write_reports(repo_root(), quick=args.quick):
+                print(f"[pipeline] outside its band: {msg}", flush=True)
+            return 0
         run(quick=args.quick, only=args.only, check=args.check)
     except (PipelineError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
