@@ -74,7 +74,15 @@ class MPCSettings:
     day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
         (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
     control_input : the model input the MPC manipulates (the radiator valve).
-    time_limit_s : HiGHS time limit per solve [s]; hitting it counts as a failed solve.
+    iteration_limit : simplex iterations per solve; reaching it counts as a failed solve.
+        The deterministic guard against a solver that does not finish: a solve takes 30
+        iterations on average and at most 85 over 300 random problems of the tests, so the
+        default is never reached by a solve that would succeed.
+    time_limit_s : HiGHS time limit per solve [s]; reaching it counts as a failed solve. A
+        last guard against a hung solver only: it ties the result to the machine's load (a
+        solve takes about 1 ms, but one took 1.45 s on this 2-core machine shared by several
+        jobs, which the former 1 s limit turned into a failed solve and a different run), so
+        the default is far above any solve.
     theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
         gives it its tuner's bounds.
     """
@@ -88,7 +96,8 @@ class MPCSettings:
     day_start_h: float = DAYTIME_START_H
     day_end_h: float = DAYTIME_END_H
     control_input: str = "oveValRad_u"
-    time_limit_s: float = 1.0
+    iteration_limit: int = 10_000
+    time_limit_s: float = 60.0
     theta_bounds: ThetaBounds = THETA_BOUNDS
 
     def __post_init__(self) -> None:
@@ -104,6 +113,8 @@ class MPCSettings:
             )
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
+        if not isinstance(self.iteration_limit, int | np.integer) or self.iteration_limit < 1:
+            raise ValueError(f"iteration_limit must be an integer >= 1, got {self.iteration_limit!r}")
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
 
 
@@ -248,6 +259,7 @@ class EconomicMPC:
         self._h = highspy.Highs()
         self._h.setOptionValue("output_flag", False)
         self._h.setOptionValue("time_limit", float(s.time_limit_s))
+        self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))  # per solve
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         self._h.passModel(self._lp())
         self._cols = np.arange(N, dtype=np.int32)

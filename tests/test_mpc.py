@@ -266,7 +266,9 @@ def test_failed_solver_status_is_reported(model):
 def test_time_limit_applies_to_each_solve_not_the_total(model):
     """HiGHS's time limit is cumulative over a Highs object's life; the MPC re-solves the same
     object thousands of times a run, so each solve must get its own limit (a 60-day run once
-    lost a third of its solves to 'time limit reached' after ~40 days)."""
+    lost a third of its solves to 'time limit reached' after ~40 days). With a cumulative
+    limit every solve after the first fifth would fail; a loaded machine may make a few
+    single solves exceed 20 ms, hence the 10 % allowance."""
     settings = MPCSettings(time_limit_s=0.02)
     mpc = EconomicMPC(model, settings)
     rng = np.random.default_rng(7)
@@ -277,7 +279,27 @@ def test_time_limit_applies_to_each_solve_not_the_total(model):
         r = mpc.solve(y_hist, u_hist, forecast, theta, time_s)
         statuses.append(r.status)
         total += r.solve_time_s
-    assert len(statuses) > 10 and all(st == "optimal" for st in statuses), statuses
+    failed = [st for st in statuses if st != "optimal"]
+    assert len(statuses) > 10 and len(failed) <= 0.1 * len(statuses), statuses
+
+
+def test_iteration_limit_is_per_solve_and_deterministic(model):
+    """The simplex iteration limit fails a solve whatever the machine's load, and, unlike
+    HiGHS's time limit, it counts each solve on its own."""
+    cases = [random_case(np.random.default_rng(s)) for s in range(40)]
+    tight = EconomicMPC(model, MPCSettings(iteration_limit=1))
+    per_solve = EconomicMPC(model, MPCSettings(iteration_limit=100))
+    heating = total = 0
+    for c in cases:
+        ok = per_solve.solve(*c)
+        assert ok.success  # each solve needs fewer than 100 iterations, ...
+        total += per_solve._h.getInfo().simplex_iteration_count
+        if ok.cost > 0:  # a problem that needs pivots (cost 0: the start basis is optimal)
+            heating += 1
+            assert not tight.solve(*c).success
+    assert heating >= 10 and total > 100  # ... all of them together far more
+    with pytest.raises(ValueError, match="iteration_limit"):
+        MPCSettings(iteration_limit=0)
 
 
 def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
