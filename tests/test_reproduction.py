@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -111,7 +112,9 @@ def test_report_names_each_sections_fmu_and_flags_a_mix(tmp_path) -> None:
         sec["fmu"] = ours
     text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
     assert "| system_identification | FMU data/fmu/ours.fmu (our emulator, sha256 aaaa" in text
-    assert "Mixed FMUs" not in text and "not recorded" not in text
+    # no FMU is flagged (the claims table may still say that a number is "not recorded")
+    assert "Mixed FMUs" not in text and "FMU not recorded" not in text
+    assert not re.search(r"^\| [a-z_]+ \| not recorded \|$", text, re.M)  # no section's FMU
     numbers["energy_occupant"]["fmu"] = theirs
     numbers["calibration"] = {"skipped": "not our emulator", "fmu": theirs}
     del numbers["comfort_occupant"]["fmu"]
