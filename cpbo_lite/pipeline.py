@@ -31,6 +31,7 @@ RECORDED_PACKAGES: tuple[str, ...] = (
 
 #: The pipeline's notebooks, in order.
 NOTEBOOKS: tuple[str, ...] = (
+    "00_contextual_pbo",
     "01_system_identification",
     "02_mpc_validation",
     "03_energy_occupant",

@@ -34,6 +34,10 @@ class Band:
 
 
 BANDS: tuple[Band, ...] = (
+    Band(section="contextual_pbo_toy", key="regret_ratio", paper=None, full=(0.0, 1.0),
+         quick=(0.0, 1.0), notebook="00_contextual_pbo",
+         why="Sec. 3 on a toy whose optimum moves with z: contextual PBO's cumulative regret "
+             "(mean over seeds) is below static PBO's, ratio < 1"),
     Band(section="calibration", key="rmse_tzon_29_37_k", paper=None, full=(0.0, 0.6),
          quick=(0.0, 0.6), unit="K", notebook="calibration (pipeline)",
          why="issue 3: our FMU's zone air within 0.6 K RMSE of BOPTEST's, days 29-37"),

@@ -1,0 +1,282 @@
+"""A toy problem for contextual preferential BO that a reader can see whole (notebook 00).
+
+One tuning parameter ``theta`` and one context ``z``, both in [0, 1] (the scaled units the
+kernels work in), and a known utility whose optimum moves with the context,
+
+    J(theta, z) = -CURVATURE (theta - theta*(z))^2,   theta*(z) = 0.2 + 0.6 z,
+
+so the best value is 0 at every context and the regret of a day is ``-J``. The occupant's
+answers are noiseless, ``q_t = 1`` iff ``J(theta_t, z_t) >= J(theta_{t-1}, z_{t-1})``.
+
+Everything the paper's Sec. 3 computes is computed here by the package's own solvers
+(:func:`cpbo_lite.pbo.mle`, :func:`cpbo_lite.pbo.optimistic_improvement`) on kernel matrices
+from :func:`cpbo_lite.kernels.kernel_matrix`: the maximum-likelihood utility, the optimistic
+and pessimistic improvements over the confidence set, and Algorithm 1 itself, for contextual
+PBO (inputs ``x = (theta, z)``) and static PBO (``x = theta``). The building's tuner
+(:class:`cpbo_lite.pbo.PreferenceTuner`) runs the same steps with a two-dimensional theta.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from .kernels import kernel_matrix
+from .pbo import PBOSettings, mle, optimistic_improvement
+
+#: The toy utility: curvature in theta and the optimum's line theta*(z).
+CURVATURE: float = 4.0
+OPTIMUM_AT_Z0: float = 0.2
+OPTIMUM_SLOPE: float = 0.6
+
+_PBO_DEFAULTS = PBOSettings()
+
+
+def best_theta(z: np.ndarray | float) -> np.ndarray:
+    """theta*(z), the maximiser of the toy utility at context z."""
+    return OPTIMUM_AT_Z0 + OPTIMUM_SLOPE * np.asarray(z, dtype=float)
+
+
+def utility(theta: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+    """J(theta, z) of the toy problem (unitless; broadcasts theta against z)."""
+    theta, z = np.asarray(theta, dtype=float), np.asarray(z, dtype=float)
+    return -CURVATURE * (theta - best_theta(z)) ** 2
+
+
+def regret(theta: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+    """max over theta of J(., z) minus J(theta, z): what a day at theta loses at context z."""
+    return utility(best_theta(z), z) - utility(theta, z)
+
+
+def answers(theta: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Noiseless answers of the chain: q_i = 1 iff day i is at least as good as day i - 1."""
+    u = utility(theta, z)
+    return (u[1:] >= u[:-1]).astype(float)
+
+
+def contexts(n_days: int, seed: int) -> np.ndarray:
+    """The days' contexts: uniform on [0, 1], drawn from ``default_rng([seed, 1])``."""
+    if not (isinstance(n_days, int | np.integer) and n_days >= 1):
+        raise ValueError(f"n_days must be an integer >= 1, got {n_days!r}")
+    return np.random.default_rng([int(seed), 1]).random(int(n_days))
+
+
+@dataclass(frozen=True, kw_only=True)
+class ToySettings:
+    """Settings of (contextual) PBO on the toy problem.
+
+    ``B``, ``beta0``, ``kernel`` and ``jitter`` default to the building tuner's
+    (:class:`cpbo_lite.pbo.PBOSettings`), whose rule also sets the confidence-set width
+    ``beta(t) = beta0 sqrt(t + 1)`` nats after ``t`` comparisons. ``lengthscales`` are
+    those of (theta, z), by default the tuner's (theta2, z) ones; static PBO uses the first.
+    """
+
+    #: RKHS norm bound of the utility model (logit units).
+    B: float = _PBO_DEFAULTS.B
+    #: Confidence-set width at t = 0 comparisons (nats).
+    beta0: float = _PBO_DEFAULTS.beta0
+    #: Lengthscales of (theta, z), in the [0, 1] units of both.
+    lengthscales: tuple[float, float] = (
+        _PBO_DEFAULTS.lengthscales[1],
+        _PBO_DEFAULTS.lengthscales[2],
+    )
+    #: "se" or "matern52".
+    kernel: str = _PBO_DEFAULTS.kernel
+    #: Grid points on theta in [0, 1] searched by Algorithm 1's line 2.
+    grid_size: int = 21
+    #: Kernel-diagonal jitter (dimensionless).
+    jitter: float = _PBO_DEFAULTS.jitter
+
+    def __post_init__(self) -> None:
+        ls = np.asarray(self.lengthscales, dtype=float)
+        if ls.shape != (2,) or not np.all(np.isfinite(ls) & (ls > 0)):
+            raise ValueError(
+                f"lengthscales must be 2 positive numbers (theta, z), got {self.lengthscales}"
+            )
+        if not (isinstance(self.grid_size, int) and 3 <= self.grid_size <= 2001):
+            raise ValueError(f"grid_size must be an integer in [3, 2001], got {self.grid_size}")
+        self.pbo_settings()  # checks B, beta0, kernel and jitter, naming the parameter
+
+    def pbo_settings(self) -> PBOSettings:
+        """The same choices as the building tuner's settings (which own the beta rule)."""
+        lt, lz = self.lengthscales
+        return PBOSettings(B=self.B, beta0=self.beta0, kernel=self.kernel,
+                           lengthscales=(lt, lt, lz), jitter=self.jitter)  # fmt: skip
+
+    def beta(self, t: int) -> float:
+        """Confidence-set width (nats) after ``t`` comparisons."""
+        return self.pbo_settings().beta(t)
+
+    def grid(self) -> np.ndarray:
+        """The theta grid of Algorithm 1's line 2."""
+        return np.linspace(0.0, 1.0, self.grid_size)
+
+
+def _inputs(theta: np.ndarray, z: np.ndarray | float, contextual: bool) -> np.ndarray:
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    if not contextual:
+        return theta[:, None]
+    return np.column_stack([theta, np.broadcast_to(np.asarray(z, dtype=float), theta.shape)])
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The data of the first days and what Sec. 3 computes from them.
+
+    ``J`` are the maximum-likelihood utility values at the visited points and ``loglik``
+    is ``l_t^MLE``; the methods evaluate the model and the confidence set at new points.
+    """
+
+    theta: np.ndarray
+    z: np.ndarray
+    q: np.ndarray
+    settings: ToySettings
+    contextual: bool
+    K: np.ndarray
+    J: np.ndarray
+    loglik: float
+
+    @property
+    def beta(self) -> float:
+        """The confidence-set width for this many comparisons (nats)."""
+        return self.settings.beta(len(self.q))
+
+    def _k(self, theta: np.ndarray, z: np.ndarray | float) -> np.ndarray:
+        X = _inputs(self.theta, self.z, self.contextual)
+        ls = self.settings.lengthscales[: X.shape[1]]
+        return kernel_matrix(_inputs(theta, z, self.contextual), X, ls, self.settings.kernel)
+
+    def rkhs_norm_squared(self) -> float:
+        """``J' (K + jitter I)^-1 J``, at most ``B^2``."""
+        c = cho_factor(self.K + self.settings.jitter * np.eye(len(self.K)))
+        return float(self.J @ cho_solve(c, self.J))
+
+    def utility(self, theta: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+        """The MLE model by the representer theorem: ``k(x, X) (K + jitter I)^-1 J``."""
+        c = cho_factor(self.K + self.settings.jitter * np.eye(len(self.K)))
+        theta = np.asarray(theta, dtype=float)
+        shape = np.broadcast_shapes(theta.shape, np.shape(z))
+        t, zz = (np.broadcast_to(a, shape).ravel() for a in (theta, np.asarray(z, dtype=float)))
+        out = self._k(t, zz) @ cho_solve(c, self.J)
+        return out.reshape(shape)
+
+    def band(self, theta: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Improvement over the last visited day at candidates ``(theta, z)``.
+
+        Returns ``(pessimistic, mle, optimistic)``: the smallest and largest
+        ``J(theta, z) - J(theta_{t-1}, z_{t-1})`` over the confidence set, and the MLE
+        model's. The pessimistic value uses the set's symmetry: ``l(-J; q) = l(J; 1 - q)``
+        and the ball is symmetric, so the minimum with answers ``q`` is minus the maximum
+        with answers ``1 - q``.
+        """
+        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        k_cand, k_cc = self._k(theta, z), np.ones(len(theta))
+        s = self.settings
+        upper = optimistic_improvement(self.K, k_cand, k_cc, self.q, s.B, self.beta,
+                                       jitter=s.jitter)  # fmt: skip
+        lower = -optimistic_improvement(self.K, k_cand, k_cc, 1.0 - self.q, s.B, self.beta,
+                                        jitter=s.jitter)  # fmt: skip
+        mid = self.utility(theta, z) - self.utility(self.theta[-1], self.z[-1])
+        return lower, mid, upper
+
+    def optimistic(self, theta: np.ndarray, z: float) -> np.ndarray:
+        """Algorithm 1's acquisition at ``(theta, z)``: the optimistic improvement."""
+        theta = np.atleast_1d(np.asarray(theta, dtype=float))
+        s = self.settings
+        return optimistic_improvement(self.K, self._k(theta, z), np.ones(len(theta)), self.q,
+                                      s.B, self.beta, jitter=s.jitter)  # fmt: skip
+
+
+def fit(
+    theta: np.ndarray, z: np.ndarray, q: np.ndarray, settings: ToySettings, *, contextual: bool
+) -> Fit:
+    """The maximum-likelihood model of days ``theta, z`` with answers ``q`` (``len(q) ==
+    len(theta) - 1``), with the kernel on ``(theta, z)`` (contextual) or ``theta`` (static)."""
+    theta = np.asarray(theta, dtype=float).reshape(-1)
+    z = np.asarray(z, dtype=float).reshape(-1)
+    q = np.asarray(q, dtype=float).reshape(-1)
+    if theta.shape != z.shape or theta.size < 1:
+        raise ValueError(f"theta and z must be two equally long 1-d arrays, got {theta.shape}"
+                         f" and {z.shape}")  # fmt: skip
+    X = _inputs(theta, z, contextual)
+    K = kernel_matrix(X, X, settings.lengthscales[: X.shape[1]], settings.kernel)
+    J, ll = mle(K, q, settings.B, jitter=settings.jitter)
+    return Fit(theta, z, q, settings, bool(contextual), K, J, ll)
+
+
+def propose(f: Fit, z: float, rng: np.random.Generator) -> float:
+    """Algorithm 1's line 2 on the grid: the theta of largest optimistic improvement at
+    today's context ``z`` (ties broken by ``rng``)."""
+    grid = f.settings.grid()
+    v = f.optimistic(grid, z)
+    ties = np.flatnonzero(v >= v.max() - 1e-9 * (1.0 + abs(v.max())))
+    return float(grid[rng.choice(ties)])
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run of Algorithm 1 on the toy problem: per day theta, z, utility and regret."""
+
+    theta: np.ndarray
+    z: np.ndarray
+    utility: np.ndarray
+    regret: np.ndarray
+    contextual: bool
+    seed: int
+
+    @property
+    def cumulative_regret(self) -> np.ndarray:
+        return np.cumsum(self.regret)
+
+
+def run(
+    settings: ToySettings,
+    *,
+    contextual: bool,
+    seed: int,
+    n_days: int,
+    theta0: float | None = None,
+) -> Run:
+    """Algorithm 1 for ``n_days`` days on the contexts ``contexts(n_days, seed)``.
+
+    Day 0 uses ``theta0`` (default: uniform on [0, 1] from ``default_rng([seed, 0])``, so
+    both methods start from the same theta for a seed); day t >= 1 proposes at ``z_t`` from
+    the model of days 0 .. t-1, then the noiseless answer ``q_t`` is recorded.
+    """
+    z = contexts(n_days, seed)
+    if theta0 is None:
+        theta0 = float(np.random.default_rng([int(seed), 0]).random())
+    if not 0.0 <= theta0 <= 1.0:
+        raise ValueError(f"theta0 must lie in [0, 1], got {theta0}")
+    theta = [float(theta0)]
+    for t in range(1, n_days):
+        f = fit(np.array(theta), z[:t], answers(np.array(theta), z[:t]), settings,
+                contextual=contextual)  # fmt: skip
+        theta.append(propose(f, z[t], np.random.default_rng([int(seed), t])))
+    th = np.array(theta)
+    return Run(th, z, utility(th, z), regret(th, z), bool(contextual), int(seed))
+
+
+def compare(settings: ToySettings, *, seeds: Iterable[int], n_days: int) -> dict[str, object]:
+    """Contextual against static PBO over ``seeds``: cumulative regret after ``n_days``.
+
+    Returns the mean cumulative regret of each (``cpbo``, ``pbo``), the per-seed values,
+    the mean regret of the last quarter of the days, and the ratio cpbo / pbo.
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds must name at least one seed")
+    runs = {m: [run(settings, contextual=(m == "cpbo"), seed=s, n_days=n_days) for s in seeds]
+            for m in ("cpbo", "pbo")}  # fmt: skip
+    tail = max(1, n_days // 4)
+    out: dict[str, object] = {"runs": runs, "n_days": n_days, "seeds": seeds}
+    for m, rs in runs.items():
+        cum = np.array([r.cumulative_regret[-1] for r in rs])
+        out[f"cumulative_regret_{m}"] = float(cum.mean())
+        out[f"cumulative_regret_{m}_per_seed"] = cum.tolist()
+        out[f"late_regret_{m}"] = float(np.mean([r.regret[-tail:].mean() for r in rs]))
+    out["regret_ratio"] = out["cumulative_regret_cpbo"] / out["cumulative_regret_pbo"]
+    return out
