@@ -1,5 +1,6 @@
 # cpbo-lite: two commands do everything (see README.md).
 #   make reproduce   build the environment and the FMU, run the notebook pipeline, write figures/
+#                    and the site build/site/
 #   make test        build the environment and the FMU, run ruff and pytest (what CI runs)
 SHELL := /bin/bash
 PY ?= $(shell command -v python3.11 || command -v python3)
@@ -12,7 +13,7 @@ export CPBO_WEATHER_FILE ?= $(if $(wildcard ../shared/weather/DNK_Copenhagen.061
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: venv fmu test reproduce quick lab bench lock clean
+.PHONY: venv fmu test reproduce quick site lab bench lock clean
 
 $(STAMP): environment.lock pyproject.toml
 	@$(PY) -c 'import sys; assert sys.version_info[:2] == (3, 11), f"cpbo-lite needs Python 3.11, found {sys.version.split()[0]}: set PY=/path/to/python3.11"'
@@ -36,6 +37,10 @@ reproduce: venv fmu
 
 quick: venv fmu
 	$(BIN)/python -m cpbo_lite.pipeline --quick
+
+# The executed notebooks of the last run as HTML: build/site/ (full) or build/site-quick/.
+site: venv
+	$(BIN)/python -m cpbo_lite.site
 
 lab: venv fmu
 	$(BIN)/jupyter lab notebooks/

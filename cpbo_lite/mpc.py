@@ -27,6 +27,8 @@ in W/m2; ``PriceDistrictHeatingPower`` in EUR/kWh. Zone temperatures are in degC
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -53,6 +55,27 @@ from .config import (
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
 KELVIN_COLUMNS: tuple[str, ...] = ("TDryBul",)
+
+
+def _quiet_highs() -> highspy.Highs:
+    """A HiGHS instance that prints nothing.
+
+    HiGHS prints its banner on stdout when the first instance of a process is made, before
+    any option can turn output off, and from C, so below Python's ``sys.stdout``: the
+    banner is sent to ``os.devnull`` at the file-descriptor level.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    return h
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -233,8 +256,7 @@ class EconomicMPC:
         N = s.horizon
         self.G = valve_response_matrix(model, N, s.control_input)
         self._N = N
-        self._h = highspy.Highs()
-        self._h.setOptionValue("output_flag", False)
+        self._h = _quiet_highs()
         self._h.setOptionValue("time_limit", float(s.time_limit_s))
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         self._h.passModel(self._lp())

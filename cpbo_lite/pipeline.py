@@ -1,4 +1,4 @@
-"""Run the notebook pipeline 01 -> 05 with papermill: ``python -m cpbo_lite.pipeline``.
+"""Run the notebook pipeline 00 -> 05 with papermill: ``python -m cpbo_lite.pipeline``.
 
 Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` (quick); they
 are build products and never committed. The run stops at the first failing notebook and says
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from . import reproduction
+from . import executed, reproduction
 from .config import Paths
 from .numbers import read_numbers, record_numbers
 from .plotting import figures_dir, repo_root, save_figure
@@ -67,6 +67,10 @@ def select(only: list[str] | None) -> list[str]:
 def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> NotebookRun:
     """Execute ``notebooks/NAME.ipynb`` with papermill, passing ``QUICK``.
 
+    The kernel's stderr (progress bars, warnings) goes to this process's stderr as it comes,
+    and is dropped from the executed copy (``executed.clean``), which keeps what a reader
+    should see.
+
     Raises
     ------
     PipelineError with the notebook, the failing cell's number and the error.
@@ -87,12 +91,14 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
             cwd=str(root / "notebooks"),
             kernel_name="python3",
             progress_bar=False,
+            stderr_file=sys.stderr,
         )
     except pm.PapermillExecutionError as e:
         raise PipelineError(
             f"notebook {name} failed in cell {e.exec_count} with {e.ename}: {e.evalue} "
             f"(executed copy: {out})"
         ) from e
+    executed.clean_file(out)
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
 
 
@@ -171,7 +177,8 @@ def calibrate(*, quick: bool) -> dict | None:
 
 def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookRun]:
     """Draw Fig. 1, run the selected notebooks in order (printing each one's wall time),
-    record the run's metadata and write ``REPRODUCTION.md``."""
+    record the run's metadata, write ``REPRODUCTION.md`` and build the site
+    (``build/site/`` or ``build/site-quick/``, see ``cpbo_lite.site``)."""
     from .diagram import draw_problem_setting
 
     root = repo_root()
@@ -194,6 +201,10 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     problems = finish(root, quick=quick, seconds=timing)
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
+    from . import site
+
+    index = site.build(quick=quick)
+    print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
     return runs
 
 
@@ -202,9 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="CI-sized run (figures/quick/)")
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
     args = ap.parse_args(argv)
+    from .site import SiteError
+
     try:
         run(quick=args.quick, only=args.only)
-    except (PipelineError, ValueError) as e:
+    except (PipelineError, SiteError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
         return 1
     return 0

@@ -632,9 +632,10 @@ def run_sweep(
     configs : the runs.
     n_workers : worker processes (>= 1); 1 runs in this process.
     cache_dir : results folder (default ``data/results``).
-    progress : show a tqdm progress bar.
+    progress : show a tqdm progress bar (on stderr, as text also in a notebook: the
+        pipeline sends a notebook's stderr to its terminal and keeps it out of the notebook).
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     if not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")

@@ -82,3 +82,22 @@ def quick_notebook_section(notebook: str, figure: str, section: str) -> dict:
         assert f.is_file() and f.stat().st_size > 5_000, f
     assert section in numbers, f"notebook {notebook} recorded no {section!r} numbers"
     return numbers[section]
+
+
+_QUICK_FINISH: list = []
+
+
+def finish_quick_run() -> list[str]:
+    """The quick run as ``make quick`` ends it (once per session): the notebooks, Fig. 1, the
+    calibration (when ../shared is there), run metadata and REPRODUCTION.md. Returns the
+    numbers outside their bands."""
+    from cpbo_lite import pipeline
+    from cpbo_lite.diagram import draw_problem_setting
+    from cpbo_lite.plotting import repo_root, save_figure
+
+    if not _QUICK_FINISH:
+        run_quick_notebooks(pipeline.NOTEBOOKS[-1])
+        save_figure(draw_problem_setting(), "fig1_problem_setting", quick=True)
+        pipeline.calibrate(quick=True)
+        _QUICK_FINISH.append(pipeline.finish(repo_root(), quick=True, seconds={}))
+    return _QUICK_FINISH[0]

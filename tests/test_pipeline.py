@@ -8,18 +8,17 @@ band fails with the number, its band and the notebook that made it.
 from __future__ import annotations
 
 import pytest
-from conftest import run_quick_notebooks
+from conftest import finish_quick_run
 
-from cpbo_lite import pipeline, reproduction
+from cpbo_lite import reproduction
 from cpbo_lite.numbers import read_numbers
-from cpbo_lite.plotting import figures_dir, repo_root
+from cpbo_lite.plotting import figures_dir
 
 
 @pytest.mark.slow
 def test_quick_pipeline_numbers_hold_their_bands(weather_file, shared_dir):
-    run_quick_notebooks("05")
-    assert pipeline.calibrate(quick=True) is not None
-    problems = pipeline.finish(repo_root(), quick=True, seconds={})
+    problems = finish_quick_run()
+    assert (figures_dir(quick=True) / "calibration.png").is_file()
     assert problems == [], "\n".join(problems)
     assert (figures_dir(quick=True) / "REPRODUCTION.md").is_file()
 
