@@ -15,6 +15,10 @@ export OMP_NUM_THREADS ?= 1
 
 .PHONY: venv fmu test reproduce quick site lab bench lock clean
 
+# Our emulator is built only when it is the FMU the run uses: an FMU named by CPBO_FMU (e.g.
+# BOPTEST's wrapped.fmu) is only ever read, and the pipeline checks it before it runs.
+EMULATOR := $(if $(CPBO_FMU),,fmu)
+
 $(STAMP): environment.lock pyproject.toml
 	@$(PY) -c 'import sys; assert sys.version_info[:2] == (3, 11), f"cpbo-lite needs Python 3.11, found {sys.version.split()[0]}: set PY=/path/to/python3.11"'
 	rm -rf $(VENV)
@@ -32,17 +36,17 @@ test: venv fmu
 	$(BIN)/ruff check .
 	$(BIN)/pytest
 
-reproduce: venv fmu
+reproduce: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline
 
-quick: venv fmu
+quick: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline --quick
 
 # The executed notebooks of the last run as HTML: build/site/ (full) or build/site-quick/.
 site: venv
 	$(BIN)/python -m cpbo_lite.site
 
-lab: venv fmu
+lab: venv $(EMULATOR)
 	$(BIN)/jupyter lab notebooks/
 
 bench: venv fmu
@@ -51,7 +55,7 @@ bench: venv fmu
 # Regenerate environment.lock (needs uv: `pip install uv`).
 lock:
 	uv pip compile pyproject.toml --extra dev --generate-hashes --python-version 3.11 \
-	  --python-platform x86_64-manylinux_2_28 --index-url https://pypi.org/simple -o environment.lock
+	  --python-platform x86_64-manylinux_2_28 -o environment.lock
 
 clean:
 	rm -rf $(VENV) build data/fmu figures/quick

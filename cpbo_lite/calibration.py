@@ -1,37 +1,24 @@
-"""Calibration of our emulator against BOPTEST's own FMU (issue 3).
+"""Calibration of our emulator against BOPTEST's own FMU.
 
 BOPTEST's reference trajectories (``../shared/reference/``) were computed under its baseline
 controller with Copenhagen weather, starting from 20 C everywhere on day 28. We run ours the
-same way and compare zone temperature, district-heating power and monthly energy.
+same way and compare zone temperature, district-heating power and monthly energy. The bands
+our numbers must fall in, and BOPTEST's monthly energies, are in the one table of targets,
+:mod:`cpbo_lite.reproduction` (section ``calibration``).
 """
 
 from __future__ import annotations
 
-import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from . import config
-from .building import Building
-from .plotting import COLORS, save_figure
+from . import config, reproduction
+from .building import Building, check_fmu, ensure_fmu
+from .inputs import occupied_mask
 
 DAY_S = config.DAY_S
-
-
-@dataclass(frozen=True, kw_only=True)
-class CalibrationTargets:
-    """Acceptance bands of issue 3 and BOPTEST's reference numbers (emulator facts)."""
-
-    rmse_tzon_k: float = 0.6  # zone air RMSE over days 29-37
-    min_occupied_c: float = 20.5  # weekday occupied-hour minimum, days 35-37
-    mean_q_rel: float = 0.20  # mean reaQHea_y, days 28-35 and 35-37
-    max_q_rel: float = 0.25  # max reaQHea_y
-    energy_rel: float = 0.25  # February and March energy
-    feb_mwh: float = 52.6  # BOPTEST yearly baseline run, by month (facts)
-    mar_mwh: float = 37.4
 
 
 #: Days of the year of February and March (non-leap year, day 0 = 1 January).
@@ -39,15 +26,9 @@ FEB_DAYS: tuple[int, int] = (31, 59)
 MAR_DAYS: tuple[int, int] = (59, 90)
 
 
-def shared_dir() -> Path:
-    """``../shared`` (``CPBO_SHARED_DIR`` overrides)."""
-    root = Path(__file__).resolve().parents[1]
-    return Path(os.environ.get("CPBO_SHARED_DIR", root.parent / "shared"))
-
-
 def reference(name: str = "boptest_baseline_days28-37.csv") -> pd.DataFrame:
     """A BOPTEST reference trajectory indexed by ``time`` [s]."""
-    p = shared_dir() / "reference" / name
+    p = config.shared_dir() / "reference" / name
     if not p.is_file():
         raise FileNotFoundError(f"BOPTEST reference {p} not found (the ../shared folder)")
     return pd.read_csv(p).set_index("time")
@@ -94,10 +75,7 @@ def _window(df: pd.DataFrame, d0: float, d1: float) -> pd.DataFrame:
 
 
 def _occupied_min_c(df: pd.DataFrame, column: str) -> float:
-    t = df.index.to_numpy()
-    h = np.mod(t, DAY_S) / 3600.0
-    weekday = (np.mod(t, 7 * DAY_S) // DAY_S) < 5
-    occ = weekday & (h >= config.DAYTIME_START_H) & (h <= config.DAYTIME_END_H)
+    occ = occupied_mask(df.index.to_numpy())
     return float(df[column][occ].min() - config.T0_K)
 
 
@@ -118,7 +96,8 @@ def monthly_energy_mwh(hist: pd.DataFrame, d0: int, d1: int) -> float:
 def calibration_report(
     *, fmu_path: str | Path | None = None, parameters: dict[str, float] | None = None
 ) -> dict[str, float]:
-    """Metrics of our baseline against BOPTEST's (see :class:`CalibrationTargets`).
+    """Metrics of our baseline against BOPTEST's (held to the bands of
+    :mod:`cpbo_lite.reproduction`).
 
     Two runs: days 28-37 from 20 C at day 28 (as the reference), and days 0-90 from 20 C at
     day 0 for the February and March energy.
@@ -140,35 +119,17 @@ def calibration_report(
         rep[f"mean_q_{d0}_{d1}_kw_boptest"] = float(b.mean() / 1e3)
         rep[f"max_q_{d0}_{d1}_kw"] = float(o.max() / 1e3)
         rep[f"max_q_{d0}_{d1}_kw_boptest"] = float(b.max() / 1e3)
-    tgt = CalibrationTargets()
     rep["feb_mwh"] = monthly_energy_mwh(yr, *FEB_DAYS)
     rep["mar_mwh"] = monthly_energy_mwh(yr, *MAR_DAYS)
-    rep["feb_mwh_boptest"] = tgt.feb_mwh
-    rep["mar_mwh_boptest"] = tgt.mar_mwh
+    rep["feb_mwh_boptest"] = reproduction.BOPTEST_FEB_MWH
+    rep["mar_mwh_boptest"] = reproduction.BOPTEST_MAR_MWH
     return rep
 
 
-def check_report(rep: dict[str, float], targets: CalibrationTargets | None = None) -> list[str]:
-    """The targets of issue 3 that ``rep`` misses (empty when all hold)."""
-    t = targets or CalibrationTargets()
-    bad = []
-    if rep["rmse_tzon_29_37_k"] > t.rmse_tzon_k:
-        bad.append(f"zone RMSE {rep['rmse_tzon_29_37_k']:.3f} K > {t.rmse_tzon_k} K")
-    if rep["min_occupied_35_37_c"] < t.min_occupied_c:
-        bad.append(f"occupied minimum {rep['min_occupied_35_37_c']:.2f} C < {t.min_occupied_c} C")
-    for key, rel in (
-        ("mean_q_28_35_kw", t.mean_q_rel),
-        ("mean_q_35_37_kw", t.mean_q_rel),
-        ("max_q_28_35_kw", t.max_q_rel),
-        ("max_q_35_37_kw", t.max_q_rel),
-        ("feb_mwh", t.energy_rel),
-        ("mar_mwh", t.energy_rel),
-    ):
-        ratio = rep[key] / rep[key + "_boptest"]
-        if abs(ratio - 1.0) > rel:
-            bad.append(f"{key}: {rep[key]:.1f} vs BOPTEST {rep[key + '_boptest']:.1f} "
-                       f"({100 * (ratio - 1):+.0f} %, band ±{100 * rel:.0f} %)")  # fmt: skip
-    return bad
+def check_report(rep: dict[str, float]) -> list[str]:
+    """The calibration bands of :mod:`cpbo_lite.reproduction` that ``rep`` misses (empty when
+    all hold)."""
+    return reproduction.check({"calibration": rep}, quick=False, sections=("calibration",))
 
 
 def plot_calibration(
@@ -176,7 +137,10 @@ def plot_calibration(
     quick: bool = False,
 ) -> list[Path]:
     """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37."""
+    # imported here: the metrics above are computed without matplotlib
     import matplotlib.pyplot as plt
+
+    from .plotting import COLORS, save_figure
 
     ref = reference()
     ours = run_baseline(28, 9, fmu_path=fmu_path)
@@ -209,10 +173,10 @@ def plot_calibration(
 
 
 def main() -> int:
-    """``python -m cpbo_lite.calibration``: print the metrics, write figures/calibration.*."""
-    from .building import ensure_fmu
-
+    """``python -m cpbo_lite.calibration``: print the metrics of our emulator (always: the
+    calibration is our FMU's, whatever ``CPBO_FMU`` names), write figures/calibration.*."""
     fmu = ensure_fmu()
+    print(f"calibration of {check_fmu(fmu).label()} against BOPTEST's reference trajectories")
     rep = calibration_report(fmu_path=fmu)
     for k, v in rep.items():
         print(f"{k:34s} {v:10.3f}")

@@ -1,15 +1,23 @@
-"""The paper's constants, in one place.
+"""The paper's constants, the run sizes and every path and environment variable, in one place.
 
-Every notebook parameter and every settings dataclass defaults from here. Units are in the
-names or the comments; temperatures are in degrees Celsius unless a name ends in ``_k``.
-Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test case facts
-(``../shared/docs/emulator-facts.md``).
+Every notebook parameter and every settings dataclass defaults from here: Theta and its check
+(:func:`check_theta`), the MPC's and the timeline's constants, the sizes of a full and a quick
+run (:class:`RunSizes`, :func:`run_sizes`), and every path the artifact reads or writes, each
+resolved when asked for (:func:`fmu_path`, :func:`emulator_fmu_path`, :func:`results_dir`,
+:func:`figures_dir`, ...); this module alone reads the ``CPBO_*`` environment variables.
+Units are in the names or the comments; temperatures are in degrees Celsius unless a name
+ends in ``_k``. Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's
+test case facts (``../shared/docs/emulator-facts.md``).
 """
 
 from __future__ import annotations
 
+import math
 import os
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 #: Seconds per day and per control step.
 DAY_S: int = 86_400
@@ -19,16 +27,62 @@ YEAR_S: int = 365 * DAY_S
 
 #: Kelvin offset.
 T0_K: float = 273.15
+#: Sampling of reaQHea_y when an FMU has no energy meter [s]: BOPTEST's KPIs integrate it
+#: from 30 s samples (``cpbo_lite.building.Building.heat_energy_j``).
+ENERGY_SAMPLE_S: float = 30.0
 
 # --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
+# The paper's Theta. A tuner may be given other bounds (``PBOSettings.theta_bounds``); a run
+# then hands the same bounds to its MPC (``MPCSettings.theta_bounds``), and both check theta
+# with :func:`check_theta`.
 THETA1_BOUNDS_EUR_PER_KWH: tuple[float, float] = (0.0889, 0.1019)  # price threshold
 THETA2_BOUNDS_C: tuple[float, float] = (20.0, 26.0)  # daytime lower temperature bound
-THETA_BOUNDS: tuple[tuple[float, float], tuple[float, float]] = (
-    THETA1_BOUNDS_EUR_PER_KWH,
-    THETA2_BOUNDS_C,
-)
+ThetaBounds = tuple[tuple[float, float], tuple[float, float]]
+THETA_BOUNDS: ThetaBounds = (THETA1_BOUNDS_EUR_PER_KWH, THETA2_BOUNDS_C)
+#: Tolerance of :func:`check_theta` at the bounds (absolute, in each parameter's unit).
+THETA_TOLERANCE: float = 1e-12
 #: Context z = the day's mean outdoor temperature (paper, Sec. 4.2).
 CONTEXT_BOUNDS_C: tuple[float, float] = (-10.0, 10.0)
+
+
+
+def check_theta_bounds(bounds: Any, name: str = "theta_bounds") -> ThetaBounds:
+    """``bounds`` as ((theta1_lo, theta1_hi), (theta2_lo, theta2_hi)) floats, finite with
+    lower < upper, else a ValueError naming ``name``."""
+    try:
+        (lo1, hi1), (lo2, hi2) = ((float(a), float(b)) for a, b in bounds)
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"{name} must be ((theta1_lo, theta1_hi), (theta2_lo, theta2_hi)), got {bounds!r}"
+        ) from e
+    for i, (lo, hi) in enumerate(((lo1, hi1), (lo2, hi2)), start=1):
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"{name}[{i - 1}] (theta{i}) must be finite with lower < upper, "
+                             f"got {(lo, hi)}")  # fmt: skip
+    return (lo1, hi1), (lo2, hi2)
+
+
+def check_theta(
+    theta: Sequence[float], bounds: ThetaBounds = THETA_BOUNDS, *, name: str = "theta"
+) -> tuple[float, float]:
+    """theta = (theta1 [EUR/kWh], theta2 [degC]) as floats if it lies in ``bounds`` (Theta,
+    within :data:`THETA_TOLERANCE`), else a ValueError naming ``name`` and the bounds."""
+    try:
+        t1, t2 = (float(v) for v in theta)
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"{name} must be two numbers (theta1 [EUR/kWh], theta2 [degC]), got {theta!r}"
+        ) from e
+    (lo1, hi1), (lo2, hi2) = bounds
+    tol = THETA_TOLERANCE
+    if not (math.isfinite(t1) and lo1 - tol <= t1 <= hi1 + tol):
+        raise ValueError(f"{name}: theta1 (price threshold) must be in Theta's [{lo1}, {hi1}] "
+                         f"EUR/kWh, got {t1}")  # fmt: skip
+    if not (math.isfinite(t2) and lo2 - tol <= t2 <= hi2 + tol):
+        raise ValueError(f"{name}: theta2 (daytime lower bound) must be in Theta's [{lo2}, "
+                         f"{hi2}] degC, got {t2}")  # fmt: skip
+    return t1, t2
+
 
 # --- Economic MPC (paper, Sec. 4.1.2) ---------------------------------------------------
 MPC_HORIZON: int = 64  # N, 16 h at 900 s
@@ -46,19 +100,79 @@ ARX_INPUTS: tuple[str, ...] = ("oveValRad_u", "TDryBul", "HGloHor")  # valve, T_
 # --- Timeline, in days of the year (day 0 is Monday 00:00) ------------------------------
 WARMUP_START_DAY: int = 28  # BOPTEST reference runs start here, 20 C everywhere
 EXCITATION_START_DAY: int = 35  # one week of randomised bang-bang (training data)
-EXCITATION_END_DAY: int = 42
-TEST_START_DAY: int = 42  # two weeks under the baseline controller (test data)
+EXCITATION_END_DAY: int = 42  # then two weeks under the baseline controller (test data)
 TEST_END_DAY: int = 56
 TUNING_START_DAY: int = 42  # 60 days of daily tuning
 TUNING_DAYS: int = 60
 FIG3_START_DAY: int = 43  # the week shown in Fig. 3
 FIG3_DAYS: int = 7
 
+# --- The sweep of Sec. 5 --------------------------------------------------------------------
+N_SEEDS: int = 8  # seeds per tuner and occupant (paper, Sec. 5.2: eight)
+PBO_GRID_SIZE: int = 20  # grid points per theta axis of Algorithm 1's search (20 x 20)
+#: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.select_ridge`).
+ARX_RIDGE_GRID: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSizes:
+    """The sizes of a pipeline run: the paper's (full) or the CI-sized quick one.
+
+    Every notebook's ``parameters`` cell defaults to these (``run_sizes(QUICK)``), and so do
+    the tests of the quick notebooks.
+
+    Attributes
+    ----------
+    quick : whether this is the quick run.
+    sysid_warmup_start_day, excitation_start_day, excitation_end_day, sysid_test_end_day :
+        notebook 01's baseline warm-up from, excitation week (training data), and baseline
+        test data up to [day of year].
+    week_start_day, week_days, week_warmup_start_day : notebook 02's closed-loop span and
+        the start of its baseline warm-up [day of year, days, day of year].
+    tuning_start_day, n_days, n_seeds, grid_size : notebooks 03-05's sweep: first tuning
+        day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
+    arx_model : notebook 01's ARX model file that notebooks 02-05 read.
+    """
+
+    quick: bool
+    sysid_warmup_start_day: int
+    excitation_start_day: int = EXCITATION_START_DAY
+    excitation_end_day: int = EXCITATION_END_DAY
+    sysid_test_end_day: int
+    week_start_day: int = FIG3_START_DAY
+    week_days: int
+    week_warmup_start_day: int
+    tuning_start_day: int = TUNING_START_DAY
+    n_days: int
+    n_seeds: int
+    grid_size: int
+    arx_model: str
+
+
+#: The paper's run (``make reproduce``).
+FULL: RunSizes = RunSizes(
+    quick=False, sysid_warmup_start_day=WARMUP_START_DAY, sysid_test_end_day=TEST_END_DAY,
+    week_days=FIG3_DAYS, week_warmup_start_day=WARMUP_START_DAY, n_days=TUNING_DAYS,
+    n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
+)  # fmt: skip
+#: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
+#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid.
+QUICK: RunSizes = RunSizes(
+    quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
+    week_warmup_start_day=FIG3_START_DAY - 2, n_days=5, n_seeds=2, grid_size=8,
+    arx_model="data/arx_model_quick.json",
+)  # fmt: skip
+
+
+def run_sizes(quick: bool) -> RunSizes:
+    """:data:`QUICK` or :data:`FULL`."""
+    return QUICK if quick else FULL
+
+
 # --- BOPTEST comfort bounds (for its thermal-discomfort KPI; emulator facts) ------------
 BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
 BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
 BOPTEST_UPPER_C: float = 26.0
-BOPTEST_CO2_UPPER_PPM: float = 1000.0
 
 # --- Weather (emulator facts) -----------------------------------------------------------
 WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
@@ -69,9 +183,6 @@ WEATHER_URL: str = (
     f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
     f"{WEATHER_FILE_NAME}"
 )
-LATITUDE_DEG: float = 55.63
-LONGITUDE_DEG: float = 12.67
-TIME_ZONE_H: float = 1.0
 
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
@@ -81,21 +192,103 @@ DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
 )  # fmt: skip
 
 
+# --- Paths and environment variables ----------------------------------------------------
+# Every CPBO_* environment variable the artifact reads is read here, when a path is asked
+# for (never frozen at import). Relative paths, in the settings below or in a variable,
+# resolve against the repository root, never the working directory (a notebook's is
+# notebooks/).
+
+#: The FMU the runs use (default: our emulator at ``Paths.emulator_fmu``), e.g. BOPTEST's own
+#: ``wrapped.fmu`` of this test case.
+ENV_FMU: str = "CPBO_FMU"
+#: The weather file (``.mos`` or ``.epw``); see :func:`cpbo_lite.inputs.resolve_weather_path`.
+ENV_WEATHER_FILE: str = "CPBO_WEATHER_FILE"
+#: The folder whose ``weather/`` caches a downloaded weather file (default ``data/``).
+ENV_DATA_DIR: str = "CPBO_DATA_DIR"
+#: The results folder of the closed-loop runs (default ``data/results/``).
+ENV_RESULTS_DIR: str = "CPBO_RESULTS_DIR"
+#: The folder full runs write figures and numbers to (default ``figures/``; quick runs use
+#: its ``quick/`` subfolder).
+ENV_FIGURES_DIR: str = "CPBO_FIGURES_DIR"
+#: The project's shared folder: paper, BOPTEST reference trajectories (default ``../shared``).
+ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
+
+
 @dataclass(frozen=True, kw_only=True)
 class Paths:
-    """Where the artifact reads and writes, relative to the repository root.
+    """Where the artifact reads and writes, relative to the repository root (the ARX model
+    files of the full and quick runs are :attr:`RunSizes.arx_model`)."""
 
-    ``fmu`` is our emulator, unless ``CPBO_FMU`` names another FMU with BOPTEST's variable
-    names (e.g. BOPTEST's own ``wrapped.fmu`` of this test case), which the notebooks then use.
-    """
-
-    data: str = "data"
-    fmu: str = field(
-        default_factory=lambda: os.environ.get(
-            "CPBO_FMU", "data/fmu/singlezone_commercial_hydronic.fmu"
-        )
-    )
-    arx_model: str = "data/arx_model.json"
+    #: Where the project builds its own emulator FMU (``make fmu``).
+    emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
     results: str = "data/results"
+    weather_cache: str = "data/weather"
     figures: str = "figures"
-    numbers: str = "figures/numbers.json"
+
+
+PATHS: Paths = Paths()
+
+
+def repo_root() -> Path:
+    """The repository root (the folder holding ``pyproject.toml``)."""
+    return Path(__file__).resolve().parent.parent
+
+
+def resolve(path: str | Path) -> Path:
+    """``path`` as an absolute path: relative paths resolve against the repository root."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else repo_root() / p
+
+
+def env_path(name: str) -> Path | None:
+    """The path in environment variable ``name`` (resolved), or None when it is unset or
+    empty. ``name`` is one of the ``ENV_*`` names above."""
+    value = os.environ.get(name, "")
+    return resolve(value) if value else None
+
+
+def emulator_fmu_path() -> Path:
+    """Where the project builds its own emulator FMU (never the FMU named by ``CPBO_FMU``)."""
+    return resolve(PATHS.emulator_fmu)
+
+
+def fmu_path() -> Path:
+    """The FMU the runs use: ``$CPBO_FMU`` if set, else our emulator."""
+    return env_path(ENV_FMU) or emulator_fmu_path()
+
+
+def fmu_named() -> bool:
+    """Whether the user named the FMU (``$CPBO_FMU`` is set): that file is only ever read, and
+    our emulator is built only when it is the FMU used (this is False)."""
+    return env_path(ENV_FMU) is not None
+
+
+def results_dir() -> Path:
+    """The results folder of the closed-loop runs: ``$CPBO_RESULTS_DIR``, else
+    ``data/results/``."""
+    return env_path(ENV_RESULTS_DIR) or resolve(PATHS.results)
+
+
+def figures_dir(quick: bool = False) -> Path:
+    """Where figures and numbers go: ``$CPBO_FIGURES_DIR`` (else ``figures/``) for full runs,
+    its ``quick/`` subfolder for quick runs (which never overwrite the full run's)."""
+    base = env_path(ENV_FIGURES_DIR) or resolve(PATHS.figures)
+    return base / "quick" if quick else base
+
+
+def weather_file_env() -> Path | None:
+    """The weather file named by ``$CPBO_WEATHER_FILE``, or None when it is unset."""
+    return env_path(ENV_WEATHER_FILE)
+
+
+def weather_cache_dir() -> Path:
+    """Where a downloaded weather file is cached: ``$CPBO_DATA_DIR/weather``, else
+    ``data/weather/``."""
+    data = env_path(ENV_DATA_DIR)
+    return data / "weather" if data is not None else resolve(PATHS.weather_cache)
+
+
+def shared_dir() -> Path:
+    """The project's shared folder (paper, BOPTEST's reference trajectories, weather):
+    ``$CPBO_SHARED_DIR``, else ``../shared`` next to the repository."""
+    return env_path(ENV_SHARED_DIR) or repo_root().parent / "shared"

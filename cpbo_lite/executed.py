@@ -18,7 +18,7 @@ from pathlib import Path
 
 import nbformat
 
-from .plotting import repo_root
+from .config import repo_root
 
 #: Cell tags a rendering hides: the whole cell, or only its code.
 HIDE_CELL_TAGS: tuple[str, ...] = ("remove-cell", "injected-parameters")

@@ -29,13 +29,15 @@ _MOS_COLUMNS: dict[str, int] = {
     "TDewPoi": 3,  # dew point [C] -> K
     "relHum": 4,  # relative humidity [%] -> 1
     "pAtm": 5,  # station pressure [Pa]
+    "HHorIR": 8,  # horizontal infrared radiation [Wh/m2] over the hour -> W/m2
     "HGloHor": 9,  # global horizontal [Wh/m2] over the hour -> W/m2
     "HDirNor": 10,  # direct normal [Wh/m2] -> W/m2
     "HDifHor": 11,  # diffuse horizontal [Wh/m2] -> W/m2
-    "winDir": 16,  # wind direction [deg]
+    "winDir": 16,  # wind direction [deg] -> rad
     "winSpe": 17,  # wind speed [m/s]
     "nTot": 18,  # total sky cover [tenths] -> 1
     "nOpa": 19,  # opaque sky cover [tenths] -> 1
+    "ceiHei": 21,  # ceiling height [m]
 }
 #: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format).
 _EPW_COLUMNS: dict[str, int] = {
@@ -43,6 +45,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "TDewPoi": 7,
     "relHum": 8,
     "pAtm": 9,
+    "HHorIR": 12,
     "HGloHor": 13,
     "HDirNor": 14,
     "HDifHor": 15,
@@ -50,6 +53,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "winSpe": 21,
     "nTot": 22,
     "nOpa": 23,
+    "ceiHei": 25,
 }
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
@@ -85,12 +89,6 @@ def sha256_of(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def weather_cache_dir() -> Path:
-    """``data/weather/`` of the repository (``CPBO_DATA_DIR`` overrides ``data/``)."""
-    root = Path(os.environ.get("CPBO_DATA_DIR", Path(__file__).resolve().parents[1] / "data"))
-    return root / "weather"
-
-
 def download_weather(
     url: str = config.WEATHER_URL,
     dest: str | Path | None = None,
@@ -104,7 +102,7 @@ def download_weather(
     matches, so a failed or corrupted download leaves nothing in the cache. A file already at
     ``dest`` with the right checksum is kept and nothing is downloaded.
     """
-    dest = Path(dest) if dest is not None else weather_cache_dir() / config.WEATHER_FILE_NAME
+    dest = Path(dest) if dest is not None else config.weather_cache_dir() / config.WEATHER_FILE_NAME
     if dest.exists() and sha256_of(dest) == sha256:
         return dest
     dest.parent.mkdir(parents=True, exist_ok=True)
@@ -138,13 +136,12 @@ def resolve_weather_path(path: str | Path | None = None, *, download: bool = Tru
         if not p.is_file():
             raise WeatherFileError(f"weather file {p} does not exist")
         return p
-    env = os.environ.get("CPBO_WEATHER_FILE")
-    if env:
-        p = Path(env)
-        if not p.is_file():
-            raise WeatherFileError(f"CPBO_WEATHER_FILE={env} does not exist")
-        return p
-    cached = weather_cache_dir() / config.WEATHER_FILE_NAME
+    env = config.weather_file_env()
+    if env is not None:
+        if not env.is_file():
+            raise WeatherFileError(f"{config.ENV_WEATHER_FILE}={env} does not exist")
+        return env
+    cached = config.weather_cache_dir() / config.WEATHER_FILE_NAME
     if cached.is_file() and sha256_of(cached) == config.WEATHER_SHA256:
         return cached
     if download:
@@ -163,6 +160,7 @@ def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     df["relHum"] /= 100.0
     df["nTot"] /= 10.0
     df["nOpa"] /= 10.0
+    df["winDir"] = np.deg2rad(df["winDir"])
     return df[list(WEATHER_COLUMNS)]
 
 
@@ -225,7 +223,7 @@ def read_epw(path: str | Path) -> pd.DataFrame:
     except OSError as e:
         raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
     data = [ln.split(",") for ln in lines[8:] if ln.strip()]
-    if not data or any(len(r) < 24 for r in data):
+    if not data or any(len(r) <= max(_EPW_COLUMNS.values()) for r in data):
         raise WeatherFileError(f"weather file {path} is not an EPW file (8 header lines + data)")
     num = pd.DataFrame(data).apply(pd.to_numeric, errors="coerce")
     raw = pd.DataFrame({k: num[c] for k, c in _EPW_COLUMNS.items()})
@@ -241,8 +239,9 @@ def read_weather(path: str | Path | None = None) -> pd.DataFrame:
     Returns
     -------
     DataFrame indexed by ``time`` [s of the year], hourly, columns ``TDryBul`` [K], ``TDewPoi``
-    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HGloHor``, ``HDirNor``, ``HDifHor`` [W/m2],
-    ``winDir`` [deg], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1].
+    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HHorIR``, ``HGloHor``, ``HDirNor``, ``HDifHor``
+    [W/m2], ``winDir`` [rad], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1], ``ceiHei`` [m]
+    (BOPTEST's names and units).
     """
     p = resolve_weather_path(path)
     return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)
@@ -330,20 +329,32 @@ def hour_of_day(times_s: np.ndarray | float) -> np.ndarray:
     return np.mod(np.asarray(times_s, dtype=float), config.DAY_S) / 3600.0
 
 
-def daytime_mask(times_s: np.ndarray | float) -> np.ndarray:
-    """True during the paper's daytime (07:00-19:00, every day)."""
+def daytime_mask(
+    times_s: np.ndarray | float,
+    start_h: float = config.DAYTIME_START_H,
+    end_h: float = config.DAYTIME_END_H,
+) -> np.ndarray:
+    """True during daytime, ``start_h <= hour < end_h`` every day (default: the paper's
+    07:00-19:00). The one definition of daytime: the MPC's bounds, the comfort occupant's
+    daytime means and BOPTEST's occupied hours all use it."""
     h = hour_of_day(times_s)
-    return (h >= config.DAYTIME_START_H) & (h < config.DAYTIME_END_H)
+    return (h >= start_h) & (h < end_h)
+
+
+def occupied_mask(times_s: np.ndarray | float) -> np.ndarray:
+    """True in BOPTEST's occupied hours: weekdays (day 0 is a Monday) in daytime."""
+    t = np.asarray(times_s, dtype=float)
+    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
+    return weekday & daytime_mask(t)
 
 
 def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """BOPTEST's comfort bounds [C] at ``times_s``: (lower, upper).
 
-    Lower 21 C on weekdays 07:00-19:00, else 15 C; upper 26 C always.
+    Lower 21 C in the occupied hours (weekdays 07:00-19:00), else 15 C; upper 26 C always.
     """
     t = np.asarray(times_s, dtype=float)
-    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
-    occ = weekday & daytime_mask(t)
+    occ = occupied_mask(t)
     lower = np.where(occ, config.BOPTEST_LOWER_OCCUPIED_C, config.BOPTEST_LOWER_UNOCCUPIED_C)
     return lower, np.full_like(lower, config.BOPTEST_UPPER_C)
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import nbformat
 
 from . import executed
-from .plotting import figures_dir, repo_root
+from .config import figures_dir, repo_root
 
 #: Captions of the figures a run makes, in the index's order, and the notebook that makes
 #: each (None: the pipeline itself). Figures found but not listed are shown last.

@@ -12,9 +12,12 @@ import pytest
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("CPBO_SHARED_DIR", ROOT.parent / "shared"))
+from cpbo_lite import config  # noqa: E402 (after the BLAS threads are set)
+
+ROOT = config.repo_root()
+SHARED = config.shared_dir()
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
+INTERFACE_REL = Path("reference/boptest_interface")
 
 
 def shared_path(rel: str | Path) -> Path:
@@ -38,10 +41,32 @@ def shared_dir() -> Path:
 @pytest.fixture(scope="session")
 def weather_file() -> Path:
     """The Copenhagen IWEC ``.mos`` weather file from ``../shared`` (or ``CPBO_WEATHER_FILE``)."""
-    env = os.environ.get("CPBO_WEATHER_FILE")
-    if env and Path(env).is_file():
-        return Path(env)
+    env = config.weather_file_env()
+    if env is not None and env.is_file():
+        return env
     return shared_path(WEATHER_REL)
+
+
+@pytest.fixture(scope="session")
+def boptest_interface() -> Path:
+    """``../shared/reference/boptest_interface/`` with BOPTEST's inputs, measurements and
+    forecast points (skips, naming the missing file, when one is absent)."""
+    from boptest_contract import INTERFACE_FILES
+
+    for name in INTERFACE_FILES:
+        shared_path(INTERFACE_REL / name)
+    return SHARED / INTERFACE_REL
+
+
+@pytest.fixture(scope="session")
+def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A stand-in for BOPTEST's ``wrapped.fmu`` (``tests/standin_fmu/``: exactly BOPTEST's
+    interface, crude physics, BOPTEST's resources layout), compiled once per session with the
+    system C compiler into a temporary folder. Point ``CPBO_FMU`` at it to run the pipeline on
+    an FMU that is not ours."""
+    from standin_fmu import build_standin
+
+    return build_standin(tmp_path_factory.mktemp("standin_fmu") / "wrapped.fmu")
 
 
 _QUICK_RUNS: dict[str, object] = {}
@@ -74,17 +99,15 @@ def full_run_section(section: str) -> dict:
 def quick_notebook_section(notebook: str, figure: str, section: str) -> dict:
     """Run the quick pipeline up to ``notebook``, check that it wrote ``figure`` (PDF and
     PNG, not empty) to figures/quick/, and return its ``section`` of the quick numbers."""
-    from cpbo_lite.plotting import figures_dir
-
     numbers = run_quick_notebooks(notebook)
     for ext in ("pdf", "png"):
-        f = figures_dir(quick=True) / f"{figure}.{ext}"
+        f = config.figures_dir(quick=True) / f"{figure}.{ext}"
         assert f.is_file() and f.stat().st_size > 5_000, f
     assert section in numbers, f"notebook {notebook} recorded no {section!r} numbers"
     return numbers[section]
 
 
-_QUICK_FINISH: list = []
+_QUICK_FINISH: dict[str, object] = {}
 
 
 def finish_quick_run() -> list[str]:
@@ -93,11 +116,18 @@ def finish_quick_run() -> list[str]:
     numbers outside their bands."""
     from cpbo_lite import pipeline
     from cpbo_lite.diagram import draw_problem_setting
-    from cpbo_lite.plotting import repo_root, save_figure
+    from cpbo_lite.plotting import save_figure
 
     if not _QUICK_FINISH:
         run_quick_notebooks(pipeline.NOTEBOOKS[-1])
         save_figure(draw_problem_setting(), "fig1_problem_setting", quick=True)
-        pipeline.calibrate(quick=True)
-        _QUICK_FINISH.append(pipeline.finish(repo_root(), quick=True, seconds={}))
-    return _QUICK_FINISH[0]
+        _QUICK_FINISH["calibration"] = pipeline.calibrate(quick=True)
+        _QUICK_FINISH["problems"] = pipeline.finish(config.repo_root(), quick=True, seconds={})
+    return _QUICK_FINISH["problems"]  # type: ignore[return-value]
+
+
+def quick_run_calibration() -> dict | None:
+    """The calibration report of the session's quick run (:func:`finish_quick_run`), None when
+    the calibration was skipped."""
+    finish_quick_run()
+    return _QUICK_FINISH["calibration"]  # type: ignore[return-value]

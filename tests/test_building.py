@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from cpbo_lite import config, inputs
-from cpbo_lite.building import Building, ensure_fmu
+from cpbo_lite.building import FORECAST_COLUMNS, Building, ensure_fmu, open_building
+from cpbo_lite.emulator import build
+from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
+from cpbo_lite.excitation import ExcitationSettings
 
 DAY = config.DAY_S
 
@@ -48,9 +53,10 @@ def test_override_applies_for_one_step_and_is_recorded(bld: Building) -> None:
     # row at t holds what was applied from t on: the override in row 0, baseline (NaN) after
     assert h["oveValRad_u"].iloc[0] == 0.7
     assert np.isnan(h["oveValRad_u"].iloc[1])
+    assert h["oveValRad_y"].iloc[1] == 0.7  # BOPTEST's applied signal: the override
     assert h["reaValRad_y"].iloc[1] == pytest.approx(0.7, abs=0.01)  # after 120 s lag
     # Tuesday 00:15, zone above the 19 C night setpoint: the baseline PI closes the valve
-    assert h["reaValRad_y"].iloc[2] < 0.05
+    assert h["oveValRad_y"].iloc[2] < 0.05 and h["reaValRad_y"].iloc[2] < 0.05
 
 
 def test_reset_again_starts_afresh(bld: Building) -> None:
@@ -69,7 +75,7 @@ def test_reset_again_starts_afresh(bld: Building) -> None:
         ({"oveValRad_activate": 1.0}, "unknown input 'oveValRad_activate'"),
         ({"oveValRad_u": 1.5}, r"oveValRad_u must be in \[0.0, 1.0\]"),
         ({"oveValRad_u": float("nan")}, "oveValRad_u must be in"),
-        ({"oveTZonSet_u": 22.0}, r"oveTZonSet_u must be in \[278.15, 308.15\] K"),
+        ({"oveTZonSet_u": 22.0}, r"oveTZonSet_u must be in \[283.15, 303.15\] K"),
         ({"ovePum_u": "high"}, "ovePum_u must be a number"),
     ],
 )
@@ -153,14 +159,108 @@ def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
 def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, monkeypatch) -> None:
     """``CPBO_FMU`` replaces our emulator everywhere the notebooks open the building (for
     BOPTEST's own wrapped.fmu, which has the same variable names)."""
-    import shutil
-
-    from cpbo_lite.config import Paths
-    from cpbo_lite.experiments import open_building
-
     other = tmp_path / "wrapped.fmu"
     shutil.copy(fmu, other)
+    before = other.read_bytes()
     monkeypatch.setenv("CPBO_FMU", str(other))
-    assert Paths().fmu == str(other)
+    assert config.fmu_path() == other
     with open_building("fmu") as b:
         assert Path(b.path) == other
+    # our emulator is still built where it always is, never over the user's FMU
+    assert build.fmu_path() == config.emulator_fmu_path() == fmu
+    assert ensure_fmu() == fmu and other.read_bytes() == before
+    # a relative CPBO_FMU is relative to the repository root, not the working directory
+    monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
+    monkeypatch.chdir(tmp_path)
+    assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"
+
+
+def test_without_a_meter_the_energy_integrates_30_s_samples_within_1_pct(fmu: Path) -> None:
+    """An FMU without an energy meter (BOPTEST's) gets its heat energy from reaQHea_y sampled
+    every 30 s within each 900 s step, as BOPTEST's KPIs integrate it. On our FMU, over a week
+    of bang-bang excitation (the valve jumps between 0 and 1), that agrees with our meter
+    reaEHea_y within 1 %, where the end-of-step samples alone are off by several %."""
+    weeks = {}
+    for use_meter in (True, False):
+        with Building(fmu, use_energy_meter=use_meter) as b:
+            b.reset(35 * DAY, warmup_s=DAY)
+            assert b.energy_source == ("reaEHea_y" if use_meter else "reaQHea_y every 30 s")
+            weeks[use_meter] = run_steps(b, b.time, 7 * 96, excitation_policy(ExcitationSettings()))
+    meter_kwh, sampled_kwh = (total_energy_kwh(weeks[m]) for m in (True, False))
+    end_of_step_kwh = weeks[True]["reaQHea_y"].sum() * 900 / 3.6e6
+    assert 10_000 < meter_kwh < 25_000
+    assert sampled_kwh == pytest.approx(meter_kwh, rel=0.01)
+    assert abs(end_of_step_kwh / meter_kwh - 1) > 0.03  # why the sampling is needed
+
+
+def test_sampled_energy_follows_reset_and_state(fmu: Path) -> None:
+    with Building(fmu, use_energy_meter=False) as b:
+        b.reset(40 * DAY)
+        assert b.heat_energy_j == 0.0
+        b.step({"oveValRad_u": 1.0})
+        e1 = b.heat_energy_j
+        assert e1 > 0
+        st = b.get_state()
+        b.step({"oveValRad_u": 1.0})
+        e2 = b.heat_energy_j
+        b.set_state(st)
+        assert b.heat_energy_j == e1
+        b.step({"oveValRad_u": 1.0})
+        assert b.heat_energy_j == e2
+        b.reset(40 * DAY)
+        assert b.heat_energy_j == 0.0
+
+
+def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The forecast at times ``t`` straight from the FMU's weather table (irradiation read
+    1800 s late on our emulator), and the project's heating price, which is the price of every
+    run whatever its FMU's resources say."""
+    wea = pd.read_csv(b.resources / "weather.csv").set_index("time")
+    tw = wea.index.to_numpy(float)
+    return {
+        "TDryBul": np.interp(np.mod(t, config.YEAR_S), tw, wea["TDryBul"].to_numpy(float)),
+        "HGloHor": np.interp(np.mod(t + 1800.0, config.YEAR_S), tw,
+                             wea["HGloHor"].to_numpy(float)),  # fmt: skip
+        "PriceDistrictHeatingPower": inputs.heating_price(t),
+    }
+
+
+@pytest.mark.parametrize(
+    ("start_s", "n"),
+    [(36 * DAY, 65), (36 * DAY + 450.0, 65), (config.YEAR_S - DAY, 400)],
+    ids=["on the step grid", "between grid points", "past the year's end"],
+)
+def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n: int) -> None:
+    """Whether served from the table computed once (on the grid) or computed afresh (off
+    it, or beyond the table), the forecast is exactly the resources' interpolation."""
+    with Building(fmu) as b:
+        b.reset(start_s)
+        fc = b.forecast_arrays(n)
+        t = start_s + 900.0 * np.arange(n)
+        np.testing.assert_array_equal(fc.time, t)
+        ref = _reference_forecast(b, t)
+        for c in FORECAST_COLUMNS:
+            np.testing.assert_array_equal(fc[c], ref[c])
+            assert not fc[c].flags.writeable  # a slice of the shared table is read-only
+        pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
+        assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
+
+
+def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:
+    """The bytes of serialize_state() put a fresh instance where the first one is: the same
+    outputs now and the same trajectory under the same overrides."""
+    valves = np.random.default_rng(1).uniform(size=48)
+    with Building(fmu) as a, Building(fmu) as b:
+        assert a.can_serialize_state
+        a.reset(35 * DAY, warmup_s=DAY)
+        for v in valves[:8]:
+            a.step({"oveValRad_u": float(v)})
+        data, t = a.serialize_state(), a.time
+        out_b = b.deserialize_state(data, t)
+        assert out_b == dict(a.history.iloc[-1][a.outputs])
+        ya = [a.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        yb = [b.step({"oveValRad_u": float(v)})["reaTZon_y"] for v in valves[8:]]
+        assert ya == yb and b.time == a.time
+        assert len(b.history) == len(valves) - 8 + 1  # the history starts at the state
+        with pytest.raises(ValueError, match="serialised state"):
+            b.deserialize_state(data[:-1], t)  # truncated: the FMU rejects it

@@ -11,7 +11,7 @@ import pytest
 from conftest import run_quick_notebooks
 
 from cpbo_lite import executed, pipeline
-from cpbo_lite.plotting import repo_root
+from cpbo_lite.config import repo_root
 
 ROOT = repo_root()
 

@@ -23,7 +23,7 @@ import pytest
 from conftest import finish_quick_run
 
 from cpbo_lite import executed, site
-from cpbo_lite.plotting import repo_root
+from cpbo_lite.config import repo_root
 
 pytestmark = pytest.mark.slow
 

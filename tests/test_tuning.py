@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, tuning
+from cpbo_lite import analysis, runstore, tuning
 from cpbo_lite.arx import save_model
-from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.building import ensure_fmu
+from cpbo_lite.config import DAY_S, STEP_S
+from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
 
 STANDIN = "standin_building:StandInBuilding"
@@ -53,8 +56,11 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     d, s = res.days, res.steps
     assert list(d["day"]) == [42, 43, 44]
     assert len(s) == 3 * 96
-    np.testing.assert_allclose(np.diff(s["time"]), STEP_S)  # contiguous 900 s steps
-    assert s["time"].iloc[0] == 42 * DAY_S + STEP_S
+    np.testing.assert_allclose(np.diff(s["time_s"]), STEP_S)  # contiguous 900 s steps
+    assert s["time_s"].iloc[0] == 42 * DAY_S  # the start of the first step
+    # one unit convention in stored tables: degC, no kelvin
+    assert s["y_next_c"].between(5.0, 35.0).all() and s["t_out_next_c"].between(-30, 40).all()
+    assert set(tuning.STORED_STEP_COLUMNS) < set(s.columns)
     # the day's cost is the integral of its steps' power x price (EUR)
     for day, g in s.groupby("day"):
         c = float((g["q_mean_w"] * g["price"]).sum() * STEP_S / 3.6e6)
@@ -73,7 +79,7 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     # the context z_t is the occupant's T_env (the paper defines them as one quantity: the
     # day's mean outdoor temperature, from the forecast) and agrees with the measured samples
     np.testing.assert_array_equal(d["z_c"], d["t_env_c"])
-    measured = s.groupby("day")["weaSta_reaWeaTDryBul_y"].mean().to_numpy() - T0_K
+    measured = s.groupby("day")["t_out_next_c"].mean().to_numpy()  # degC, as every column
     assert np.all(np.abs(d["z_c"].to_numpy() - measured) < 0.5)
 
 
@@ -88,13 +94,13 @@ def test_same_seed_same_results_and_seeds_differ(arx_file):
 def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
     c = cfg(arx_file)
     first = tuning.run(c, cache_dir=tmp_path)
-    folder = tuning.run_path(c, tmp_path)
+    folder = runstore.run_path(c, tmp_path)
     assert (folder / "days.csv").is_file() and (folder / "config.json").is_file()
     side = json.loads((folder / "config.json").read_text())
-    assert side["key"] == tuning.run_key(c)
-    assert side["payload"]["arx_sha256"] == tuning.file_sha256(arx_file)
+    assert side["key"] == runstore.run_key(c)
+    assert side["payload"]["arx_sha256"] == runstore.file_sha256(arx_file)
 
-    def boom(_cfg):
+    def boom(_cfg, **_kw):
         raise AssertionError("a cached run must not be recomputed")
 
     monkeypatch.setattr(tuning, "simulate", boom)
@@ -108,21 +114,21 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
     real = tuning.simulate
     calls = []
 
-    def failing_on_seed_2(c):
+    def failing_on_seed_2(c, **kw):
         calls.append(c.label())
         if c.seed == 2 and not c.is_baseline:
             raise KeyboardInterrupt  # the sweep is interrupted during its last run
-        return real(c)
+        return real(c, **kw)
 
     monkeypatch.setattr(tuning, "simulate", failing_on_seed_2)
     with pytest.raises(KeyboardInterrupt):
         tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     # finished runs are in the cache, the interrupted one left nothing behind
-    assert [tuning.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
+    assert [runstore.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
     calls.clear()
-    monkeypatch.setattr(tuning, "simulate", lambda c: (calls.append(c.label()), real(c))[1])
+    monkeypatch.setattr(tuning, "simulate", lambda c, **kw: (calls.append(c.label()), real(c, **kw))[1])
     out = tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     assert calls == ["cpbo-comfort-s2"]  # only the missing run is computed
     assert [r.config.label() for r in out] == ["baseline", "cpbo-comfort-s1", "cpbo-comfort-s2"]
@@ -139,8 +145,8 @@ def test_parallel_sweep_matches_serial(arx_file, tmp_path):
 
 def test_keys_follow_the_configuration(arx_file, tmp_path):
     base = cfg(arx_file)
-    k = tuning.run_key(base)
-    assert tuning.run_key(cfg(arx_file)) == k  # a pure function of the configuration
+    k = runstore.run_key(base)
+    assert runstore.run_key(cfg(arx_file)) == k  # a pure function of the configuration
     changed = [
         cfg(arx_file, seed=2),
         cfg(arx_file, method="pbo"),
@@ -150,18 +156,18 @@ def test_keys_follow_the_configuration(arx_file, tmp_path):
         cfg(arx_file, noise_scale=0.5),
         dataclasses.replace(base, pmv=dataclasses.replace(base.pmv, clo=0.9)),
     ]
-    keys = {tuning.run_key(c) for c in changed}
+    keys = {runstore.run_key(c) for c in changed}
     assert k not in keys and len(keys) == len(changed)
     # the ARX model's content is part of the key, its path is not
     other = tmp_path / "arx_copy.json"
     other.write_text(arx_file.read_text())
-    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) == k
+    assert runstore.run_key(cfg(arx_file, arx_path=str(other))) == k
     other.write_text(arx_file.read_text().replace('"ridge": 0.0001', '"ridge": 0.001'))
-    assert tuning.run_key(cfg(arx_file, arx_path=str(other))) != k
+    assert runstore.run_key(cfg(arx_file, arx_path=str(other))) != k
     # one baseline for every occupant and seed, independent of the ARX model
     b1 = cfg(arx_file, method="baseline", occupant="energy", seed=0)
     b2 = cfg(arx_file, method="baseline", occupant="comfort", seed=7, arx_path=str(other))
-    assert tuning.run_key(b1) == tuning.run_key(b2)
+    assert runstore.run_key(b1) == runstore.run_key(b2)
     sweep = tuning.sweep_configs(seeds=[0, 1], n_days=2, building=STANDIN, arx_path=str(arx_file))
     assert len(sweep) == 9 and len(tuning.unique_configs(sweep)) == 9
 
@@ -179,12 +185,23 @@ def test_bad_inputs_give_clear_errors(arx_file):
         cfg(arx_file, start_day=340, n_days=60)
     with pytest.raises(ValueError, match="Theta"):
         cfg(arx_file, pbo=PBOSettings(theta0=(0.2, 22.0)))
-    with pytest.raises(ValueError, match=r"theta2 .* \[20.0, 26.0\]"):
-        tuning.check_theta((0.09, 27.0))
     with pytest.raises(ValueError, match="n_workers"):
         tuning.run_sweep([], n_workers=0)
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        tuning.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
+        runstore.run_key(cfg(arx_file, arx_path="/nonexistent/arx.json"))
+
+
+def test_a_tuner_with_other_bounds_runs_its_own_theta(arx_file):
+    """Theta has one owner in a run: the tuner's bounds are the MPC's, so a tuner searching
+    another Theta is not rejected by a second, fixed check."""
+    other = ((0.0889, 0.1019), (17.0, 19.0))  # every theta2 below the paper's 20 C
+    c = cfg(arx_file, n_days=2, pbo=PBOSettings(grid_size=4, theta_bounds=other))
+    assert c.mpc_settings().theta_bounds == other
+    d = tuning.simulate(c).days
+    assert d["theta2"].between(17.0, 19.0).all() and (d["mpc_solves"] == 96).all()
+    with pytest.raises(ValueError, match="Theta is set once"):
+        cfg(arx_file, pbo=PBOSettings(theta_bounds=other),
+            mpc=MPCSettings(theta_bounds=((0.09, 0.1), (18.0, 19.0))))  # fmt: skip
 
 
 def test_baseline_run_serves_both_occupants(arx_file):
@@ -247,7 +264,71 @@ def test_improvement_table_against_the_single_baseline():
 
 
 
+def test_context_theta2_recipes_hand_computed():
+    # two seeds of contextual PBO over 4 days; theta2 vs the target clip(z + 20, [20, 26])
+    days = pd.DataFrame({
+        "method": ["cpbo"] * 8, "occupant": ["comfort"] * 8, "seed": [0] * 4 + [1] * 4,
+        "day": [42, 43, 44, 45] * 2, "z_c": [-1.0, 2.0, 3.0, 7.5] * 2,
+        "theta2": [22.0, 21.0, 24.0, 26.0, 20.0, 23.0, 22.0, 27.0],
+    })  # fmt: skip
+    assert analysis.contexts_seen(days) == (-1.0, 7.5)
+    np.testing.assert_array_equal(analysis.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
+    # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
+    assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
+    z = np.linspace(-10, 10, 5)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})
+    m.loc[m["z"] == 10.0, "theta2"] = 0.0  # outside the range seen: must not count
+    assert analysis.slope_over_contexts(m, (-5.0, 5.0)) == pytest.approx(0.5)
+    imp = pd.DataFrame({"method": ["pbo", "pbo", "cpbo"], "improvement_pct": [-1.0, 2.0, 0.0]})
+    assert analysis.seeds_worse_than_baseline(imp) == {"pbo": 1, "cpbo": 0}
+    with pytest.raises(ValueError, match="no runs"):
+        analysis.contexts_seen(days, "pbo")
+
+
 def test_spread_over_seeds():
     tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
     s = analysis.spread(tab).iloc[0]
     assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
+
+
+# --- the saved warm-up on the FMU -----------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmu(weather_file):
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    return ensure_fmu()
+
+
+def test_a_saved_warm_up_gives_the_same_runs(fmu, tmp_path, monkeypatch):
+    """The warm-up's end state is computed once and reused by later runs (tuned or baseline)
+    on the same building and days; every run is identical with it, without it, and after
+    its file was damaged (then it is recomputed)."""
+    c = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=1,
+                         warmup_start_day=39, fmu_path=str(fmu),
+                         pbo=PBOSettings(grid_size=4), mapping_points=3)  # fmt: skip
+    loads = []
+    real_load = runstore.load_state
+    monkeypatch.setattr(runstore, "load_state",
+                        lambda *a, **k: (lambda r: (loads.append(r is not None), r)[1])(
+                            real_load(*a, **k)))  # fmt: skip
+
+    def tables(res):
+        return res.days.drop(columns=TIMING), res.steps.drop(columns=["solve_ms"])
+
+    ref = tables(tuning.simulate(c))  # no store: computed
+    assert loads == []
+    for _ in range(2):  # computed and stored, then loaded
+        got = tables(tuning.simulate(c, warm_up_store=tmp_path))
+        for r, g in zip(ref, got, strict=True):
+            pd.testing.assert_frame_equal(r, g, check_exact=True)
+    assert loads == [False, True]
+    (folder,) = [p for p in tmp_path.iterdir() if p.name.startswith("warmup-d39-d42-")]
+    (folder / "state.bin").write_bytes(b"not a state")
+    got = tables(tuning.simulate(c, warm_up_store=tmp_path))
+    pd.testing.assert_frame_equal(ref[1], got[1], check_exact=True)
+    assert loads == [False, True, False]  # damaged: recomputed (and stored again)
+    base = dataclasses.replace(c, method="baseline")
+    b_ref = tuning.simulate(base).steps
+    b_got = tuning.simulate(base, warm_up_store=tmp_path).steps
+    pd.testing.assert_frame_equal(b_ref, b_got, check_exact=True)
+    assert loads == [False, True, False, True]  # the baseline reuses the tuned run's warm-up
+    assert len([p for p in tmp_path.iterdir() if p.name.startswith("warmup-")]) == 1
