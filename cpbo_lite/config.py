@@ -224,6 +224,8 @@ class Paths:
     results: str = "data/results"
     weather_cache: str = "data/weather"
     figures: str = "figures"
+    #: Build products of a run: executed notebooks, the site, MathJax from npm, timings.
+    build: str = "build"
 
 
 PATHS: Paths = Paths()
@@ -274,6 +276,22 @@ def figures_dir(quick: bool = False) -> Path:
     its ``quick/`` subfolder for quick runs (which never overwrite the full run's)."""
     base = env_path(ENV_FIGURES_DIR) or resolve(PATHS.figures)
     return base / "quick" if quick else base
+
+
+def build_dir(root: Path | None = None) -> Path:
+    """Where a run's build products go (``build/`` of the repository, or of ``root``)."""
+    return (root or repo_root()) / PATHS.build
+
+
+def executed_dir(quick: bool, root: Path | None = None) -> Path:
+    """Where the pipeline writes the executed notebooks of a full (``build/notebooks``) or
+    quick (``build/notebooks-quick``) run."""
+    return build_dir(root) / ("notebooks-quick" if quick else "notebooks")
+
+
+def site_dir(quick: bool) -> Path:
+    """Where the site of a full (``build/site``) or quick (``build/site-quick``) run goes."""
+    return build_dir() / ("site-quick" if quick else "site")
 
 
 def weather_file_env() -> Path | None:

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from pathlib import Path
+from typing import Any
 
 import nbformat
 
@@ -61,6 +63,36 @@ def clean_file(path: str | os.PathLike) -> Path:
     nb = nbformat.read(path, as_version=4)
     nbformat.write(clean(nb), path)
     return path
+
+
+def execute(
+    src: str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    parameters: dict[str, Any],
+    cwd: str | os.PathLike | None = None,
+) -> Path:
+    """Execute the notebook ``src`` with papermill into ``out`` as every run of a notebook
+    should be executed: the ``python3`` kernel, no progress bar of papermill's, the kernel's
+    stderr (progress bars, warnings) sent to this process's stderr as it comes, and the
+    executed copy :func:`clean`-ed. ``cwd`` defaults to the notebooks' folder, ``src``'s.
+
+    Raises papermill's ``PapermillExecutionError`` when a cell fails (the executed copy, up to
+    the failing cell, is left at ``out`` uncleaned, as papermill wrote it).
+    """
+    import papermill as pm
+
+    src, out = Path(src), Path(out)
+    pm.execute_notebook(
+        str(src),
+        str(out),
+        parameters=parameters,
+        cwd=str(cwd if cwd is not None else src.parent),
+        kernel_name="python3",
+        progress_bar=False,
+        stderr_file=sys.stderr,
+    )
+    return clean_file(out)
 
 
 def _texts(output: nbformat.NotebookNode) -> list[str]:

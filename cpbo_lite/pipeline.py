@@ -77,9 +77,9 @@ def select(only: list[str] | None) -> list[str]:
 def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> NotebookRun:
     """Execute ``notebooks/NAME.ipynb`` with papermill, passing ``QUICK``.
 
-    The kernel's stderr (progress bars, warnings) goes to this process's stderr as it comes,
-    and is dropped from the executed copy (``executed.clean``), which keeps what a reader
-    should see.
+    Executed as every notebook is (:func:`cpbo_lite.executed.execute`): the kernel's stderr
+    (progress bars, warnings) goes to this process's stderr as it comes, and is dropped from
+    the executed copy (``executed.clean``), which keeps what a reader should see.
 
     Raises
     ------
@@ -89,26 +89,17 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
 
     root = root or repo_root()
     src = root / "notebooks" / f"{name}.ipynb"
-    out_dir = root / "build" / ("notebooks-quick" if quick else "notebooks")
+    out_dir = config.executed_dir(quick, root)
     out_dir.mkdir(parents=True, exist_ok=True)
     out = out_dir / f"{name}.ipynb"
     t0 = time.perf_counter()
     try:
-        pm.execute_notebook(
-            str(src),
-            str(out),
-            parameters={"QUICK": quick},
-            cwd=str(root / "notebooks"),
-            kernel_name="python3",
-            progress_bar=False,
-            stderr_file=sys.stderr,
-        )
+        executed.execute(src, out, parameters={"QUICK": quick}, cwd=root / "notebooks")
     except pm.PapermillExecutionError as e:
         raise PipelineError(
             f"notebook {name} failed in cell {e.exec_count} with {e.ename}: {e.evalue} "
             f"(executed copy: {out})"
         ) from e
-    executed.clean_file(out)
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
 
 
@@ -256,8 +247,8 @@ def run(
         print(f"[pipeline] {name}: {r.seconds:.1f} s", flush=True)
         runs.append(r)
     timing = {r.name: round(r.seconds, 1) for r in runs}
-    (root / "build").mkdir(exist_ok=True)
-    (root / "build" / f"timing{'-quick' if quick else ''}.json").write_text(
+    config.build_dir(root).mkdir(exist_ok=True)
+    (config.build_dir(root) / f"timing{'-quick' if quick else ''}.json").write_text(
         json.dumps(timing, indent=2) + "\n"
     )
     problems = finish(root, quick=quick, seconds=timing)

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import nbformat
 
-from . import executed
-from .config import figures_dir, repo_root
+from . import config, executed
+from .config import figures_dir
 
 #: Captions of the figures a run makes, in the index's order, and the notebook that makes
 #: each (None: the pipeline itself). Figures found but not listed are shown last.
@@ -80,12 +80,12 @@ class Page:
 
 def executed_dir(quick: bool) -> Path:
     """Where the pipeline writes the executed notebooks of a full or quick run."""
-    return repo_root() / "build" / ("notebooks-quick" if quick else "notebooks")
+    return config.executed_dir(quick)
 
 
 def site_dir(quick: bool) -> Path:
     """Where the site of a full (``build/site``) or quick (``build/site-quick``) run goes."""
-    return repo_root() / "build" / ("site-quick" if quick else "site")
+    return config.site_dir(quick)
 
 
 def last_run_is_quick() -> bool:
@@ -258,7 +258,7 @@ def mathjax_script() -> Path:
     """
     import subprocess
 
-    npm_dir = repo_root() / "build" / "npm"
+    npm_dir = config.build_dir() / "npm"
     script = npm_dir / MATHJAX_FILE
     spec = _TEMPLATE_DIR / "mathjax"
     locks = [(spec / n, npm_dir / n) for n in ("package.json", "package-lock.json")]

@@ -10,11 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import papermill as pm
 import pytest
 from standin_building import SPEC, standin_arx
 
-from cpbo_lite import analysis, config
+from cpbo_lite import analysis, config, executed
 from cpbo_lite.arx import save_model
 
 GRID = np.linspace(-10.0, 10.0, 41)  # the mapping's contexts (RunConfig.mapping_points)
@@ -56,12 +55,10 @@ def test_notebook_05_completes_and_says_why_when_one_day_was_seen(tmp_path: Path
     with pytest.MonkeyPatch.context() as mp:
         for k, v in env.items():
             mp.setenv(k, v)
-        pm.execute_notebook(
-            str(config.repo_root() / "notebooks" / "05_context_theta_mapping.ipynb"), str(out),
+        executed.execute(
+            config.repo_root() / "notebooks" / "05_context_theta_mapping.ipynb", out,
             parameters={"QUICK": True, "N_SEEDS": 1, "N_DAYS": 1, "GRID_SIZE": 4,
                         "N_WORKERS": 1, "ARX_PATH": str(arx), "BUILDING": SPEC},
-            cwd=str(config.repo_root() / "notebooks"), kernel_name="python3",
-            progress_bar=False,
         )  # fmt: skip
     numbers = json.loads((tmp_path / "figures" / "quick" / "numbers.json").read_text())
     m = numbers["context_mapping"]

@@ -14,7 +14,7 @@ from pathlib import Path
 import papermill as pm
 import pytest
 
-from cpbo_lite import config
+from cpbo_lite import config, executed
 from cpbo_lite.building import ensure_fmu
 
 pytestmark = pytest.mark.slow  # two notebooks in papermill kernels: about a minute
@@ -36,9 +36,8 @@ def _execute(name: str, out_dir: Path, env: dict[str, str | None], **parameters)
                 mp.delenv(k, raising=False)
             else:
                 mp.setenv(k, v)
-        pm.execute_notebook(str(NOTEBOOKS / f"{name}.ipynb"), str(out),
-                            parameters={"QUICK": True, **parameters}, cwd=str(NOTEBOOKS),
-                            kernel_name="python3", progress_bar=False)  # fmt: skip
+        executed.execute(NOTEBOOKS / f"{name}.ipynb", out,
+                         parameters={"QUICK": True, **parameters})  # fmt: skip
     return out
 
 

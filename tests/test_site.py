@@ -22,8 +22,7 @@ from urllib.parse import unquote, urlsplit
 import pytest
 from conftest import finish_quick_run
 
-from cpbo_lite import executed, site
-from cpbo_lite.config import repo_root
+from cpbo_lite import config, executed, site
 
 pytestmark = pytest.mark.slow
 
@@ -35,7 +34,7 @@ FLAGS: tuple[str, ...] = (
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--window-size=1280,1000", "--hide-scrollbars",
 )  # fmt: skip
-SHOTS = repo_root() / "build" / "site-quick-screenshots"
+SHOTS = config.build_dir() / "site-quick-screenshots"
 
 
 def _require_browser() -> None:
@@ -117,7 +116,7 @@ def test_quick_site_in_chromium(quick_site, browser):
     made = {stem for stem, _, nb in site.FIGURES if nb and f"{nb}.html" in pages}
     assert made <= {Path(f).stem for f in meta["figures"]}, made
     SHOTS.mkdir(parents=True, exist_ok=True)
-    root = str(repo_root())
+    root = str(config.repo_root())
     failures: list[str] = []
     for i, href in enumerate(pages):
         browser.get((quick_site / href).as_uri())
