@@ -132,6 +132,10 @@ class RunSizes:
     tuning_start_day, n_days, n_seeds, grid_size : notebooks 03-05's sweep: first tuning
         day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
     arx_model : notebook 01's ARX model file that notebooks 02-05 read.
+    toy_n_seeds, toy_n_days : notebook 00's comparison of contextual and static PBO on the
+        toy problem: seeds per tuner, days T per run.
+    toy_settings_n_seeds, toy_settings_n_days : notebook 00's runs per setting of B, beta0
+        and the lengthscale: seeds, days per run.
     """
 
     quick: bool
@@ -147,6 +151,10 @@ class RunSizes:
     n_seeds: int
     grid_size: int
     arx_model: str
+    toy_n_seeds: int
+    toy_n_days: int
+    toy_settings_n_seeds: int
+    toy_settings_n_days: int
 
 
 #: The paper's run (``make reproduce``).
@@ -154,13 +162,16 @@ FULL: RunSizes = RunSizes(
     quick=False, sysid_warmup_start_day=WARMUP_START_DAY, sysid_test_end_day=TEST_END_DAY,
     week_days=FIG3_DAYS, week_warmup_start_day=WARMUP_START_DAY, n_days=TUNING_DAYS,
     n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
+    toy_n_seeds=5, toy_n_days=40, toy_settings_n_seeds=2, toy_settings_n_days=40,
 )  # fmt: skip
 #: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
-#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid.
+#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid; the
+#: toy problem's comparison on three seeds of 30 days, its settings on one seed of 20 days.
 QUICK: RunSizes = RunSizes(
     quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
     week_warmup_start_day=FIG3_START_DAY - 2, n_days=5, n_seeds=2, grid_size=8,
     arx_model="data/arx_model_quick.json",
+    toy_n_seeds=3, toy_n_days=30, toy_settings_n_seeds=1, toy_settings_n_days=20,
 )  # fmt: skip
 
 

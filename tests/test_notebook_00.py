@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from conftest import full_run_section, quick_notebook_section
 
-from cpbo_lite import toy
+from cpbo_lite import config, toy
 
 
 def test_notebook_00_quick_numbers_are_the_toy_comparison():
@@ -25,6 +25,6 @@ def test_notebook_00_quick_numbers_are_the_toy_comparison():
 
 def test_full_run_contextual_pbo_beats_static_pbo_on_the_toy():
     nums = full_run_section("contextual_pbo_toy")
-    assert nums["n_seeds"] >= 5 and nums["n_days"] >= 40
+    assert nums["n_seeds"] >= config.FULL.toy_n_seeds and nums["n_days"] >= config.FULL.toy_n_days
     assert nums["cumulative_regret_cpbo"] < nums["cumulative_regret_pbo"]
     assert nums["late_regret_cpbo"] < nums["late_regret_pbo"]
