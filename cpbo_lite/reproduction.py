@@ -189,6 +189,11 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
+#: Sections computed without any building (notebook 00's toy problem): they record no FMU
+#: and need none.
+NO_FMU_SECTIONS: frozenset[str] = frozenset({"contextual_pbo_toy"})
+
+
 def fmu_lines(numbers: dict[str, Any]) -> list[str]:
     """REPRODUCTION.md's account of the FMU each section ran on (its ``fmu`` record,
     :func:`cpbo_lite.building.building_record`), flagging sections that ran on different FMUs
@@ -202,7 +207,9 @@ def fmu_lines(numbers: dict[str, Any]) -> list[str]:
     for s, d in sections.items():
         rec = d.get("fmu")
         key = record_key(rec) if isinstance(rec, dict) else None
-        if key is None:
+        if key is None and s in NO_FMU_SECTIONS:
+            lines.append(f"| {s} | no FMU (a toy problem, no building) |")
+        elif key is None:
             unrecorded.append(s)
             lines.append(f"| {s} | not recorded |")
         else:

@@ -132,8 +132,18 @@ def _run_label(numbers: dict, quick: bool) -> str:
     return f"{'quick (CI-sized) run' if quick else 'full run'} of commit {short}"
 
 
+def _fmu_phrase(numbers: dict) -> str:
+    """Which FMU of the building the run's sections recorded (``fmu`` records), for readers."""
+    recs = [d["fmu"] for d in numbers.values() if isinstance(d, dict)
+            and isinstance(d.get("fmu"), dict) and d["fmu"].get("sha256")]  # fmt: skip
+    if not recs or all(r.get("ours") for r in recs):
+        return "our own FMU of it"
+    shas = sorted({str(r["sha256"])[:12] for r in recs if not r.get("ours")})
+    return f"another FMU of it with BOPTEST's interface, sha256 {', '.join(shas)}…"
+
+
 def _index_notebook(pages: list[Page], figures: list[Path], quick: bool, run: str,
-                    reproduction: str | None) -> nbformat.NotebookNode:  # fmt: skip
+                    reproduction: str | None, fmu: str) -> nbformat.NotebookNode:  # fmt: skip
     by_href = {p.href.removesuffix(".html"): p for p in pages}
     known = {stem: (caption, nb) for stem, caption, nb in FIGURES}
     order = {stem: i for i, (stem, _, _) in enumerate(FIGURES)}
@@ -141,7 +151,7 @@ def _index_notebook(pages: list[Page], figures: list[Path], quick: bool, run: st
         "# cpbo-lite: personalized building climate control with contextual preferential BO\n\n"
         "The reproducible artifact of *Personalized Building Climate Control with Contextual "
         "Preferential Bayesian Optimization*. An economic MPC heats a one-zone commercial "
-        "building (BOPTEST's `singlezone_commercial_hydronic`, here our own FMU of it); each "
+        f"building (BOPTEST's `singlezone_commercial_hydronic`, here {fmu}); each "
         "day the occupant only says whether today was better than yesterday, and contextual "
         "preferential Bayesian optimisation learns from those answers and the day's mean "
         "outdoor temperature which MPC parameters to use tomorrow.\n\n"
@@ -219,7 +229,8 @@ def build(quick: bool | None = None, out: Path | None = None) -> Path:
     try:
         exporter = _exporter()
         index_nb = _index_notebook(pages, figures, quick, run,
-                                   repro.read_text() if repro.is_file() else None)  # fmt: skip
+                                   repro.read_text() if repro.is_file() else None,
+                                   _fmu_phrase(numbers))  # fmt: skip
         for i, page in enumerate(pages):
             nb = index_nb if i == 0 else notebooks[names[i - 1]]
             nb.metadata["title"] = page.title
