@@ -1,4 +1,4 @@
-"""Run the notebook pipeline 01 -> 05 with papermill: ``python -m cpbo_lite.pipeline``.
+"""Run the notebook pipeline 00 -> 05 with papermill: ``python -m cpbo_lite.pipeline``.
 
 Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` (quick); they
 are build products and never committed. The run stops at the first failing notebook and says
@@ -27,7 +27,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from . import choices, claims, config, reproduction
+from . import choices, claims, config, executed, reproduction
 from .config import figures_dir, fmu_path, repo_root
 from .numbers import read_numbers, record_numbers
 from .plotting import save_figure
@@ -43,6 +43,7 @@ RECORDED_PACKAGES: tuple[str, ...] = (
 
 #: The pipeline's notebooks, in order.
 NOTEBOOKS: tuple[str, ...] = (
+    "00_contextual_pbo",
     "01_system_identification",
     "02_mpc_validation",
     "03_energy_occupant",
@@ -78,6 +79,10 @@ def select(only: list[str] | None) -> list[str]:
 def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> NotebookRun:
     """Execute ``notebooks/NAME.ipynb`` with papermill, passing ``QUICK``.
 
+    Executed as every notebook is (:func:`cpbo_lite.executed.execute`): the kernel's stderr
+    (progress bars, warnings) goes to this process's stderr as it comes, and is dropped from
+    the executed copy (``executed.clean``), which keeps what a reader should see.
+
     Raises
     ------
     PipelineError with the notebook, the failing cell's number and the error.
@@ -86,19 +91,12 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
 
     root = root or repo_root()
     src = root / "notebooks" / f"{name}.ipynb"
-    out_dir = root / "build" / ("notebooks-quick" if quick else "notebooks")
+    out_dir = config.executed_dir(quick, root)
     out_dir.mkdir(parents=True, exist_ok=True)
     out = out_dir / f"{name}.ipynb"
     t0 = time.perf_counter()
     try:
-        pm.execute_notebook(
-            str(src),
-            str(out),
-            parameters={"QUICK": quick},
-            cwd=str(root / "notebooks"),
-            kernel_name="python3",
-            progress_bar=False,
-        )
+        executed.execute(src, out, parameters={"QUICK": quick}, cwd=root / "notebooks")
     except pm.PapermillExecutionError as e:
         raise PipelineError(
             f"notebook {name} failed in cell {e.exec_count} with {e.ename}: {e.evalue} "
@@ -167,11 +165,14 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
 
 
 def write_reports(root: Path, *, quick: bool) -> list[str]:
-    """Write REPRODUCTION.md from the recorded numbers and, for a full run, the README's
-    results table; return the numbers outside their bands."""
+    """Write REPRODUCTION.md from the recorded numbers and, for a full run into the
+    repository's own ``figures/``, the README's results table (the README shows the committed
+    full run, never numbers recorded elsewhere, e.g. under a test's figures folder); return
+    the numbers outside their bands."""
     numbers = read_numbers(quick)
-    reproduction.write_markdown(numbers, figures_dir(quick) / "REPRODUCTION.md", quick=quick)
-    if not quick:  # the README shows the committed full run
+    out = figures_dir(quick)
+    reproduction.write_markdown(numbers, out / "REPRODUCTION.md", quick=quick)
+    if not quick and out.resolve() == (root / "figures").resolve():
         write_readme(numbers, root / "README.md")
     skipped = {s for s, d in numbers.items() if isinstance(d, dict) and d.get("skipped")}
     sections = tuple(sorted({b.section for b in reproduction.BANDS} - skipped))
@@ -249,7 +250,8 @@ def run(
     *, quick: bool = False, only: list[str] | None = None, check: bool = False
 ) -> list[NotebookRun]:
     """Check the FMU, draw Fig. 1, calibrate, run the selected notebooks in order (printing
-    each one's wall time), record the run's metadata and write ``REPRODUCTION.md``; prints the whole wall time. With
+    each one's wall time), record the run's metadata, write ``REPRODUCTION.md`` and build the site (``build/site/``
+    or ``build/site-quick/``, see ``cpbo_lite.site``); prints the whole wall time. With
     ``check`` only the FMU is checked and what the run would do is printed."""
     t_start = time.perf_counter()
     root = repo_root()
@@ -276,15 +278,19 @@ def run(
         print(f"[pipeline] {name}: {r.seconds:.1f} s", flush=True)
         runs.append(r)
     timing = {r.name: round(r.seconds, 1) for r in runs}
-    (root / "build").mkdir(exist_ok=True)
-    (root / "build" / f"timing{'-quick' if quick else ''}.json").write_text(
+    config.build_dir(root).mkdir(exist_ok=True)
+    (config.build_dir(root) / f"timing{'-quick' if quick else ''}.json").write_text(
         json.dumps(timing, indent=2) + "\n"
     )
     problems = finish(root, quick=quick, seconds=timing)
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
-    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall (Fig. 1, calibration "
-          f"and {len(runs)} notebooks)", flush=True)
+    from . import site
+
+    index = site.build(quick=quick)
+    print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
+    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall (Fig. 1, calibration, "
+          f"{len(runs)} notebooks and the site)", flush=True)
     return runs
 
 
@@ -298,13 +304,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="only rewrite REPRODUCTION.md (and the README's results table) from "
                          "the recorded numbers.json")  # fmt: skip
     args = ap.parse_args(argv)
+    from .site import SiteError
+
     try:
         if args.report:
             for msg in write_reports(repo_root(), quick=args.quick):
                 print(f"[pipeline] outside its band: {msg}", flush=True)
             return 0
         run(quick=args.quick, only=args.only, check=args.check)
-    except (PipelineError, ValueError) as e:
+    except (PipelineError, SiteError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
         return 1
     return 0

@@ -71,6 +71,10 @@ def _relative(key: str, rel: float, what: str, unit: str) -> Band:
 
 
 BANDS: tuple[Band, ...] = (
+    Band(section="contextual_pbo_toy", key="regret_ratio", paper=None, full=(0.0, 1.0),
+         quick=(0.0, 1.0), notebook="00_contextual_pbo",
+         why="Sec. 3 on a toy whose optimum moves with z: contextual PBO's cumulative regret "
+             "(mean over seeds) is below static PBO's, ratio < 1"),
     Band(key="rmse_tzon_29_37_k", full=(0.0, 0.6), quick=(0.0, 0.6), unit="K",
          why=f"{_CAL_WHY}: zone air within 0.6 K RMSE of BOPTEST's, days 29-37", **_REL),
     Band(key="min_occupied_35_37_c", full=(20.5, INF), quick=(20.5, INF), unit="°C",
@@ -191,6 +195,11 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
+#: Sections computed without any building (notebook 00's toy problem): they record no FMU
+#: and need none.
+NO_FMU_SECTIONS: frozenset[str] = frozenset({"contextual_pbo_toy"})
+
+
 def fmu_lines(numbers: dict[str, Any]) -> list[str]:
     """REPRODUCTION.md's account of the FMU each section ran on (its ``fmu`` record,
     :func:`cpbo_lite.building.building_record`), flagging sections that ran on different FMUs
@@ -204,7 +213,9 @@ def fmu_lines(numbers: dict[str, Any]) -> list[str]:
     for s, d in sections.items():
         rec = d.get("fmu")
         key = record_key(rec) if isinstance(rec, dict) else None
-        if key is None:
+        if key is None and s in NO_FMU_SECTIONS:
+            lines.append(f"| {s} | no FMU (a toy problem, no building) |")
+        elif key is None:
             unrecorded.append(s)
             lines.append(f"| {s} | not recorded |")
         else:

@@ -552,7 +552,8 @@ def run_sweep(
     configs : the runs.
     n_workers : worker processes (>= 1); 1 runs in this process.
     cache_dir : results folder (default ``data/results``).
-    progress : show a tqdm progress bar.
+    progress : show a tqdm progress bar (on stderr, as text also in a notebook: the
+        pipeline sends a notebook's stderr to its terminal and keeps it out of the notebook).
     """
     if not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
@@ -561,7 +562,7 @@ def run_sweep(
     todo = pending(configs, cache)
     check_models(todo)
     if todo:
-        from tqdm.auto import tqdm  # (a worker never shows progress: not at import)
+        from tqdm import tqdm  # text bar on stderr; a worker never shows progress: not at import
 
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
         if n_workers == 1 or len(todo) == 1:

@@ -140,3 +140,19 @@ def test_a_skipped_calibration_is_not_held_to_its_bands(tmp_path, monkeypatch) -
     assert pipeline.finish(repo_root(), quick=False, seconds={}) == []
     nums.record_numbers("calibration", {})
     assert any("calibration." in p for p in pipeline.finish(repo_root(), quick=False, seconds={}))
+
+
+def test_reports_from_another_figures_folder_leave_the_readme_alone(tmp_path, monkeypatch) -> None:
+    """The README's results table shows the committed full run: numbers recorded under another
+    figures folder (a test's, a user's) rewrite that folder's REPRODUCTION.md only."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    readme = repo_root() / "README.md"
+    before = readme.read_bytes()
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    for section, v in _all_in_band(False).items():
+        nums.record_numbers(section, v)
+    pipeline.write_reports(repo_root(), quick=False)
+    assert (tmp_path / "REPRODUCTION.md").is_file()
+    assert readme.read_bytes() == before
