@@ -562,7 +562,7 @@ class MPCController:
                 fallback=fallback,
                 solve_time_s=res.solve_time_s,
                 cost=res.cost,
-                max_slack=float(np.max(res.slack)) if res.success else math.nan,
+                max_slack=float(res.slack.max()) if res.success else math.nan,
                 lower_c=float(res.lower[0]),
             )
         )
