@@ -88,24 +88,27 @@ class Timers:
 
 def instrumented_run(
     cfg: tuning.RunConfig, cache: Path
-) -> tuple[dict[str, float], list[float], dict[str, list[np.ndarray]]]:
+) -> tuple[dict[str, float], list[float], list[float], dict[str, list[np.ndarray]]]:
     """Run ``cfg`` through :func:`tuning.run` with timers; returns the time of each part
     over the tuning days [s] (and of the warm-up and the storing), the start times of the
-    days and the end of the last [perf_counter s], and the LPs HiGHS was given."""
+    days and the end of the last [perf_counter s], this process's CPU time per day [s], and
+    the LPs HiGHS was given."""
     t = Timers()
     captured: dict[str, list[np.ndarray]] = {"cost": [], "row_lo": [], "row_up": []}
-    marks: dict[str, object] = {"starts": []}
+    marks: dict[str, object] = {"starts": [], "cpu": []}
     propose, best = PreferenceTuner.propose, PreferenceTuner.best
 
     def mark_day(self, z):
         if not marks["starts"]:  # the warm-up is over: count the parts from here on
             marks["before_days"] = dict(t.total)
         marks["starts"].append(time.perf_counter())
+        marks["cpu"].append(time.process_time())
         return propose(self, z)
 
     def mark_end(self, z):
         if "end" not in marks:  # the days are over: the run's learned mapping is next
             marks["end"] = time.perf_counter()
+            marks["cpu_end"] = time.process_time()
             marks["after_days"] = dict(t.total)
         return best(self, z)
 
@@ -150,7 +153,8 @@ def instrumented_run(
     days["store"] = t.total["store"]
     days["warm_up"] = t.total["warm_up"]
     starts = [*marks["starts"], marks["end"]]
-    return days, starts, captured
+    cpu = list(np.diff([*marks["cpu"], marks["cpu_end"]]))
+    return days, starts, cpu, captured
 
 
 def bare_highs_us(captured: dict[str, list[np.ndarray]], horizon: int, model) -> np.ndarray:
@@ -220,7 +224,7 @@ def main() -> None:
     print(f"first PPD of the process (imports pythermalcomfort): "
           f"{time.perf_counter() - t0:.2f} s, once")
     with tempfile.TemporaryDirectory(prefix="bench_cl_") as tmp:
-        T, starts, captured = instrumented_run(cfg, Path(tmp))
+        T, starts, cpu_days, captured = instrumented_run(cfg, Path(tmp))
         model = load_model(cfg.resolved("arx_path"))
         building = tuning.make_building(cfg)
         t0 = time.perf_counter()
@@ -254,8 +258,12 @@ def main() -> None:
         print(f"{name:<60}{100 * v / day_total:>6.0f}%{1e3 * v / D:>9.1f}")
     med = 1e3 * float(np.median(days_s))
     print(f"{'total':<60}{'':>7}{1e3 * day_total / D:>9.1f}")
-    print(f"closed-loop day: median {med:.1f} ms over {D} days ({steps} MPC steps); "
+    cpu = 1e3 * float(np.median(cpu_days))
+    print(f"closed-loop day: median {med:.1f} ms wall over {D} days ({steps} MPC steps); "
           f"target <= {TARGET_DAY_MS:.0f} ms: {'met' if med <= TARGET_DAY_MS else 'MISSED'}")
+    print(f"  (median CPU time of this process per day: {cpu:.1f} ms; a wall time well above it "
+          f"means the cores were shared: load average now "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
     hs = bare_highs_us(captured, cfg.mpc_settings().horizon, model)
     fm = bare_fmu_us(min(steps, 20 * config.STEPS_PER_DAY), cfg.start_day * config.DAY_S)
