@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from . import files
 from .config import figures_dir
+
+#: The lock file of the numbers files' read-modify-write, next to them (not committed).
+LOCK_FILE: str = ".numbers.lock"
 
 
 def numbers_path(quick: bool = False) -> Path:
@@ -34,16 +36,32 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def read_numbers(quick: bool = False) -> dict[str, Any]:
-    """All recorded sections ({} when the file does not exist yet)."""
-    p = numbers_path(quick)
+def _read(p: Path) -> dict[str, Any]:
     if not p.exists():
         return {}
-    return json.loads(p.read_text())
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(
+            f"{p} is not valid JSON ({e}); restore it (git checkout) or delete it and rerun"
+        ) from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{p} must hold a JSON object of sections, got {type(data).__name__}")
+    return data
+
+
+def read_numbers(quick: bool = False) -> dict[str, Any]:
+    """All recorded sections ({} when the file does not exist yet); a file that is not a
+    JSON object raises a ValueError naming it."""
+    return _read(numbers_path(quick))
 
 
 def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False) -> Path:
-    """Replace ``section`` of the numbers file with ``values`` (atomic write).
+    """Replace ``section`` of the numbers file with ``values``, keeping the other sections.
+
+    Safe with several writers at once (notebooks, the pipeline): the read-modify-write holds
+    a lock on the numbers file's folder, and the file is replaced atomically, readable by
+    all (mode 0644).
 
     Parameters
     ----------
@@ -51,13 +69,12 @@ def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False)
     values : flat or nested dict of JSON-able values (numpy values are converted).
     quick : write the quick-run file instead of the full-run one.
     """
-    data = read_numbers(quick)
-    data[section] = _clean(values)
     p = numbers_path(quick)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, suffix=".json.tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2, sort_keys=True)
-        f.write("\n")
-    os.replace(tmp, p)
+    cleaned = _clean(values)
+    with files.lock(p.parent / LOCK_FILE):
+        data = _read(p)
+        data[section] = cleaned
+        text = json.dumps(data, indent=2, sort_keys=True) + "\n"
+        files.atomic_write_bytes(p, text.encode(), mode=files.FILE_MODE)
     return p

@@ -1,0 +1,54 @@
+"""The numbers file: concurrent writers lose nothing, it is readable by all, and a broken
+file is named in the error."""
+
+from __future__ import annotations
+
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cpbo_lite import numbers
+
+#: Records ``N`` sections ``<tag>-<i>`` to the quick numbers file, one read-modify-write each.
+_WRITER = """
+import sys
+from cpbo_lite.numbers import record_numbers
+tag, n = sys.argv[1], int(sys.argv[2])
+for i in range(n):
+    record_numbers(f"{tag}-{i}", {"i": i, "values": list(range(50))}, quick=True)
+"""
+
+
+def test_concurrent_writers_lose_no_section(tmp_path: Path, monkeypatch) -> None:
+    """Four processes recording 25 sections each at once: all 100 are there (without a lock
+    on the read-modify-write about 40 % of them were lost with two writers)."""
+    env = {**os.environ, "CPBO_FIGURES_DIR": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, f"w{k}", "25"], env=env)
+             for k in range(4)]  # fmt: skip
+    assert [p.wait(120) for p in procs] == [0] * 4
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
+    got = numbers.read_numbers(quick=True)
+    assert sorted(got) == sorted(f"w{k}-{i}" for k in range(4) for i in range(25))
+    assert all(got[f"w{k}-{i}"]["i"] == i for k in range(4) for i in range(25))
+    # readable by all (a temporary file's 0600 would hide it from other users)
+    assert stat.S_IMODE(numbers.numbers_path(quick=True).stat().st_mode) == 0o644
+    assert not [p.name for p in (tmp_path / "quick").iterdir() if ".tmp-" in p.name]
+
+
+def test_a_broken_numbers_file_is_named_and_kept(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
+    p = numbers.numbers_path()
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text('{"run": {"quick": fal')
+    with pytest.raises(ValueError, match=rf"{p}.*not valid JSON"):
+        numbers.read_numbers()
+    with pytest.raises(ValueError, match="not valid JSON"):
+        numbers.record_numbers("x", {"a": 1})
+    assert p.read_text() == '{"run": {"quick": fal'  # nothing was lost or overwritten
+    p.write_text("[1, 2]")
+    with pytest.raises(ValueError, match="JSON object"):
+        numbers.read_numbers()
