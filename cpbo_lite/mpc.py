@@ -74,7 +74,15 @@ class MPCSettings:
     day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
         (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
     control_input : the model input the MPC manipulates (the radiator valve).
-    time_limit_s : HiGHS time limit per solve [s]; hitting it counts as a failed solve.
+    iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
+        stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
+        The limit is deterministic, so a run stays a pure function of its configuration;
+        the default is far above what a solve needs (we measured about 40 iterations from
+        scratch and 2-6 from the previous basis).
+    time_limit_s : optional wall-clock limit per solve [s] (default: none). A solve it stops
+        depends on the machine's load, not on the configuration
+        (``MPCResult.stopped_by == "time"``), and a tuning run with such a solve is not
+        cached.
     theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
         gives it its tuner's bounds.
     """
@@ -88,23 +96,56 @@ class MPCSettings:
     day_start_h: float = DAYTIME_START_H
     day_end_h: float = DAYTIME_END_H
     control_input: str = "oveValRad_u"
-    time_limit_s: float = 1.0
+    iteration_limit: int = 10_000
+    time_limit_s: float = math.inf
     theta_bounds: ThetaBounds = THETA_BOUNDS
 
     def __post_init__(self) -> None:
-        if not isinstance(self.horizon, int | np.integer) or self.horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1, got {self.horizon!r}")
-        if self.step_s <= 0:
-            raise ValueError(f"step_s must be > 0 s, got {self.step_s}")
-        if not self.slack_weight > 0:
-            raise ValueError(f"slack_weight must be > 0, got {self.slack_weight}")
-        if not 0.0 <= self.day_start_h < self.day_end_h <= 24.0:
+        for name in ("horizon", "iteration_limit"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        _check_number("step_s", self.step_s, 0.0, math.inf, "s", open_lo=True)
+        _check_number("slack_weight", self.slack_weight, 0.0, math.inf, "", open_lo=True)
+        lo_c, hi_c = BOUND_RANGE_C
+        for name in ("upper_c", "night_lower_c", "high_price_lower_c"):
+            _check_number(name, getattr(self, name), lo_c, hi_c, "degC")
+        for name in ("night_lower_c", "high_price_lower_c"):
+            if getattr(self, name) > self.upper_c:
+                raise ValueError(f"{name} = {getattr(self, name)} degC must not exceed upper_c "
+                                 f"= {self.upper_c} degC")  # fmt: skip
+        _check_number("day_start_h", self.day_start_h, 0.0, 24.0, "h")
+        _check_number("day_end_h", self.day_end_h, 0.0, 24.0, "h")
+        if not self.day_start_h < self.day_end_h:
             raise ValueError(
                 f"need 0 <= day_start_h < day_end_h <= 24, got {self.day_start_h}, {self.day_end_h}"
             )
-        if not self.time_limit_s > 0:
-            raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
+        if not (isinstance(self.time_limit_s, int | float) and self.time_limit_s > 0):
+            raise ValueError(f"time_limit_s must be > 0 s (inf: no limit), got "
+                             f"{self.time_limit_s!r}")  # fmt: skip
+        if not (isinstance(self.control_input, str) and self.control_input):
+            raise ValueError(f"control_input must be a model input's name, got "
+                             f"{self.control_input!r}")  # fmt: skip
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+
+
+#: The range [degC] an MPC temperature bound must lie in (a zone's bounds, not a typo: NaN,
+#: inf or a value in kelvin would silently drop or distort a constraint).
+BOUND_RANGE_C: tuple[float, float] = (0.0, 40.0)
+
+
+def _check_number(
+    name: str, value: Any, lo: float, hi: float, unit: str, *, open_lo: bool = False
+) -> None:
+    """Raise a ValueError naming ``name`` unless ``value`` is a finite number in [lo, hi]
+    ((lo, hi] with ``open_lo``)."""
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    v = float(value) if ok else math.nan
+    if not (math.isfinite(v) and (v > lo if open_lo else v >= lo) and v <= hi):
+        rng = f"{'(' if open_lo else '['}{lo}, {hi}]" if math.isfinite(hi) else (
+            f"> {lo}" if open_lo else f">= {lo}")  # fmt: skip
+        raise ValueError(f"{name} must be a finite number {rng}{' ' + unit if unit else ''}, "
+                         f"got {value!r}")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +163,9 @@ class MPCResult:
     status : solver model status ("optimal" on success).
     success : whether the solve returned an optimal solution.
     solve_time_s : wall time of the solve, bound updates included [s].
+    stopped_by : "" when the solver ran to its end, "iterations" or "time" when that limit
+        stopped it short (``MPCSettings.iteration_limit``, ``MPCSettings.time_limit_s``).
+    iterations : simplex iterations of the solve (-1 when unknown).
     """
 
     u: np.ndarray
@@ -134,6 +178,8 @@ class MPCResult:
     status: str
     success: bool
     solve_time_s: float
+    stopped_by: str = ""
+    iterations: int = -1
 
 
 def lower_bound_c(
@@ -247,7 +293,9 @@ class EconomicMPC:
         self._N = N
         self._h = highspy.Highs()
         self._h.setOptionValue("output_flag", False)
-        self._h.setOptionValue("time_limit", float(s.time_limit_s))
+        self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))
+        if not math.isfinite(s.time_limit_s):
+            self._h.setOptionValue("time_limit", highspy.kHighsInf)
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         self._h.passModel(self._lp())
         self._cols = np.arange(N, dtype=np.int32)
@@ -323,14 +371,18 @@ class EconomicMPC:
         row_lo = np.concatenate([np.full(N, -self._inf), lo - y_free])
         row_up = np.concatenate([up - y_free, np.full(N, self._inf)])
         h.changeRowsBounds(2 * N, self._rows, row_lo, row_up)
+        stopped_by, iterations = "", -1
         try:
-            # HiGHS's time limit counts the object's whole run time, not one solve: move it
-            # forward so that every solve gets time_limit_s of its own
-            h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
+            if math.isfinite(s.time_limit_s):
+                # HiGHS's time limit counts the object's whole run time, not one solve: move
+                # it forward so that every solve gets time_limit_s of its own
+                h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
             h.run()
             model_status = h.getModelStatus()
             status = h.modelStatusToString(model_status).lower()
             ok = model_status == highspy.HighsModelStatus.kOptimal
+            stopped_by = _STOPPED_BY.get(model_status, "")
+            iterations = int(h.getInfo().simplex_iteration_count)
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         self.n_solves += 1
@@ -358,7 +410,16 @@ class EconomicMPC:
             status=status,
             success=ok,
             solve_time_s=time.perf_counter() - t_start,
+            stopped_by=stopped_by,
+            iterations=iterations,
         )
+
+
+#: HiGHS's statuses of a solve stopped short by a limit.
+_STOPPED_BY: dict[Any, str] = {
+    highspy.HighsModelStatus.kIterationLimit: "iterations",
+    highspy.HighsModelStatus.kTimeLimit: "time",
+}
 
 
 @dataclass
@@ -375,6 +436,8 @@ class StepRecord:
     cost: float
     max_slack: float
     lower_c: float
+    stopped_by: str = ""
+    iterations: int = -1
 
 
 @dataclass
@@ -481,6 +544,8 @@ class MPCController:
                 cost=res.cost,
                 max_slack=float(np.max(res.slack)) if res.success else math.nan,
                 lower_c=float(res.lower[0]),
+                stopped_by=res.stopped_by,
+                iterations=res.iterations,
             )
         )
         self._last_u = u0

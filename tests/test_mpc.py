@@ -300,3 +300,70 @@ def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
     assert not np.any(below == 24.0) and np.any(at == 24.0)
     # the DK1 profile's cheapest daytime hour (13 h) mapped onto Theta_1
     assert p_min == pytest.approx(0.0982, abs=1e-4)
+
+
+@pytest.mark.parametrize(
+    "field, value, pattern",
+    [
+        ("upper_c", float("nan"), r"upper_c must be a finite number \[0.0, 40.0\] degC"),
+        ("night_lower_c", float("inf"), r"night_lower_c must be a finite number \[0.0, 40.0\]"),
+        ("high_price_lower_c", 293.15, r"high_price_lower_c .*\[0.0, 40.0\] degC, got 293.15"),
+        ("slack_weight", float("inf"), r"slack_weight must be a finite number > 0.0"),
+        ("slack_weight", 0.0, r"slack_weight must be a finite number > 0.0"),
+        ("night_lower_c", 27.0, r"night_lower_c = 27.0 degC must not exceed upper_c"),
+        ("step_s", float("nan"), r"step_s must be a finite number > 0.0 s"),
+        ("day_end_h", float("nan"), r"day_end_h must be a finite number \[0.0, 24.0\] h"),
+        ("iteration_limit", 0, r"iteration_limit must be an integer >= 1"),
+        ("iteration_limit", 2.5, r"iteration_limit must be an integer >= 1"),
+        ("time_limit_s", float("nan"), r"time_limit_s must be > 0 s"),
+    ],
+)
+def test_settings_out_of_range_are_refused_by_name(field, value, pattern):
+    """A NaN or infinite bound would silently drop a constraint (every comparison with NaN is
+    false) and an infinite slack weight makes every solve fail: refused, naming the setting
+    and its range."""
+    with pytest.raises(ValueError, match=pattern):
+        MPCSettings(**{field: value})
+
+
+def test_the_solver_has_a_deterministic_limit_not_a_wall_clock_one(model):
+    """A run must be a pure function of its configuration: HiGHS stops at an iteration limit
+    (deterministic), and by default never at a time limit, which a suspended or starved
+    process would hit."""
+    mpc = EconomicMPC(model)
+    h = mpc._h
+    assert h.getOptionValue("time_limit")[1] == float("inf")
+    assert h.getOptionValue("simplex_iteration_limit")[1] == MPCSettings().iteration_limit
+    # the limit is far above what a solve needs: none of many solves comes near it
+    rng = np.random.default_rng(11)
+    res = [mpc.solve(*random_case(rng)) for _ in range(30)]
+    assert all(r.success and r.stopped_by == "" for r in res)
+    assert 0 < max(r.iterations for r in res) < MPCSettings().iteration_limit / 50
+
+
+def test_a_solve_stopped_by_the_iteration_limit_is_counted_and_reproducible(model):
+    # a case whose solution is not the starting point (some valve opens)
+    case = next(c for c in (random_case(np.random.default_rng(s)) for s in range(50))
+                if EconomicMPC(model).solve(*c).iterations > 1)  # fmt: skip
+    runs = [EconomicMPC(model, MPCSettings(iteration_limit=1)).solve(*case) for _ in range(2)]
+    for r in runs:
+        assert not r.success and r.stopped_by == "iterations" and np.isnan(r.u0)
+    assert runs[0].status == runs[1].status == "iteration limit reached"
+    # the controller logs why the solve failed and falls back
+    ctrl = MPCController(model, case[3], MPCSettings(iteration_limit=1))
+    ctrl.initialise(case[0], case[1])
+    ctrl.act(case[2], case[4])
+    assert ctrl.records[-1].stopped_by == "iterations" and ctrl.fallbacks == 1
+
+
+def test_results_without_a_stopped_solve_do_not_depend_on_the_limits(model):
+    """The deterministic limit changes nothing while no solve reaches it: the same plans as
+    under the former wall-clock limit of 1 s."""
+    rng = np.random.default_rng(2)
+    old, new = EconomicMPC(model, MPCSettings(time_limit_s=1.0)), EconomicMPC(model)
+    for _ in range(20):
+        case = random_case(rng)
+        a, b = old.solve(*case), new.solve(*case)
+        assert a.success and b.success
+        np.testing.assert_array_equal(a.u, b.u)
+        assert a.cost == b.cost
