@@ -11,22 +11,34 @@ still invalidates the runs that used the old code.
 
 A finished run is a folder ``<label>-<key[:16]>`` in the results folder
 (:func:`cpbo_lite.config.results_dir`, default ``data/results/``) holding ``days.csv``,
-``mapping.csv``, ``steps.csv.gz`` and a ``config.json`` sidecar with the full key, the
-configuration, the payload and the run's metadata. It is written atomically (to a temporary
-folder, then renamed), so an interrupted run leaves nothing behind.
+``mapping.csv``, ``steps.csv.gz``, a ``config.json`` sidecar with the full key, the
+configuration, the payload and the run's metadata, and ``manifest.json``, written last: the
+sha256, size, rows and columns of every other file. Nothing read back is trusted without it:
+:func:`load_run` verifies every file against the manifest, and a run that fails is reported
+(:class:`StoredRunWarning`, naming the run and what failed) and recomputed, never used.
+
+Writes are safe against kills and concurrent sweeps (:mod:`cpbo_lite.files`): a run is
+computed and written under its lock (:func:`run_lock`), so two sweeps on one results folder
+compute it once; it is written to a temporary folder and swapped into place in one atomic
+step, so a finished run never looks missing; the temporary folders of killed writers are
+deleted by the next sweep (:func:`clean_stale`).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import dataclasses
 import functools
+import gzip
 import hashlib
+import io
 import json
 import math
 import os
+import re
 import shutil
-import tempfile
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +47,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 
-from . import config
+from . import config, files
 from .inputs import sha256_of
 
 #: Bump when the loop's logic or the stored columns change: old cache entries then miss.
@@ -90,6 +102,8 @@ _HASH_CACHE: dict[tuple[str, float, int], str] = {}
 def file_sha256(path: str | Path) -> str:
     """sha256 of a file (memoised on path, mtime and size)."""
     p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(f"{p} is a folder, not a file")
     if not p.is_file():
         raise FileNotFoundError(f"{p} does not exist")
     st = p.stat()
@@ -213,56 +227,316 @@ class RunResult:
     meta: dict[str, Any]
 
 
+class StoredRunWarning(UserWarning):
+    """A stored run failed its verification: it is recomputed, never used."""
+
+
+#: The data files of a stored run, in the order they are written; the manifest comes last.
+RUN_FILES: tuple[str, ...] = ("days.csv", "mapping.csv", "steps.csv.gz", "config.json")
+#: The tables among :data:`RUN_FILES` (their row counts and columns enter the manifest).
+_TABLES: dict[str, str] = {"days.csv": "days", "mapping.csv": "mapping", "steps.csv.gz": "steps"}
+MANIFEST: str = "manifest.json"
+MANIFEST_FORMAT: int = 1
+#: Folder of the results folder that holds one lock file per run.
+LOCK_DIR: str = ".locks"
+#: Temporary folders of the store before it used :func:`cpbo_lite.files.temp_name`.
+_OLD_TEMP = re.compile(r"^\.(?P<name>.+-[0-9a-f]{16})\.[a-z0-9_]{8}$")
+
+
+class _Invalid(Exception):
+    """A stored run failed its verification (the message says what failed)."""
+
+
+class _Replaced(Exception):
+    """The run's folder was swapped for a new one while it was being read."""
+
+
+def _lock_path(path: Path) -> Path:
+    d = path.parent / LOCK_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    return d / f"{path.name}.lock"
+
+
+def run_lock(
+    cfg: Keyed, cache_dir: str | Path | None = None, *, wait: bool = True
+) -> contextlib.AbstractContextManager[Path]:
+    """The lock of a run (a ``flock`` lock file in the results folder's ``.locks/``).
+
+    Whoever computes or writes a run holds it, so two sweeps on one results folder compute
+    each run once: the second waits and then loads what the first stored. With
+    ``wait=False`` a lock held elsewhere raises :class:`cpbo_lite.files.LockBusyError`.
+    The kernel releases the lock when its holder dies.
+    """
+    return files.lock(_lock_path(run_path(cfg, cache_dir)), wait=wait)
+
+
+def _csv_bytes(df: pd.DataFrame, *, gz: bool = False, **kwargs: Any) -> bytes:
+    text = df.to_csv(index=False, lineterminator="\n", **kwargs).encode()
+    return gzip.compress(text, mtime=0) if gz else text  # the same table, the same bytes
+
+
+def _serialise(res: RunResult) -> dict[str, bytes]:
+    sidecar = {
+        "key": res.key,
+        "config": canonical(res.config),
+        "payload": res.config.key_payload(),
+        "meta": canonical(res.meta),
+    }
+    return {
+        "days.csv": _csv_bytes(res.days),
+        "mapping.csv": _csv_bytes(res.mapping),
+        "steps.csv.gz": _csv_bytes(res.steps, gz=True, float_format="%.6g"),
+        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
+    }
+
+
+def _manifest(res: RunResult, blobs: dict[str, bytes]) -> dict[str, Any]:
+    entries: dict[str, Any] = {}
+    for name in RUN_FILES:
+        entry: dict[str, Any] = {"sha256": hashlib.sha256(blobs[name]).hexdigest(),
+                                 "bytes": len(blobs[name])}  # fmt: skip
+        if name in _TABLES:
+            table = getattr(res, _TABLES[name])
+            entry.update(rows=len(table), columns=[str(c) for c in table.columns])
+        entries[name] = entry
+    return {"format": MANIFEST_FORMAT, "key": res.key, "label": res.config.label(),
+            "files": entries}  # fmt: skip
+
+
+def _remove_temps(path: Path) -> list[Path]:
+    """Delete the temporary folders of the run at ``path`` (call with its lock held: then no
+    live writer has one)."""
+    gone = []
+    for p in path.parent.iterdir():
+        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
+                                             else None)  # fmt: skip
+        if owner == path.name and p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+            gone.append(p)
+    return gone
+
+
 def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
-    """Write a run atomically (to a temporary folder, then renamed into place); its folder."""
+    """Store a finished run; returns its folder.
+
+    The files are written to a temporary folder next to the run's, the manifest last (the
+    sha256, size, rows and columns of every file), and the folder is then renamed into place
+    (swapped with an older folder in one atomic step, :func:`cpbo_lite.files.replace_dir`),
+    all under the run's lock (:func:`run_lock`). A writer killed at any point leaves the
+    stored run as it was, plus a temporary folder that the next sweep deletes
+    (:func:`clean_stale`).
+
+    Raises
+    ------
+    ValueError when the run's result depended on the wall clock (``meta["timing_dependent"]``:
+    a solver stopped by its time limit), which a store keyed by configuration must not hold.
+    """
+    if res.meta.get("timing_dependent"):
+        raise ValueError(
+            f"run {res.config.label()}: its result depended on the wall clock (an MPC solve "
+            "stopped at its time limit), so it is not stored"
+        )
     path = run_path(res.config, cache_dir)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    try:
-        res.days.to_csv(tmp / "days.csv", index=False)
-        res.mapping.to_csv(tmp / "mapping.csv", index=False)
-        res.steps.to_csv(tmp / "steps.csv.gz", index=False, float_format="%.6g")
-        sidecar = {
-            "key": res.key,
-            "config": canonical(res.config),
-            "payload": res.config.key_payload(),
-            "meta": canonical(res.meta),
-        }
-        (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
-        if path.exists():
-            shutil.rmtree(path)
-        os.replace(tmp, path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    blobs = _serialise(res)
+    manifest = (json.dumps(_manifest(res, blobs), indent=2, sort_keys=True) + "\n").encode()
+    with files.lock(_lock_path(path)):
+        _remove_temps(path)  # left by a killed writer of this run
+        tmp = path.with_name(files.temp_name(path.name))
+        os.mkdir(tmp)
+        try:
+            for name in RUN_FILES:
+                files.write_synced(tmp / name, blobs[name])
+            files.write_synced(tmp / MANIFEST, manifest)
+            files.replace_dir(tmp, path)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return path
 
 
-def is_cached(cfg: Keyed, cache_dir: str | Path | None = None) -> bool:
-    """Whether the finished run of ``cfg`` is in the store (its sidecar names its key)."""
-    side = run_path(cfg, cache_dir) / "config.json"
-    return side.is_file() and json.loads(side.read_text()).get("key") == run_key(cfg)
+def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
+    """Delete the temporary folders that killed writers left in the results folder.
+
+    A temporary folder is stale when no process holds its run's lock (a live writer holds it
+    while it writes); those of live writers are kept. Returns the deleted folders.
+    """
+    root = results_dir(cache_dir)
+    if not root.is_dir():
+        return []
+    gone: list[Path] = []
+    owners = set()
+    for p in root.iterdir():
+        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
+                                             else None)  # fmt: skip
+        if owner is not None and p.is_dir():
+            owners.add(owner)
+    for owner in sorted(owners):
+        try:
+            with files.lock(_lock_path(root / owner), wait=False):
+                gone += _remove_temps(root / owner)
+        except files.LockBusyError:
+            continue  # a live writer
+    return gone
 
 
-def load_run(cfg: Keyed, cache_dir: str | Path | None = None) -> RunResult | None:
-    """The stored result of ``cfg``, or None when it has not been computed."""
-    path = run_path(cfg, cache_dir)
-    side = path / "config.json"
-    if not side.is_file():
-        return None
-    sidecar = json.loads(side.read_text())
-    key = run_key(cfg)
-    if sidecar.get("key") != key:  # a truncated-key collision: treat as missing
-        return None
+def _read_files(path: Path, key: str) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """The verified bytes of a stored run's files and its manifest; None when the run is not
+    stored; :class:`_Invalid` when it fails verification.
+
+    The files are read through one handle of the run's folder, so a concurrent swap of the
+    folder (:func:`write_run`) cannot mix the files of two versions.
+    """
     try:
-        mapping = pd.read_csv(path / "mapping.csv")
-    except pd.errors.EmptyDataError:
-        mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
-    return RunResult(
-        config=cfg,
-        key=key,
-        days=pd.read_csv(path / "days.csv"),
-        mapping=mapping,
-        steps=pd.read_csv(path / "steps.csv.gz"),
-        meta=sidecar.get("meta", {}),
+        dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    except FileNotFoundError:
+        return None
+    except NotADirectoryError:
+        raise _Invalid("it is not a folder") from None
+    try:
+        return _read_folder(dfd, key)
+    except _Invalid:
+        # a writer may have swapped in a new version and deleted this one meanwhile
+        opened, now = os.fstat(dfd), _stat_or_none(path)
+        if now is None or (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino):
+            raise _Replaced from None
+        raise
+    finally:
+        os.close(dfd)
+
+
+def _stat_or_none(path: Path) -> os.stat_result | None:
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        return None
+
+
+def _read_folder(dfd: int, key: str) -> tuple[dict[str, bytes], dict[str, Any]]:
+    """The verified files of the run folder open as ``dfd`` (see :func:`_read_files`)."""
+
+    def read(name: str) -> bytes:
+        try:
+            fd = os.open(name, os.O_RDONLY, dir_fd=dfd)
+        except FileNotFoundError:
+            raise _Invalid(f"{name} is missing") from None
+        with os.fdopen(fd, "rb") as f:
+            return f.read()
+
+    try:
+        manifest = json.loads(read(MANIFEST))
+    except _Invalid:
+        raise _Invalid(f"{MANIFEST} is missing (an unfinished or older run)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"{MANIFEST} is not valid JSON ({e})") from None
+    if not isinstance(manifest, dict):
+        raise _Invalid(f"{MANIFEST} is not a JSON object")
+    entries = manifest.get("files")
+    if (
+        manifest.get("format") != MANIFEST_FORMAT
+        or not isinstance(entries, dict)
+        or set(entries) != set(RUN_FILES)
+        or not all(isinstance(e, dict) and {"sha256", "bytes"} <= set(e)
+                   for e in entries.values())
+    ):  # fmt: skip
+        raise _Invalid(f"{MANIFEST} is not a manifest of format {MANIFEST_FORMAT} "
+                       f"listing {list(RUN_FILES)}")  # fmt: skip
+    if manifest.get("key") != key:
+        raise _Invalid(f"{MANIFEST} holds another run's key")
+    blobs: dict[str, bytes] = {}
+    for name in RUN_FILES:
+        blob, entry = read(name), entries[name]
+        if len(blob) != entry["bytes"]:
+            raise _Invalid(f"{name} has {len(blob)} bytes, its manifest says "
+                           f"{entry['bytes']} (truncated or changed)")  # fmt: skip
+        if hashlib.sha256(blob).hexdigest() != entry["sha256"]:
+            raise _Invalid(f"{name} differs from its sha256 in {MANIFEST} (changed)")
+        blobs[name] = blob
+    return blobs, manifest
+
+
+def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[str, Any]:
+    """The tables and sidecar of verified files, checked against the manifest's rows and
+    columns (:class:`_Invalid` otherwise)."""
+    out: dict[str, Any] = {}
+    for name, attr in _TABLES.items():
+        entry = manifest["files"][name]
+        try:
+            df = pd.read_csv(io.BytesIO(blobs[name]),
+                             compression="gzip" if name.endswith(".gz") else None)  # fmt: skip
+        except pd.errors.EmptyDataError:
+            df = pd.DataFrame(columns=entry.get("columns", []))
+        except (ValueError, OSError, EOFError) as e:
+            raise _Invalid(f"{name} cannot be read ({e})") from None
+        if len(df) != entry.get("rows") or [str(c) for c in df.columns] != entry.get("columns"):
+            raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
+                           f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
+        out[attr] = df
+    try:
+        sidecar = json.loads(blobs["config.json"])
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"config.json is not valid JSON ({e})") from None
+    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+        raise _Invalid("config.json holds another run's key")
+    out["meta"] = sidecar.get("meta", {})
+    return out
+
+
+def _retrying(read: Any, attempts: int = 5) -> Any:
+    """``read()``, again when the folder was swapped for a new version while it was read."""
+    for _ in range(attempts - 1):
+        try:
+            return read()
+        except _Replaced:
+            continue
+    try:
+        return read()
+    except _Replaced:
+        raise _Invalid("it was replaced again and again while being read") from None
+
+
+def _report(cfg: Keyed, path: Path, problem: str) -> None:
+    warnings.warn(
+        f"stored run {cfg.label()} ({path}) failed verification: {problem}; it is recomputed, "
+        "not used",
+        StoredRunWarning,
+        stacklevel=3,
     )
+
+
+def is_cached(cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True) -> bool:
+    """Whether the finished run of ``cfg`` is in the store and passes the manifest's checks
+    (sizes and sha256 of its files). A run that fails them is reported
+    (:class:`StoredRunWarning`, when ``warn``) and counts as not cached."""
+    path = run_path(cfg, cache_dir)
+    try:
+        return _retrying(lambda: _read_files(path, run_key(cfg))) is not None
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e))
+        return False
+
+
+def load_run(
+    cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
+) -> RunResult | None:
+    """The stored result of ``cfg``, or None when it has not been computed or fails
+    verification.
+
+    Verification: the manifest names the run's key, every file has the size and sha256 the
+    manifest records, and the tables have its rows and columns. A run that fails is reported
+    (a :class:`StoredRunWarning` naming the run and what failed, when ``warn``) and None is
+    returned, so that the caller recomputes it; it is never used.
+    """
+    path = run_path(cfg, cache_dir)
+    key = run_key(cfg)
+    try:
+        found = _retrying(lambda: _read_files(path, key))
+        if found is None:
+            return None
+        parts = _parse(*found, key)
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e))
+        return None
+    return RunResult(config=cfg, key=key, **parts)

@@ -18,9 +18,14 @@ cost and the discomfort, so one baseline trajectory serves both occupants.
 
 Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files and the
 package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hashes all of them
-(:meth:`RunConfig.key_payload`). :func:`run` loads a finished run or simulates and stores it;
+(:meth:`RunConfig.key_payload`). Nothing in a run depends on the wall clock: the MPC's solver
+stops at a deterministic iteration limit, and a run in which a solve was stopped by a
+wall-clock limit (only when one is set, ``MPCSettings.time_limit_s``) is returned but never
+cached. :func:`run` loads a finished run or simulates and stores it, under the run's lock;
 :func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
-interrupted sweep resumes where it stopped (a run is written atomically when it finishes).
+interrupted sweep resumes where it stopped (a run is written atomically when it finishes), two
+sweeps on one results folder share the work, and the workers stop when the sweep's process
+dies.
 """
 
 from __future__ import annotations
@@ -29,7 +34,9 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import threading
 import time
+import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -40,7 +47,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from . import config, engine, runstore
+from . import config, engine, files, runstore
 from .arx import load_model
 from .building import BuildingLike, open_building
 from .inputs import daytime_mask
@@ -192,6 +199,11 @@ class InputsChangedError(RuntimeError):
     """An input file (FMU, ARX model) changed while a run was being simulated."""
 
 
+class TimingDependentWarning(UserWarning):
+    """A run's result depended on the wall clock (an MPC solve stopped by its time limit), so
+    it was not cached."""
+
+
 # --------------------------------------------------------------------------------------
 # the closed loop
 # --------------------------------------------------------------------------------------
@@ -285,8 +297,17 @@ def simulate(cfg: RunConfig) -> RunResult:
     The steps are :func:`cpbo_lite.engine.run_steps`, one call per day, under
     :func:`cpbo_lite.engine.mpc_policy` (tuned runs) or the FMU's own control.
     """
-    t_wall = time.perf_counter()
     building = make_building(cfg)
+    try:
+        return _simulate(cfg, building)
+    finally:
+        close = getattr(building, "close", None)
+        if close is not None:
+            close()  # the FMU instance and its extracted files
+
+
+def _simulate(cfg: RunConfig, building: BuildingLike) -> RunResult:
+    t_wall = time.perf_counter()
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)
     tuned = not cfg.is_baseline
@@ -356,6 +377,8 @@ def simulate(cfg: RunConfig) -> RunResult:
                 "q": q,
                 "mpc_solves": len(recs),
                 "mpc_fallbacks": int(sum(not r.success for r in recs)),
+                "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in recs)),
+                "mpc_iterations_max": max((r.iterations for r in recs), default=-1),
                 "mpc_solve_ms_median": float(np.median(solve_ms)),
                 "mpc_solve_ms_p95": float(np.percentile(solve_ms, 95)),
                 "mpc_solve_ms_max": float(np.max(solve_ms)),
@@ -377,11 +400,17 @@ def simulate(cfg: RunConfig) -> RunResult:
         mapping = pd.DataFrame(
             {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}
         )
+    records = ctrl.records if tuned else []
+    time_limited = int(sum(r.stopped_by == "time" for r in records))
     meta = {
         "wall_s": time.perf_counter() - t_wall,
         "label": cfg.label(),
         "numpy": np.__version__,
         "pandas": pd.__version__,
+        "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in records)),
+        "mpc_time_limited": time_limited,
+        # a solve stopped by the wall clock makes the result depend on the machine's load
+        "timing_dependent": time_limited > 0,
     }
     return RunResult(
         config=cfg,
@@ -396,28 +425,85 @@ def simulate(cfg: RunConfig) -> RunResult:
 # --------------------------------------------------------------------------------------
 # cached runs and sweeps
 # --------------------------------------------------------------------------------------
-def run(cfg: RunConfig, *, cache_dir: str | Path | None = None, force: bool = False) -> RunResult:
-    """The result of ``cfg``: loaded from the run store, or simulated and stored."""
+def run(
+    cfg: RunConfig,
+    *,
+    cache_dir: str | Path | None = None,
+    force: bool = False,
+    wait: bool = True,
+    warn: bool = True,
+) -> RunResult:
+    """The result of ``cfg``: loaded from the run store, or simulated and stored.
+
+    A stored run that fails verification is reported (when ``warn``) and recomputed. The run
+    is computed under its lock (:func:`cpbo_lite.runstore.run_lock`): a process that finds
+    it locked waits and then loads what the lock's holder stored, so a run is computed once
+    however many sweeps want it. With ``wait=False`` a lock held elsewhere raises
+    :class:`cpbo_lite.files.LockBusyError` instead. A result that depended on the wall clock
+    (``meta["timing_dependent"]``) is returned with a :class:`TimingDependentWarning` and
+    not stored. A computed run is returned as stored (read back), so that it gives the same
+    numbers as when it is loaded later.
+    """
     if not force:
-        hit = runstore.load_run(cfg, cache_dir)
+        hit = runstore.load_run(cfg, cache_dir, warn=warn)
         if hit is not None:
             return hit
-    key = runstore.run_key(cfg)
-    res = simulate(cfg)
-    if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
-        raise InputsChangedError(
-            f"run {cfg.label()}: the FMU or the ARX model file changed during the simulation; "
-            "its result was not cached (rerun once the inputs are stable)"
-        )
-    runstore.write_run(res, cache_dir)
-    return res
+    with runstore.run_lock(cfg, cache_dir, wait=wait):
+        if not force:  # another process may have stored it while this one waited
+            hit = runstore.load_run(cfg, cache_dir, warn=False)
+            if hit is not None:
+                return hit
+        key = runstore.run_key(cfg)
+        res = simulate(cfg)
+        if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
+            raise InputsChangedError(
+                f"run {cfg.label()}: the FMU or the ARX model file changed during the "
+                "simulation; its result was not cached (rerun once the inputs are stable)"
+            )
+        if res.meta.get("timing_dependent"):
+            warnings.warn(
+                f"run {cfg.label()}: {res.meta['mpc_time_limited']} MPC solves stopped at "
+                "their wall-clock time limit (MPCSettings.time_limit_s), so the result "
+                "depends on the machine's load; it is not cached",
+                TimingDependentWarning,
+                stacklevel=2,
+            )
+            return res
+        runstore.write_run(res, cache_dir)
+        # what is stored (e.g. steps at 6 significant digits), so that a run gives the same
+        # numbers whether it was computed now or loaded later
+        stored = runstore.load_run(cfg, cache_dir)
+    if stored is None:
+        raise RuntimeError(f"run {cfg.label()} was stored but cannot be read back")
+    return stored
 
 
-def _worker(cfg: RunConfig, cache_dir: str) -> tuple[str, float]:
-    """Process-pool entry point: simulate and cache one run; returns (label, seconds)."""
-    t0 = time.perf_counter()
-    run(cfg, cache_dir=cache_dir)
-    return cfg.label(), time.perf_counter() - t0
+def _watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
+    """Worker initialiser: end this worker when the process that started it dies.
+
+    A killed sweep (``kill -9``) cannot stop its workers; without this they would finish
+    their run and then wait forever for more work. The worker polls its parent's pid and
+    exits at once when it changes; the run it was computing is lost (its lock dies with it,
+    its temporary folder is deleted by the next sweep).
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(interval_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def _worker(cfg: RunConfig, cache_dir: str, wait: bool = True) -> tuple[str, Any]:
+    """Compute and cache one run (sweep entry point). Returns (label, outcome): "done",
+    "busy" (``wait=False`` and another process holds the run's lock) or, for a result that
+    could not be cached (:class:`TimingDependentWarning`), the :class:`RunResult` itself."""
+    try:
+        res = run(cfg, cache_dir=cache_dir, wait=wait, warn=False)
+    except files.LockBusyError:
+        return cfg.label(), "busy"
+    return cfg.label(), res if res.meta.get("timing_dependent") else "done"
 
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
@@ -432,9 +518,12 @@ def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
     return out
 
 
-def pending(configs: Iterable[RunConfig], cache_dir: str | Path | None = None) -> list[RunConfig]:
-    """The distinct configurations of ``configs`` that are not in the cache yet."""
-    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir)]
+def pending(
+    configs: Iterable[RunConfig], cache_dir: str | Path | None = None, *, warn: bool = True
+) -> list[RunConfig]:
+    """The distinct configurations of ``configs`` that are not in the cache yet (a stored run
+    that fails verification is reported, when ``warn``, and counts as pending)."""
+    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir, warn=warn)]
 
 
 def run_sweep(
@@ -450,6 +539,11 @@ def run_sweep(
     spawned processes (each run is written to the cache as soon as it finishes, so an
     interrupted sweep resumes). Returns the results in the order of ``configs``.
 
+    Safe to run twice at once on one cache: each run is computed under its lock, runs that
+    another sweep is computing are put back and taken last (by then they are usually stored
+    and only loaded). Temporary folders of killed writers are deleted first
+    (:func:`cpbo_lite.runstore.clean_stale`). The workers exit when this process dies.
+
     Parameters
     ----------
     configs : the runs.
@@ -461,26 +555,48 @@ def run_sweep(
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     configs = list(configs)
     cache = runstore.results_dir(cache_dir)
+    runstore.clean_stale(cache)
+    keys = [runstore.run_key(c) for c in configs]
     todo = pending(configs, cache)
+    uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
     if todo:
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
+
+        def done(label: str, outcome: Any) -> None:
+            if isinstance(outcome, RunResult):
+                uncached[outcome.key] = outcome
+            bar.set_postfix_str(label)
+            bar.update()
+
         if n_workers == 1 or len(todo) == 1:
+            busy = []
             for c in todo:
-                _worker(c, str(cache))
-                bar.set_postfix_str(c.label())
-                bar.update()
+                label, outcome = _worker(c, str(cache), False)
+                if outcome == "busy":  # another sweep computes it: wait for it last
+                    busy.append(c)
+                else:
+                    done(label, outcome)
+            for c in busy:
+                done(*_worker(c, str(cache), True))
         else:
             # one BLAS thread per worker: the matrices are small and the cores are shared
             saved = {k: os.environ.get(k) for k in _THREAD_VARS}
             os.environ.update({k: "1" for k in _THREAD_VARS})
             try:
                 ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-                    futures = {pool.submit(_worker, c, str(cache)): c for c in todo}
-                    for fut in as_completed(futures):
-                        label, _ = fut.result()
-                        bar.set_postfix_str(label)
-                        bar.update()
+                with ProcessPoolExecutor(
+                    max_workers=n_workers, mp_context=ctx, initializer=_watch_parent,
+                    initargs=(os.getpid(),),
+                ) as pool:  # fmt: skip
+                    futures = {pool.submit(_worker, c, str(cache), False): c for c in todo}
+                    while futures:
+                        fut = next(as_completed(futures))
+                        c = futures.pop(fut)
+                        label, outcome = fut.result()
+                        if outcome == "busy":  # another sweep computes it: wait for it last
+                            futures[pool.submit(_worker, c, str(cache), True)] = c
+                        else:
+                            done(label, outcome)
             finally:
                 for k, v in saved.items():
                     if v is None:
@@ -489,14 +605,15 @@ def run_sweep(
                         os.environ[k] = v
         bar.close()
     out = []
-    for c in configs:
-        res = runstore.load_run(c, cache)
-        if res is None:
+    for c, key in zip(configs, keys, strict=True):
+        if runstore.run_key(c) != key:
             raise InputsChangedError(
-                f"run {c.label()} is not in the cache {cache} under its current key: the FMU "
-                "or the ARX model file changed during the sweep; run the sweep again"
+                f"run {c.label()}: the FMU or the ARX model file changed during the sweep "
+                f"(cache {cache}); run the sweep again"
             )
-        out.append(res)
+        res = uncached.get(key) or runstore.load_run(c, cache)
+        # stored but changed since (reported by load_run), or never stored: compute it here
+        out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
     return out
 
 

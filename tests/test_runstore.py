@@ -1,16 +1,26 @@
 """The run store: the code that enters a run's key is derived from the imports, and covers
-every package module a run executes."""
+every package module a run executes; stored runs are verified, replaced atomically, locked,
+and the temporary folders of killed writers removed."""
 
 from __future__ import annotations
 
+import dataclasses
+import fcntl
+import hashlib
 import json
+import os
+import stat
 import subprocess
 import sys
+import threading
+import warnings
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import pytest
 
-from cpbo_lite import runstore
+from cpbo_lite import files, runstore
 
 TESTS = Path(__file__).resolve().parent
 
@@ -75,3 +85,146 @@ def test_code_hash_names_a_missing_module() -> None:
         runstore.code_sha256(["cpbo_lite.no_such_module"])
     with pytest.raises(ValueError, match="not a module"):
         runstore.run_modules("cpbo_lite.no_such_module")
+
+
+# --- storage --------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Toy:
+    """A minimal run configuration for the store (what :class:`runstore.Keyed` asks)."""
+
+    name: str = "toy"
+    seed: int = 0
+
+    def key_payload(self) -> dict:
+        return {"name": self.name, "seed": self.seed}
+
+    def label(self) -> str:
+        return f"{self.name}-s{self.seed}"
+
+
+def toy_result(cfg: Toy = Toy(), n_days: int = 3) -> runstore.RunResult:
+    rng = np.random.default_rng(cfg.seed)
+    days = pd.DataFrame({"day": 42 + np.arange(n_days), "cost_eur": rng.random(n_days),
+                         "q": [np.nan] + [1.0] * (n_days - 1)})  # fmt: skip
+    return runstore.RunResult(
+        config=cfg, key=runstore.run_key(cfg), days=days,
+        mapping=pd.DataFrame({"z": [-10.0, 10.0], "theta1": [0.09, 0.1], "theta2": [20.0, 22.0]}),
+        steps=pd.DataFrame({"time_s": 900.0 * np.arange(96 * n_days),
+                            "y_next_c": rng.normal(21, 1, 96 * n_days)}),
+        meta={"wall_s": 1.0},
+    )  # fmt: skip
+
+
+def test_a_stored_run_has_a_manifest_written_last_and_readable_files(tmp_path: Path) -> None:
+    res = toy_result()
+    path = runstore.write_run(res, tmp_path)
+    manifest = json.loads((path / runstore.MANIFEST).read_text())
+    assert manifest["key"] == res.key and set(manifest["files"]) == set(runstore.RUN_FILES)
+    for name, entry in manifest["files"].items():
+        blob = (path / name).read_bytes()
+        assert entry["sha256"] == hashlib.sha256(blob).hexdigest() and entry["bytes"] == len(blob)
+    assert manifest["files"]["days.csv"]["rows"] == 3
+    assert manifest["files"]["steps.csv.gz"]["columns"] == ["time_s", "y_next_c"]
+    # written last: no file is newer than the manifest
+    m_time = (path / runstore.MANIFEST).stat().st_mtime_ns
+    assert all((path / n).stat().st_mtime_ns <= m_time for n in runstore.RUN_FILES)
+    # readable by all, like any file the project writes
+    umask = os.umask(0)
+    os.umask(umask)
+    assert all(stat.S_IMODE((path / n).stat().st_mode) == 0o666 & ~umask
+               for n in (*runstore.RUN_FILES, runstore.MANIFEST))  # fmt: skip
+    assert stat.S_IMODE(path.stat().st_mode) == 0o777 & ~umask
+    back = runstore.load_run(res.config, tmp_path)
+    pd.testing.assert_frame_equal(back.days, res.days)
+    # the same result gives the same bytes (no time stamps in the compressed steps)
+    again = runstore.write_run(res, tmp_path)
+    assert (again / "steps.csv.gz").read_bytes() == (path / "steps.csv.gz").read_bytes()
+
+
+def test_replacing_a_stored_run_never_shows_it_missing(tmp_path: Path) -> None:
+    """Readers during a rewrite see the old run or the new one, never nothing (the old store
+    deleted the folder before renaming the new one in)."""
+    res = toy_result()
+    runstore.write_run(res, tmp_path)
+    stop = threading.Event()
+    misses: list[str] = []
+
+    def read() -> None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            while not stop.is_set():
+                try:
+                    if runstore.load_run(res.config, tmp_path) is None:
+                        misses.append("missing")
+                except Exception as e:  # noqa: BLE001 - a failed read is a miss too
+                    misses.append(repr(e))
+        misses.extend(str(w.message) for w in caught)
+
+    readers = [threading.Thread(target=read) for _ in range(2)]
+    for t in readers:
+        t.start()
+    try:
+        for _ in range(40):
+            runstore.write_run(res, tmp_path)
+    finally:
+        stop.set()
+        for t in readers:
+            t.join()
+    assert misses == []
+
+
+def test_stale_temporary_folders_are_removed_but_not_a_live_writers(tmp_path: Path) -> None:
+    res = toy_result()
+    path = runstore.write_run(res, tmp_path)
+    stale = tmp_path / f".{path.name}.tmp-4242-0badcafe"  # left by a killed writer
+    old_style = tmp_path / f".{path.name}.x1y2z3_w"  # the same, from an older store
+    other = runstore.run_path(Toy(seed=1), tmp_path)
+    live = tmp_path / f".{other.name}.tmp-{os.getpid()}-00c0ffee"
+    for d in (stale, old_style, live):
+        d.mkdir()
+        (d / "days.csv").write_text("half written")
+    lock = tmp_path / runstore.LOCK_DIR / f"{other.name}.lock"
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT)  # a live writer of the other run holds its lock
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        with pytest.raises(files.LockBusyError):
+            with runstore.run_lock(Toy(seed=1), tmp_path, wait=False):
+                pass
+        gone = runstore.clean_stale(tmp_path)
+    finally:
+        os.close(fd)
+    assert sorted(gone) == sorted([stale, old_style]) and live.is_dir()
+    assert runstore.load_run(res.config, tmp_path) is not None
+    assert runstore.clean_stale(tmp_path) == [live]  # its writer is gone now
+
+
+def test_locks_are_reentrant_in_a_thread_and_exclusive_across_threads(tmp_path: Path) -> None:
+    held = threading.Event()
+    release = threading.Event()
+
+    def holder() -> None:
+        with runstore.run_lock(Toy(), tmp_path):
+            held.set()
+            release.wait(10)
+
+    t = threading.Thread(target=holder)
+    t.start()
+    try:
+        held.wait(10)
+        with pytest.raises(files.LockBusyError):
+            with runstore.run_lock(Toy(), tmp_path, wait=False):
+                pass
+    finally:
+        release.set()
+        t.join()
+    with runstore.run_lock(Toy(), tmp_path, wait=False):
+        with runstore.run_lock(Toy(), tmp_path, wait=False):  # the same thread: re-entrant
+            runstore.write_run(toy_result(), tmp_path)  # which takes the lock again
+    assert runstore.is_cached(Toy(), tmp_path)
+
+
+def test_a_folder_is_not_a_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        runstore.file_sha256(tmp_path)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        runstore.file_sha256(tmp_path / "nope")

@@ -123,7 +123,7 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
         tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     # finished runs are in the cache, the interrupted one left nothing behind
     assert [runstore.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".") and p.name != ".locks"]
 
     calls.clear()
     monkeypatch.setattr(tuning, "simulate", lambda c: (calls.append(c.label()), real(c))[1])
@@ -266,3 +266,39 @@ def test_spread_over_seeds():
     tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
     s = analysis.spread(tab).iloc[0]
     assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
+
+
+def test_a_run_whose_result_depended_on_the_clock_is_not_cached(arx_file, tmp_path):
+    """A solve stopped by a wall-clock limit depends on the machine's load, not on the
+    configuration: the run is returned with a warning, counted, and never cached (a sweep
+    that was suspended once cached 7 changed daily costs as if they were valid)."""
+    c = cfg(arx_file, mpc=MPCSettings(time_limit_s=1e-9))  # every solve runs out of time
+    with pytest.warns(tuning.TimingDependentWarning, match="not cached"):
+        res = tuning.run(c, cache_dir=tmp_path)
+    assert res.meta["timing_dependent"] and res.meta["mpc_time_limited"] > 0
+    assert res.days["mpc_stopped_short"].sum() == res.meta["mpc_stopped_short"] > 0
+    assert runstore.load_run(c, tmp_path) is None and not runstore.is_cached(c, tmp_path)
+    with pytest.raises(ValueError, match="wall clock"):
+        runstore.write_run(res, tmp_path)
+    # a sweep returns it too (uncached), in its place
+    with pytest.warns(tuning.TimingDependentWarning):
+        out = tuning.run_sweep([cfg(arx_file, method="baseline"), c], n_workers=1,
+                               cache_dir=tmp_path, progress=False)  # fmt: skip
+    assert [r.config.label() for r in out] == ["baseline", c.label()]
+    assert out[1].meta["timing_dependent"]
+
+
+def test_an_iteration_limited_run_is_deterministic_and_cached(arx_file, tmp_path):
+    """The iteration limit is deterministic: solves it stops are counted per day, and the run
+    is the same every time, so it is cached."""
+    c = cfg(arx_file, mpc=MPCSettings(iteration_limit=1))
+    a = tuning.run(c, cache_dir=tmp_path)
+    assert (a.days["mpc_stopped_short"] > 0).all() and not a.meta["timing_dependent"]
+    assert runstore.is_cached(c, tmp_path)
+    b = tuning.simulate(c)
+    pd.testing.assert_frame_equal(a.days.drop(columns=TIMING), b.days.drop(columns=TIMING),
+                                  check_dtype=False)  # fmt: skip
+    # the default limit is never reached, and the margin is recorded
+    d = tuning.simulate(cfg(arx_file)).days
+    assert (d["mpc_stopped_short"] == 0).all()
+    assert (d["mpc_iterations_max"] < MPCSettings().iteration_limit / 50).all()

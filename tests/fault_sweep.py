@@ -1,0 +1,91 @@
+"""A small sweep for the fault-injection tests, importable and runnable as a script.
+
+``python fault_sweep.py CACHE ARX N_WORKERS OUT`` runs :func:`configs` with
+:func:`cpbo_lite.tuning.run_sweep` on the results folder ``CACHE`` and writes
+:func:`summary` of the results to the JSON file ``OUT``. The runs simulate the linear
+stand-in building (:func:`standin`), which appends a line to ``$CPBO_TEST_BUILD_LOG`` (when
+set) each time a run creates it, so a test can count how often runs were computed, in any
+process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from standin_building import StandInBuilding  # noqa: E402
+
+from cpbo_lite import tuning  # noqa: E402
+from cpbo_lite.pbo import PBOSettings  # noqa: E402
+
+#: Environment variable naming the file that :func:`standin` logs to.
+LOG_VAR = "CPBO_TEST_BUILD_LOG"
+#: The numbers of a run's days that a figure or a table reads.
+DAY_COLUMNS = ("day", "z_c", "theta1", "theta2", "cost_eur", "discomfort", "J", "q",
+               "mpc_solves", "mpc_fallbacks", "mpc_stopped_short")  # fmt: skip
+
+
+def standin() -> StandInBuilding:
+    """The stand-in building; logs ``<pid>`` to ``$CPBO_TEST_BUILD_LOG`` when it is set."""
+    log = os.environ.get(LOG_VAR)
+    if log:
+        with open(log, "a") as f:
+            f.write(f"{os.getpid()}\n")
+    return StandInBuilding()
+
+
+def configs(arx_path: str | Path) -> list[tuning.RunConfig]:
+    """A baseline and two short tuned runs on the stand-in (a second or two each)."""
+    common: dict[str, Any] = dict(
+        n_days=2, warmup_start_day=41, arx_path=str(arx_path),
+        building="fault_sweep:standin", pbo=PBOSettings(grid_size=4), mapping_points=3,
+    )  # fmt: skip
+    return [
+        tuning.RunConfig(method="baseline", **common),
+        tuning.RunConfig(method="cpbo", occupant="comfort", seed=1, **common),
+        tuning.RunConfig(method="pbo", occupant="energy", seed=1, **common),
+    ]
+
+
+def _exact(values: Any) -> list:
+    """Values as a nested list of floats, NaN as None (so that equal runs compare equal)."""
+    arr = np.asarray(values, dtype=float)
+    return np.where(np.isnan(arr), None, arr).tolist()
+
+
+def summary(results: list[tuning.RunResult]) -> list[dict[str, Any]]:
+    """What the figures take from each run: its days, its learned mapping, its trajectory."""
+    out = []
+    for r in results:
+        out.append({
+            "label": r.config.label(),
+            "days": _exact(r.days.reindex(columns=list(DAY_COLUMNS))),
+            "mapping": _exact(r.mapping),
+            "y_next_c": _exact(r.steps["y_next_c"]),
+            "valve": _exact(r.steps["valve"]),
+        })  # fmt: skip
+    return out
+
+
+def computed(log: Path) -> int:
+    """How many runs were computed (stand-in buildings created) since ``log`` was made."""
+    return len(log.read_text().splitlines()) if log.exists() else 0
+
+
+def main(argv: list[str]) -> int:
+    cache, arx, n_workers, out = argv
+    results = tuning.run_sweep(configs(arx), n_workers=int(n_workers), cache_dir=cache,
+                               progress=False)  # fmt: skip
+    Path(out).write_text(json.dumps(summary(results)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
