@@ -8,15 +8,26 @@ the only module that talks FMI (through fmpy).
 History convention: the row at time ``t`` holds the outputs measured at ``t`` and the
 overrides applied from ``t`` to the next step (NaN where a signal was not overridden, and in
 the newest row until the next step is taken).
+
+Resources: a :class:`Building` extracts its FMU to a temporary folder and holds an FMU
+instance. :meth:`Building.close` (or a ``with`` block) frees both; so does garbage collection
+and the interpreter's exit, and a constructor that fails frees what it made. A process killed
+outright cannot clean up: its folder is deleted by the next :class:`Building` made on the
+machine (:func:`remove_stale_folders`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import importlib
 import math
+import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+import time
+import weakref
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -76,6 +87,74 @@ def ensure_fmu(path: str | Path | None = None) -> Path:
     return build.build_fmu(p)
 
 
+#: Prefix of a Building's temporary folder (in :func:`tempfile.gettempdir`).
+FOLDER_PREFIX: str = "cpbo_building_"
+#: The file a live Building holds locked in its folder.
+IN_USE_FILE: str = ".in-use"
+#: A folder whose lock is free and older than this [s] belonged to a killed process.
+STALE_AFTER_S: float = 60.0
+
+
+class _Instance:
+    """What a :class:`Building` must release: the FMU instance, its saved states and the
+    extracted folder. Kept apart from the Building so that a finalizer can release them."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.fmu: FMU2Slave | None = None
+        self.instantiated = False
+        self.initialized = False
+        self.states: list[Any] = []
+        # held until the folder is deleted: tells other processes that it is in use
+        self.lock_fd = os.open(folder / IN_USE_FILE, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC,
+                               0o644)  # fmt: skip
+        fcntl.flock(self.lock_fd, fcntl.LOCK_EX)
+
+
+def _release(inst: _Instance) -> None:
+    """Free an FMU instance (its states, terminate, free) and delete its extracted folder."""
+    fmu, inst.fmu = inst.fmu, None
+    try:
+        if fmu is not None and inst.instantiated:
+            try:
+                for st in inst.states:
+                    fmu.freeFMUstate(st)
+                if inst.initialized:
+                    fmu.terminate()
+            finally:
+                fmu.freeInstance()
+    finally:
+        shutil.rmtree(inst.folder, ignore_errors=True)
+        os.close(inst.lock_fd)
+
+
+def remove_stale_folders(root: str | Path | None = None) -> list[Path]:
+    """Delete the temporary folders of Buildings whose process died without cleaning up
+    (``kill -9``): folders under ``root`` (default :func:`tempfile.gettempdir`) whose
+    in-use lock is free and older than :data:`STALE_AFTER_S`. Folders without such a lock
+    file (not made by this module) are left alone. Returns the deleted folders."""
+    gone = []
+    for d in Path(root or tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
+        marker = d / IN_USE_FILE
+        try:
+            if time.time() - marker.stat().st_mtime < STALE_AFTER_S:
+                continue
+            fd = os.open(marker, os.O_RDWR | os.O_CLOEXEC)
+        except OSError:
+            continue  # no lock file: not ours, or just deleted
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue  # a live Building
+        try:
+            shutil.rmtree(d, ignore_errors=True)
+            gone.append(d)
+        finally:
+            os.close(fd)
+    return gone
+
+
 @dataclass(frozen=True)
 class BuildingState:
     """A saved state of a :class:`Building` (FMU state, time, history length)."""
@@ -132,22 +211,38 @@ class Building:
             v = self._vars.get(n)
             if v is None or v.causality != "parameter":
                 raise ValueError(f"{n!r} is not a parameter of {self.path.name}")
-        self._dir = Path(tempfile.mkdtemp(prefix="cpbo_building_"))
-        extract(str(self.path), str(self._dir))
-        self._fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=str(self._dir),
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName="building",
-        )
-        self._fmu.instantiate()
+        with contextlib.suppress(OSError):
+            remove_stale_folders()
+        self._closed = False
+        self._dir = Path(tempfile.mkdtemp(prefix=FOLDER_PREFIX))
+        try:
+            self._inst = _Instance(self._dir)
+        except BaseException:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise
+        # frees the instance and deletes the folder on close(), garbage collection or exit
+        self._finalizer = weakref.finalize(self, _release, self._inst)
+        try:
+            extract(str(self.path), str(self._dir))
+            self._fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=str(self._dir),
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="building",
+            )
+            self._inst.fmu = self._fmu
+            self._fmu.instantiate()
+            self._inst.instantiated = True
+        except BaseException:
+            self._closed = True
+            self._finalizer()
+            raise
         self._initialized = False
         self._time = float("nan")
         self._rows: list[dict[str, float]] = []
         self._history_cache: pd.DataFrame | None = None
-        self._states: list[Any] = []
+        self._states: list[Any] = self._inst.states
         self._tables: dict[str, pd.DataFrame] = {}
-        self._closed = False
 
     # ------------------------------------------------------------------------------------
     @classmethod
@@ -188,7 +283,7 @@ class Building:
         self._fmu.setupExperiment(startTime=float(start_time_s))
         self._fmu.enterInitializationMode()
         self._fmu.exitInitializationMode()
-        self._initialized = True
+        self._initialized = self._inst.initialized = True
         self._time = float(start_time_s)
         self._set_activations({})
         end = start_time_s + warmup_s
@@ -298,18 +393,11 @@ class Building:
 
     # ------------------------------------------------------------------------------------
     def close(self) -> None:
-        """Free the FMU instance and delete its extracted files."""
+        """Free the FMU instance and delete its extracted files (again: nothing happens)."""
         if self._closed:
             return
         self._closed = True
-        try:
-            for st in self._states:
-                self._fmu.freeFMUstate(st)
-            if self._initialized:
-                self._fmu.terminate()
-            self._fmu.freeInstance()
-        finally:
-            shutil.rmtree(self._dir, ignore_errors=True)
+        self._finalizer()
 
     def __enter__(self) -> Building:
         return self
@@ -391,3 +479,18 @@ def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> Buil
     if not sep or not module or not attr:
         raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")
     return getattr(importlib.import_module(module), attr)()
+
+
+@contextlib.contextmanager
+def opened_building(
+    spec: str = "fmu", fmu_path: str | Path | None = None
+) -> Iterator[BuildingLike]:
+    """:func:`open_building` for a ``with`` block, which closes the building at its end (a
+    stand-in without ``close()`` is left as it is)."""
+    building = open_building(spec, fmu_path)
+    try:
+        yield building
+    finally:
+        close = getattr(building, "close", None)
+        if close is not None:
+            close()

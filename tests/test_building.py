@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import shutil
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cpbo_lite import config, inputs
+from cpbo_lite import building, config, inputs
 from cpbo_lite.building import Building, ensure_fmu, open_building
 from cpbo_lite.emulator import build
 
@@ -169,3 +173,83 @@ def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, 
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
     monkeypatch.chdir(tmp_path)
     assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"
+
+
+# --- nothing leaks: instances and extracted folders ---------------------------------------
+@pytest.fixture()
+def private_tmp(tmp_path: Path, monkeypatch) -> Path:
+    """A temporary-files folder of this test's own (where Buildings extract their FMU)."""
+    d = tmp_path / "tmp"
+    d.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(d))
+    return d
+
+
+def extracted(folder: Path) -> list[Path]:
+    """The Buildings' extracted FMU folders in ``folder``."""
+    return sorted(folder.glob("cpbo_building_*"))
+
+
+def test_a_failed_constructor_leaves_nothing(fmu: Path, private_tmp: Path, monkeypatch) -> None:
+    def fail(self, *a, **k):
+        raise RuntimeError("instantiate failed")
+
+    monkeypatch.setattr(building.FMU2Slave, "instantiate", fail)
+    with pytest.raises(RuntimeError, match="instantiate failed"):
+        Building(fmu)
+    assert extracted(private_tmp) == []
+
+
+def test_an_unclosed_building_is_cleaned_when_collected(fmu: Path, private_tmp: Path) -> None:
+    b = Building(fmu)
+    b.reset(35 * DAY)
+    assert len(extracted(private_tmp)) == 1
+    del b
+    gc.collect()
+    assert extracted(private_tmp) == []
+
+
+_LEAVE_OPEN = """
+import sys, time
+from cpbo_lite.building import Building
+b = Building(sys.argv[1])
+b.reset(35 * 86400)
+print("ready", flush=True)
+if sys.argv[2] == "wait":
+    time.sleep(60)
+"""
+
+
+def test_an_unclosed_building_is_cleaned_at_exit(fmu: Path, tmp_path: Path) -> None:
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", _LEAVE_OPEN, str(fmu), "exit"], env=env,
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    assert "ready" in out.stdout
+    assert extracted(tmp_path) == []
+
+
+def test_a_killed_process_s_folder_is_removed_later(fmu: Path, private_tmp: Path, monkeypatch):
+    """``kill -9`` leaves a 3.5 MB extracted FMU behind; the next Building removes it (but
+    never the folder of a live one)."""
+    env = {**os.environ, "TMPDIR": str(private_tmp)}
+    proc = subprocess.Popen([sys.executable, "-c", _LEAVE_OPEN, str(fmu), "wait"], env=env,
+                            stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        (left,) = extracted(private_tmp)
+        monkeypatch.setattr(building, "STALE_AFTER_S", 0.0)
+        with Building(fmu) as b:  # its owner is alive: kept
+            assert left in extracted(private_tmp) and b.resources.is_dir()
+    finally:
+        proc.kill()
+        proc.wait()
+    with Building(fmu) as b:
+        assert extracted(private_tmp) == [b.resources.parent]
+
+
+def test_the_daily_loop_closes_its_building(fmu: Path, private_tmp: Path) -> None:
+    from cpbo_lite import tuning
+
+    cfg = tuning.RunConfig(method="baseline", n_days=1, warmup_start_day=41, fmu_path=str(fmu))
+    assert len(tuning.simulate(cfg).days) == 1
+    assert extracted(private_tmp) == []
