@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tempfile
 import urllib.request
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +55,26 @@ _EPW_COLUMNS: dict[str, int] = {
 }
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
+#: Fields of every data line of an EPW file (EnergyPlus weather file format).
+EPW_FIELDS: int = 35
+#: Physical range (lower, upper, unit, what) of every weather column, in the units of the
+#: file (the same in ``.mos`` and ``.epw`` files). Every column the FMU or a forecast reads is
+#: checked; the limits follow the EPW data dictionary (pressure, temperatures, wind speed)
+#: and physics (irradiation cannot exceed the solar constant, ~1361 W/m2, over an hour), so
+#: the files' missing-value codes (99.9, 999999, 9999, ...) are rejected as well.
+WEATHER_RANGES: dict[str, tuple[float, float, str, str]] = {
+    "TDryBul": (-70.0, 70.0, "degC", "dry-bulb temperature"),
+    "TDewPoi": (-70.0, 70.0, "degC", "dew-point temperature"),
+    "relHum": (0.0, 100.0, "%", "relative humidity"),
+    "pAtm": (31_000.0, 120_000.0, "Pa", "station pressure"),
+    "HGloHor": (0.0, 1500.0, "Wh/m2", "global horizontal radiation"),
+    "HDirNor": (0.0, 1500.0, "Wh/m2", "direct normal radiation"),
+    "HDifHor": (0.0, 1500.0, "Wh/m2", "diffuse horizontal radiation"),
+    "winDir": (0.0, 360.0, "deg", "wind direction"),
+    "winSpe": (0.0, 40.0, "m/s", "wind speed"),
+    "nTot": (0.0, 10.0, "tenths", "total sky cover"),
+    "nOpa": (0.0, 10.0, "tenths", "opaque sky cover"),
+}
 
 #: Average occupant count by hour on weekdays (hours 00-23), BOPTEST's measured occupancy
 #: averaged over the weekdays of days 28-48 (emulator facts: 08 h 76, 09 h 435, 10-13 h 540-580,
@@ -71,6 +93,10 @@ GAIN_SPLIT: dict[str, float] = {"Rad": 0.4, "Con": 0.4, "Lat": 0.2}
 
 class WeatherFileError(ValueError):
     """A weather file is missing, truncated, garbled or fails its checksum."""
+
+
+class WeatherFileWarning(UserWarning):
+    """A weather file in use is not the pinned one (its sha256 differs)."""
 
 
 # --------------------------------------------------------------------------------------
@@ -125,18 +151,57 @@ def download_weather(
     return dest
 
 
+_SHA_MEMO: dict[tuple[str, int, int], str] = {}
+
+
+def weather_sha256(path: str | Path) -> str:
+    """sha256 of a weather file (memoised on path, modification time and size)."""
+    p = Path(path)
+    st = p.stat()
+    memo = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if memo not in _SHA_MEMO:
+        _SHA_MEMO[memo] = sha256_of(p)
+    return _SHA_MEMO[memo]
+
+
+def weather_info(path: str | Path) -> dict[str, object]:
+    """What a run records of its weather file: path, sha256, and whether it is the pinned
+    file (``config.WEATHER_SHA256``)."""
+    sha = weather_sha256(path)
+    return {"path": str(path), "sha256": sha, "pinned": sha == config.WEATHER_SHA256}
+
+
+def _given_file(p: Path, label: str) -> Path:
+    """A weather file named by the user (``label`` names it, e.g. ``CPBO_WEATHER_FILE=...``):
+    it must be a file; one that is not the pinned file is used, with a
+    :class:`WeatherFileWarning`."""
+    if p.is_dir():
+        raise WeatherFileError(f"{label} is a folder, not a weather file")
+    if not p.is_file():
+        raise WeatherFileError(f"{label} does not exist")
+    sha = weather_sha256(p)
+    if sha != config.WEATHER_SHA256:
+        warnings.warn(
+            f"{label} has sha256 {sha}, not the pinned {config.WEATHER_SHA256} "
+            f"({config.WEATHER_FILE_NAME}); it is used, and results will differ from the "
+            "paper's",
+            WeatherFileWarning,
+            stacklevel=3,
+        )
+    return p
+
+
 def resolve_weather_path(path: str | Path | None = None, *, download: bool = True) -> Path:
-    """Find the weather file: ``path``, ``$CPBO_WEATHER_FILE``, the cache, or a download."""
+    """Find the weather file: ``path``, ``$CPBO_WEATHER_FILE``, the cache, or a download.
+
+    A file given by path or by the variable whose sha256 is not the pinned one is used with
+    a :class:`WeatherFileWarning` (the pipeline records its hash, :func:`weather_info`).
+    """
     if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise WeatherFileError(f"weather file {p} does not exist")
-        return p
+        return _given_file(Path(path), f"weather file {path}")
     env = config.weather_file_env()
     if env is not None:
-        if not env.is_file():
-            raise WeatherFileError(f"{config.ENV_WEATHER_FILE}={env} does not exist")
-        return env
+        return _given_file(env, f"{config.ENV_WEATHER_FILE}={env}")
     cached = config.weather_cache_dir() / config.WEATHER_FILE_NAME
     if cached.is_file() and sha256_of(cached) == config.WEATHER_SHA256:
         return cached
@@ -159,50 +224,100 @@ def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     return df[list(WEATHER_COLUMNS)]
 
 
+def _check_values(
+    text: pd.DataFrame, columns: dict[str, int], lines: list[int], path: Path, base: int
+) -> pd.DataFrame:
+    """The weather columns of a table of strings as numbers in the file's units, each
+    checked against its physical range (:data:`WEATHER_RANGES`); a value that is not a
+    number or out of range raises :class:`WeatherFileError` with the file, line, column and
+    range. ``columns`` gives the column index in ``text`` of each name; ``base`` is added to
+    it for the column number the message shows (1 for 1-based numbering)."""
+    out = {}
+    for name, col in columns.items():
+        lo, hi, unit, what = WEATHER_RANGES[name]
+        v = pd.to_numeric(text[col], errors="coerce").to_numpy(dtype=float)
+        bad = ~((v >= lo) & (v <= hi))  # NaN (not a number) is bad too
+        if bad.any():
+            k = int(np.argmax(bad))
+            where = f"weather file {path}, line {lines[k]}, column {col + base} ({name}, {what})"
+            if np.isnan(v[k]):
+                raise WeatherFileError(f"{where}: non-numeric value {text[col].iloc[k]!r}")
+            raise WeatherFileError(
+                f"{where}: {text[col].iloc[k]} {unit} is outside the physical range "
+                f"[{lo:g}, {hi:g}] {unit}"
+            )
+        out[name] = v
+    return pd.DataFrame(out)
+
+
 def _check_weather(df: pd.DataFrame, path: Path) -> pd.DataFrame:
-    """Raise :class:`WeatherFileError` unless ``df`` is a full, plausible hourly year."""
+    """Raise :class:`WeatherFileError` unless ``df`` (SI units, checked values) is a full
+    hourly year."""
     if len(df) != HOURS_PER_YEAR:
         raise WeatherFileError(
             f"weather file {path} has {len(df)} data rows, expected {HOURS_PER_YEAR} "
             "(one year, hourly): truncated?"
         )
-    if df.isna().any().any():
-        bad = df.columns[df.isna().any()].tolist()
-        raise WeatherFileError(f"weather file {path} has missing or non-numeric values in {bad}")
-    limits = {"TDryBul": (200.0, 340.0), "relHum": (0.0, 1.0), "HGloHor": (0.0, 1500.0)}
-    for col, (lo, hi) in limits.items():
-        if not df[col].between(lo, hi).all():
-            raise WeatherFileError(
-                f"weather file {path}: column {col} outside [{lo}, {hi}] (garbled file?)"
-            )
     if not np.all(np.diff(df.index.to_numpy()) > 0):
         raise WeatherFileError(f"weather file {path}: time is not strictly increasing")
     return df
 
 
+_MOS_HEADER = re.compile(r"^double\s+\w+\s*\(\s*(\d+)\s*,\s*(\d+)\s*\)")
+
+
 def read_mos(path: str | Path) -> pd.DataFrame:
-    """Read a Modelica weather table (``.mos``) to SI units, indexed by ``time`` [s]."""
+    """Read a Modelica weather table (``.mos``) to SI units, indexed by ``time`` [s].
+
+    The table's header (``double tab1(rows, columns)``) fixes the number of rows and of
+    columns of every data line; a line with fewer or more columns is an error naming its line
+    number (a truncated line), and every value is checked (:data:`WEATHER_RANGES`).
+    """
     path = Path(path)
     rows: list[list[str]] = []
+    lines: list[int] = []
+    shape: tuple[int, int] | None = None
     try:
         with open(path, encoding="latin-1") as f:
-            for line in f:
-                if line.startswith("#") or not line.strip() or line.startswith("double"):
+            for n, line in enumerate(f, start=1):
+                if line.startswith("#") or not line.strip():
+                    continue
+                if shape is None:
+                    m = _MOS_HEADER.match(line)
+                    if m is None:
+                        raise WeatherFileError(
+                            f"weather file {path}, line {n}: expected the table header "
+                            "'double tab1(rows, columns)': not a Modelica weather table"
+                        )
+                    shape = (int(m.group(1)), int(m.group(2)))
                     continue
                 rows.append(line.split())
+                lines.append(n)
     except OSError as e:
         raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
-    ncol = max(_MOS_COLUMNS.values())
-    if not rows or any(len(r) < ncol for r in rows):
-        raise WeatherFileError(
-            f"weather file {path} is not a Modelica weather table with >= {ncol} columns per row"
-        )
+    if shape is None:
+        raise WeatherFileError(f"weather file {path} has no table: not a Modelica weather table")
+    n_rows, n_cols = shape
+    if n_cols < max(_MOS_COLUMNS.values()):
+        raise WeatherFileError(f"weather file {path}: its table has {n_cols} columns, expected "
+                               f">= {max(_MOS_COLUMNS.values())}")  # fmt: skip
+    for r, n in zip(rows, lines, strict=True):
+        if len(r) != n_cols:
+            raise WeatherFileError(
+                f"weather file {path}, line {n}: {len(r)} columns, expected {n_cols} (the "
+                f"table header's): {'a truncated line' if len(r) < n_cols else 'extra values'}"
+            )
+    if len(rows) != n_rows:
+        raise WeatherFileError(f"weather file {path} has {len(rows)} data rows, its table "
+                               f"header says {n_rows}: truncated?")  # fmt: skip
     table = pd.DataFrame(rows)
-    num = table.apply(pd.to_numeric, errors="coerce")
-    raw = pd.DataFrame({k: num[c - 1] for k, c in _MOS_COLUMNS.items()})
-    raw.index = pd.Index(num[0].to_numpy(dtype=float), name="time")
-    if raw.index.hasnans:
-        raise WeatherFileError(f"weather file {path}: non-numeric time column")
+    time_s = pd.to_numeric(table[0], errors="coerce").to_numpy(dtype=float)
+    if np.isnan(time_s).any():
+        k = int(np.argmax(np.isnan(time_s)))
+        raise WeatherFileError(f"weather file {path}, line {lines[k]}, column 1 (time): "
+                               f"non-numeric value {table[0].iloc[k]!r}")  # fmt: skip
+    raw = _check_values(table, {k: c - 1 for k, c in _MOS_COLUMNS.items()}, lines, path, 1)
+    raw.index = pd.Index(time_s, name="time")
     return _check_weather(_to_si(raw), path)
 
 
@@ -214,14 +329,24 @@ def read_epw(path: str | Path) -> pd.DataFrame:
     """
     path = Path(path)
     try:
-        lines = path.read_text(encoding="latin-1").splitlines()
+        text = path.read_text(encoding="latin-1").splitlines()
     except OSError as e:
         raise WeatherFileError(f"cannot read weather file {path}: {e}") from e
-    data = [ln.split(",") for ln in lines[8:] if ln.strip()]
-    if not data or any(len(r) < 24 for r in data):
+    data: list[list[str]] = []
+    lines: list[int] = []
+    for n, ln in enumerate(text[8:], start=9):
+        if not ln.strip():
+            continue
+        fields = ln.split(",")
+        if len(fields) != EPW_FIELDS:
+            what = "a truncated line" if len(fields) < EPW_FIELDS else "extra fields"
+            raise WeatherFileError(f"weather file {path}, line {n}: {len(fields)} fields, "
+                                   f"expected {EPW_FIELDS} (EPW data line): {what}")  # fmt: skip
+        data.append(fields)
+        lines.append(n)
+    if not data:
         raise WeatherFileError(f"weather file {path} is not an EPW file (8 header lines + data)")
-    num = pd.DataFrame(data).apply(pd.to_numeric, errors="coerce")
-    raw = pd.DataFrame({k: num[c] for k, c in _EPW_COLUMNS.items()})
+    raw = _check_values(pd.DataFrame(data), _EPW_COLUMNS, lines, path, 1)
     t = 3600.0 * np.arange(1, len(raw) + 1, dtype=float)
     t[0] = 0.0
     raw.index = pd.Index(t, name="time")

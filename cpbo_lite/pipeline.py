@@ -97,7 +97,7 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
-    from .inputs import sha256_of
+    from .inputs import WeatherFileError, resolve_weather_path, sha256_of, weather_info
 
     try:
         commit = subprocess.run(
@@ -120,6 +120,10 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         except metadata.PackageNotFoundError:
             versions[pkg] = None
     fmu = fmu_path()  # the FMU the notebooks ran on
+    try:  # the weather file the FMU was built from (recorded, with a warning if not pinned)
+        weather = weather_info(resolve_weather_path(download=False))
+    except WeatherFileError:
+        weather = None
     numbers = read_numbers(quick)
     # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
     seeds = {
@@ -132,6 +136,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "python": platform.python_version(),
         "packages": versions,
         "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
+        "weather": weather,
         "quick": quick,
         "seeds": seeds,
         "notebook_seconds": seconds,
@@ -173,11 +178,13 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     record the run's metadata and write ``REPRODUCTION.md``."""
     from .diagram import draw_problem_setting
 
+    chosen = select(only)  # a bad --only is refused before any work
+    read_numbers(quick)  # so is a numbers file that cannot be read
     root = repo_root()
     runs: list[NotebookRun] = []
     save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
     calibrate(quick=quick)
-    for name in select(only):
+    for name in chosen:
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
             continue

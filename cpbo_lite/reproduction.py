@@ -118,6 +118,13 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
+def _weather_line(weather: dict[str, Any] | None) -> str:
+    if not weather:
+        return "- weather file: not recorded"
+    pinned = "the pinned file" if weather.get("pinned") else "**not the pinned file**"
+    return f"- weather file sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
+
+
 def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
     """Write the reviewer's table: for each number, the paper's value, ours and our band."""
     run = numbers.get("run", {})
@@ -128,6 +135,7 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         f"- run: {'quick (CI-sized)' if quick else 'full'}; git commit `{run.get('git_commit', '?')}`",
         f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
+        _weather_line(run.get("weather")),
         "",
         "| figure / notebook | number | paper | ours | band | holds | why this band |",
         "|---|---|---|---|---|---|---|",

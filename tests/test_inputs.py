@@ -6,6 +6,7 @@ import functools
 import http.server
 import shutil
 import threading
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -221,3 +222,113 @@ def test_fmu_resources_are_written_byte_identically(weather_file, tmp_path) -> N
         assert pa.read_bytes() == pb.read_bytes()
     w = pd.read_csv(a[0])
     assert w.columns[0] == "time" and "TDryBul" in w.columns and len(w) == 8760
+
+
+# --- every value checked, with its line --------------------------------------------------------
+def _data_line(lines: list[str], k: int) -> int:
+    """Index in ``lines`` of the k-th data line of a .mos file."""
+    data = [i for i, ln in enumerate(lines) if ln.strip() and not ln.startswith(("#", "double"))]
+    return data[k]
+
+
+def _mos_with(weather_file: Path, dest: Path, k: int, column: int, value: str) -> int:
+    """A copy of the .mos file with ``value`` in 1-based ``column`` of data line ``k``;
+    returns the 1-based line number changed."""
+    lines = weather_file.read_text(encoding="latin-1").splitlines(True)
+    i = _data_line(lines, k)
+    fields = lines[i].split("\t")
+    fields[column - 1] = value
+    lines[i] = "\t".join(fields)
+    dest.write_text("".join(lines), encoding="latin-1")
+    return i + 1
+
+
+@pytest.mark.parametrize(
+    "column, value, pattern",
+    [
+        (3, "300", r"column 3 \(TDewPoi, dew-point temperature\): 300 degC is outside the "
+                   r"physical range \[-70, 70\] degC"),
+        (5, "-99500", r"column 5 \(pAtm, station pressure\): -99500 Pa is outside .*"
+                      r"\[31000, 120000\] Pa"),
+        (10, "99999", r"column 10 \(HDirNor, direct normal radiation\).*\[0, 1500\] Wh/m2"),
+        (16, "999", r"column 16 \(winDir, wind direction\).*\[0, 360\] deg"),
+        (19, "99", r"column 19 \(nOpa, opaque sky cover\).*\[0, 10\] tenths"),
+    ],
+)
+def test_a_value_out_of_its_physical_range_names_file_line_column_and_range(
+    weather_file, tmp_path, column, value, pattern
+) -> None:
+    bad = tmp_path / "odd.mos"
+    line = _mos_with(weather_file, bad, 1000, column, value)
+    with pytest.warns(inputs.WeatherFileWarning):
+        with pytest.raises(inputs.WeatherFileError, match=rf"odd\.mos, line {line}, {pattern}"):
+            inputs.read_weather(bad)
+
+
+def test_a_truncated_line_says_so_with_its_number(weather_file, tmp_path) -> None:
+    lines = weather_file.read_text(encoding="latin-1").splitlines(True)
+    i = _data_line(lines, 4000)
+    lines[i] = "\t".join(lines[i].split("\t")[:12]) + "\n"  # cut after 12 columns
+    bad = tmp_path / "cut.mos"
+    bad.write_text("".join(lines), encoding="latin-1")
+    with pytest.raises(inputs.WeatherFileError,
+                       match=rf"cut\.mos, line {i + 1}: 12 columns, expected 30.*truncated line"):
+        inputs.read_mos(bad)  # fmt: skip
+
+
+def test_an_epw_needs_exactly_its_35_fields(weather_file, tmp_path) -> None:
+    """34 fields per line used to be accepted, every column then read from its neighbour."""
+    good = tmp_path / "ok.epw"
+    _write_epw_like(weather_file, good)
+    lines = good.read_text().splitlines(True)
+    short = tmp_path / "short.epw"
+    short.write_text("".join(ln if i < 8 else ln.split(",", 1)[1] for i, ln in enumerate(lines)))
+    with pytest.raises(inputs.WeatherFileError,
+                       match=r"short\.epw, line 9: 34 fields, expected 35"):
+        inputs.read_epw(short)  # fmt: skip
+    lines[5000] = lines[5000].rstrip("\n") + ",0\n"
+    long = tmp_path / "long.epw"
+    long.write_text("".join(lines))
+    with pytest.raises(inputs.WeatherFileError, match=r"long\.epw, line 5001: 36 fields"):
+        inputs.read_epw(long)
+    # a missing-value code (EPW: 99999 direct normal) is not a value
+    fields = lines[3000].split(",")
+    fields[14] = "99999"
+    lines[3000] = ",".join(fields)
+    lines[5000] = lines[5000].replace(",0\n", "\n")
+    code = tmp_path / "code.epw"
+    code.write_text("".join(lines))
+    with pytest.raises(inputs.WeatherFileError,
+                       match=r"code\.epw, line 3001, column 15 \(HDirNor.*99999 Wh/m2 is outside"):
+        inputs.read_epw(code)  # fmt: skip
+
+
+def test_a_folder_is_not_a_missing_weather_file(tmp_path, monkeypatch) -> None:
+    with pytest.raises(inputs.WeatherFileError, match=r"weather file .* is a folder"):
+        inputs.resolve_weather_path(tmp_path)
+    monkeypatch.setenv("CPBO_WEATHER_FILE", str(tmp_path))
+    with pytest.raises(inputs.WeatherFileError, match=r"CPBO_WEATHER_FILE=.* is a folder"):
+        inputs.resolve_weather_path()
+
+
+def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
+    weather_file, tmp_path, monkeypatch
+) -> None:
+    from cpbo_lite import pipeline
+
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    monkeypatch.setenv("CPBO_WEATHER_FILE", str(weather_file))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the pinned file: no warning
+        assert inputs.resolve_weather_path() == weather_file
+    assert pipeline.run_metadata(tmp_path, quick=True, seconds={})["weather"]["pinned"] is True
+    other = tmp_path / "other.mos"
+    _mos_with(weather_file, other, 10, 2, "-3.33")  # one temperature changed
+    monkeypatch.setenv("CPBO_WEATHER_FILE", str(other))
+    with pytest.warns(inputs.WeatherFileWarning, match=r"other\.mos has sha256 [0-9a-f]{64}, "
+                                                       r"not the pinned"):  # fmt: skip
+        assert len(inputs.read_weather()) == 8760  # used
+    with pytest.warns(inputs.WeatherFileWarning):
+        meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
+    assert meta["weather"] == {"path": str(other), "sha256": inputs.sha256_of(other),
+                               "pinned": False}  # fmt: skip

@@ -30,3 +30,32 @@ def test_committed_full_run_numbers_hold_their_bands():
     assert numbers["run"]["quick"] is False
     problems = reproduction.check(numbers, quick=False)
     assert problems == [], "\n".join(problems)
+
+
+@pytest.fixture()
+def no_work(monkeypatch):
+    """Records every step of the pipeline that would do work (draw, calibrate, notebooks)."""
+    from cpbo_lite import diagram
+
+    calls: list[str] = []
+    monkeypatch.setattr(diagram, "draw_problem_setting", lambda: calls.append("fig1"))
+    monkeypatch.setattr(pipeline, "calibrate", lambda **k: calls.append("calibrate"))
+    monkeypatch.setattr(pipeline, "run_notebook", lambda *a, **k: calls.append("notebook"))
+    return calls
+
+
+def test_an_unknown_notebook_is_refused_before_any_work(no_work, capsys):
+    assert pipeline.main(["--quick", "--only", "99"]) == 1
+    err = capsys.readouterr().err
+    assert "--only ['99']: not a notebook" in err and "01_system_identification" in err
+    assert no_work == []
+
+
+def test_a_broken_numbers_file_is_named_before_any_work(no_work, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
+    broken = tmp_path / "quick" / "numbers.json"
+    broken.parent.mkdir()
+    broken.write_text('{"system_identification": {"mae_train_c": 0.2')
+    assert pipeline.main(["--quick", "--only", "05"]) == 1
+    assert f"{broken} is not valid JSON" in capsys.readouterr().err
+    assert no_work == []
