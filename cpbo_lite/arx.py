@@ -591,8 +591,19 @@ def save_model(model: ARXModel, path: str | Path) -> Path:
 def load_model(path: str | Path) -> ARXModel:
     """Read a model written by :func:`save_model`."""
     p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(f"ARX model path {p} is a folder, not a model file")
     if not p.is_file():
         raise FileNotFoundError(
             f"no ARX model at {p}; run notebooks/01_system_identification first"
         )
-    return model_from_dict(json.loads(p.read_text()))
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"ARX model file {p} is not valid JSON ({e}); rerun "
+                         "notebooks/01_system_identification to rewrite it") from None  # fmt: skip
+    try:
+        return model_from_dict(data)
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:
+        raise ValueError(f"ARX model file {p} is not a model written by save_model "
+                         f"({type(e).__name__}: {e})") from e  # fmt: skip

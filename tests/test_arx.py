@@ -227,3 +227,17 @@ def test_error_cases(system):
 def test_settings_validation(kwargs, match):
     with pytest.raises(ValueError, match=match):
         ARXSettings(**kwargs)
+
+
+def test_a_broken_model_file_is_named(tmp_path):
+    from cpbo_lite.arx import load_model
+
+    p = tmp_path / "arx.json"
+    p.write_text('{"format": "cpbo-lite-arx", "n": 1')
+    with pytest.raises(ValueError, match=rf"ARX model file {p} is not valid JSON"):
+        load_model(p)
+    p.write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match=rf"{p} is not a model written by save_model"):
+        load_model(p)
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        load_model(tmp_path)

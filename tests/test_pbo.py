@@ -221,3 +221,20 @@ def test_contextual_beats_static_when_the_optimum_moves_with_z() -> None:
     # the learned model puts the optimal lower bound higher on warm days (the true optimum
     # moves by 3.4 C between these contexts)
     assert np.mean(best_hi) > np.mean(best_lo) + 1.0
+
+
+@pytest.mark.parametrize(
+    "history, pattern",
+    [
+        ([((0.09, 21.0), float("nan"), None)], r"history\[0\]\.z .* finite number, got nan"),
+        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), None, 1)], r"history\[1\]\.z .*got None"),
+        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), "warm", 1)], r"history\[1\]\.z"),
+        ([((0.09, 21.0), 1.0, 1), ((0.095, 22.0), 2.0, 0)],
+         r"history\[0\]\.q must be None, got 1: the first day has no previous day"),
+        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), 2.0, 2)], r"q must be 0 or 1"),
+        ([(0.09, 1.0, None)], r"history\[0\] must be a Day or \(theta, z, q\)|theta"),
+    ],
+)
+def test_rebuilding_from_a_bad_history_names_the_day(history, pattern) -> None:
+    with pytest.raises(ValueError, match=pattern):
+        PreferenceTuner.from_history(PBOSettings(), contextual=True, seed=0, history=history)

@@ -154,15 +154,31 @@ class PreferenceTuner:
         seed: int,
         history: Sequence[Day | tuple[Sequence[float], float, int | None]],
     ) -> PreferenceTuner:
-        """Rebuild a tuner from its history (Day records or (theta, z, q) tuples)."""
+        """Rebuild a tuner from its history (Day records or (theta, z, q) tuples).
+
+        Each day's theta must lie in Theta and its context z be finite (a z outside
+        ``context_bounds`` warns, as in :meth:`propose`); the first day has no comparison
+        (q None) and every later day but a pending last one has q in {0, 1}.
+        """
         tuner = cls(settings, contextual=contextual, seed=seed)
         for i, rec in enumerate(history):
-            theta, z, q = (rec.theta, rec.z, rec.q) if isinstance(rec, Day) else rec
+            try:
+                theta, z, q = (rec.theta, rec.z, rec.q) if isinstance(rec, Day) else rec
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"history[{i}] must be a Day or (theta, z, q), got {rec!r}") from e
             theta = check_theta(theta, settings.theta_bounds, name=f"history[{i}].theta")
+            try:
+                z = tuner._check_z(z)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"history[{i}].z (context, degC) must be a finite number, "
+                                 f"got {z!r}") from e  # fmt: skip
+            if i == 0 and q is not None:
+                raise ValueError(f"history[0].q must be None, got {q!r}: the first day has no "
+                                 "previous day to be compared with")  # fmt: skip
             if q is None and 0 < i < len(history) - 1:
                 raise ValueError(f"history[{i}].q is None; only the first and a pending last "
                                  "day may lack a comparison")
-            tuner._days.append(Day(theta, float(z), None))
+            tuner._days.append(Day(theta, z, None))
             if q is not None:
                 tuner.observe(q)
         return tuner
