@@ -34,7 +34,6 @@ from .config import ARX_INPUTS, N_ARX, STEP_S
 SIGNAL_UNITS: dict[str, str] = {
     "reaTZon_y": "degC",
     "oveValRad_u": "1",
-    "reaValRad_y": "1",
     "TDryBul": "degC",
     "HGloHor": "W/m2",
 }
@@ -109,6 +108,9 @@ class ARXModel:
     settings : the ARXSettings used, as a dict.
     span : the data the model was fitted on (start/end time [s of the year], samples, step).
     info : free-form metadata (selection table, metrics, ...), JSON-able.
+    fitted_on : the building the data came from (:func:`cpbo_lite.building.building_record`:
+        the FMU's path, sha256 and whether it is ours, or the stand-in); {} when unknown.
+        :func:`load_model` refuses a model fitted on another building.
     """
 
     n: int
@@ -124,6 +126,7 @@ class ARXModel:
     settings: dict[str, Any] = field(default_factory=dict)
     span: dict[str, Any] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    fitted_on: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_inputs(self) -> int:
@@ -339,6 +342,7 @@ def fit_arx(
     *,
     time_s: Any = None,
     info: dict[str, Any] | None = None,
+    fitted_on: dict[str, Any] | None = None,
 ) -> ARXModel:
     """Fit the ARX model to measured data.
 
@@ -350,6 +354,7 @@ def fit_arx(
     settings : order, inputs, ridge weight or grid; defaults to ``ARXSettings()``.
     time_s : optional sample times [s of the year], stored as the model's data span.
     info : optional metadata to store with the model.
+    fitted_on : the record of the building the data came from (see :class:`ARXModel`).
 
     Returns
     -------
@@ -368,7 +373,8 @@ def fit_arx(
     else:
         lam = settings.ridge
     model = _fit_fixed(y, U, settings, lam)
-    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta})
+    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta,
+                       "fitted_on": dict(fitted_on or {})})  # fmt: skip
 
 
 # --- simulation -------------------------------------------------------------------------
@@ -507,6 +513,95 @@ def free_response(
     return y[n:]
 
 
+@dataclass(frozen=True, eq=False)
+class FreeResponseMap:
+    """:func:`free_response` as one matrix product, for a fixed model and horizon N.
+
+    The free response is affine in the measured history and the exogenous forecast, so
+    ``y_free(1..N) = M @ z`` with ``z`` = [y(-n+1..0) (n), the past inputs u(-n+1..-1) row
+    by row ((n-1) n_u), each exogenous input over steps 0..N-1 (N per input, in model input
+    order without the control), 1]. :meth:`__call__` lays ``z`` out and multiplies; the MPC
+    fills :meth:`slices` of its own buffer instead. ``M`` is built once, propagating the
+    ARX recursion in extended precision; the product differs from the step-by-step
+    recursion of :func:`free_response` only by rounding (about 1e-15 relative for the
+    project's ARX(10)), at a fraction of its cost.
+
+    Attributes
+    ----------
+    matrix : M, shape (N, len(z)).
+    n, n_inputs, horizon : the model's order and inputs, N.
+    exo_names : the exogenous inputs, in the order of their blocks of ``z``.
+    """
+
+    matrix: np.ndarray
+    n: int
+    n_inputs: int
+    horizon: int
+    exo_names: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        """len(z)."""
+        return int(self.matrix.shape[1])
+
+    def slices(self) -> dict[str, slice]:
+        """Where each part of ``z`` lies: "y", "u", each exogenous input's name, "one"."""
+        n, nu, N = self.n, self.n_inputs, self.horizon
+        out = {"y": slice(0, n), "u": slice(n, n + (n - 1) * nu)}
+        off = n + (n - 1) * nu
+        for name in self.exo_names:
+            out[name] = slice(off, off + N)
+            off += N
+        out["one"] = slice(off, off + 1)
+        return out
+
+    def __call__(self, y_hist: Any, u_hist: Any, exo_forecast: Any) -> np.ndarray:
+        """y_free(1..N) [degC]; arguments as :func:`free_response` (exo_forecast with N rows)."""
+        n, N = self.n, self.horizon
+        yh = np.asarray(y_hist, float).ravel()[-n:]
+        uh = np.asarray(u_hist, float)
+        ex = np.asarray(exo_forecast, float).reshape(N, -1)
+        z = np.concatenate([yh, uh[uh.shape[0] - (n - 1) :].ravel(), ex.T.ravel(), [1.0]])
+        return self.matrix @ z
+
+
+def free_response_map(
+    model: ARXModel, horizon: int, control: str = "oveValRad_u"
+) -> FreeResponseMap:
+    """The :class:`FreeResponseMap` of ``model`` over ``horizon`` steps (control held at 0)."""
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    n, nu, N = model.n, model.n_inputs, int(horizon)
+    ci = model.input_index(control)
+    exo = [i for i in range(nu) if i != ci]
+    a, B, c = model.physical()
+    ld = np.longdouble
+    a, B = a.astype(ld), B.astype(ld)
+    size = n + (n - 1) * nu + N * len(exo) + 1
+    # coefficient rows of y(k) for k = -n+1 .. N and of u_i(k) for k = -n+1 .. N-1 over z
+    Y = np.zeros((n + N, size), dtype=ld)
+    Y[np.arange(n), np.arange(n)] = 1.0
+    U = np.zeros((n - 1 + N, nu, size), dtype=ld)
+    for k in range(n - 1):
+        for i in range(nu):
+            U[k, i, n + k * nu + i] = 1.0
+    off = n + (n - 1) * nu
+    for b, i in enumerate(exo):
+        U[n - 1 + np.arange(N), i, off + b * N + np.arange(N)] = 1.0
+    const = np.zeros(size, dtype=ld)
+    const[-1] = ld(c)
+    for k in range(N):  # y(k+1) = sum_j a_j y(k-j) + sum_ij B_ij u_i(k-j) + c
+        rows = n - 1 + k - np.arange(n)  # y(k - j) and u(k - j), j = 0 .. n-1
+        Y[n + k] = a @ Y[rows] + np.einsum("ij,jis->s", B, U[rows]) + const
+    return FreeResponseMap(
+        matrix=np.ascontiguousarray(Y[n:].astype(float)),
+        n=n,
+        n_inputs=nu,
+        horizon=N,
+        exo_names=tuple(model.input_names[i] for i in exo),
+    )
+
+
 def prediction_matrices(
     model: ARXModel,
     y_hist: Any,
@@ -551,6 +646,7 @@ def model_to_dict(model: ARXModel) -> dict[str, Any]:
         "settings": model.settings,
         "span": model.span,
         "info": model.info,
+        "fitted_on": model.fitted_on,
     }
 
 
@@ -577,6 +673,7 @@ def model_from_dict(d: dict[str, Any]) -> ARXModel:
         settings=dict(d.get("settings", {})),
         span=dict(d.get("span", {})),
         info=dict(d.get("info", {})),
+        fitted_on=dict(d.get("fitted_on") or {}),
     )
 
 
@@ -588,8 +685,13 @@ def save_model(model: ARXModel, path: str | Path) -> Path:
     return p
 
 
-def load_model(path: str | Path) -> ARXModel:
-    """Read a model written by :func:`save_model`."""
+def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> ARXModel:
+    """Read a model written by :func:`save_model`.
+
+    With ``fitted_on`` (the record of the building a run uses,
+    :func:`cpbo_lite.building.building_record`), a model fitted on another building (another
+    FMU's content, or unrecorded) is refused with a ValueError naming both and the remedy.
+    """
     p = Path(path)
     if p.is_dir():
         raise IsADirectoryError(f"ARX model path {p} is a folder, not a model file")
@@ -603,7 +705,22 @@ def load_model(path: str | Path) -> ARXModel:
         raise ValueError(f"ARX model file {p} is not valid JSON ({e}); rerun "
                          "notebooks/01_system_identification to rewrite it") from None  # fmt: skip
     try:
-        return model_from_dict(data)
+        model = model_from_dict(data)
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:
         raise ValueError(f"ARX model file {p} is not a model written by save_model "
                          f"({type(e).__name__}: {e})") from e  # fmt: skip
+    if fitted_on is not None:
+        from .building import record_label, same_building  # the rule of which buildings agree
+
+        if not model.fitted_on:
+            raise ValueError(
+                f"ARX model {p} does not record the building it was fitted on (an older file); "
+                f"this run uses {record_label(fitted_on)}: rerun notebook 01 on it"
+            )
+        if not same_building(model.fitted_on, fitted_on):
+            raise ValueError(
+                f"ARX model {p} was fitted on {record_label(model.fitted_on)}, not on "
+                f"{record_label(fitted_on)}, which this run uses: rerun notebook 01 on it "
+                "(make reproduce does), or point CPBO_FMU at the FMU the model was fitted on"
+            )
+    return model

@@ -1,9 +1,13 @@
-"""The paper's constants, in one place.
+"""The paper's constants, the run sizes and every path and environment variable, in one place.
 
-Every notebook parameter and every settings dataclass defaults from here. Units are in the
-names or the comments; temperatures are in degrees Celsius unless a name ends in ``_k``.
-Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's test case facts
-(``../shared/docs/emulator-facts.md``).
+Every notebook parameter and every settings dataclass defaults from here: Theta and its check
+(:func:`check_theta`), the MPC's and the timeline's constants, the sizes of a full and a quick
+run (:class:`RunSizes`, :func:`run_sizes`), and every path the artifact reads or writes, each
+resolved when asked for (:func:`fmu_path`, :func:`emulator_fmu_path`, :func:`results_dir`,
+:func:`figures_dir`, ...); this module alone reads the ``CPBO_*`` environment variables.
+Units are in the names or the comments; temperatures are in degrees Celsius unless a name
+ends in ``_k``. Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's
+test case facts (``../shared/docs/emulator-facts.md``).
 """
 
 from __future__ import annotations
@@ -23,6 +27,9 @@ YEAR_S: int = 365 * DAY_S
 
 #: Kelvin offset.
 T0_K: float = 273.15
+#: Sampling of reaQHea_y when an FMU has no energy meter [s]: BOPTEST's KPIs integrate it
+#: from 30 s samples (``cpbo_lite.building.Building.heat_energy_j``).
+ENERGY_SAMPLE_S: float = 30.0
 
 # --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
 # The paper's Theta. A tuner may be given other bounds (``PBOSettings.theta_bounds``); a run
@@ -93,19 +100,79 @@ ARX_INPUTS: tuple[str, ...] = ("oveValRad_u", "TDryBul", "HGloHor")  # valve, T_
 # --- Timeline, in days of the year (day 0 is Monday 00:00) ------------------------------
 WARMUP_START_DAY: int = 28  # BOPTEST reference runs start here, 20 C everywhere
 EXCITATION_START_DAY: int = 35  # one week of randomised bang-bang (training data)
-EXCITATION_END_DAY: int = 42
-TEST_START_DAY: int = 42  # two weeks under the baseline controller (test data)
+EXCITATION_END_DAY: int = 42  # then two weeks under the baseline controller (test data)
 TEST_END_DAY: int = 56
 TUNING_START_DAY: int = 42  # 60 days of daily tuning
 TUNING_DAYS: int = 60
 FIG3_START_DAY: int = 43  # the week shown in Fig. 3
 FIG3_DAYS: int = 7
 
+# --- The sweep of Sec. 5 --------------------------------------------------------------------
+N_SEEDS: int = 8  # seeds per tuner and occupant (paper, Sec. 5.2: eight)
+PBO_GRID_SIZE: int = 20  # grid points per theta axis of Algorithm 1's search (20 x 20)
+#: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.select_ridge`).
+ARX_RIDGE_GRID: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunSizes:
+    """The sizes of a pipeline run: the paper's (full) or the CI-sized quick one.
+
+    Every notebook's ``parameters`` cell defaults to these (``run_sizes(QUICK)``), and so do
+    the tests of the quick notebooks.
+
+    Attributes
+    ----------
+    quick : whether this is the quick run.
+    sysid_warmup_start_day, excitation_start_day, excitation_end_day, sysid_test_end_day :
+        notebook 01's baseline warm-up from, excitation week (training data), and baseline
+        test data up to [day of year].
+    week_start_day, week_days, week_warmup_start_day : notebook 02's closed-loop span and
+        the start of its baseline warm-up [day of year, days, day of year].
+    tuning_start_day, n_days, n_seeds, grid_size : notebooks 03-05's sweep: first tuning
+        day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
+    arx_model : notebook 01's ARX model file that notebooks 02-05 read.
+    """
+
+    quick: bool
+    sysid_warmup_start_day: int
+    excitation_start_day: int = EXCITATION_START_DAY
+    excitation_end_day: int = EXCITATION_END_DAY
+    sysid_test_end_day: int
+    week_start_day: int = FIG3_START_DAY
+    week_days: int
+    week_warmup_start_day: int
+    tuning_start_day: int = TUNING_START_DAY
+    n_days: int
+    n_seeds: int
+    grid_size: int
+    arx_model: str
+
+
+#: The paper's run (``make reproduce``).
+FULL: RunSizes = RunSizes(
+    quick=False, sysid_warmup_start_day=WARMUP_START_DAY, sysid_test_end_day=TEST_END_DAY,
+    week_days=FIG3_DAYS, week_warmup_start_day=WARMUP_START_DAY, n_days=TUNING_DAYS,
+    n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
+)  # fmt: skip
+#: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
+#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid.
+QUICK: RunSizes = RunSizes(
+    quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
+    week_warmup_start_day=FIG3_START_DAY - 2, n_days=5, n_seeds=2, grid_size=8,
+    arx_model="data/arx_model_quick.json",
+)  # fmt: skip
+
+
+def run_sizes(quick: bool) -> RunSizes:
+    """:data:`QUICK` or :data:`FULL`."""
+    return QUICK if quick else FULL
+
+
 # --- BOPTEST comfort bounds (for its thermal-discomfort KPI; emulator facts) ------------
 BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
 BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
 BOPTEST_UPPER_C: float = 26.0
-BOPTEST_CO2_UPPER_PPM: float = 1000.0
 
 # --- Weather (emulator facts) -----------------------------------------------------------
 WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
@@ -116,9 +183,6 @@ WEATHER_URL: str = (
     f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
     f"{WEATHER_FILE_NAME}"
 )
-LATITUDE_DEG: float = 55.63
-LONGITUDE_DEG: float = 12.67
-TIME_ZONE_H: float = 1.0
 
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
@@ -152,18 +216,14 @@ ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
 
 @dataclass(frozen=True, kw_only=True)
 class Paths:
-    """Where the artifact reads and writes, relative to the repository root."""
+    """Where the artifact reads and writes, relative to the repository root (the ARX model
+    files of the full and quick runs are :attr:`RunSizes.arx_model`)."""
 
-    data: str = "data"
     #: Where the project builds its own emulator FMU (``make fmu``).
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
-    #: The ARX model of notebook 01's full and quick runs.
-    arx_model: str = "data/arx_model.json"
-    arx_model_quick: str = "data/arx_model_quick.json"
     results: str = "data/results"
     weather_cache: str = "data/weather"
     figures: str = "figures"
-    build: str = "build"
 
 
 PATHS: Paths = Paths()
@@ -197,9 +257,10 @@ def fmu_path() -> Path:
     return env_path(ENV_FMU) or emulator_fmu_path()
 
 
-def arx_model_path(quick: bool = False) -> Path:
-    """The ARX model file of a full or quick run (notebook 01 writes it)."""
-    return resolve(PATHS.arx_model_quick if quick else PATHS.arx_model)
+def fmu_named() -> bool:
+    """Whether the user named the FMU (``$CPBO_FMU`` is set): that file is only ever read, and
+    our emulator is built only when it is the FMU used (this is False)."""
+    return env_path(ENV_FMU) is not None
 
 
 def results_dir() -> Path:

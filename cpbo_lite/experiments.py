@@ -9,8 +9,10 @@ economic MPC and, from the same saved state, under the baseline controller.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -38,7 +40,8 @@ from .mpc import MPCController, MPCSettings
 
 @dataclass(frozen=True, kw_only=True)
 class SysIdSettings:
-    """The system-identification experiment (notebook 01; defaults: config's timeline).
+    """The system-identification experiment (notebook 01; defaults: the full run's, see
+    :func:`sysid_settings` for a quick one).
 
     Attributes
     ----------
@@ -46,7 +49,7 @@ class SysIdSettings:
     excitation_start_day, excitation_end_day : training data under excitation (35-42).
     test_end_day : baseline test data from excitation_end_day to this day (56).
     excitation : the bang-bang settings (bounds, toggle probability, seed).
-    arx : the ARX settings (order, ridge or ridge grid).
+    arx : the ARX settings: order, and lambda selected from ``config.ARX_RIDGE_GRID``.
     """
 
     warmup_start_day: int = config.WARMUP_START_DAY
@@ -54,7 +57,9 @@ class SysIdSettings:
     excitation_end_day: int = config.EXCITATION_END_DAY
     test_end_day: int = config.TEST_END_DAY
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
-    arx: ARXSettings = field(default_factory=ARXSettings)
+    arx: ARXSettings = field(
+        default_factory=lambda: ARXSettings(ridge_grid=config.ARX_RIDGE_GRID)
+    )
 
     def __post_init__(self) -> None:
         days = (
@@ -68,6 +73,48 @@ class SysIdSettings:
                 "need 0 <= warmup_start_day <= excitation_start_day < excitation_end_day "
                 f"< test_end_day <= 365, got {days}"
             )
+
+
+def sysid_settings(
+    quick: bool = False,
+    *,
+    warmup_start_day: int | None = None,
+    excitation_start_day: int | None = None,
+    excitation_end_day: int | None = None,
+    test_end_day: int | None = None,
+    seed: int | None = None,
+    lower_c: float | None = None,
+    upper_c: float | None = None,
+    toggle_probability: float | None = None,
+    n_arx: int | None = None,
+    ridge_grid: tuple[float, ...] | None = None,
+    validation_fraction: float | None = None,
+) -> SysIdSettings:
+    """Notebook 01's settings: the timeline of a full or quick run
+    (:func:`cpbo_lite.config.run_sizes`), the defaults of :class:`ExcitationSettings` and
+    :class:`SysIdSettings`' ARX settings, each replaced where an argument is not None."""
+
+    def pick(obj: Any, **kw: Any) -> Any:
+        return dataclasses.replace(obj, **{k: v for k, v in kw.items() if v is not None})
+
+    size = config.run_sizes(quick)
+    base = SysIdSettings(
+        warmup_start_day=size.sysid_warmup_start_day,
+        excitation_start_day=size.excitation_start_day,
+        excitation_end_day=size.excitation_end_day,
+        test_end_day=size.sysid_test_end_day,
+    )
+    return pick(
+        base,
+        warmup_start_day=warmup_start_day,
+        excitation_start_day=excitation_start_day,
+        excitation_end_day=excitation_end_day,
+        test_end_day=test_end_day,
+        excitation=pick(base.excitation, seed=seed, lower_c=lower_c, upper_c=upper_c,
+                        toggle_probability=toggle_probability),
+        arx=pick(base.arx, n=n_arx, ridge_grid=ridge_grid,
+                 validation_fraction=validation_fraction),
+    )  # fmt: skip
 
 
 @dataclass
@@ -84,11 +131,18 @@ class SysIdResult:
     mae_test_c: float
 
 
-def run_identification(building: BuildingLike, settings: SysIdSettings | None = None) -> SysIdResult:
+def run_identification(
+    building: BuildingLike,
+    settings: SysIdSettings | None = None,
+    *,
+    fitted_on: dict[str, Any] | None = None,
+) -> SysIdResult:
     """Warm-up, excitation (training) and baseline (test) runs, ARX fit, open-loop MAEs.
 
     The MAEs are open-loop over each whole span [degC]: the free run starts from the span's
     first ``n`` measured temperatures and is fed only measured inputs afterwards.
+    ``fitted_on`` is the building's record (:func:`cpbo_lite.building.building_record`), kept
+    in the model so that runs on another building refuse it.
     """
     s = settings or SysIdSettings()
     d, day_s = config.STEPS_PER_DAY, config.DAY_S
@@ -111,7 +165,8 @@ def run_identification(building: BuildingLike, settings: SysIdSettings | None = 
         y_now_c=last_y_c(train),
     )
     y, U, t = arx_data(train)
-    model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"})
+    model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"},
+                    fitted_on=fitted_on)  # fmt: skip
     n = model.n
     y_hat_train = predict_free_run(model, y[:n], U)
     yt, Ut, _ = arx_data(test)

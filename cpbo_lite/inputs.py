@@ -31,13 +31,15 @@ _MOS_COLUMNS: dict[str, int] = {
     "TDewPoi": 3,  # dew point [C] -> K
     "relHum": 4,  # relative humidity [%] -> 1
     "pAtm": 5,  # station pressure [Pa]
+    "HHorIR": 8,  # horizontal infrared radiation [Wh/m2] over the hour -> W/m2
     "HGloHor": 9,  # global horizontal [Wh/m2] over the hour -> W/m2
     "HDirNor": 10,  # direct normal [Wh/m2] -> W/m2
     "HDifHor": 11,  # diffuse horizontal [Wh/m2] -> W/m2
-    "winDir": 16,  # wind direction [deg]
+    "winDir": 16,  # wind direction [deg] -> rad
     "winSpe": 17,  # wind speed [m/s]
     "nTot": 18,  # total sky cover [tenths] -> 1
     "nOpa": 19,  # opaque sky cover [tenths] -> 1
+    "ceiHei": 21,  # ceiling height [m]
 }
 #: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format).
 _EPW_COLUMNS: dict[str, int] = {
@@ -45,6 +47,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "TDewPoi": 7,
     "relHum": 8,
     "pAtm": 9,
+    "HHorIR": 12,
     "HGloHor": 13,
     "HDirNor": 14,
     "HDifHor": 15,
@@ -52,6 +55,7 @@ _EPW_COLUMNS: dict[str, int] = {
     "winSpe": 21,
     "nTot": 22,
     "nOpa": 23,
+    "ceiHei": 25,
 }
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
@@ -60,13 +64,15 @@ EPW_FIELDS: int = 35
 #: Physical range (lower, upper, unit, what) of every weather column, in the units of the
 #: file (the same in ``.mos`` and ``.epw`` files). Every column the FMU or a forecast reads is
 #: checked; the limits follow the EPW data dictionary (pressure, temperatures, wind speed)
-#: and physics (irradiation cannot exceed the solar constant, ~1361 W/m2, over an hour), so
-#: the files' missing-value codes (99.9, 999999, 9999, ...) are rejected as well.
+#: and physics (irradiation cannot exceed the solar constant, ~1361 W/m2, over an hour; a sky
+#: at 70 degC radiates under 800 W/m2 of infrared), so the files' missing-value codes (99.9,
+#: 999999, 9999, a ceiling height of 88888 or 99999, ...) are rejected as well.
 WEATHER_RANGES: dict[str, tuple[float, float, str, str]] = {
     "TDryBul": (-70.0, 70.0, "degC", "dry-bulb temperature"),
     "TDewPoi": (-70.0, 70.0, "degC", "dew-point temperature"),
     "relHum": (0.0, 100.0, "%", "relative humidity"),
     "pAtm": (31_000.0, 120_000.0, "Pa", "station pressure"),
+    "HHorIR": (0.0, 1000.0, "Wh/m2", "horizontal infrared radiation"),
     "HGloHor": (0.0, 1500.0, "Wh/m2", "global horizontal radiation"),
     "HDirNor": (0.0, 1500.0, "Wh/m2", "direct normal radiation"),
     "HDifHor": (0.0, 1500.0, "Wh/m2", "diffuse horizontal radiation"),
@@ -74,6 +80,7 @@ WEATHER_RANGES: dict[str, tuple[float, float, str, str]] = {
     "winSpe": (0.0, 40.0, "m/s", "wind speed"),
     "nTot": (0.0, 10.0, "tenths", "total sky cover"),
     "nOpa": (0.0, 10.0, "tenths", "opaque sky cover"),
+    "ceiHei": (0.0, 77_777.0, "m", "ceiling height (77777: unlimited)"),
 }
 
 #: Average occupant count by hour on weekdays (hours 00-23), BOPTEST's measured occupancy
@@ -221,6 +228,7 @@ def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     df["relHum"] /= 100.0
     df["nTot"] /= 10.0
     df["nOpa"] /= 10.0
+    df["winDir"] = np.deg2rad(df["winDir"])
     return df[list(WEATHER_COLUMNS)]
 
 
@@ -359,8 +367,9 @@ def read_weather(path: str | Path | None = None) -> pd.DataFrame:
     Returns
     -------
     DataFrame indexed by ``time`` [s of the year], hourly, columns ``TDryBul`` [K], ``TDewPoi``
-    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HGloHor``, ``HDirNor``, ``HDifHor`` [W/m2],
-    ``winDir`` [deg], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1].
+    [K], ``relHum`` [1], ``pAtm`` [Pa], ``HHorIR``, ``HGloHor``, ``HDirNor``, ``HDifHor``
+    [W/m2], ``winDir`` [rad], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1], ``ceiHei`` [m]
+    (BOPTEST's names and units).
     """
     p = resolve_weather_path(path)
     return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)

@@ -17,11 +17,17 @@ sha256, size, rows and columns of every other file. Nothing read back is trusted
 :func:`load_run` verifies every file against the manifest, and a run that fails is reported
 (:class:`StoredRunWarning`, naming the run and what failed) and recomputed, never used.
 
-Writes are safe against kills and concurrent sweeps (:mod:`cpbo_lite.files`): a run is
-computed and written under its lock (:func:`run_lock`), so two sweeps on one results folder
-compute it once; it is written to a temporary folder and swapped into place in one atomic
-step, so a finished run never looks missing; the temporary folders of killed writers are
-deleted by the next sweep (:func:`clean_stale`).
+A *saved state* (:func:`write_state`, :func:`load_state`) is stored the same way, under a key
+of its own payload: a building's serialised state and the exact arrays that go with it (e.g.
+the end of a warm-up that many runs share) in a folder ``<label>-<key[:16]>`` holding
+``state.bin``, ``arrays.npz``, ``config.json`` (key, payload) and its ``manifest.json``.
+
+Writes are safe against kills and concurrent sweeps (:mod:`cpbo_lite.files`): a run (or a
+state) is computed and written under its lock (:func:`run_lock`), so two sweeps on one results
+folder compute it once; it is written to a temporary folder and swapped into place in one
+atomic step, so a finished entry never looks missing; the temporary folders of killed writers
+are deleted by the next sweep (:func:`clean_stale`). Runs and states share this one
+mechanism (:func:`_write_entry`, :func:`_read_entry`).
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ import os
 import re
 import shutil
 import warnings
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -219,7 +226,7 @@ class RunResult:
     meta : wall time, versions, label.
     """
 
-    config: Any
+    config: Keyed
     key: str
     days: pd.DataFrame
     mapping: pd.DataFrame
@@ -228,27 +235,29 @@ class RunResult:
 
 
 class StoredRunWarning(UserWarning):
-    """A stored run failed its verification: it is recomputed, never used."""
+    """A stored run (or saved state) failed its verification: it is recomputed, never used."""
 
 
 #: The data files of a stored run, in the order they are written; the manifest comes last.
 RUN_FILES: tuple[str, ...] = ("days.csv", "mapping.csv", "steps.csv.gz", "config.json")
 #: The tables among :data:`RUN_FILES` (their row counts and columns enter the manifest).
 _TABLES: dict[str, str] = {"days.csv": "days", "mapping.csv": "mapping", "steps.csv.gz": "steps"}
+#: The data files of a saved state (:func:`write_state`); the manifest comes last.
+STATE_FILES: tuple[str, ...] = ("state.bin", "arrays.npz", "config.json")
 MANIFEST: str = "manifest.json"
 MANIFEST_FORMAT: int = 1
-#: Folder of the results folder that holds one lock file per run.
+#: Folder of the results folder that holds one lock file per run (or saved state).
 LOCK_DIR: str = ".locks"
 #: Temporary folders of the store before it used :func:`cpbo_lite.files.temp_name`.
 _OLD_TEMP = re.compile(r"^\.(?P<name>.+-[0-9a-f]{16})\.[a-z0-9_]{8}$")
 
 
 class _Invalid(Exception):
-    """A stored run failed its verification (the message says what failed)."""
+    """A stored entry failed its verification (the message says what failed)."""
 
 
 class _Replaced(Exception):
-    """The run's folder was swapped for a new one while it was being read."""
+    """The entry's folder was swapped for a new one while it was being read."""
 
 
 def _lock_path(path: Path) -> Path:
@@ -260,7 +269,8 @@ def _lock_path(path: Path) -> Path:
 def run_lock(
     cfg: Keyed, cache_dir: str | Path | None = None, *, wait: bool = True
 ) -> contextlib.AbstractContextManager[Path]:
-    """The lock of a run (a ``flock`` lock file in the results folder's ``.locks/``).
+    """The lock of a run, or of a saved state when ``cfg`` is a state's key (a ``flock``
+    lock file in the results folder's ``.locks/``).
 
     Whoever computes or writes a run holds it, so two sweeps on one results folder compute
     each run once: the second waits and then loads what the first stored. With
@@ -290,22 +300,24 @@ def _serialise(res: RunResult) -> dict[str, bytes]:
     }
 
 
-def _manifest(res: RunResult, blobs: dict[str, bytes]) -> dict[str, Any]:
+def _manifest(
+    key: str, label: str, blobs: dict[str, bytes], tables: dict[str, pd.DataFrame]
+) -> dict[str, Any]:
+    """The manifest of an entry's files ``blobs``: sha256 and size of each, and the rows and
+    columns of those that hold ``tables``."""
     entries: dict[str, Any] = {}
-    for name in RUN_FILES:
-        entry: dict[str, Any] = {"sha256": hashlib.sha256(blobs[name]).hexdigest(),
-                                 "bytes": len(blobs[name])}  # fmt: skip
-        if name in _TABLES:
-            table = getattr(res, _TABLES[name])
+    for name, blob in blobs.items():
+        entry: dict[str, Any] = {"sha256": hashlib.sha256(blob).hexdigest(), "bytes": len(blob)}
+        if name in tables:
+            table = tables[name]
             entry.update(rows=len(table), columns=[str(c) for c in table.columns])
         entries[name] = entry
-    return {"format": MANIFEST_FORMAT, "key": res.key, "label": res.config.label(),
-            "files": entries}  # fmt: skip
+    return {"format": MANIFEST_FORMAT, "key": key, "label": label, "files": entries}
 
 
 def _remove_temps(path: Path) -> list[Path]:
-    """Delete the temporary folders of the run at ``path`` (call with its lock held: then no
-    live writer has one)."""
+    """Delete the temporary folders of the entry at ``path`` (call with its lock held: then
+    no live writer has one)."""
     gone = []
     for p in path.parent.iterdir():
         owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
@@ -336,18 +348,37 @@ def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
             f"run {res.config.label()}: its result depended on the wall clock (an MPC solve "
             "stopped at its time limit), so it is not stored"
         )
-    path = run_path(res.config, cache_dir)
+    tables = {name: getattr(res, attr) for name, attr in _TABLES.items()}
+    return _write_entry(run_path(res.config, cache_dir), res.key, res.config.label(),
+                        _serialise(res), tables)  # fmt: skip
+
+
+def _write_entry(
+    path: Path,
+    key: str,
+    label: str,
+    blobs: dict[str, bytes],
+    tables: dict[str, pd.DataFrame] | None = None,
+) -> Path:
+    """Store the files ``blobs`` (name -> bytes, in the order written) as the entry (a run or
+    a saved state) at ``path``, with their manifest written last; returns ``path``.
+
+    Under the entry's lock the files go to a temporary folder next to ``path``, each flushed
+    to disk, and the folder is renamed into place (swapped with an older one in one atomic
+    step, :func:`cpbo_lite.files.replace_dir`). ``tables`` gives, for the files that hold
+    one, the table (its rows and columns enter the manifest).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    blobs = _serialise(res)
-    manifest = (json.dumps(_manifest(res, blobs), indent=2, sort_keys=True) + "\n").encode()
+    manifest = _manifest(key, label, blobs, tables or {})
+    manifest_bytes = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     with files.lock(_lock_path(path)):
-        _remove_temps(path)  # left by a killed writer of this run
+        _remove_temps(path)  # left by a killed writer of this entry
         tmp = path.with_name(files.temp_name(path.name))
         os.mkdir(tmp)
         try:
-            for name in RUN_FILES:
-                files.write_synced(tmp / name, blobs[name])
-            files.write_synced(tmp / MANIFEST, manifest)
+            for name, blob in blobs.items():
+                files.write_synced(tmp / name, blob)
+            files.write_synced(tmp / MANIFEST, manifest_bytes)
             files.replace_dir(tmp, path)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -356,10 +387,11 @@ def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
 
 
 def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
-    """Delete the temporary folders that killed writers left in the results folder.
+    """Delete the temporary folders that killed writers (of runs or saved states) left in the
+    results folder.
 
-    A temporary folder is stale when no process holds its run's lock (a live writer holds it
-    while it writes); those of live writers are kept. Returns the deleted folders.
+    A temporary folder is stale when no process holds its entry's lock (a live writer holds
+    it while it writes); those of live writers are kept. Returns the deleted folders.
     """
     root = results_dir(cache_dir)
     if not root.is_dir():
@@ -380,12 +412,15 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
     return gone
 
 
-def _read_files(path: Path, key: str) -> tuple[dict[str, bytes], dict[str, Any]] | None:
-    """The verified bytes of a stored run's files and its manifest; None when the run is not
-    stored; :class:`_Invalid` when it fails verification.
+def _read_files(
+    path: Path, key: str, names: Sequence[str] = RUN_FILES
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """The verified bytes of a stored entry's files ``names`` (a run's :data:`RUN_FILES`, a
+    state's :data:`STATE_FILES`) and its manifest; None when the entry is not stored;
+    :class:`_Invalid` when it fails verification.
 
-    The files are read through one handle of the run's folder, so a concurrent swap of the
-    folder (:func:`write_run`) cannot mix the files of two versions.
+    The files are read through one handle of the entry's folder, so a concurrent swap of the
+    folder (:func:`_write_entry`) cannot mix the files of two versions.
     """
     try:
         dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
@@ -394,7 +429,7 @@ def _read_files(path: Path, key: str) -> tuple[dict[str, bytes], dict[str, Any]]
     except NotADirectoryError:
         raise _Invalid("it is not a folder") from None
     try:
-        return _read_folder(dfd, key)
+        return _read_folder(dfd, key, names)
     except _Invalid:
         # a writer may have swapped in a new version and deleted this one meanwhile
         opened, now = os.fstat(dfd), _stat_or_none(path)
@@ -412,8 +447,11 @@ def _stat_or_none(path: Path) -> os.stat_result | None:
         return None
 
 
-def _read_folder(dfd: int, key: str) -> tuple[dict[str, bytes], dict[str, Any]]:
-    """The verified files of the run folder open as ``dfd`` (see :func:`_read_files`)."""
+def _read_folder(
+    dfd: int, key: str, names: Sequence[str]
+) -> tuple[dict[str, bytes], dict[str, Any]]:
+    """The verified files ``names`` of the entry's folder open as ``dfd`` (see
+    :func:`_read_files`)."""
 
     def read(name: str) -> bytes:
         try:
@@ -426,7 +464,7 @@ def _read_folder(dfd: int, key: str) -> tuple[dict[str, bytes], dict[str, Any]]:
     try:
         manifest = json.loads(read(MANIFEST))
     except _Invalid:
-        raise _Invalid(f"{MANIFEST} is missing (an unfinished or older run)") from None
+        raise _Invalid(f"{MANIFEST} is missing (an unfinished or older entry)") from None
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise _Invalid(f"{MANIFEST} is not valid JSON ({e})") from None
     if not isinstance(manifest, dict):
@@ -435,16 +473,16 @@ def _read_folder(dfd: int, key: str) -> tuple[dict[str, bytes], dict[str, Any]]:
     if (
         manifest.get("format") != MANIFEST_FORMAT
         or not isinstance(entries, dict)
-        or set(entries) != set(RUN_FILES)
+        or set(entries) != set(names)
         or not all(isinstance(e, dict) and {"sha256", "bytes"} <= set(e)
                    for e in entries.values())
     ):  # fmt: skip
         raise _Invalid(f"{MANIFEST} is not a manifest of format {MANIFEST_FORMAT} "
-                       f"listing {list(RUN_FILES)}")  # fmt: skip
+                       f"listing {list(names)}")  # fmt: skip
     if manifest.get("key") != key:
-        raise _Invalid(f"{MANIFEST} holds another run's key")
+        raise _Invalid(f"{MANIFEST} holds another entry's key")
     blobs: dict[str, bytes] = {}
-    for name in RUN_FILES:
+    for name in names:
         blob, entry = read(name), entries[name]
         if len(blob) != entry["bytes"]:
             raise _Invalid(f"{name} has {len(blob)} bytes, its manifest says "
@@ -495,10 +533,17 @@ def _retrying(read: Any, attempts: int = 5) -> Any:
         raise _Invalid("it was replaced again and again while being read") from None
 
 
-def _report(cfg: Keyed, path: Path, problem: str) -> None:
+def _read_entry(
+    path: Path, key: str, names: Sequence[str]
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """:func:`_read_files`, read again when a writer swapped the folder meanwhile."""
+    return _retrying(lambda: _read_files(path, key, names))
+
+
+def _report(cfg: Keyed, path: Path, problem: str, what: str = "run") -> None:
     warnings.warn(
-        f"stored run {cfg.label()} ({path}) failed verification: {problem}; it is recomputed, "
-        "not used",
+        f"stored {what} {cfg.label()} ({path}) failed verification: {problem}; it is "
+        "recomputed, not used",
         StoredRunWarning,
         stacklevel=3,
     )
@@ -510,7 +555,7 @@ def is_cached(cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = T
     (:class:`StoredRunWarning`, when ``warn``) and counts as not cached."""
     path = run_path(cfg, cache_dir)
     try:
-        return _retrying(lambda: _read_files(path, run_key(cfg))) is not None
+        return _read_entry(path, run_key(cfg), RUN_FILES) is not None
     except _Invalid as e:
         if warn:
             _report(cfg, path, str(e))
@@ -531,7 +576,7 @@ def load_run(
     path = run_path(cfg, cache_dir)
     key = run_key(cfg)
     try:
-        found = _retrying(lambda: _read_files(path, key))
+        found = _read_entry(path, key, RUN_FILES)
         if found is None:
             return None
         parts = _parse(*found, key)
@@ -540,3 +585,68 @@ def load_run(
             _report(cfg, path, str(e))
         return None
     return RunResult(config=cfg, key=key, **parts)
+
+
+# --------------------------------------------------------------------------------------
+# saved states
+# --------------------------------------------------------------------------------------
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """The arrays as an ``.npz`` archive (:func:`numpy.load` reads it) without time stamps:
+    the same arrays, the same bytes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            with z.open(info, "w") as f:
+                np.lib.format.write_array(f, np.asarray(value), allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_state(
+    cfg: Keyed, state: bytes, arrays: dict[str, np.ndarray], cache_dir: str | Path | None = None
+) -> Path:
+    """Store a saved state under ``cfg``'s key: ``state.bin`` (the bytes), ``arrays.npz``
+    (exact arrays) and ``config.json`` (key, payload), with their manifest, as a run is
+    stored (:func:`_write_entry`: atomically, under the state's lock, :func:`run_lock`).
+    Returns its folder."""
+    key = run_key(cfg)
+    sidecar = {"key": key, "label": cfg.label(), "payload": cfg.key_payload()}
+    blobs = {
+        "state.bin": bytes(state),
+        "arrays.npz": _npz_bytes(arrays),
+        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
+    }
+    return _write_entry(run_path(cfg, cache_dir), key, cfg.label(), blobs)
+
+
+def load_state(
+    cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
+) -> tuple[bytes, dict[str, np.ndarray]] | None:
+    """The saved state of ``cfg`` (bytes, arrays), or None when there is none under its key
+    or it fails verification (as a run, :func:`load_run`: the manifest names its key, every
+    file has the size and sha256 it records, the arrays can be read without pickles). One
+    that fails is reported (a :class:`StoredRunWarning`, when ``warn``) and recomputed by the
+    caller, never used."""
+    path = run_path(cfg, cache_dir)
+    key = run_key(cfg)
+    try:
+        found = _read_entry(path, key, STATE_FILES)
+        if found is None:
+            return None
+        blobs, _ = found
+        try:
+            sidecar = json.loads(blobs["config.json"])
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise _Invalid(f"config.json is not valid JSON ({e})") from None
+        if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+            raise _Invalid("config.json holds another entry's key")
+        try:
+            with np.load(io.BytesIO(blobs["arrays.npz"]), allow_pickle=False) as npz:
+                arrays = {k: npz[k] for k in npz.files}
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+            raise _Invalid(f"arrays.npz cannot be read ({e})") from None
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e), "state")
+        return None
+    return blobs["state.bin"], arrays

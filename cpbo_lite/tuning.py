@@ -25,7 +25,11 @@ cached. :func:`run` loads a finished run or simulates and stores it, under the r
 :func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
 interrupted sweep resumes where it stopped (a run is written atomically when it finishes), two
 sweeps on one results folder share the work, and the workers stop when the sweep's process
-dies.
+dies. The warm-up is the same for all runs on one building and span of days: its end state
+(the FMU's serialised state and the warm-up's step table) is stored once under a key of its
+own (:class:`WarmUpKey`), with the guarantees of a stored run (verified when read, written
+atomically under its lock, so it is computed once), and every later run continues from it,
+with identical results.
 """
 
 from __future__ import annotations
@@ -45,11 +49,10 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
 
 from . import config, engine, files, runstore
 from .arx import load_model
-from .building import BuildingLike, open_building
+from .building import BuildingLike, building_record, open_building
 from .inputs import daytime_mask
 from .mpc import MPCController, MPCSettings
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
@@ -105,7 +108,7 @@ class RunConfig:
     noise_scale: float = 0.0
     mapping_points: int = 41
     fmu_path: str | None = None
-    arx_path: str = config.PATHS.arx_model
+    arx_path: str = config.FULL.arx_model
     building: str = "fmu"
 
     def __post_init__(self) -> None:
@@ -151,6 +154,13 @@ class RunConfig:
             raise ValueError(f"name must be 'fmu_path' or 'arx_path', got {name!r}")
         value = getattr(self, name)
         return config.fmu_path() if value is None else config.resolve(value)
+
+    def building_record(self) -> dict[str, Any]:
+        """The record of the building this run simulates
+        (:func:`cpbo_lite.building.building_record`: the FMU at ``fmu_path``, checked, or
+        the stand-in ``building``)."""
+        fmu = self.resolved("fmu_path") if self.building == "fmu" else None
+        return building_record(self.building, fmu_path=fmu)
 
     def mpc_settings(self) -> MPCSettings:
         """The economic MPC's settings of this run: ``mpc`` (or the defaults) with the tuner's
@@ -260,14 +270,85 @@ STORED_STEP_COLUMNS: tuple[str, ...] = (
 )  # fmt: skip
 
 
-def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class WarmUpKey:
+    """What the end state of a run's warm-up depends on, as a key of the run store.
+
+    The warm-up (baseline control from ``warmup_start_day`` to ``start_day``) is the same for
+    every run on the same building and days, whatever the method, occupant or seed, so it is
+    computed once and its end state (the FMU's serialised state and the warm-up's step table)
+    stored under this key (:func:`cpbo_lite.runstore.write_state`): the store's version, the
+    two days, the building and the FMU's sha256, and the code of the run's modules. The
+    payload is taken when the key is made (:meth:`of`), before the building is opened.
+    """
+
+    payload: dict[str, Any]
+    days: tuple[int, int]
+
+    @classmethod
+    def of(cls, cfg: RunConfig) -> WarmUpKey:
+        """The key of ``cfg``'s warm-up, with the input files hashed now."""
+        payload: dict[str, Any] = {
+            "cache_version": runstore.CACHE_VERSION,
+            "kind": "warm-up end state",
+            "warmup_start_day": cfg.warmup_start_day,
+            "start_day": cfg.start_day,
+            "step_s": config.STEP_S,
+            "building": cfg.building,
+            "code_sha256": runstore.code_sha256(),
+        }
+        if cfg.building == "fmu":
+            payload["fmu_sha256"] = runstore.file_sha256(cfg.resolved("fmu_path"))
+        return cls(payload=payload, days=(cfg.warmup_start_day, cfg.start_day))
+
+    def key_payload(self) -> dict[str, Any]:
+        """The payload the key hashes."""
+        return self.payload
+
+    def label(self) -> str:
+        """``warmup-d<first day>-d<start day>``."""
+        return f"warmup-d{self.days[0]}-d{self.days[1]}"
+
+
+#: The columns of the warm-up's step table that its saved end state keeps (exact floats).
+WARM_UP_COLUMNS: tuple[str, ...] = ("time_s", "y_c", "y_next_c", *engine.ARX_COLUMNS)
+
+
+def _warm_up(
+    building: BuildingLike,
+    cfg: RunConfig,
+    n_hist: int,
+    store: str | Path | None = None,
+    key: WarmUpKey | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
     temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
-    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps."""
+    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps.
+
+    With a results folder ``store`` and a building that serialises its state, the warm-up's
+    end state is read from the store under ``key`` (default :meth:`WarmUpKey.of` ``cfg``)
+    when it is there, else computed and stored (unless an input file changed meanwhile): the
+    building then continues from exactly the state the warm-up reaches. The store treats it
+    as a run (:func:`cpbo_lite.runstore.load_state`, :func:`cpbo_lite.runstore.write_state`):
+    verified when read (a damaged one is reported and recomputed), written atomically, and
+    looked up and computed under its lock, so that the runs of a sweep compute it once.
+    """
     t_start = cfg.warmup_start_day * config.DAY_S
-    building.reset(t_start)
     n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
-    warm = engine.run_steps(building, t_start, n_steps)
+    reuse = store is not None and bool(getattr(building, "can_serialize_state", False))
+    if reuse:
+        key = key or WarmUpKey.of(cfg)
+        # under the state's lock: runs that start together compute their warm-up once (the
+        # others wait, then read it); a run holds its own lock first, never the other way
+        with runstore.run_lock(key, store):
+            warm = _saved_warm_up(building, key, store, n_steps)
+            if warm is None:
+                warm = _baseline_warm_up(building, t_start, n_steps)
+                if WarmUpKey.of(cfg).payload == key.payload:  # no input changed meanwhile
+                    arrays = {c: warm[c].to_numpy(float) for c in WARM_UP_COLUMNS}
+                    runstore.write_state(key, building.serialize_state(), arrays, store)
+    else:
+        warm = _baseline_warm_up(building, t_start, n_steps)
     ok = n_steps >= n_hist + 1
     if ok:
         ys, us = engine.arx_history(warm, n_hist)
@@ -278,6 +359,42 @@ def _warm_up(building: BuildingLike, cfg: RunConfig, n_hist: int) -> tuple[np.nd
             "start the warm-up earlier (warmup_start_day)"
         )
     return ys, us
+
+
+def _baseline_warm_up(building: BuildingLike, t_start: float, n_steps: int) -> pd.DataFrame:
+    """``n_steps`` of the FMU's own control from a reset at ``t_start`` [s]: the step table."""
+    building.reset(t_start)
+    return engine.run_steps(building, t_start, n_steps)
+
+
+def _saved_warm_up(
+    building: BuildingLike, key: WarmUpKey, store: str | Path | None, n_steps: int
+) -> pd.DataFrame | None:
+    """The warm-up's step table with the building set to its end state, from the store; None
+    when it is not there (or does not fit: then the warm-up is computed afresh)."""
+    hit = runstore.load_state(key, store)
+    if hit is None:
+        return None
+    state, arrays = hit
+    t_end = key.days[1] * config.DAY_S
+    expected_t = t_end - config.STEP_S * np.arange(n_steps, 0, -1, dtype=float)
+    problem = None
+    if set(arrays) != set(WARM_UP_COLUMNS) or not np.array_equal(arrays["time_s"], expected_t):
+        problem = f"its step table does not cover the {n_steps} steps up to t = {t_end:g} s"
+    else:
+        try:
+            building.deserialize_state(state, t_end)  # type: ignore[attr-defined]
+        except ValueError as e:
+            problem = str(e)
+    if problem is not None:
+        warnings.warn(
+            f"stored state {key.label()} in {store} does not fit: {problem}; it is recomputed, "
+            "not used",
+            runstore.StoredRunWarning,
+            stacklevel=3,
+        )
+        return None
+    return pd.DataFrame({c: arrays[c] for c in WARM_UP_COLUMNS})
 
 
 def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
@@ -291,31 +408,44 @@ def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
     return out.astype({"success": bool})
 
 
-def simulate(cfg: RunConfig) -> RunResult:
-    """Simulate one run (no cache); see the module docstring for the daily loop.
+def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunResult:
+    """Simulate one run (no cache of runs); see the module docstring for the daily loop.
 
     The steps are :func:`cpbo_lite.engine.run_steps`, one call per day, under
     :func:`cpbo_lite.engine.mpc_policy` (tuned runs) or the FMU's own control.
+    ``warm_up_store`` is a results folder from which the warm-up's end state is reused (and
+    to which it is saved) when the building can serialise its state (see :func:`_warm_up`);
+    the result is the same with or without it.
     """
+    t_wall = time.perf_counter()
+    warm_key = WarmUpKey.of(cfg) if warm_up_store is not None else None
     building = make_building(cfg)
     try:
-        return _simulate(cfg, building)
+        return _simulate(cfg, building, t_wall, warm_up_store, warm_key)
     finally:
         close = getattr(building, "close", None)
         if close is not None:
             close()  # the FMU instance and its extracted files
 
 
-def _simulate(cfg: RunConfig, building: BuildingLike) -> RunResult:
-    t_wall = time.perf_counter()
+def _simulate(
+    cfg: RunConfig,
+    building: BuildingLike,
+    t_wall: float,
+    warm_up_store: str | Path | None,
+    warm_key: WarmUpKey | None,
+) -> RunResult:
+    """:func:`simulate` on an open ``building`` (which the caller closes); ``t_wall`` is the
+    run's start [s of ``time.perf_counter``]."""
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)
     tuned = not cfg.is_baseline
     ctrl = tuner = policy = None
     if tuned:
-        model = load_model(cfg.resolved("arx_path"))
+        record = building_record(cfg.building, building)
+        model = load_model(cfg.resolved("arx_path"), fitted_on=record)
         tuner = make_tuner(cfg)
-        ys, us = _warm_up(building, cfg, model.n)
+        ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
         settings = cfg.mpc_settings()
         # the first day's theta replaces this centre of Theta before the first solve
         centre = tuple(float(np.mean(b)) for b in settings.theta_bounds)
@@ -323,7 +453,7 @@ def _simulate(cfg: RunConfig, building: BuildingLike) -> RunResult:
         ctrl.initialise(ys, us)
         policy = engine.mpc_policy(ctrl)
     else:
-        ys, _ = _warm_up(building, cfg, 1)
+        ys, _ = _warm_up(building, cfg, 1, warm_up_store, warm_key)
     y_now = float(ys[-1])
     reader = engine.ForecastReader(building)
     meter = engine.EnergyMeter(building)
@@ -335,7 +465,7 @@ def _simulate(cfg: RunConfig, building: BuildingLike) -> RunResult:
         day = cfg.start_day + d
         t_day = day * config.DAY_S
         fc_day = reader(config.STEPS_PER_DAY, t_day)
-        z = float(fc_day["TDryBul"].to_numpy(float).mean() - config.T0_K)
+        z = float(fc_day["TDryBul"].mean() - config.T0_K)
         theta = (math.nan, math.nan)
         propose_s = 0.0
         if tuned:
@@ -454,7 +584,7 @@ def run(
             if hit is not None:
                 return hit
         key = runstore.run_key(cfg)
-        res = simulate(cfg)
+        res = simulate(cfg, warm_up_store=runstore.results_dir(cache_dir))
         if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
             raise InputsChangedError(
                 f"run {cfg.label()}: the FMU or the ARX model file changed during the "
@@ -558,8 +688,11 @@ def run_sweep(
     runstore.clean_stale(cache)
     keys = [runstore.run_key(c) for c in configs]
     todo = pending(configs, cache)
+    check_models(todo)
     uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
     if todo:
+        from tqdm.auto import tqdm  # (a worker never shows progress: not at import)
+
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
 
         def done(label: str, outcome: Any) -> None:
@@ -618,6 +751,18 @@ def run_sweep(
 
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def check_models(configs: Iterable[RunConfig]) -> None:
+    """Refuse, before any run starts, an ARX model fitted on another building than the one
+    its tuned runs simulate (a ValueError naming both; :func:`cpbo_lite.arx.load_model`)."""
+    seen: set[tuple[Path, str]] = set()
+    for c in configs:
+        key = (c.resolved("arx_path"), c.building)
+        if c.is_baseline or key in seen:
+            continue
+        seen.add(key)
+        load_model(key[0], fitted_on=c.building_record())
 
 
 def sweep_configs(

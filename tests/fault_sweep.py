@@ -10,6 +10,7 @@ process.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -20,13 +21,16 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from standin_building import StandInBuilding  # noqa: E402
+from standin_building import StandInBuilding, standin_arx  # noqa: E402
 
 from cpbo_lite import tuning  # noqa: E402
+from cpbo_lite.arx import ARXModel  # noqa: E402
 from cpbo_lite.pbo import PBOSettings  # noqa: E402
 
 #: Environment variable naming the file that :func:`standin` logs to.
 LOG_VAR = "CPBO_TEST_BUILD_LOG"
+#: The building spec of the sweep's runs (what their ARX model must be recorded as fitted on).
+SPEC = "fault_sweep:standin"
 #: The numbers of a run's days that a figure or a table reads.
 DAY_COLUMNS = ("day", "z_c", "theta1", "theta2", "cost_eur", "discomfort", "J", "q",
                "mpc_solves", "mpc_fallbacks", "mpc_stopped_short")  # fmt: skip
@@ -45,13 +49,19 @@ def configs(arx_path: str | Path) -> list[tuning.RunConfig]:
     """A baseline and two short tuned runs on the stand-in (a second or two each)."""
     common: dict[str, Any] = dict(
         n_days=2, warmup_start_day=41, arx_path=str(arx_path),
-        building="fault_sweep:standin", pbo=PBOSettings(grid_size=4), mapping_points=3,
+        building=SPEC, pbo=PBOSettings(grid_size=4), mapping_points=3,
     )  # fmt: skip
     return [
         tuning.RunConfig(method="baseline", **common),
         tuning.RunConfig(method="cpbo", occupant="comfort", seed=1, **common),
         tuning.RunConfig(method="pbo", occupant="energy", seed=1, **common),
     ]
+
+
+def arx() -> ARXModel:
+    """The stand-in's ARX model, recorded as fitted on the sweep's building (:data:`SPEC`: the
+    same linear stand-in, made by :func:`standin`)."""
+    return dataclasses.replace(standin_arx(), fitted_on={"stand_in": SPEC})
 
 
 def _exact(values: Any) -> list:

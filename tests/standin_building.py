@@ -17,6 +17,7 @@ import pandas as pd
 
 from cpbo_lite.arx import ARXModel, ARXSettings, fit_arx
 from cpbo_lite.config import DAY_S, STEP_S, T0_K
+from cpbo_lite.engine import arx_history, run_steps
 from cpbo_lite.excitation import ExcitationSettings, RandomBangBang
 from cpbo_lite.inputs import heating_price
 
@@ -109,7 +110,7 @@ class StandInBuilding:
             "time": self.time_s,
             "reaTZon_y": self._x[0] + T0_K,
             "reaQHea_y": q_sum / sub,
-            "reaValRad_y": self._valve,
+            "oveValRad_y": self._valve,
             "oveValRad_u": float(overrides.get("oveValRad_u", np.nan)),
             "weaSta_reaWeaTDryBul_y": float(weather_at(np.array([self.time_s]))[0][0]),
             "weaSta_reaWeaHGloHor_y": float(weather_at(np.array([self.time_s]))[1][0]),
@@ -153,7 +154,25 @@ def excitation_data(
     return np.array(ys), np.array(us)
 
 
+def baseline_history(
+    time_s: float, n: int, *, warmup_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ARX history at ``time_s`` [s] of the stand-in under its own (baseline) control,
+    for :meth:`cpbo_lite.mpc.MPCController.initialise`: ``n + 1`` zone temperatures [degC]
+    (the last at ``time_s``) and the ``n`` input rows before it. The stand-in starts
+    ``warmup_s`` before the first of the ``n + 1`` steps the closed-loop engine records."""
+    start = time_s - (n + 1) * STEP_S
+    b = StandInBuilding()
+    b.reset(start, warmup_s)
+    return arx_history(run_steps(b, start, n + 1), n)
+
+
+#: The spec of :class:`StandInBuilding` for ``RunConfig.building`` / the notebooks' ``BUILDING``.
+SPEC = "standin_building:StandInBuilding"
+
+
 def standin_arx(settings: ARXSettings | None = None) -> ARXModel:
-    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`."""
+    """The ARX (default settings: ARX(10)) fitted on :func:`excitation_data`, recorded as
+    fitted on the stand-in (:data:`SPEC`)."""
     ys, us = excitation_data()
-    return fit_arx(ys, us, settings or ARXSettings())
+    return fit_arx(ys, us, settings or ARXSettings(), fitted_on={"stand_in": SPEC})

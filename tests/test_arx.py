@@ -10,6 +10,8 @@ import pytest
 from cpbo_lite.arx import (
     ARXSettings,
     fit_arx,
+    free_response,
+    free_response_map,
     load_model,
     mae,
     predict_free_run,
@@ -180,6 +182,28 @@ def test_prediction_matrices_are_the_model(system):
     np.testing.assert_allclose(G[10:, 10:], G[:-10, :-10], atol=1e-15)
 
 
+def test_free_response_map_is_the_recursion(system):
+    """The free response as one matrix product equals the ARX recursion to rounding, for
+    histories, inputs and horizons of every kind (an order-10 model with poles near 1)."""
+    *_, y, U = system
+    model = fit_arx(y, U)
+    rng = np.random.default_rng(4)
+    for horizon in (1, 9, 10, 64):
+        fr = free_response_map(model, horizon)
+        assert fr.matrix.shape == (horizon, fr.size) and fr.exo_names == ("TDryBul", "HGloHor")
+        for _ in range(20):
+            k = int(rng.integers(20, 1400 - horizon))
+            y_hist = y[k - 12 : k + 1] + rng.normal(0, 0.5)
+            u_hist = U[k - 11 : k]
+            exo = U[k : k + horizon, 1:] * rng.uniform(0.5, 1.5)
+            ref = free_response(model, y_hist, u_hist, exo)
+            np.testing.assert_allclose(fr(y_hist, u_hist, exo), ref, rtol=1e-12, atol=0)
+    with pytest.raises(ValueError, match="horizon"):
+        free_response_map(model, 0)
+    with pytest.raises(ValueError, match="not an input"):
+        free_response_map(model, 4, control="nope")
+
+
 def test_error_cases(system):
     _, _, _, y, U = system
     with pytest.raises(ValueError, match="too little data"):
@@ -241,3 +265,25 @@ def test_a_broken_model_file_is_named(tmp_path):
         load_model(p)
     with pytest.raises(IsADirectoryError, match="is a folder"):
         load_model(tmp_path)
+
+
+def test_a_model_is_refused_on_another_building_than_it_was_fitted_on(system, tmp_path):
+    """The model file records the FMU it was fitted on (path, sha256); loaded for a run on
+    another FMU, or with no record, it is refused with both named and the remedy."""
+    _, _, _, y, U = system
+    ours = {"path": "data/fmu/ours.fmu", "sha256": "a" * 64, "ours": True}
+    path = save_model(fit_arx(y, U, fitted_on=ours), tmp_path / "arx.json")
+    assert json.loads(path.read_text())["fitted_on"] == ours
+    moved = {**ours, "path": "/elsewhere/copy.fmu"}  # the same content elsewhere: the same FMU
+    assert load_model(path, fitted_on=moved).fitted_on == ours
+    other = {"path": "/home/user/wrapped.fmu", "sha256": "b" * 64, "ours": False}
+    with pytest.raises(ValueError, match=r"was fitted on FMU data/fmu/ours.fmu \(our emulator, "
+                       r"sha256 aaaaaaaaaaaa…\), not on FMU /home/user/wrapped.fmu \(sha256 "
+                       r"bbbbbbbbbbbb…\), which this run uses: rerun notebook 01"):  # fmt: skip
+        load_model(path, fitted_on=other)
+    with pytest.raises(ValueError, match="the stand-in m:f"):
+        load_model(path, fitted_on={"stand_in": "m:f"})
+    old = save_model(fit_arx(y, U), tmp_path / "old.json")
+    with pytest.raises(ValueError, match="does not record the building it was fitted on"):
+        load_model(old, fitted_on=ours)
+    assert load_model(old).fitted_on == {}  # read as such, when no check is asked for

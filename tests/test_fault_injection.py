@@ -21,8 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
-from fault_sweep import LOG_VAR, computed, configs, summary
-from standin_building import standin_arx
+from fault_sweep import LOG_VAR, arx, computed, configs, summary
 
 from cpbo_lite import runstore, tuning
 from cpbo_lite.arx import save_model
@@ -34,7 +33,7 @@ pytestmark = pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs Linux'
 @pytest.fixture(scope="module")
 def arx_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("arx") / "arx_standin.json"
-    save_model(standin_arx(), path)
+    save_model(arx(), path)  # fitted on the sweep's stand-in
     return path
 
 

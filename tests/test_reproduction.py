@@ -17,6 +17,8 @@ def _all_in_band(quick: bool) -> dict:
             continue
         lo, hi = bounds
         v = lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0)
+        if b.relative_to is not None:  # a relative band: our value equals the reference
+            numbers.setdefault(b.section, {})[b.relative_to] = v = 100.0
         numbers.setdefault(b.section, {})[b.key] = v
     return numbers
 
@@ -32,6 +34,29 @@ def test_a_number_outside_its_band_is_named_with_band_and_notebook() -> None:
     (msg,) = reproduction.check(numbers, quick=False)
     assert "system_identification.mae_test_c = 0.9" in msg
     assert "[0.0, 0.45]" in msg and "01_system_identification" in msg
+
+
+def test_a_relative_band_holds_the_deviation_from_its_reference() -> None:
+    numbers = _all_in_band(False)
+    cal = numbers["calibration"]
+    cal["feb_mwh_boptest"] = reproduction.BOPTEST_FEB_MWH
+    cal["feb_mwh"] = 0.74 * reproduction.BOPTEST_FEB_MWH  # 26 % below, the band is 25 %
+    (msg,) = reproduction.check(numbers, quick=False)
+    assert "calibration.feb_mwh" in msg and "-26.0 % of calibration.feb_mwh_boptest" in msg
+    cal["feb_mwh"] = 0.76 * reproduction.BOPTEST_FEB_MWH
+    assert reproduction.check(numbers, quick=False) == []
+    del cal["feb_mwh_boptest"]
+    (msg,) = reproduction.check(numbers, quick=False)
+    assert "calibration.feb_mwh_boptest missing" in msg
+
+
+def test_paper_values_come_from_the_bands() -> None:
+    assert reproduction.paper_value("system_identification", "mae_train_c") == 0.21
+    assert reproduction.paper_value("energy_occupant", "cost_reduction_cpbo_max_pct") == 18.6
+    with pytest.raises(KeyError, match="no band"):
+        reproduction.band("energy_occupant", "nothing")
+    with pytest.raises(KeyError, match="states no value"):
+        reproduction.paper_value("mpc_validation", "fallbacks")
 
 
 def test_a_missing_number_is_reported() -> None:
@@ -76,3 +101,39 @@ def test_a_failing_notebook_is_named_with_its_cell_and_error(tmp_path) -> None:
     assert "99_broken" in msg and "ValueError" in msg and "theta2 outside [20, 26]" in msg
     assert "cell 4" in msg  # the injected-parameters cell shifts the count by one
     assert (tmp_path / "build" / "notebooks-quick" / "99_broken.ipynb").is_file()
+
+
+def test_report_names_each_sections_fmu_and_flags_a_mix(tmp_path) -> None:
+    ours = {"path": "data/fmu/ours.fmu", "sha256": "a" * 64, "ours": True}
+    theirs = {"path": "/u/wrapped.fmu", "sha256": "b" * 64, "ours": False}
+    numbers = _all_in_band(False)
+    for sec in numbers.values():
+        sec["fmu"] = ours
+    text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
+    assert "| system_identification | FMU data/fmu/ours.fmu (our emulator, sha256 aaaa" in text
+    assert "Mixed FMUs" not in text and "not recorded" not in text
+    numbers["energy_occupant"]["fmu"] = theirs
+    numbers["calibration"] = {"skipped": "not our emulator", "fmu": theirs}
+    del numbers["comfort_occupant"]["fmu"]
+    text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
+    assert "| energy_occupant | FMU /u/wrapped.fmu (sha256 bbbb" in text
+    assert "**Mixed FMUs: these sections ran on different FMUs" in text
+    assert "| | skipped: not our emulator |" in text
+    assert "| comfort_occupant | not recorded |" in text
+    assert "**FMU not recorded for comfort_occupant**" in text
+
+
+def test_a_skipped_calibration_is_not_held_to_its_bands(tmp_path, monkeypatch) -> None:
+    """On another FMU the calibration (our emulator's) is skipped: the pipeline's check leaves
+    its bands out, and holds every other section to its own."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    values = _all_in_band(False)
+    values["calibration"] = {"skipped": "not our emulator"}
+    for section, v in values.items():
+        nums.record_numbers(section, v)
+    assert pipeline.finish(repo_root(), quick=False, seconds={}) == []
+    nums.record_numbers("calibration", {})
+    assert any("calibration." in p for p in pipeline.finish(repo_root(), quick=False, seconds={}))

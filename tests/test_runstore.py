@@ -228,3 +228,110 @@ def test_a_folder_is_not_a_missing_file(tmp_path: Path) -> None:
         runstore.file_sha256(tmp_path)
     with pytest.raises(FileNotFoundError, match="does not exist"):
         runstore.file_sha256(tmp_path / "nope")
+
+
+# --- saved states: the same store, the same guarantees -----------------------------------
+class _Key:
+    """A minimal keyed configuration."""
+
+    def __init__(self, payload: dict) -> None:
+        self.payload = payload
+
+    def key_payload(self) -> dict:
+        return self.payload
+
+    def label(self) -> str:
+        return "state"
+
+
+def test_a_saved_state_is_read_back_exactly_or_not_at_all(tmp_path: Path) -> None:
+    key = _Key({"what": "test", "n": 1})
+    x = np.array([0.1, 1 / 3, -2.5e-300])
+    runstore.write_state(key, b"\x00state\xff", {"x": x}, tmp_path)
+    state, arrays = runstore.load_state(key, tmp_path)
+    assert state == b"\x00state\xff" and arrays["x"].tobytes() == x.tobytes()  # exact floats
+    assert runstore.load_state(_Key({"what": "test", "n": 2}), tmp_path) is None  # other key
+    folder = runstore.run_path(key, tmp_path)
+    (folder / "state.bin").write_bytes(b"\x00stAte\xff")  # damaged: its sha256 no longer fits
+    with pytest.warns(runstore.StoredRunWarning, match=r"stored state state .*state\.bin"):
+        assert runstore.load_state(key, tmp_path) is None
+    runstore.write_state(key, b"new", {"x": x}, tmp_path)  # rewritten in place
+    assert runstore.load_state(key, tmp_path)[0] == b"new"
+    # no temporary folders left (the locks live in .locks/)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([folder.name, runstore.LOCK_DIR])
+
+
+def test_a_saved_state_has_a_manifest_and_the_same_bytes_every_time(tmp_path: Path) -> None:
+    key = _Key({"what": "manifest"})
+    arrays = {"time_s": 900.0 * np.arange(5), "y_c": np.linspace(20, 21, 5)}
+    path = runstore.write_state(key, b"abc", arrays, tmp_path)
+    manifest = json.loads((path / runstore.MANIFEST).read_text())
+    assert manifest["key"] == runstore.run_key(key)
+    assert set(manifest["files"]) == set(runstore.STATE_FILES)
+    for name, entry in manifest["files"].items():
+        blob = (path / name).read_bytes()
+        assert entry["sha256"] == hashlib.sha256(blob).hexdigest() and entry["bytes"] == len(blob)
+    before = {n: (path / n).read_bytes() for n in runstore.STATE_FILES}
+    runstore.write_state(key, b"abc", arrays, tmp_path)  # (later: no time stamps in the files)
+    assert {n: (path / n).read_bytes() for n in runstore.STATE_FILES} == before
+
+
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        (lambda p: (p / runstore.MANIFEST).unlink(), "manifest.json is missing"),
+        (lambda p: (p / "arrays.npz").unlink(), "arrays.npz is missing"),
+        (lambda p: (p / "arrays.npz").write_bytes((p / "arrays.npz").read_bytes()[:-9]),
+         "arrays.npz has .* bytes"),
+        (lambda p: (p / "config.json").write_text("{}"), "config.json has"),
+    ],
+    ids=["manifest-deleted", "arrays-deleted", "arrays-truncated", "sidecar-edited"],
+)
+def test_a_damaged_saved_state_is_reported_and_not_used(tmp_path: Path, damage, match) -> None:
+    key = _Key({"what": "damaged"})
+    path = runstore.write_state(key, b"abc", {"x": np.ones(3)}, tmp_path)
+    damage(path)
+    with pytest.warns(runstore.StoredRunWarning, match=match):
+        assert runstore.load_state(key, tmp_path) is None
+    assert runstore.load_state(key, tmp_path, warn=False) is None
+
+
+def test_a_saved_state_is_written_under_its_lock(tmp_path: Path) -> None:
+    """A state is written as a run is: under its lock, so a held lock makes a second writer
+    wait (and a writer never swaps in over another one's)."""
+    key = _Key({"what": "locked"})
+    held = threading.Event()
+    release = threading.Event()
+
+    def holder() -> None:
+        with runstore.run_lock(key, tmp_path):
+            held.set()
+            release.wait(10)
+
+    t = threading.Thread(target=holder)
+    t.start()
+    try:
+        held.wait(10)
+        with pytest.raises(files.LockBusyError):
+            with runstore.run_lock(key, tmp_path, wait=False):
+                pass
+        writer = threading.Thread(target=runstore.write_state,
+                                  args=(key, b"abc", {"x": np.ones(2)}, tmp_path))  # fmt: skip
+        writer.start()
+        writer.join(0.5)
+        assert writer.is_alive() and runstore.load_state(key, tmp_path) is None  # it waits
+    finally:
+        release.set()
+        t.join()
+    writer.join(10)
+    assert runstore.load_state(key, tmp_path)[0] == b"abc"
+
+
+def test_stale_temporary_folders_of_a_state_are_removed(tmp_path: Path) -> None:
+    key = _Key({"what": "stale"})
+    path = runstore.write_state(key, b"abc", {"x": np.ones(2)}, tmp_path)
+    stale = tmp_path / f".{path.name}.tmp-4242-0badcafe"  # left by a killed writer
+    stale.mkdir()
+    (stale / "state.bin").write_bytes(b"half")
+    assert runstore.clean_stale(tmp_path) == [stale]
+    assert runstore.load_state(key, tmp_path)[0] == b"abc"
