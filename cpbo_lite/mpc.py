@@ -77,8 +77,8 @@ class MPCSettings:
     iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
         stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
         The limit is deterministic, so a run stays a pure function of its configuration;
-        the default is far above what a solve needs (we measured about 40 iterations from
-        scratch and 2-6 from the previous basis).
+        the default is far above what a solve needs (in the quick pipeline's runs at most 79
+        iterations, from scratch; 2-6 from the previous basis).
     time_limit_s : optional wall-clock limit per solve [s] (default: none). A solve it stops
         depends on the machine's load, not on the configuration
         (``MPCResult.stopped_by == "time"``), and a tuning run with such a solve is not
