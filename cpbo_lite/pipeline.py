@@ -63,6 +63,19 @@ def select(only: list[str] | None) -> list[str]:
     return chosen
 
 
+def check_notebook(path: Path) -> None:
+    """Raise a ValueError naming ``path`` when it exists but is not a notebook's JSON (a
+    missing notebook is skipped by :func:`run`)."""
+    if not path.exists():
+        return
+    try:
+        nb = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"notebook {path} is not valid JSON ({e})") from None
+    if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+        raise ValueError(f"notebook {path} is not a Jupyter notebook (no list of cells)")
+
+
 def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> NotebookRun:
     """Execute ``notebooks/NAME.ipynb`` with papermill, passing ``QUICK``.
 
@@ -181,6 +194,8 @@ def run(*, quick: bool = False, only: list[str] | None = None) -> list[NotebookR
     chosen = select(only)  # a bad --only is refused before any work
     read_numbers(quick)  # so is a numbers file that cannot be read
     root = repo_root()
+    for name in chosen:  # and a notebook that is not valid JSON
+        check_notebook(root / "notebooks" / f"{name}.ipynb")
     runs: list[NotebookRun] = []
     save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
     calibrate(quick=quick)

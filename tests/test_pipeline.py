@@ -59,3 +59,14 @@ def test_a_broken_numbers_file_is_named_before_any_work(no_work, tmp_path, monke
     assert pipeline.main(["--quick", "--only", "05"]) == 1
     assert f"{broken} is not valid JSON" in capsys.readouterr().err
     assert no_work == []
+
+
+def test_a_broken_notebook_is_named_before_any_work(no_work, tmp_path, monkeypatch, capsys):
+    (tmp_path / "notebooks").mkdir()
+    nb = tmp_path / "notebooks" / "03_energy_occupant.ipynb"
+    nb.write_text('{"cells": [{"cell_type": "code", "source": ["x = 1')
+    monkeypatch.setattr(pipeline, "repo_root", lambda: tmp_path)
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    assert pipeline.main(["--quick", "--only", "03"]) == 1
+    assert f"notebook {nb} is not valid JSON" in capsys.readouterr().err
+    assert no_work == []
