@@ -72,6 +72,7 @@ def test_epw_and_mos_of_the_same_data_agree(weather_file: Path, tmp_path: Path) 
     np.testing.assert_array_equal(a.index.to_numpy()[1:], b.index.to_numpy()[1:])
 
 
+@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.WeatherFileWarning")
 def test_truncated_file_is_named_in_the_error(weather_file: Path, tmp_path: Path) -> None:
     bad = tmp_path / "short.mos"
     bad.write_text("".join(weather_file.read_text(encoding="latin-1").splitlines(True)[:500]))
@@ -79,6 +80,7 @@ def test_truncated_file_is_named_in_the_error(weather_file: Path, tmp_path: Path
         inputs.read_weather(bad)
 
 
+@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.WeatherFileWarning")
 def test_garbled_file_is_named_in_the_error(weather_file: Path, tmp_path: Path) -> None:
     lines = weather_file.read_text(encoding="latin-1").splitlines(True)
     lines[100] = lines[100].replace("\t", "\tXX", 1)
