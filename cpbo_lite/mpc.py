@@ -29,6 +29,8 @@ in W/m2; ``PriceDistrictHeatingPower`` in EUR/kWh. Zone temperatures are in degC
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -61,6 +63,27 @@ PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 KELVIN_COLUMNS: tuple[str, ...] = ("TDryBul",)
 
 
+def _quiet_highs() -> highspy.Highs:
+    """A HiGHS instance that prints nothing.
+
+    HiGHS prints its banner on stdout when the first instance of a process is made, before
+    any option can turn output off, and from C, so below Python's ``sys.stdout``: the
+    banner is sent to ``os.devnull`` at the file-descriptor level.
+    """
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+    return h
+
+
 @dataclass(frozen=True, kw_only=True)
 class MPCSettings:
     """Settings of the economic MPC (defaults: the paper, via ``config``).
@@ -78,13 +101,16 @@ class MPCSettings:
     control_input : the model input the MPC manipulates (the radiator valve).
     iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
         stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
-        The limit is deterministic, so a run stays a pure function of its configuration;
-        the default is far above what a solve needs (in the quick pipeline's runs at most 79
-        iterations, from scratch; 2-6 from the previous basis).
-    time_limit_s : optional wall-clock limit per solve [s] (default: none). A solve it stops
-        depends on the machine's load, not on the configuration
-        (``MPCResult.stopped_by == "time"``), and a tuning run with such a solve is not
-        cached.
+        The limit is deterministic, so a run stays a pure function of its configuration,
+        and it is the guard against a solver that does not finish: the default is far above
+        what a solve needs (30 iterations on average and at most 85 over 300 random problems
+        of the tests, at most 79 in the quick pipeline's runs; 2-6 from the previous basis).
+    time_limit_s : wall-clock limit per solve [s] (``math.inf``: none), a last guard against
+        a hung solver only, far above any solve (a solve takes about 1 ms; one took 1.45 s on
+        this 2-core machine shared by several jobs, which a 1 s limit turned into a failed
+        solve and a different run). A solve it stops depends on the machine's load, not on
+        the configuration (``MPCResult.stopped_by == "time"``), so a tuning run with such a
+        solve is returned with a warning and never cached.
     theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
         gives it its tuner's bounds.
     """
@@ -99,7 +125,7 @@ class MPCSettings:
     day_end_h: float = DAYTIME_END_H
     control_input: str = "oveValRad_u"
     iteration_limit: int = 10_000
-    time_limit_s: float = math.inf
+    time_limit_s: float = 60.0
     theta_bounds: ThetaBounds = THETA_BOUNDS
 
     def __post_init__(self) -> None:
@@ -311,9 +337,8 @@ class EconomicMPC:
         N = s.horizon
         self.G = valve_response_matrix(model, N, s.control_input)
         self._N = N
-        self._h = highspy.Highs()
-        self._h.setOptionValue("output_flag", False)
-        self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))
+        self._h = _quiet_highs()
+        self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))  # per solve
         if not math.isfinite(s.time_limit_s):
             self._h.setOptionValue("time_limit", highspy.kHighsInf)
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time

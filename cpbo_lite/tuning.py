@@ -19,9 +19,9 @@ cost and the discomfort, so one baseline trajectory serves both occupants.
 Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files and the
 package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hashes all of them
 (:meth:`RunConfig.key_payload`). Nothing in a run depends on the wall clock: the MPC's solver
-stops at a deterministic iteration limit, and a run in which a solve was stopped by a
-wall-clock limit (only when one is set, ``MPCSettings.time_limit_s``) is returned but never
-cached. :func:`run` loads a finished run or simulates and stores it, under the run's lock;
+stops at a deterministic iteration limit, and a run in which a solve was stopped by its
+wall-clock limit (``MPCSettings.time_limit_s``, a guard against a hung solver far above any
+solve) is returned with a warning but never cached. :func:`run` loads a finished run or simulates and stores it, under the run's lock;
 :func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
 interrupted sweep resumes where it stopped (a run is written atomically when it finishes), two
 sweeps on one results folder share the work, and the workers stop when the sweep's process
@@ -679,7 +679,8 @@ def run_sweep(
     configs : the runs.
     n_workers : worker processes (>= 1); 1 runs in this process.
     cache_dir : results folder (default ``data/results``).
-    progress : show a tqdm progress bar.
+    progress : show a tqdm progress bar (on stderr, as text also in a notebook: the
+        pipeline sends a notebook's stderr to its terminal and keeps it out of the notebook).
     """
     if not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
@@ -691,7 +692,7 @@ def run_sweep(
     check_models(todo)
     uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
     if todo:
-        from tqdm.auto import tqdm  # (a worker never shows progress: not at import)
+        from tqdm import tqdm  # text bar on stderr; a worker never shows progress: not at import
 
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
 

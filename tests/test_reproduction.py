@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -111,7 +112,9 @@ def test_report_names_each_sections_fmu_and_flags_a_mix(tmp_path) -> None:
         sec["fmu"] = ours
     text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
     assert "| system_identification | FMU data/fmu/ours.fmu (our emulator, sha256 aaaa" in text
-    assert "Mixed FMUs" not in text and "not recorded" not in text
+    # no FMU is flagged (the claims table may still say that a number is "not recorded")
+    assert "Mixed FMUs" not in text and "FMU not recorded" not in text
+    assert not re.search(r"^\| [a-z_]+ \| not recorded \|$", text, re.M)  # no section's FMU
     numbers["energy_occupant"]["fmu"] = theirs
     numbers["calibration"] = {"skipped": "not our emulator", "fmu": theirs}
     del numbers["comfort_occupant"]["fmu"]
@@ -137,3 +140,19 @@ def test_a_skipped_calibration_is_not_held_to_its_bands(tmp_path, monkeypatch) -
     assert pipeline.finish(repo_root(), quick=False, seconds={}) == []
     nums.record_numbers("calibration", {})
     assert any("calibration." in p for p in pipeline.finish(repo_root(), quick=False, seconds={}))
+
+
+def test_reports_from_another_figures_folder_leave_the_readme_alone(tmp_path, monkeypatch) -> None:
+    """The README's results table shows the committed full run: numbers recorded under another
+    figures folder (a test's, a user's) rewrite that folder's REPRODUCTION.md only."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    readme = repo_root() / "README.md"
+    before = readme.read_bytes()
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    for section, v in _all_in_band(False).items():
+        nums.record_numbers(section, v)
+    pipeline.write_reports(repo_root(), quick=False)
+    assert (tmp_path / "REPRODUCTION.md").is_file()
+    assert readme.read_bytes() == before
