@@ -19,10 +19,18 @@ threshold nothing to decide (``../shared/docs/emulator-facts.md``).
 History convention: the row at time ``t`` holds the outputs measured at ``t`` and the
 overrides applied from ``t`` to the next step (NaN where a signal was not overridden, and in
 the newest row until the next step is taken).
+
+Resources: a :class:`Building` (and :func:`check_fmu` when it instantiates) extracts its FMU
+to a temporary folder and holds an FMU instance. :meth:`Building.close` (or a ``with`` block)
+frees both; so does garbage collection and the interpreter's exit, and a constructor that
+fails frees what it made. A process killed outright cannot clean up: its folder is deleted by
+the next FMU extracted on the machine (:func:`remove_stale_folders`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import importlib
 import io
@@ -30,6 +38,8 @@ import math
 import os
 import shutil
 import tempfile
+import time
+import weakref
 import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable, Iterator, Mapping
@@ -301,17 +311,79 @@ def check_fmu(
     )  # fmt: skip
 
 
-class _Instance:
-    """An instantiated FMU in its own extracted folder (freed by :meth:`close`)."""
+#: Prefix of an extracted FMU's temporary folder (in :func:`tempfile.gettempdir`).
+FOLDER_PREFIX: str = "cpbo_building_"
+#: The file a live instance holds locked in its folder.
+IN_USE_FILE: str = ".in-use"
+#: A folder whose lock is free and older than this [s] belonged to a killed process.
+STALE_AFTER_S: float = 60.0
 
-    def __init__(self, fmu: FMU2Slave, folder: Path) -> None:
-        self.fmu, self.folder = fmu, folder
+
+class _Instance:
+    """An FMU extracted to its own temporary folder and (once :attr:`instantiated`) an
+    instance of it, with everything to release with it: the states saved of it, whether it
+    was initialised (to terminate it) and the folder's in-use lock. Kept apart from a
+    :class:`Building` so that a finalizer can release it (:meth:`close`, idempotent).
+
+    While the lock is held, other processes leave the folder alone
+    (:func:`remove_stale_folders`)."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.fmu: FMU2Slave | None = None
+        self.instantiated = False
+        self.initialized = False
+        self.states: list[Any] = []
+        self._lock_fd: int | None = os.open(folder / IN_USE_FILE,
+                                            os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)  # fmt: skip
+        fcntl.flock(self._lock_fd, fcntl.LOCK_EX)
 
     def close(self) -> None:
+        """Free the saved states, terminate an initialised instance, free it, delete the
+        folder and release its lock (a second call does nothing)."""
+        fmu, self.fmu = self.fmu, None
         try:
-            self.fmu.freeInstance()
+            if fmu is not None and self.instantiated:
+                try:
+                    for st in self.states:
+                        fmu.freeFMUstate(st)
+                    if self.initialized:
+                        fmu.terminate()
+                finally:
+                    fmu.freeInstance()
         finally:
+            self.states.clear()
             shutil.rmtree(self.folder, ignore_errors=True)
+            fd, self._lock_fd = self._lock_fd, None
+            if fd is not None:
+                os.close(fd)
+
+
+def remove_stale_folders(root: str | Path | None = None) -> list[Path]:
+    """Delete the extracted FMU folders of processes that died without cleaning up
+    (``kill -9``): folders under ``root`` (default :func:`tempfile.gettempdir`) whose
+    in-use lock is free and older than :data:`STALE_AFTER_S`. Folders without such a lock
+    file (not made by this module) are left alone. Returns the deleted folders."""
+    gone = []
+    for d in Path(root or tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
+        marker = d / IN_USE_FILE
+        try:
+            if time.time() - marker.stat().st_mtime < STALE_AFTER_S:
+                continue
+            fd = os.open(marker, os.O_RDWR | os.O_CLOEXEC)
+        except OSError:
+            continue  # no lock file: not ours, or just deleted
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue  # a live instance
+        try:
+            shutil.rmtree(d, ignore_errors=True)
+            gone.append(d)
+        finally:
+            os.close(fd)
+    return gone
 
 
 def _instantiate(
@@ -319,20 +391,33 @@ def _instantiate(
 ) -> _Instance:
     """Extract the FMU to a temporary folder, load its binary and instantiate it; an
     :class:`FMUError` (made by ``fail`` from what is wrong) when that fails: a binary that does
-    not load, an instantiation refused."""
-    folder = Path(tempfile.mkdtemp(prefix="cpbo_building_"))
+    not load, an instantiation refused. Whatever fails (an interrupt too), nothing is left:
+    the instance, if made, is freed and the folder deleted. The folders of killed processes
+    are removed first (:func:`remove_stale_folders`)."""
+    with contextlib.suppress(OSError):
+        remove_stale_folders()
+    folder = Path(tempfile.mkdtemp(prefix=FOLDER_PREFIX))
+    try:
+        inst = _Instance(folder)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
     cwd = os.getcwd()
     try:
         extract(str(path), str(folder))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="building")
-        fmu.instantiate()
-    except Exception as e:
+        inst.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
+                             modelIdentifier=md.coSimulation.modelIdentifier,
+                             instanceName="building")  # fmt: skip
+        inst.fmu.instantiate()
+        inst.instantiated = True
+    except BaseException as e:
         os.chdir(cwd)  # fmpy leaves the working directory in the folder when a binary fails
-        shutil.rmtree(folder, ignore_errors=True)
+        inst.close()
+        if not isinstance(e, Exception):
+            raise
         what = f"cannot be instantiated ({_first_line(e)})"
         raise (fail(what) if fail else FMUError(f"FMU {path}: {what}")) from e
-    return _Instance(fmu, folder)
+    return inst
 
 
 def _variable_problems(md: Any) -> list[str]:
@@ -464,8 +549,12 @@ class Building:
             v = self._vars.get(n)
             if v is None or v.causality != "parameter":
                 raise ValueError(f"{n!r} is not a parameter of {self.path.name}")
-        instance = _instantiate(self.path, md)
-        self._dir, self._fmu = instance.folder, instance.fmu
+        self._closed = True  # until the instance is made (a failed constructor frees it)
+        self._inst = _instantiate(self.path, md)
+        # frees the instance and deletes its folder on close(), garbage collection or exit
+        self._finalizer = weakref.finalize(self, self._inst.close)
+        self._closed = False
+        self._dir, self._fmu = self._inst.folder, self._inst.fmu
         self._initialized = False
         self._time = float("nan")
         # history: sample times, the outputs at each, the overrides applied from each on (one
@@ -474,11 +563,10 @@ class Building:
         self._out_hist: list[list[float]] = []
         self._in_hist: list[tuple[float, ...]] = []
         self._history_cache: pd.DataFrame | None = None
-        self._states: list[Any] = []
+        self._states: list[Any] = self._inst.states  # freed with the instance
         self._series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._energy_j = 0.0
         self._grid: Forecast | None = None
-        self._closed = False
 
     # ------------------------------------------------------------------------------------
     @classmethod
@@ -531,7 +619,7 @@ class Building:
         self._fmu.setupExperiment(startTime=float(start_time_s))
         self._fmu.enterInitializationMode()
         self._fmu.exitInitializationMode()
-        self._initialized = True
+        self._initialized = self._inst.initialized = True
         self._time = float(start_time_s)
         self._set_activations({})
         end = start_time_s + warmup_s
@@ -763,18 +851,11 @@ class Building:
 
     # ------------------------------------------------------------------------------------
     def close(self) -> None:
-        """Free the FMU instance and delete its extracted files."""
+        """Free the FMU instance and delete its extracted files (again: nothing happens)."""
         if self._closed:
             return
         self._closed = True
-        try:
-            for st in self._states:
-                self._fmu.freeFMUstate(st)
-            if self._initialized:
-                self._fmu.terminate()
-            self._fmu.freeInstance()
-        finally:
-            shutil.rmtree(self._dir, ignore_errors=True)
+        self._finalizer()
 
     def __enter__(self) -> Building:
         return self
@@ -857,6 +938,21 @@ def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> Buil
     if not sep or not module or not attr:
         raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")
     return getattr(importlib.import_module(module), attr)()
+
+
+@contextlib.contextmanager
+def opened_building(
+    spec: str = "fmu", fmu_path: str | Path | None = None
+) -> Iterator[BuildingLike]:
+    """:func:`open_building` for a ``with`` block, which closes the building at its end (a
+    stand-in without ``close()`` is left as it is)."""
+    building = open_building(spec, fmu_path)
+    try:
+        yield building
+    finally:
+        close = getattr(building, "close", None)
+        if close is not None:
+            close()
 
 
 def building_record(

@@ -99,15 +99,18 @@ class MPCSettings:
     day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
         (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
     control_input : the model input the MPC manipulates (the radiator valve).
-    iteration_limit : simplex iterations per solve; reaching it counts as a failed solve.
-        The deterministic guard against a solver that does not finish: a solve takes 30
-        iterations on average and at most 85 over 300 random problems of the tests, so the
-        default is never reached by a solve that would succeed.
-    time_limit_s : HiGHS time limit per solve [s]; reaching it counts as a failed solve. A
-        last guard against a hung solver only: it ties the result to the machine's load (a
-        solve takes about 1 ms, but one took 1.45 s on this 2-core machine shared by several
-        jobs, which the former 1 s limit turned into a failed solve and a different run), so
-        the default is far above any solve.
+    iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
+        stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
+        The limit is deterministic, so a run stays a pure function of its configuration,
+        and it is the guard against a solver that does not finish: the default is far above
+        what a solve needs (30 iterations on average and at most 85 over 300 random problems
+        of the tests, at most 79 in the quick pipeline's runs; 2-6 from the previous basis).
+    time_limit_s : wall-clock limit per solve [s] (``math.inf``: none), a last guard against
+        a hung solver only, far above any solve (a solve takes about 1 ms; one took 1.45 s on
+        this 2-core machine shared by several jobs, which a 1 s limit turned into a failed
+        solve and a different run). A solve it stops depends on the machine's load, not on
+        the configuration (``MPCResult.stopped_by == "time"``), so a tuning run with such a
+        solve is returned with a warning and never cached.
     theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
         gives it its tuner's bounds.
     """
@@ -126,21 +129,51 @@ class MPCSettings:
     theta_bounds: ThetaBounds = THETA_BOUNDS
 
     def __post_init__(self) -> None:
-        if not isinstance(self.horizon, int | np.integer) or self.horizon < 1:
-            raise ValueError(f"horizon must be an integer >= 1, got {self.horizon!r}")
-        if self.step_s <= 0:
-            raise ValueError(f"step_s must be > 0 s, got {self.step_s}")
-        if not self.slack_weight > 0:
-            raise ValueError(f"slack_weight must be > 0, got {self.slack_weight}")
-        if not 0.0 <= self.day_start_h < self.day_end_h <= 24.0:
+        for name in ("horizon", "iteration_limit"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        _check_number("step_s", self.step_s, 0.0, math.inf, "s", open_lo=True)
+        _check_number("slack_weight", self.slack_weight, 0.0, math.inf, "", open_lo=True)
+        lo_c, hi_c = BOUND_RANGE_C
+        for name in ("upper_c", "night_lower_c", "high_price_lower_c"):
+            _check_number(name, getattr(self, name), lo_c, hi_c, "degC")
+        for name in ("night_lower_c", "high_price_lower_c"):
+            if getattr(self, name) > self.upper_c:
+                raise ValueError(f"{name} = {getattr(self, name)} degC must not exceed upper_c "
+                                 f"= {self.upper_c} degC")  # fmt: skip
+        _check_number("day_start_h", self.day_start_h, 0.0, 24.0, "h")
+        _check_number("day_end_h", self.day_end_h, 0.0, 24.0, "h")
+        if not self.day_start_h < self.day_end_h:
             raise ValueError(
                 f"need 0 <= day_start_h < day_end_h <= 24, got {self.day_start_h}, {self.day_end_h}"
             )
-        if not self.time_limit_s > 0:
-            raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
-        if not isinstance(self.iteration_limit, int | np.integer) or self.iteration_limit < 1:
-            raise ValueError(f"iteration_limit must be an integer >= 1, got {self.iteration_limit!r}")
+        if not (isinstance(self.time_limit_s, int | float) and self.time_limit_s > 0):
+            raise ValueError(f"time_limit_s must be > 0 s (inf: no limit), got "
+                             f"{self.time_limit_s!r}")  # fmt: skip
+        if not (isinstance(self.control_input, str) and self.control_input):
+            raise ValueError(f"control_input must be a model input's name, got "
+                             f"{self.control_input!r}")  # fmt: skip
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+
+
+#: The range [degC] an MPC temperature bound must lie in (a zone's bounds, not a typo: NaN,
+#: inf or a value in kelvin would silently drop or distort a constraint).
+BOUND_RANGE_C: tuple[float, float] = (0.0, 40.0)
+
+
+def _check_number(
+    name: str, value: Any, lo: float, hi: float, unit: str, *, open_lo: bool = False
+) -> None:
+    """Raise a ValueError naming ``name`` unless ``value`` is a finite number in [lo, hi]
+    ((lo, hi] with ``open_lo``)."""
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    v = float(value) if ok else math.nan
+    if not (math.isfinite(v) and (v > lo if open_lo else v >= lo) and v <= hi):
+        rng = f"{'(' if open_lo else '['}{lo}, {hi}]" if math.isfinite(hi) else (
+            f"> {lo}" if open_lo else f">= {lo}")  # fmt: skip
+        raise ValueError(f"{name} must be a finite number {rng}{' ' + unit if unit else ''}, "
+                         f"got {value!r}")  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,6 +191,9 @@ class MPCResult:
     status : solver model status ("optimal" on success).
     success : whether the solve returned an optimal solution.
     solve_time_s : wall time of the solve, bound updates included [s].
+    stopped_by : "" when the solver ran to its end, "iterations" or "time" when that limit
+        stopped it short (``MPCSettings.iteration_limit``, ``MPCSettings.time_limit_s``).
+    iterations : simplex iterations of the solve (-1 when unknown).
     """
 
     u: np.ndarray
@@ -170,6 +206,8 @@ class MPCResult:
     status: str
     success: bool
     solve_time_s: float
+    stopped_by: str = ""
+    iterations: int = -1
 
 
 def lower_bound_c(
@@ -300,8 +338,9 @@ class EconomicMPC:
         self.G = valve_response_matrix(model, N, s.control_input)
         self._N = N
         self._h = _quiet_highs()
-        self._h.setOptionValue("time_limit", float(s.time_limit_s))
         self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))  # per solve
+        if not math.isfinite(s.time_limit_s):
+            self._h.setOptionValue("time_limit", highspy.kHighsInf)
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         self._h.passModel(self._lp())
         self._cols = np.arange(N, dtype=np.int32)
@@ -422,14 +461,18 @@ class EconomicMPC:
         np.subtract(lo, y_free, out=self._row_lo[N:])
         np.subtract(s.upper_c, y_free, out=self._row_up[:N])
         h.changeRowsBounds(2 * N, self._rows, self._row_lo, self._row_up)
+        stopped_by, iterations = "", -1
         try:
-            # HiGHS's time limit counts the object's whole run time, not one solve: move it
-            # forward so that every solve gets time_limit_s of its own
-            h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
+            if math.isfinite(s.time_limit_s):
+                # HiGHS's time limit counts the object's whole run time, not one solve: move
+                # it forward so that every solve gets time_limit_s of its own
+                h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
             h.run()
             model_status = h.getModelStatus()
             ok = model_status == highspy.HighsModelStatus.kOptimal
             status = "optimal" if ok else h.modelStatusToString(model_status).lower()
+            stopped_by = _STOPPED_BY.get(model_status, "")
+            iterations = int(h.getInfo().simplex_iteration_count)
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         if ok:
@@ -456,7 +499,16 @@ class EconomicMPC:
             status=status,
             success=ok,
             solve_time_s=time.perf_counter() - t_start,
+            stopped_by=stopped_by,
+            iterations=iterations,
         )
+
+
+#: HiGHS's statuses of a solve stopped short by a limit.
+_STOPPED_BY: dict[Any, str] = {
+    highspy.HighsModelStatus.kIterationLimit: "iterations",
+    highspy.HighsModelStatus.kTimeLimit: "time",
+}
 
 
 @dataclass
@@ -473,6 +525,8 @@ class StepRecord:
     cost: float
     max_slack: float
     lower_c: float
+    stopped_by: str = ""
+    iterations: int = -1
 
 
 @dataclass
@@ -584,6 +638,8 @@ class MPCController:
                 cost=res.cost,
                 max_slack=float(res.slack.max()) if res.success else math.nan,
                 lower_c=float(res.lower[0]),
+                stopped_by=res.stopped_by,
+                iterations=res.iterations,
             )
         )
         return u0

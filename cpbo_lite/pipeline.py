@@ -76,6 +76,19 @@ def select(only: list[str] | None) -> list[str]:
     return chosen
 
 
+def check_notebook(path: Path) -> None:
+    """Raise a ValueError naming ``path`` when it exists but is not a notebook's JSON (a
+    missing notebook is skipped by :func:`run`)."""
+    if not path.exists():
+        return
+    try:
+        nb = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"notebook {path} is not valid JSON ({e})") from None
+    if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+        raise ValueError(f"notebook {path} is not a Jupyter notebook (no list of cells)")
+
+
 def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> NotebookRun:
     """Execute ``notebooks/NAME.ipynb`` with papermill, passing ``QUICK``.
 
@@ -123,7 +136,7 @@ def prepare_fmu() -> FMUInfo:
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
-    from .inputs import sha256_of
+    from .inputs import WeatherFileError, resolve_weather_path, sha256_of, weather_info
 
     try:
         commit = subprocess.run(
@@ -146,6 +159,10 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         except metadata.PackageNotFoundError:
             versions[pkg] = None
     fmu = fmu_path()  # the FMU the notebooks ran on
+    try:  # the weather file the FMU was built from (recorded, with a warning if not pinned)
+        weather = weather_info(resolve_weather_path(download=False))
+    except WeatherFileError:
+        weather = None
     numbers = read_numbers(quick)
     # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
     seeds = {
@@ -158,6 +175,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "python": platform.python_version(),
         "packages": versions,
         "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
+        "weather": weather,
         "quick": quick,
         "seeds": seeds,
         "notebook_seconds": seconds,
@@ -255,7 +273,10 @@ def run(
     ``check`` only the FMU is checked and what the run would do is printed."""
     t_start = time.perf_counter()
     root = repo_root()
-    names = select(only)
+    names = select(only)  # a bad --only is refused before any work
+    read_numbers(quick)  # so is a numbers file that cannot be read
+    for name in names:  # and a notebook that is not valid JSON
+        check_notebook(root / "notebooks" / f"{name}.ipynb")
     fmu = prepare_fmu()
     print(f"[pipeline] FMU: {fmu.label()}", flush=True)
     if check:

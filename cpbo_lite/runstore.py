@@ -11,27 +11,42 @@ still invalidates the runs that used the old code.
 
 A finished run is a folder ``<label>-<key[:16]>`` in the results folder
 (:func:`cpbo_lite.config.results_dir`, default ``data/results/``) holding ``days.csv``,
-``mapping.csv``, ``steps.csv.gz`` and a ``config.json`` sidecar with the full key, the
-configuration, the payload and the run's metadata. It is written atomically (to a temporary
-folder, then renamed), so an interrupted run leaves nothing behind.
+``mapping.csv``, ``steps.csv.gz``, a ``config.json`` sidecar with the full key, the
+configuration, the payload and the run's metadata, and ``manifest.json``, written last: the
+sha256, size, rows and columns of every other file. Nothing read back is trusted without it:
+:func:`load_run` verifies every file against the manifest, and a run that fails is reported
+(:class:`StoredRunWarning`, naming the run and what failed) and recomputed, never used.
 
 A *saved state* (:func:`write_state`, :func:`load_state`) is stored the same way, under a key
 of its own payload: a building's serialised state and the exact arrays that go with it (e.g.
-the end of a warm-up that many runs share), checked against their sha256 when read.
+the end of a warm-up that many runs share) in a folder ``<label>-<key[:16]>`` holding
+``state.bin``, ``arrays.npz``, ``config.json`` (key, payload) and its ``manifest.json``.
+
+Writes are safe against kills and concurrent sweeps (:mod:`cpbo_lite.files`): a run (or a
+state) is computed and written under its lock (:func:`run_lock`), so two sweeps on one results
+folder compute it once; it is written to a temporary folder and swapped into place in one
+atomic step, so a finished entry never looks missing; the temporary folders of killed writers
+are deleted by the next sweep (:func:`clean_stale`). Runs and states share this one
+mechanism (:func:`_write_entry`, :func:`_read_entry`).
 """
 
 from __future__ import annotations
 
 import ast
+import contextlib
 import dataclasses
 import functools
+import gzip
 import hashlib
+import io
 import json
 import math
 import os
+import re
 import shutil
-import tempfile
-from collections.abc import Callable, Sequence
+import warnings
+import zipfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -39,7 +54,7 @@ from typing import Any, Protocol
 import numpy as np
 import pandas as pd
 
-from . import config
+from . import config, files
 from .inputs import sha256_of
 
 #: Bump when the loop's logic or the stored columns change: old cache entries then miss.
@@ -94,6 +109,8 @@ _HASH_CACHE: dict[tuple[str, float, int], str] = {}
 def file_sha256(path: str | Path) -> str:
     """sha256 of a file (memoised on path, mtime and size)."""
     p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(f"{p} is a folder, not a file")
     if not p.is_file():
         raise FileNotFoundError(f"{p} does not exist")
     st = p.stat()
@@ -217,109 +234,419 @@ class RunResult:
     meta: dict[str, Any]
 
 
+class StoredRunWarning(UserWarning):
+    """A stored run (or saved state) failed its verification: it is recomputed, never used."""
+
+
+#: The data files of a stored run, in the order they are written; the manifest comes last.
+RUN_FILES: tuple[str, ...] = ("days.csv", "mapping.csv", "steps.csv.gz", "config.json")
+#: The tables among :data:`RUN_FILES` (their row counts and columns enter the manifest).
+_TABLES: dict[str, str] = {"days.csv": "days", "mapping.csv": "mapping", "steps.csv.gz": "steps"}
+#: The data files of a saved state (:func:`write_state`); the manifest comes last.
+STATE_FILES: tuple[str, ...] = ("state.bin", "arrays.npz", "config.json")
+MANIFEST: str = "manifest.json"
+MANIFEST_FORMAT: int = 1
+#: Folder of the results folder that holds one lock file per run (or saved state).
+LOCK_DIR: str = ".locks"
+#: Temporary folders of the store before it used :func:`cpbo_lite.files.temp_name`.
+_OLD_TEMP = re.compile(r"^\.(?P<name>.+-[0-9a-f]{16})\.[a-z0-9_]{8}$")
+
+
+class _Invalid(Exception):
+    """A stored entry failed its verification (the message says what failed)."""
+
+
+class _Replaced(Exception):
+    """The entry's folder was swapped for a new one while it was being read."""
+
+
+def _lock_path(path: Path) -> Path:
+    d = path.parent / LOCK_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    return d / f"{path.name}.lock"
+
+
+def run_lock(
+    cfg: Keyed, cache_dir: str | Path | None = None, *, wait: bool = True
+) -> contextlib.AbstractContextManager[Path]:
+    """The lock of a run, or of a saved state when ``cfg`` is a state's key (a ``flock``
+    lock file in the results folder's ``.locks/``).
+
+    Whoever computes or writes a run holds it, so two sweeps on one results folder compute
+    each run once: the second waits and then loads what the first stored. With
+    ``wait=False`` a lock held elsewhere raises :class:`cpbo_lite.files.LockBusyError`.
+    The kernel releases the lock when its holder dies.
+    """
+    return files.lock(_lock_path(run_path(cfg, cache_dir)), wait=wait)
+
+
+def _csv_bytes(df: pd.DataFrame, *, gz: bool = False, **kwargs: Any) -> bytes:
+    text = df.to_csv(index=False, lineterminator="\n", **kwargs).encode()
+    return gzip.compress(text, mtime=0) if gz else text  # the same table, the same bytes
+
+
+def _serialise(res: RunResult) -> dict[str, bytes]:
+    sidecar = {
+        "key": res.key,
+        "config": canonical(res.config),
+        "payload": res.config.key_payload(),
+        "meta": canonical(res.meta),
+    }
+    return {
+        "days.csv": _csv_bytes(res.days),
+        "mapping.csv": _csv_bytes(res.mapping),
+        "steps.csv.gz": _csv_bytes(res.steps, gz=True, float_format="%.6g"),
+        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
+    }
+
+
+def _manifest(
+    key: str, label: str, blobs: dict[str, bytes], tables: dict[str, pd.DataFrame]
+) -> dict[str, Any]:
+    """The manifest of an entry's files ``blobs``: sha256 and size of each, and the rows and
+    columns of those that hold ``tables``."""
+    entries: dict[str, Any] = {}
+    for name, blob in blobs.items():
+        entry: dict[str, Any] = {"sha256": hashlib.sha256(blob).hexdigest(), "bytes": len(blob)}
+        if name in tables:
+            table = tables[name]
+            entry.update(rows=len(table), columns=[str(c) for c in table.columns])
+        entries[name] = entry
+    return {"format": MANIFEST_FORMAT, "key": key, "label": label, "files": entries}
+
+
+def _remove_temps(path: Path) -> list[Path]:
+    """Delete the temporary folders of the entry at ``path`` (call with its lock held: then
+    no live writer has one)."""
+    gone = []
+    for p in path.parent.iterdir():
+        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
+                                             else None)  # fmt: skip
+        if owner == path.name and p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+            gone.append(p)
+    return gone
+
+
 def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
-    """Write a run atomically (to a temporary folder, then renamed into place); its folder."""
+    """Store a finished run; returns its folder.
 
-    def write(tmp: Path) -> None:
-        res.days.to_csv(tmp / "days.csv", index=False)
-        res.mapping.to_csv(tmp / "mapping.csv", index=False)
-        res.steps.to_csv(tmp / "steps.csv.gz", index=False, float_format="%.6g")
-        sidecar = {
-            "key": res.key,
-            "config": canonical(res.config),
-            "payload": res.config.key_payload(),
-            "meta": canonical(res.meta),
-        }
-        (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
+    The files are written to a temporary folder next to the run's, the manifest last (the
+    sha256, size, rows and columns of every file), and the folder is then renamed into place
+    (swapped with an older folder in one atomic step, :func:`cpbo_lite.files.replace_dir`),
+    all under the run's lock (:func:`run_lock`). A writer killed at any point leaves the
+    stored run as it was, plus a temporary folder that the next sweep deletes
+    (:func:`clean_stale`).
 
-    return _write_folder(run_path(res.config, cache_dir), write)
+    Raises
+    ------
+    ValueError when the run's result depended on the wall clock (``meta["timing_dependent"]``:
+    a solver stopped by its time limit), which a store keyed by configuration must not hold.
+    """
+    if res.meta.get("timing_dependent"):
+        raise ValueError(
+            f"run {res.config.label()}: its result depended on the wall clock (an MPC solve "
+            "stopped at its time limit), so it is not stored"
+        )
+    tables = {name: getattr(res, attr) for name, attr in _TABLES.items()}
+    return _write_entry(run_path(res.config, cache_dir), res.key, res.config.label(),
+                        _serialise(res), tables)  # fmt: skip
 
 
-def _write_folder(path: Path, write: Callable[[Path], None]) -> Path:
-    """Create the folder ``path`` atomically: ``write(tmp)`` fills a temporary folder next to
-    it, which is then renamed into place (replacing an older one)."""
+def _write_entry(
+    path: Path,
+    key: str,
+    label: str,
+    blobs: dict[str, bytes],
+    tables: dict[str, pd.DataFrame] | None = None,
+) -> Path:
+    """Store the files ``blobs`` (name -> bytes, in the order written) as the entry (a run or
+    a saved state) at ``path``, with their manifest written last; returns ``path``.
+
+    Under the entry's lock the files go to a temporary folder next to ``path``, each flushed
+    to disk, and the folder is renamed into place (swapped with an older one in one atomic
+    step, :func:`cpbo_lite.files.replace_dir`). ``tables`` gives, for the files that hold
+    one, the table (its rows and columns enter the manifest).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}."))
-    try:
-        write(tmp)
-        if path.exists():
-            shutil.rmtree(path, ignore_errors=True)
+    manifest = _manifest(key, label, blobs, tables or {})
+    manifest_bytes = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    with files.lock(_lock_path(path)):
+        _remove_temps(path)  # left by a killed writer of this entry
+        tmp = path.with_name(files.temp_name(path.name))
+        os.mkdir(tmp)
         try:
-            os.replace(tmp, path)
-        except OSError:
-            if not (path / "config.json").is_file():
-                raise
-            shutil.rmtree(tmp, ignore_errors=True)  # another process wrote it meanwhile
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            for name, blob in blobs.items():
+                files.write_synced(tmp / name, blob)
+            files.write_synced(tmp / MANIFEST, manifest_bytes)
+            files.replace_dir(tmp, path)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return path
+
+
+def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
+    """Delete the temporary folders that killed writers (of runs or saved states) left in the
+    results folder.
+
+    A temporary folder is stale when no process holds its entry's lock (a live writer holds
+    it while it writes); those of live writers are kept. Returns the deleted folders.
+    """
+    root = results_dir(cache_dir)
+    if not root.is_dir():
+        return []
+    gone: list[Path] = []
+    owners = set()
+    for p in root.iterdir():
+        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
+                                             else None)  # fmt: skip
+        if owner is not None and p.is_dir():
+            owners.add(owner)
+    for owner in sorted(owners):
+        try:
+            with files.lock(_lock_path(root / owner), wait=False):
+                gone += _remove_temps(root / owner)
+        except files.LockBusyError:
+            continue  # a live writer
+    return gone
+
+
+def _read_files(
+    path: Path, key: str, names: Sequence[str] = RUN_FILES
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """The verified bytes of a stored entry's files ``names`` (a run's :data:`RUN_FILES`, a
+    state's :data:`STATE_FILES`) and its manifest; None when the entry is not stored;
+    :class:`_Invalid` when it fails verification.
+
+    The files are read through one handle of the entry's folder, so a concurrent swap of the
+    folder (:func:`_write_entry`) cannot mix the files of two versions.
+    """
+    try:
+        dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    except FileNotFoundError:
+        return None
+    except NotADirectoryError:
+        raise _Invalid("it is not a folder") from None
+    try:
+        return _read_folder(dfd, key, names)
+    except _Invalid:
+        # a writer may have swapped in a new version and deleted this one meanwhile
+        opened, now = os.fstat(dfd), _stat_or_none(path)
+        if now is None or (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino):
+            raise _Replaced from None
+        raise
+    finally:
+        os.close(dfd)
+
+
+def _stat_or_none(path: Path) -> os.stat_result | None:
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        return None
+
+
+def _read_folder(
+    dfd: int, key: str, names: Sequence[str]
+) -> tuple[dict[str, bytes], dict[str, Any]]:
+    """The verified files ``names`` of the entry's folder open as ``dfd`` (see
+    :func:`_read_files`)."""
+
+    def read(name: str) -> bytes:
+        try:
+            fd = os.open(name, os.O_RDONLY, dir_fd=dfd)
+        except FileNotFoundError:
+            raise _Invalid(f"{name} is missing") from None
+        with os.fdopen(fd, "rb") as f:
+            return f.read()
+
+    try:
+        manifest = json.loads(read(MANIFEST))
+    except _Invalid:
+        raise _Invalid(f"{MANIFEST} is missing (an unfinished or older entry)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"{MANIFEST} is not valid JSON ({e})") from None
+    if not isinstance(manifest, dict):
+        raise _Invalid(f"{MANIFEST} is not a JSON object")
+    entries = manifest.get("files")
+    if (
+        manifest.get("format") != MANIFEST_FORMAT
+        or not isinstance(entries, dict)
+        or set(entries) != set(names)
+        or not all(isinstance(e, dict) and {"sha256", "bytes"} <= set(e)
+                   for e in entries.values())
+    ):  # fmt: skip
+        raise _Invalid(f"{MANIFEST} is not a manifest of format {MANIFEST_FORMAT} "
+                       f"listing {list(names)}")  # fmt: skip
+    if manifest.get("key") != key:
+        raise _Invalid(f"{MANIFEST} holds another entry's key")
+    blobs: dict[str, bytes] = {}
+    for name in names:
+        blob, entry = read(name), entries[name]
+        if len(blob) != entry["bytes"]:
+            raise _Invalid(f"{name} has {len(blob)} bytes, its manifest says "
+                           f"{entry['bytes']} (truncated or changed)")  # fmt: skip
+        if hashlib.sha256(blob).hexdigest() != entry["sha256"]:
+            raise _Invalid(f"{name} differs from its sha256 in {MANIFEST} (changed)")
+        blobs[name] = blob
+    return blobs, manifest
+
+
+def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[str, Any]:
+    """The tables and sidecar of verified files, checked against the manifest's rows and
+    columns (:class:`_Invalid` otherwise)."""
+    out: dict[str, Any] = {}
+    for name, attr in _TABLES.items():
+        entry = manifest["files"][name]
+        try:
+            df = pd.read_csv(io.BytesIO(blobs[name]),
+                             compression="gzip" if name.endswith(".gz") else None)  # fmt: skip
+        except pd.errors.EmptyDataError:
+            df = pd.DataFrame(columns=entry.get("columns", []))
+        except (ValueError, OSError, EOFError) as e:
+            raise _Invalid(f"{name} cannot be read ({e})") from None
+        if len(df) != entry.get("rows") or [str(c) for c in df.columns] != entry.get("columns"):
+            raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
+                           f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
+        out[attr] = df
+    try:
+        sidecar = json.loads(blobs["config.json"])
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"config.json is not valid JSON ({e})") from None
+    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+        raise _Invalid("config.json holds another run's key")
+    out["meta"] = sidecar.get("meta", {})
+    return out
+
+
+def _retrying(read: Any, attempts: int = 5) -> Any:
+    """``read()``, again when the folder was swapped for a new version while it was read."""
+    for _ in range(attempts - 1):
+        try:
+            return read()
+        except _Replaced:
+            continue
+    try:
+        return read()
+    except _Replaced:
+        raise _Invalid("it was replaced again and again while being read") from None
+
+
+def _read_entry(
+    path: Path, key: str, names: Sequence[str]
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """:func:`_read_files`, read again when a writer swapped the folder meanwhile."""
+    return _retrying(lambda: _read_files(path, key, names))
+
+
+def _report(cfg: Keyed, path: Path, problem: str, what: str = "run") -> None:
+    warnings.warn(
+        f"stored {what} {cfg.label()} ({path}) failed verification: {problem}; it is "
+        "recomputed, not used",
+        StoredRunWarning,
+        stacklevel=3,
+    )
+
+
+def is_cached(cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True) -> bool:
+    """Whether the finished run of ``cfg`` is in the store and passes the manifest's checks
+    (sizes and sha256 of its files). A run that fails them is reported
+    (:class:`StoredRunWarning`, when ``warn``) and counts as not cached."""
+    path = run_path(cfg, cache_dir)
+    try:
+        return _read_entry(path, run_key(cfg), RUN_FILES) is not None
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e))
+        return False
+
+
+def load_run(
+    cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
+) -> RunResult | None:
+    """The stored result of ``cfg``, or None when it has not been computed or fails
+    verification.
+
+    Verification: the manifest names the run's key, every file has the size and sha256 the
+    manifest records, and the tables have its rows and columns. A run that fails is reported
+    (a :class:`StoredRunWarning` naming the run and what failed, when ``warn``) and None is
+    returned, so that the caller recomputes it; it is never used.
+    """
+    path = run_path(cfg, cache_dir)
+    key = run_key(cfg)
+    try:
+        found = _read_entry(path, key, RUN_FILES)
+        if found is None:
+            return None
+        parts = _parse(*found, key)
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e))
+        return None
+    return RunResult(config=cfg, key=key, **parts)
+
+
+# --------------------------------------------------------------------------------------
+# saved states
+# --------------------------------------------------------------------------------------
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """The arrays as an ``.npz`` archive (:func:`numpy.load` reads it) without time stamps:
+    the same arrays, the same bytes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for name, value in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            with z.open(info, "w") as f:
+                np.lib.format.write_array(f, np.asarray(value), allow_pickle=False)
+    return buf.getvalue()
 
 
 def write_state(
     cfg: Keyed, state: bytes, arrays: dict[str, np.ndarray], cache_dir: str | Path | None = None
 ) -> Path:
     """Store a saved state under ``cfg``'s key: ``state.bin`` (the bytes), ``arrays.npz``
-    (exact float arrays) and ``config.json`` (key, payload, both files' sha256)."""
-
-    def write(tmp: Path) -> None:
-        (tmp / "state.bin").write_bytes(state)
-        np.savez(tmp / "arrays.npz", **{k: np.asarray(v) for k, v in arrays.items()})
-        sidecar = {
-            "key": run_key(cfg),
-            "payload": cfg.key_payload(),
-            "sha256": {f: sha256_of(tmp / f) for f in ("state.bin", "arrays.npz")},
-        }
-        (tmp / "config.json").write_text(json.dumps(sidecar, indent=2, sort_keys=True) + "\n")
-
-    return _write_folder(run_path(cfg, cache_dir), write)
+    (exact arrays) and ``config.json`` (key, payload), with their manifest, as a run is
+    stored (:func:`_write_entry`: atomically, under the state's lock, :func:`run_lock`).
+    Returns its folder."""
+    key = run_key(cfg)
+    sidecar = {"key": key, "label": cfg.label(), "payload": cfg.key_payload()}
+    blobs = {
+        "state.bin": bytes(state),
+        "arrays.npz": _npz_bytes(arrays),
+        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
+    }
+    return _write_entry(run_path(cfg, cache_dir), key, cfg.label(), blobs)
 
 
 def load_state(
-    cfg: Keyed, cache_dir: str | Path | None = None
+    cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
 ) -> tuple[bytes, dict[str, np.ndarray]] | None:
     """The saved state of ``cfg`` (bytes, arrays), or None when there is none under its key
-    or its files do not match the sha256 recorded with them (then it is recomputed)."""
+    or it fails verification (as a run, :func:`load_run`: the manifest names its key, every
+    file has the size and sha256 it records, the arrays can be read without pickles). One
+    that fails is reported (a :class:`StoredRunWarning`, when ``warn``) and recomputed by the
+    caller, never used."""
     path = run_path(cfg, cache_dir)
-    try:
-        sidecar = json.loads((path / "config.json").read_text())
-        if sidecar.get("key") != run_key(cfg):
-            return None
-        sums = sidecar["sha256"]
-        if any(sha256_of(path / f) != sums[f] for f in ("state.bin", "arrays.npz")):
-            return None
-        with np.load(path / "arrays.npz", allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
-        return (path / "state.bin").read_bytes(), arrays
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
-def is_cached(cfg: Keyed, cache_dir: str | Path | None = None) -> bool:
-    """Whether the finished run of ``cfg`` is in the store (its sidecar names its key)."""
-    side = run_path(cfg, cache_dir) / "config.json"
-    return side.is_file() and json.loads(side.read_text()).get("key") == run_key(cfg)
-
-
-def load_run(cfg: Keyed, cache_dir: str | Path | None = None) -> RunResult | None:
-    """The stored result of ``cfg``, or None when it has not been computed."""
-    path = run_path(cfg, cache_dir)
-    side = path / "config.json"
-    if not side.is_file():
-        return None
-    sidecar = json.loads(side.read_text())
     key = run_key(cfg)
-    if sidecar.get("key") != key:  # a truncated-key collision: treat as missing
-        return None
     try:
-        mapping = pd.read_csv(path / "mapping.csv")
-    except pd.errors.EmptyDataError:
-        mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
-    return RunResult(
-        config=cfg,
-        key=key,
-        days=pd.read_csv(path / "days.csv"),
-        mapping=mapping,
-        steps=pd.read_csv(path / "steps.csv.gz"),
-        meta=sidecar.get("meta", {}),
-    )
+        found = _read_entry(path, key, STATE_FILES)
+        if found is None:
+            return None
+        blobs, _ = found
+        try:
+            sidecar = json.loads(blobs["config.json"])
+        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise _Invalid(f"config.json is not valid JSON ({e})") from None
+        if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+            raise _Invalid("config.json holds another entry's key")
+        try:
+            with np.load(io.BytesIO(blobs["arrays.npz"]), allow_pickle=False) as npz:
+                arrays = {k: npz[k] for k in npz.files}
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+            raise _Invalid(f"arrays.npz cannot be read ({e})") from None
+    except _Invalid as e:
+        if warn:
+            _report(cfg, path, str(e), "state")
+        return None
+    return blobs["state.bin"], arrays

@@ -18,12 +18,18 @@ cost and the discomfort, so one baseline trajectory serves both occupants.
 
 Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files and the
 package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hashes all of them
-(:meth:`RunConfig.key_payload`). :func:`run` loads a finished run or simulates and stores it;
+(:meth:`RunConfig.key_payload`). Nothing in a run depends on the wall clock: the MPC's solver
+stops at a deterministic iteration limit, and a run in which a solve was stopped by its
+wall-clock limit (``MPCSettings.time_limit_s``, a guard against a hung solver far above any
+solve) is returned with a warning but never cached. :func:`run` loads a finished run or simulates and stores it, under the run's lock;
 :func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
-interrupted sweep resumes where it stopped (a run is written atomically when it finishes).
-The warm-up is the same for all runs on one building and span of days: its end state (the
-FMU's serialised state and the warm-up's step table) is stored once under a key of its own
-(:class:`WarmUpKey`) and every later run continues from it, with identical results.
+interrupted sweep resumes where it stopped (a run is written atomically when it finishes), two
+sweeps on one results folder share the work, and the workers stop when the sweep's process
+dies. The warm-up is the same for all runs on one building and span of days: its end state
+(the FMU's serialised state and the warm-up's step table) is stored once under a key of its
+own (:class:`WarmUpKey`), with the guarantees of a stored run (verified when read, written
+atomically under its lock, so it is computed once), and every later run continues from it,
+with identical results.
 """
 
 from __future__ import annotations
@@ -32,7 +38,9 @@ import dataclasses
 import math
 import multiprocessing
 import os
+import threading
 import time
+import warnings
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -42,7 +50,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import config, engine, runstore
+from . import config, engine, files, runstore
 from .arx import load_model
 from .building import BuildingLike, building_record, open_building
 from .inputs import daytime_mask
@@ -201,6 +209,11 @@ class InputsChangedError(RuntimeError):
     """An input file (FMU, ARX model) changed while a run was being simulated."""
 
 
+class TimingDependentWarning(UserWarning):
+    """A run's result depended on the wall clock (an MPC solve stopped by its time limit), so
+    it was not cached."""
+
+
 # --------------------------------------------------------------------------------------
 # the closed loop
 # --------------------------------------------------------------------------------------
@@ -315,19 +328,27 @@ def _warm_up(
     With a results folder ``store`` and a building that serialises its state, the warm-up's
     end state is read from the store under ``key`` (default :meth:`WarmUpKey.of` ``cfg``)
     when it is there, else computed and stored (unless an input file changed meanwhile): the
-    building then continues from exactly the state the warm-up reaches.
+    building then continues from exactly the state the warm-up reaches. The store treats it
+    as a run (:func:`cpbo_lite.runstore.load_state`, :func:`cpbo_lite.runstore.write_state`):
+    verified when read (a damaged one is reported and recomputed), written atomically, and
+    looked up and computed under its lock, so that the runs of a sweep compute it once.
     """
     t_start = cfg.warmup_start_day * config.DAY_S
     n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
     reuse = store is not None and bool(getattr(building, "can_serialize_state", False))
-    key = key or (WarmUpKey.of(cfg) if reuse else None)
-    warm = _saved_warm_up(building, key, store, n_steps) if reuse else None
-    if warm is None:
-        building.reset(t_start)
-        warm = engine.run_steps(building, t_start, n_steps)
-        if reuse and WarmUpKey.of(cfg).payload == key.payload:
-            arrays = {c: warm[c].to_numpy(float) for c in WARM_UP_COLUMNS}
-            runstore.write_state(key, building.serialize_state(), arrays, store)
+    if reuse:
+        key = key or WarmUpKey.of(cfg)
+        # under the state's lock: runs that start together compute their warm-up once (the
+        # others wait, then read it); a run holds its own lock first, never the other way
+        with runstore.run_lock(key, store):
+            warm = _saved_warm_up(building, key, store, n_steps)
+            if warm is None:
+                warm = _baseline_warm_up(building, t_start, n_steps)
+                if WarmUpKey.of(cfg).payload == key.payload:  # no input changed meanwhile
+                    arrays = {c: warm[c].to_numpy(float) for c in WARM_UP_COLUMNS}
+                    runstore.write_state(key, building.serialize_state(), arrays, store)
+    else:
+        warm = _baseline_warm_up(building, t_start, n_steps)
     ok = n_steps >= n_hist + 1
     if ok:
         ys, us = engine.arx_history(warm, n_hist)
@@ -338,6 +359,12 @@ def _warm_up(
             "start the warm-up earlier (warmup_start_day)"
         )
     return ys, us
+
+
+def _baseline_warm_up(building: BuildingLike, t_start: float, n_steps: int) -> pd.DataFrame:
+    """``n_steps`` of the FMU's own control from a reset at ``t_start`` [s]: the step table."""
+    building.reset(t_start)
+    return engine.run_steps(building, t_start, n_steps)
 
 
 def _saved_warm_up(
@@ -351,11 +378,21 @@ def _saved_warm_up(
     state, arrays = hit
     t_end = key.days[1] * config.DAY_S
     expected_t = t_end - config.STEP_S * np.arange(n_steps, 0, -1, dtype=float)
+    problem = None
     if set(arrays) != set(WARM_UP_COLUMNS) or not np.array_equal(arrays["time_s"], expected_t):
-        return None
-    try:
-        building.deserialize_state(state, t_end)  # type: ignore[attr-defined]
-    except ValueError:
+        problem = f"its step table does not cover the {n_steps} steps up to t = {t_end:g} s"
+    else:
+        try:
+            building.deserialize_state(state, t_end)  # type: ignore[attr-defined]
+        except ValueError as e:
+            problem = str(e)
+    if problem is not None:
+        warnings.warn(
+            f"stored state {key.label()} in {store} does not fit: {problem}; it is recomputed, "
+            "not used",
+            runstore.StoredRunWarning,
+            stacklevel=3,
+        )
         return None
     return pd.DataFrame({c: arrays[c] for c in WARM_UP_COLUMNS})
 
@@ -383,6 +420,23 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
     t_wall = time.perf_counter()
     warm_key = WarmUpKey.of(cfg) if warm_up_store is not None else None
     building = make_building(cfg)
+    try:
+        return _simulate(cfg, building, t_wall, warm_up_store, warm_key)
+    finally:
+        close = getattr(building, "close", None)
+        if close is not None:
+            close()  # the FMU instance and its extracted files
+
+
+def _simulate(
+    cfg: RunConfig,
+    building: BuildingLike,
+    t_wall: float,
+    warm_up_store: str | Path | None,
+    warm_key: WarmUpKey | None,
+) -> RunResult:
+    """:func:`simulate` on an open ``building`` (which the caller closes); ``t_wall`` is the
+    run's start [s of ``time.perf_counter``]."""
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)
     tuned = not cfg.is_baseline
@@ -453,6 +507,8 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
                 "q": q,
                 "mpc_solves": len(recs),
                 "mpc_fallbacks": int(sum(not r.success for r in recs)),
+                "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in recs)),
+                "mpc_iterations_max": max((r.iterations for r in recs), default=-1),
                 "mpc_solve_ms_median": float(np.median(solve_ms)),
                 "mpc_solve_ms_p95": float(np.percentile(solve_ms, 95)),
                 "mpc_solve_ms_max": float(np.max(solve_ms)),
@@ -474,11 +530,17 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
         mapping = pd.DataFrame(
             {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}
         )
+    records = ctrl.records if tuned else []
+    time_limited = int(sum(r.stopped_by == "time" for r in records))
     meta = {
         "wall_s": time.perf_counter() - t_wall,
         "label": cfg.label(),
         "numpy": np.__version__,
         "pandas": pd.__version__,
+        "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in records)),
+        "mpc_time_limited": time_limited,
+        # a solve stopped by the wall clock makes the result depend on the machine's load
+        "timing_dependent": time_limited > 0,
     }
     return RunResult(
         config=cfg,
@@ -493,28 +555,85 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
 # --------------------------------------------------------------------------------------
 # cached runs and sweeps
 # --------------------------------------------------------------------------------------
-def run(cfg: RunConfig, *, cache_dir: str | Path | None = None, force: bool = False) -> RunResult:
-    """The result of ``cfg``: loaded from the run store, or simulated and stored."""
+def run(
+    cfg: RunConfig,
+    *,
+    cache_dir: str | Path | None = None,
+    force: bool = False,
+    wait: bool = True,
+    warn: bool = True,
+) -> RunResult:
+    """The result of ``cfg``: loaded from the run store, or simulated and stored.
+
+    A stored run that fails verification is reported (when ``warn``) and recomputed. The run
+    is computed under its lock (:func:`cpbo_lite.runstore.run_lock`): a process that finds
+    it locked waits and then loads what the lock's holder stored, so a run is computed once
+    however many sweeps want it. With ``wait=False`` a lock held elsewhere raises
+    :class:`cpbo_lite.files.LockBusyError` instead. A result that depended on the wall clock
+    (``meta["timing_dependent"]``) is returned with a :class:`TimingDependentWarning` and
+    not stored. A computed run is returned as stored (read back), so that it gives the same
+    numbers as when it is loaded later.
+    """
     if not force:
-        hit = runstore.load_run(cfg, cache_dir)
+        hit = runstore.load_run(cfg, cache_dir, warn=warn)
         if hit is not None:
             return hit
-    key = runstore.run_key(cfg)
-    res = simulate(cfg, warm_up_store=runstore.results_dir(cache_dir))
-    if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
-        raise InputsChangedError(
-            f"run {cfg.label()}: the FMU or the ARX model file changed during the simulation; "
-            "its result was not cached (rerun once the inputs are stable)"
-        )
-    runstore.write_run(res, cache_dir)
-    return res
+    with runstore.run_lock(cfg, cache_dir, wait=wait):
+        if not force:  # another process may have stored it while this one waited
+            hit = runstore.load_run(cfg, cache_dir, warn=False)
+            if hit is not None:
+                return hit
+        key = runstore.run_key(cfg)
+        res = simulate(cfg, warm_up_store=runstore.results_dir(cache_dir))
+        if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
+            raise InputsChangedError(
+                f"run {cfg.label()}: the FMU or the ARX model file changed during the "
+                "simulation; its result was not cached (rerun once the inputs are stable)"
+            )
+        if res.meta.get("timing_dependent"):
+            warnings.warn(
+                f"run {cfg.label()}: {res.meta['mpc_time_limited']} MPC solves stopped at "
+                "their wall-clock time limit (MPCSettings.time_limit_s), so the result "
+                "depends on the machine's load; it is not cached",
+                TimingDependentWarning,
+                stacklevel=2,
+            )
+            return res
+        runstore.write_run(res, cache_dir)
+        # what is stored (e.g. steps at 6 significant digits), so that a run gives the same
+        # numbers whether it was computed now or loaded later
+        stored = runstore.load_run(cfg, cache_dir)
+    if stored is None:
+        raise RuntimeError(f"run {cfg.label()} was stored but cannot be read back")
+    return stored
 
 
-def _worker(cfg: RunConfig, cache_dir: str) -> tuple[str, float]:
-    """Process-pool entry point: simulate and cache one run; returns (label, seconds)."""
-    t0 = time.perf_counter()
-    run(cfg, cache_dir=cache_dir)
-    return cfg.label(), time.perf_counter() - t0
+def _watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
+    """Worker initialiser: end this worker when the process that started it dies.
+
+    A killed sweep (``kill -9``) cannot stop its workers; without this they would finish
+    their run and then wait forever for more work. The worker polls its parent's pid and
+    exits at once when it changes; the run it was computing is lost (its lock dies with it,
+    its temporary folder is deleted by the next sweep).
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(interval_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def _worker(cfg: RunConfig, cache_dir: str, wait: bool = True) -> tuple[str, Any]:
+    """Compute and cache one run (sweep entry point). Returns (label, outcome): "done",
+    "busy" (``wait=False`` and another process holds the run's lock) or, for a result that
+    could not be cached (:class:`TimingDependentWarning`), the :class:`RunResult` itself."""
+    try:
+        res = run(cfg, cache_dir=cache_dir, wait=wait, warn=False)
+    except files.LockBusyError:
+        return cfg.label(), "busy"
+    return cfg.label(), res if res.meta.get("timing_dependent") else "done"
 
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
@@ -529,9 +648,12 @@ def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
     return out
 
 
-def pending(configs: Iterable[RunConfig], cache_dir: str | Path | None = None) -> list[RunConfig]:
-    """The distinct configurations of ``configs`` that are not in the cache yet."""
-    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir)]
+def pending(
+    configs: Iterable[RunConfig], cache_dir: str | Path | None = None, *, warn: bool = True
+) -> list[RunConfig]:
+    """The distinct configurations of ``configs`` that are not in the cache yet (a stored run
+    that fails verification is reported, when ``warn``, and counts as pending)."""
+    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir, warn=warn)]
 
 
 def run_sweep(
@@ -547,6 +669,11 @@ def run_sweep(
     spawned processes (each run is written to the cache as soon as it finishes, so an
     interrupted sweep resumes). Returns the results in the order of ``configs``.
 
+    Safe to run twice at once on one cache: each run is computed under its lock, runs that
+    another sweep is computing are put back and taken last (by then they are usually stored
+    and only loaded). Temporary folders of killed writers are deleted first
+    (:func:`cpbo_lite.runstore.clean_stale`). The workers exit when this process dies.
+
     Parameters
     ----------
     configs : the runs.
@@ -559,29 +686,51 @@ def run_sweep(
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
     configs = list(configs)
     cache = runstore.results_dir(cache_dir)
+    runstore.clean_stale(cache)
+    keys = [runstore.run_key(c) for c in configs]
     todo = pending(configs, cache)
     check_models(todo)
+    uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
     if todo:
         from tqdm import tqdm  # text bar on stderr; a worker never shows progress: not at import
 
         bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
+
+        def done(label: str, outcome: Any) -> None:
+            if isinstance(outcome, RunResult):
+                uncached[outcome.key] = outcome
+            bar.set_postfix_str(label)
+            bar.update()
+
         if n_workers == 1 or len(todo) == 1:
+            busy = []
             for c in todo:
-                _worker(c, str(cache))
-                bar.set_postfix_str(c.label())
-                bar.update()
+                label, outcome = _worker(c, str(cache), False)
+                if outcome == "busy":  # another sweep computes it: wait for it last
+                    busy.append(c)
+                else:
+                    done(label, outcome)
+            for c in busy:
+                done(*_worker(c, str(cache), True))
         else:
             # one BLAS thread per worker: the matrices are small and the cores are shared
             saved = {k: os.environ.get(k) for k in _THREAD_VARS}
             os.environ.update({k: "1" for k in _THREAD_VARS})
             try:
                 ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-                    futures = {pool.submit(_worker, c, str(cache)): c for c in todo}
-                    for fut in as_completed(futures):
-                        label, _ = fut.result()
-                        bar.set_postfix_str(label)
-                        bar.update()
+                with ProcessPoolExecutor(
+                    max_workers=n_workers, mp_context=ctx, initializer=_watch_parent,
+                    initargs=(os.getpid(),),
+                ) as pool:  # fmt: skip
+                    futures = {pool.submit(_worker, c, str(cache), False): c for c in todo}
+                    while futures:
+                        fut = next(as_completed(futures))
+                        c = futures.pop(fut)
+                        label, outcome = fut.result()
+                        if outcome == "busy":  # another sweep computes it: wait for it last
+                            futures[pool.submit(_worker, c, str(cache), True)] = c
+                        else:
+                            done(label, outcome)
             finally:
                 for k, v in saved.items():
                     if v is None:
@@ -590,14 +739,15 @@ def run_sweep(
                         os.environ[k] = v
         bar.close()
     out = []
-    for c in configs:
-        res = runstore.load_run(c, cache)
-        if res is None:
+    for c, key in zip(configs, keys, strict=True):
+        if runstore.run_key(c) != key:
             raise InputsChangedError(
-                f"run {c.label()} is not in the cache {cache} under its current key: the FMU "
-                "or the ARX model file changed during the sweep; run the sweep again"
+                f"run {c.label()}: the FMU or the ARX model file changed during the sweep "
+                f"(cache {cache}); run the sweep again"
             )
-        out.append(res)
+        res = uncached.get(key) or runstore.load_run(c, cache)
+        # stored but changed since (reported by load_run), or never stored: compute it here
+        out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
     return out
 
 

@@ -253,6 +253,20 @@ def test_settings_validation(kwargs, match):
         ARXSettings(**kwargs)
 
 
+def test_a_broken_model_file_is_named(tmp_path):
+    from cpbo_lite.arx import load_model
+
+    p = tmp_path / "arx.json"
+    p.write_text('{"format": "cpbo-lite-arx", "n": 1')
+    with pytest.raises(ValueError, match=rf"ARX model file {p} is not valid JSON"):
+        load_model(p)
+    p.write_text('{"format": "something else"}')
+    with pytest.raises(ValueError, match=rf"{p} is not a model written by save_model"):
+        load_model(p)
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        load_model(tmp_path)
+
+
 def test_a_model_is_refused_on_another_building_than_it_was_fitted_on(system, tmp_path):
     """The model file records the FMU it was fitted on (path, sha256); loaded for a run on
     another FMU, or with no record, it is refused with both named and the remedy."""

@@ -15,9 +15,9 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, runstore, tuning
-from cpbo_lite.arx import save_model
-from cpbo_lite.building import ensure_fmu
+from cpbo_lite import analysis, config, runstore, tuning
+from cpbo_lite.arx import load_model, save_model
+from cpbo_lite.building import building_record, ensure_fmu
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
@@ -125,7 +125,7 @@ def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
         tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
     # finished runs are in the cache, the interrupted one left nothing behind
     assert [runstore.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".") and p.name != ".locks"]
 
     calls.clear()
     monkeypatch.setattr(tuning, "simulate", lambda c, **kw: (calls.append(c.label()), real(c, **kw))[1])
@@ -291,6 +291,42 @@ def test_spread_over_seeds():
     assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
 
 
+def test_a_run_whose_result_depended_on_the_clock_is_not_cached(arx_file, tmp_path):
+    """A solve stopped by a wall-clock limit depends on the machine's load, not on the
+    configuration: the run is returned with a warning, counted, and never cached (a sweep
+    that was suspended once cached 7 changed daily costs as if they were valid)."""
+    c = cfg(arx_file, mpc=MPCSettings(time_limit_s=1e-9))  # every solve runs out of time
+    with pytest.warns(tuning.TimingDependentWarning, match="not cached"):
+        res = tuning.run(c, cache_dir=tmp_path)
+    assert res.meta["timing_dependent"] and res.meta["mpc_time_limited"] > 0
+    assert res.days["mpc_stopped_short"].sum() == res.meta["mpc_stopped_short"] > 0
+    assert runstore.load_run(c, tmp_path) is None and not runstore.is_cached(c, tmp_path)
+    with pytest.raises(ValueError, match="wall clock"):
+        runstore.write_run(res, tmp_path)
+    # a sweep returns it too (uncached), in its place
+    with pytest.warns(tuning.TimingDependentWarning):
+        out = tuning.run_sweep([cfg(arx_file, method="baseline"), c], n_workers=1,
+                               cache_dir=tmp_path, progress=False)  # fmt: skip
+    assert [r.config.label() for r in out] == ["baseline", c.label()]
+    assert out[1].meta["timing_dependent"]
+
+
+def test_an_iteration_limited_run_is_deterministic_and_cached(arx_file, tmp_path):
+    """The iteration limit is deterministic: solves it stops are counted per day, and the run
+    is the same every time, so it is cached."""
+    c = cfg(arx_file, mpc=MPCSettings(iteration_limit=1))
+    a = tuning.run(c, cache_dir=tmp_path)
+    assert (a.days["mpc_stopped_short"] > 0).all() and not a.meta["timing_dependent"]
+    assert runstore.is_cached(c, tmp_path)
+    b = tuning.simulate(c)
+    pd.testing.assert_frame_equal(a.days.drop(columns=TIMING), b.days.drop(columns=TIMING),
+                                  check_dtype=False)  # fmt: skip
+    # the default limit is never reached, and the margin is recorded
+    d = tuning.simulate(cfg(arx_file)).days
+    assert (d["mpc_stopped_short"] == 0).all()
+    assert (d["mpc_iterations_max"] < MPCSettings().iteration_limit / 50).all()
+
+
 # --- the saved warm-up on the FMU -----------------------------------------------------------
 @pytest.fixture(scope="module")
 def fmu(weather_file):
@@ -298,12 +334,22 @@ def fmu(weather_file):
     return ensure_fmu()
 
 
-def test_a_saved_warm_up_gives_the_same_runs(fmu, tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def fmu_arx(fmu, tmp_path_factory):
+    """The committed ARX model (fitted on our emulator), recorded as fitted on the FMU built
+    here: a tuned run refuses a model that does not record the FMU it runs on, and the
+    committed file may record none or another build."""
+    model = load_model(config.resolve(config.FULL.arx_model))
+    recorded = dataclasses.replace(model, fitted_on=building_record(fmu_path=fmu))
+    return save_model(recorded, tmp_path_factory.mktemp("arx_fmu") / "arx.json")
+
+
+def test_a_saved_warm_up_gives_the_same_runs(fmu, fmu_arx, tmp_path, monkeypatch):
     """The warm-up's end state is computed once and reused by later runs (tuned or baseline)
     on the same building and days; every run is identical with it, without it, and after
     its file was damaged (then it is recomputed)."""
     c = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=1,
-                         warmup_start_day=39, fmu_path=str(fmu),
+                         warmup_start_day=39, fmu_path=str(fmu), arx_path=str(fmu_arx),
                          pbo=PBOSettings(grid_size=4), mapping_points=3)  # fmt: skip
     loads = []
     real_load = runstore.load_state
@@ -323,7 +369,8 @@ def test_a_saved_warm_up_gives_the_same_runs(fmu, tmp_path, monkeypatch):
     assert loads == [False, True]
     (folder,) = [p for p in tmp_path.iterdir() if p.name.startswith("warmup-d39-d42-")]
     (folder / "state.bin").write_bytes(b"not a state")
-    got = tables(tuning.simulate(c, warm_up_store=tmp_path))
+    with pytest.warns(runstore.StoredRunWarning, match="stored state warmup-d39-d42"):
+        got = tables(tuning.simulate(c, warm_up_store=tmp_path))
     pd.testing.assert_frame_equal(ref[1], got[1], check_exact=True)
     assert loads == [False, True, False]  # damaged: recomputed (and stored again)
     base = dataclasses.replace(c, method="baseline")
