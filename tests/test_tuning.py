@@ -15,9 +15,9 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, runstore, tuning
-from cpbo_lite.arx import save_model
-from cpbo_lite.building import ensure_fmu
+from cpbo_lite import analysis, config, runstore, tuning
+from cpbo_lite.arx import load_model, save_model
+from cpbo_lite.building import building_record, ensure_fmu
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
@@ -298,12 +298,23 @@ def fmu(weather_file):
     return ensure_fmu()
 
 
-def test_a_saved_warm_up_gives_the_same_runs(fmu, tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def fmu_arx(fmu, tmp_path_factory):
+    """An ARX model recorded as fitted on ``fmu``: the committed full run's coefficients
+    (``data/arx_model.json``, which may predate the record of the building a model was
+    fitted on) with ``fitted_on`` set to the fixture's FMU. The test below is about the
+    warm-up, which the model does not enter; the runs refuse a model without the record."""
+    model = load_model(config.resolve(config.FULL.arx_model))
+    model = dataclasses.replace(model, fitted_on=building_record(fmu_path=fmu))
+    return save_model(model, tmp_path_factory.mktemp("arx_fmu") / "arx_model.json")
+
+
+def test_a_saved_warm_up_gives_the_same_runs(fmu, fmu_arx, tmp_path, monkeypatch):
     """The warm-up's end state is computed once and reused by later runs (tuned or baseline)
     on the same building and days; every run is identical with it, without it, and after
     its file was damaged (then it is recomputed)."""
     c = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=1,
-                         warmup_start_day=39, fmu_path=str(fmu),
+                         warmup_start_day=39, fmu_path=str(fmu), arx_path=str(fmu_arx),
                          pbo=PBOSettings(grid_size=4), mapping_points=3)  # fmt: skip
     loads = []
     real_load = runstore.load_state
