@@ -256,6 +256,18 @@ class _Invalid(Exception):
     """A stored entry failed its verification (the message says what failed)."""
 
 
+def _sidecar(blobs: dict[str, bytes], key: str, what: str) -> dict[str, Any]:
+    """A stored entry's ``config.json``, checked: valid JSON, an object, and ``key`` its key
+    (``what`` names the kind of entry in the message)."""
+    try:
+        sidecar = json.loads(blobs["config.json"])
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"config.json is not valid JSON ({e})") from None
+    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+        raise _Invalid(f"config.json holds another {what}'s key")
+    return sidecar
+
+
 class _Replaced(Exception):
     """The entry's folder was swapped for a new one while it was being read."""
 
@@ -510,13 +522,7 @@ def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[
             raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
                            f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
         out[attr] = df
-    try:
-        sidecar = json.loads(blobs["config.json"])
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise _Invalid(f"config.json is not valid JSON ({e})") from None
-    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
-        raise _Invalid("config.json holds another run's key")
-    out["meta"] = sidecar.get("meta", {})
+    out["meta"] = _sidecar(blobs, key, "run").get("meta", {})
     return out
 
 
@@ -634,12 +640,7 @@ def load_state(
         if found is None:
             return None
         blobs, _ = found
-        try:
-            sidecar = json.loads(blobs["config.json"])
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
-            raise _Invalid(f"config.json is not valid JSON ({e})") from None
-        if not isinstance(sidecar, dict) or sidecar.get("key") != key:
-            raise _Invalid("config.json holds another entry's key")
+        _sidecar(blobs, key, "entry")  # checks the entry is the one asked for
         try:
             with np.load(io.BytesIO(blobs["arrays.npz"]), allow_pickle=False) as npz:
                 arrays = {k: npz[k] for k in npz.files}
