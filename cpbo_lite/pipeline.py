@@ -4,7 +4,8 @@ Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` 
 are build products and never committed. The run stops at the first failing notebook and says
 which notebook, which cell and what error. ``--quick`` runs the CI-sized version (figures and
 numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached upstream results;
-``--check`` checks the FMU and says what a run would do, running nothing.
+``--check`` checks the FMU (building our emulator first when it is the one used) and says what
+a run would do, running nothing else.
 
 The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or stale); it is
 checked before anything runs, and an FMU that cannot be used stops the run with one line
@@ -262,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="CI-sized run (figures/quick/)")
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
     ap.add_argument("--check", action="store_true",
-                    help="check the FMU and print what a run would do; run nothing")
+                    help="check the FMU and print what a run would do; run nothing else")
     args = ap.parse_args(argv)
     try:
         run(quick=args.quick, only=args.only, check=args.check)
