@@ -210,8 +210,8 @@ def main() -> None:
     ap.add_argument("--days", type=int, default=config.TUNING_DAYS)
     ap.add_argument("--method", default="cpbo", choices=tuning.TUNED_METHODS)
     ap.add_argument("--occupant", default="comfort")
-    ap.add_argument("--grid", type=int, default=20)
-    ap.add_argument("--arx", default=config.PATHS.arx_model)
+    ap.add_argument("--grid", type=int, default=config.FULL.grid_size)
+    ap.add_argument("--arx", default=config.FULL.arx_model)
     args = ap.parse_args()
     cfg = tuning.RunConfig(method=args.method, occupant=args.occupant, seed=0,
                            n_days=args.days, arx_path=args.arx,

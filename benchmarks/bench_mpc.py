@@ -48,10 +48,11 @@ from cpbo_lite.pbo import PBOSettings  # noqa: E402
 TARGET_US = 350.0
 
 
-def capture(days: int) -> tuple[ARXModel, list[tuple]]:
-    """Every solve call of a ``days``-day contextual-PBO run on the FMU (copied arguments)."""
+def capture(days: int, arx_path: str) -> tuple[ARXModel, list[tuple]]:
+    """Every solve call of a ``days``-day contextual-PBO run on the FMU (copied arguments),
+    with the ARX model at ``arx_path``."""
     cfg = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=days,
-                           pbo=PBOSettings(grid_size=8))  # fmt: skip
+                           pbo=PBOSettings(grid_size=8), arx_path=arx_path)  # fmt: skip
     cases: list[tuple] = []
     solve = EconomicMPC.solve
 
@@ -169,10 +170,11 @@ def main() -> None:
     ap.add_argument("--days", type=int, default=10, help="days of the captured run")
     ap.add_argument("--rebuild-steps", type=int, default=60, help="problems for the slow paths")
     ap.add_argument("--repeat", type=int, default=3, help="replays of the fast paths")
+    ap.add_argument("--arx", default=config.FULL.arx_model, help="notebook 01's ARX model file")
     args = ap.parse_args()
     print(f"capturing the MPC's LPs from a {args.days}-day contextual-PBO run on "
           f"{config.fmu_path().name} ...", flush=True)
-    model, cases = capture(args.days)
+    model, cases = capture(args.days, args.arx)
     settings = MPCSettings()
     slow = cases[: args.rebuild_steps]
     lps = lp_data(model, cases, settings)

@@ -292,7 +292,10 @@ def run_closed_loop(
 
     Parameters
     ----------
-    building : the building, which must save and restore its state (``get_state``/``set_state``).
+    building : the building. When it saves and restores its state (``get_state``/``set_state``)
+        the baseline continues from the state saved after the warm-up; when it cannot (an FMU
+        without ``canGetAndSetFMUstate``), the warm-up is replayed from a reset, and it must
+        end where it did the first time (else a RuntimeError says the FMU is not repeatable).
     model : the ARX model the MPC predicts with.
     theta : (theta1 [EUR/kWh], theta2 [degC]), fixed over the run.
     start_day, days : the closed-loop span [day of year, days] (config: 43, 7).
@@ -310,7 +313,8 @@ def run_closed_loop(
     building.reset(warmup_start_day * config.DAY_S)
     warm = run_steps(building, warmup_start_day * config.DAY_S, (start_day - warmup_start_day) * d)
     ys, us = arx_history(warm, model.n)
-    state = building.get_state()
+    can_save = bool(getattr(building, "can_save_state", True))
+    state = building.get_state() if can_save else None
     ctrl = MPCController(model, theta, settings)
     ctrl.initialise(ys, us)
     mpc_steps = run_steps(
@@ -321,6 +325,16 @@ def run_closed_loop(
         y_now_c=ys[-1],
         controller="mpc",
     )
-    building.set_state(state)
+    if state is not None:
+        building.set_state(state)
+    else:
+        building.reset(warmup_start_day * config.DAY_S)
+        again = run_steps(building, warmup_start_day * config.DAY_S,
+                          (start_day - warmup_start_day) * d)  # fmt: skip
+        if not again.equals(warm):
+            raise RuntimeError(
+                "the FMU cannot save its state and its warm-up replayed from a reset ended "
+                "elsewhere than the first time: the MPC week's baseline needs a repeatable FMU"
+            )
     base = run_steps(building, t0, days * d, y_now_c=ys[-1])
     return ClosedLoopResult(mpc=mpc_steps, baseline=base, controller=ctrl, theta=theta)

@@ -283,6 +283,8 @@ def run(
     if check:
         why = calibration_skip_reason(fmu)
         print(f"[pipeline] calibration: {'skipped, ' + why if why else 'runs'}", flush=True)
+        for line in fmu.capabilities():
+            print(f"[pipeline] {line}", flush=True)
         print(f"[pipeline] notebooks: {', '.join(names)} ({'quick' if quick else 'full'})",
               flush=True)  # fmt: skip
         return []

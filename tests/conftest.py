@@ -131,3 +131,27 @@ def quick_run_calibration() -> dict | None:
     the calibration was skipped."""
     finish_quick_run()
     return _QUICK_FINISH["calibration"]  # type: ignore[return-value]
+
+
+@pytest.fixture(scope="session")
+def emulator_fmu(weather_file: Path) -> Path:
+    """Our emulator FMU, built from ``../shared``'s weather file when missing or stale."""
+    from cpbo_lite.building import ensure_fmu
+
+    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    return ensure_fmu()
+
+
+@pytest.fixture(scope="session")
+def emulator_arx(emulator_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The committed ARX model (fitted on our emulator), recorded as fitted on the FMU built
+    here: a tuned run refuses a model that does not record the FMU it runs on, and the
+    committed file may record none or another build."""
+    import dataclasses
+
+    from cpbo_lite.arx import load_model, save_model
+    from cpbo_lite.building import building_record
+
+    model = load_model(config.resolve(config.FULL.arx_model))
+    recorded = dataclasses.replace(model, fitted_on=building_record(fmu_path=emulator_fmu))
+    return save_model(recorded, tmp_path_factory.mktemp("emulator_arx") / "arx.json")

@@ -148,3 +148,53 @@ def test_applied_signals_follow_the_baseline_controllers(standin_fmu: Path) -> N
     assert h["dh_oveTSupSetHea_y"].between(35 + K0, 55 + K0).all()
     assert h["oveValCoi_y"].between(0.0, 1.0).all()
     assert np.allclose(h["weaSta_reaWeaLat_y"], math.radians(55.63))
+
+
+# --- an FMU that cannot save its state ------------------------------------------------------
+def _without_state(fmu: Path, out: Path) -> Path:
+    """A copy of ``fmu`` whose model description says it cannot save its state."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                text = data.decode()
+                assert 'canGetAndSetFMUstate="true"' in text
+                data = text.replace('canGetAndSetFMUstate="true"',
+                                    'canGetAndSetFMUstate="false"').encode()  # fmt: skip
+            dst.writestr(item, data)
+    return out
+
+
+def test_an_fmu_without_state_is_said_so_and_the_mpc_week_still_runs(
+    standin_fmu: Path, tmp_path: Path
+) -> None:
+    """Notebook 02's MPC week needs the state after the warm-up twice (MPC, then baseline):
+    without ``canGetAndSetFMUstate`` the warm-up is replayed, with the same result."""
+    from standin_building import standin_arx
+
+    from cpbo_lite.building import FMUError, check_fmu
+    from cpbo_lite.experiments import run_closed_loop
+
+    plain = _without_state(standin_fmu, tmp_path / "nostate.fmu")
+    info, info_plain = check_fmu(standin_fmu), check_fmu(plain)
+    assert info.can_save_state and not info.can_serialize_state
+    assert not info_plain.can_save_state and not info_plain.can_serialize_state
+    assert any("canGetAndSetFMUstate is false" in line for line in info_plain.capabilities())
+    assert not any("canGetAndSetFMUstate" in line for line in info.capabilities())
+    before = _sha256(plain)
+    model = standin_arx()
+    runs = {}
+    for name, path in (("saves", standin_fmu), ("replays", plain)):
+        with Building(path) as b:
+            if name == "replays":
+                with pytest.raises(FMUError, match="cannot save its state"):
+                    b.reset(36 * DAY)
+                    b.get_state()
+            runs[name] = run_closed_loop(b, model, (0.0990, 22.0), start_day=37, days=1,
+                                         warmup_start_day=36)  # fmt: skip
+    assert _sha256(plain) == before
+    pd.testing.assert_frame_equal(runs["saves"].baseline, runs["replays"].baseline)
+    for col in ("valve", "y_next_c", "q_mean_w"):
+        np.testing.assert_array_equal(runs["saves"].mpc[col], runs["replays"].mpc[col])
