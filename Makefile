@@ -25,6 +25,9 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --require-hashes --no-deps -r environment.lock
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
+	@# pythermalcomfort compiles its PMV with numba at the first call (about 30 s, cached in
+	@# the venv afterwards): pay it here once, not in the first run's sweep workers.
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -c 'from cpbo_lite.occupants import ppd_percent; ppd_percent(21.0)'
 	touch $@
 
 venv: $(STAMP)
