@@ -1,22 +1,41 @@
 """Summaries of tuning runs for Figs. 4-6: cumulative sums, relative improvements, slopes.
 
 All functions take the tidy per-day frames that :mod:`cpbo_lite.tuning` writes (one row per
-run and day, with columns ``method``, ``occupant``, ``seed``, ``day``, ``cost_eur``,
-``discomfort``, ...) and return plain numbers or frames, so notebooks only plot.
+run and day, with columns ``method``, ``occupant``, ``seed``, ``protocol``, ``day``,
+``occupied``, ``cost_eur``, ``discomfort``, ...) and return plain numbers or frames, so
+notebooks only plot. The numbers each notebook records are assembled here too
+(:func:`energy_numbers`, :func:`comfort_numbers`, :func:`mapping_numbers`,
+:func:`online_week_numbers`).
+
+Which days count: the energy occupant's cost counts every calendar day (the building runs
+and is paid for every day); the comfort occupant's discomfort only the occupied days of the
+run's protocol (it is not defined on a day nobody is present). Spread over seeds, in every
+figure of Secs. 5.1-5.2 (:data:`SPREAD_TEXT`): the median over seeds and the interquartile
+range (25-75 %), the box of Fig. 5's box plot.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from .config import THETA2_BOUNDS_C
+from . import config
+from .config import HIGH_PRICE_LOWER_BOUND_C, THETA2_BOUNDS_C
+from .inputs import weekday_mask
+from .mpc import cheapest_daytime_price
 from .occupants import ADAPTIVE_OFFSET_C
 
 #: The per-day loss each occupant type minimises (-J): column of the per-day frame.
 LOSS_COLUMN: dict[str, str] = {"energy": "cost_eur", "comfort": "discomfort"}
+#: The spread over seeds every figure of Secs. 5.1-5.2 shows: the centre line and the band
+#: (columns of :func:`spread`), and the words a caption uses for them.
+SPREAD_CENTRE: str = "median"
+SPREAD_BAND: tuple[str, str] = ("q25", "q75")
+SPREAD_TEXT: str = "line: median over seeds; band: interquartile range (25-75 %) over seeds"
 
 
 def _loss_column(occupant: str) -> str:
@@ -25,8 +44,18 @@ def _loss_column(occupant: str) -> str:
     return LOSS_COLUMN[occupant]
 
 
+def scored_days(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
+    """The rows whose loss counts for ``occupant``: every day for "energy" (costs count
+    every calendar day), the occupied days (column ``occupied``) for "comfort"."""
+    _loss_column(occupant)
+    if occupant == "comfort" and "occupied" in days.columns:
+        return days[days["occupied"].astype(bool)]
+    return days
+
+
 def loss_matrix(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
-    """Per-day loss -J_t as a (day x seed) table for one method's runs.
+    """Per-day loss -J_t as a (day x seed) table for one method's runs, over the days that
+    count for the occupant (:func:`scored_days`).
 
     Parameters
     ----------
@@ -37,7 +66,9 @@ def loss_matrix(days: pd.DataFrame, occupant: str) -> pd.DataFrame:
     missing = {"day", "seed", col} - set(days.columns)
     if missing:
         raise ValueError(f"days lacks columns {sorted(missing)}")
-    table = days.pivot_table(index="day", columns="seed", values=col, aggfunc="first")
+    days = scored_days(days, occupant)
+    table = days.pivot_table(index="day", columns="seed", values=col, aggfunc="first",
+                             dropna=False)  # fmt: skip
     if table.isna().any().any():
         raise ValueError("runs cover different days; cannot stack them by day")
     return table.sort_index()
@@ -105,9 +136,13 @@ def mapping_slope(mapping: pd.DataFrame, *, column: str = "theta2") -> float:
 
 
 def contexts_seen(days: pd.DataFrame, method: str = "cpbo") -> tuple[float, float]:
-    """(lowest, highest) day context z_t [C] over the runs of ``method``: where the learned
-    model has data (outside it, it extrapolates)."""
-    z = days.loc[days["method"] == method, "z_c"]
+    """(lowest, highest) day context z_t [C] over the days the tuners of ``method`` proposed
+    for (a theta is recorded): where the learned model has data (outside it, it
+    extrapolates)."""
+    sel = days["method"] == method
+    if "theta1" in days.columns:
+        sel &= days["theta1"].notna()
+    z = days.loc[sel, "z_c"]
     if z.empty:
         raise ValueError(f"no runs of method {method!r}")
     return float(z.min()), float(z.max())
@@ -171,11 +206,11 @@ def improvement_table(
     if len(base) != 1:
         raise ValueError(f"expected one baseline run, got {len(base)}")
     base_total = float(base.iloc[0])
-    base_days = set(_select(days, "baseline", occupant)["day"])
+    base_days = set(scored_days(_select(days, "baseline", occupant), occupant)["day"])
     rows = []
     for m in methods:
         sel = _select(days, m, occupant)
-        if set(sel["day"]) != base_days:
+        if set(scored_days(sel, occupant)["day"]) != base_days:
             raise ValueError(f"method {m!r} covers other days than the baseline")
         tot = total_loss(sel, occupant)
         imp = relative_improvement_pct(base_total, tot)
@@ -186,7 +221,273 @@ def improvement_table(
 
 
 def spread(table: pd.DataFrame) -> pd.DataFrame:
-    """Mean, min, max and quartiles across the columns (seeds) of a (row x seed) table."""
-    return pd.DataFrame({"mean": table.mean(axis=1), "min": table.min(axis=1),
-                         "max": table.max(axis=1), "q25": table.quantile(0.25, axis=1),
+    """Mean, median, min, max and quartiles across the columns (seeds) of a (row x seed)
+    table (the figures draw :data:`SPREAD_CENTRE` and :data:`SPREAD_BAND`)."""
+    return pd.DataFrame({"mean": table.mean(axis=1), "median": table.median(axis=1),
+                         "min": table.min(axis=1), "max": table.max(axis=1),
+                         "q25": table.quantile(0.25, axis=1),
                          "q75": table.quantile(0.75, axis=1)})  # fmt: skip
+
+
+# --------------------------------------------------------------------------------------
+# where theta2 acts (Fig. 6, Fig. 3b)
+# --------------------------------------------------------------------------------------
+def theta2_acts(theta1: Any, cheapest_eur_per_kwh: float | None = None) -> np.ndarray:
+    """Whether theta2 enters any daytime bound at price threshold(s) ``theta1`` [EUR/kWh]:
+    theta1 at least the cheapest daytime price (:func:`cpbo_lite.mpc.cheapest_daytime_price`;
+    below it every daytime bound is the high-price 20 C and theta2 is unidentified). NaN
+    (no theta) is False."""
+    p = cheapest_daytime_price() if cheapest_eur_per_kwh is None else float(cheapest_eur_per_kwh)
+    t1 = np.asarray(theta1, dtype=float)
+    return np.isfinite(t1) & (t1 >= p)
+
+
+def effective_daytime_lower_c(
+    theta1: Any, theta2: Any, cheapest_eur_per_kwh: float | None = None
+) -> np.ndarray:
+    """The daytime lower bound theta acts with [C]: theta2 where it acts
+    (:func:`theta2_acts`), else the high-price bound 20 C; NaN where theta is NaN (a day
+    without a proposal). Where theta2 acts it holds in the daytime hours whose price is at
+    or below theta1, 20 C in the others."""
+    t1, t2 = np.asarray(theta1, dtype=float), np.asarray(theta2, dtype=float)
+    out = np.where(theta2_acts(t1, cheapest_eur_per_kwh), t2, HIGH_PRICE_LOWER_BOUND_C)
+    return np.where(np.isfinite(t1) & np.isfinite(t2), out, np.nan)
+
+
+def active_mapping(
+    mapping: pd.DataFrame, cheapest_eur_per_kwh: float | None = None
+) -> pd.DataFrame:
+    """``mapping`` (columns ``z``, ``theta1``, ``theta2``, ...) with ``active`` (theta2* acts:
+    theta1* at least the cheapest daytime price), ``effective_lower_c``
+    (:func:`effective_daytime_lower_c`) and ``theta2_active`` (theta2* where it acts, NaN
+    where it is inert)."""
+    m = mapping.copy()
+    m["active"] = theta2_acts(m["theta1"], cheapest_eur_per_kwh)
+    m["effective_lower_c"] = effective_daytime_lower_c(m["theta1"], m["theta2"],
+                                                       cheapest_eur_per_kwh)  # fmt: skip
+    m["theta2_active"] = m["theta2"].where(m["active"])
+    return m
+
+
+def active_slope(
+    mapping: pd.DataFrame,
+    z_range: tuple[float, float] | None = None,
+    cheapest_eur_per_kwh: float | None = None,
+) -> tuple[float, str]:
+    """(slope d theta2*/dz [C per C], reason) fitted through the mapping points where theta2*
+    acts (:func:`theta2_acts`), every seed pooled, at the contexts in ``z_range`` (both ends
+    included; None: all). NaN with the reason when fewer than two active points or no
+    spread in z; the reason is "" when the slope is defined."""
+    m = active_mapping(mapping, cheapest_eur_per_kwh)
+    if z_range is not None:
+        m = m[m["z"].between(*z_range)]
+    act = m[m["active"]]
+    if len(act) < 2:
+        return math.nan, (f"{len(act)} of {len(m)} mapping points have theta2 acting "
+                          "(theta1* >= the cheapest daytime price); a slope needs 2")  # fmt: skip
+    if np.ptp(act["z"].to_numpy(float)) == 0:
+        return math.nan, "the active mapping points share one context z; no slope"
+    return fitted_slope(act["z"].to_numpy(), act["theta2"].to_numpy()), ""
+
+
+def active_share(
+    mapping: pd.DataFrame,
+    z_range: tuple[float, float] | None = None,
+    cheapest_eur_per_kwh: float | None = None,
+) -> float:
+    """Share of mapping points (every seed, the contexts in ``z_range``; None: all) where
+    theta2* acts, in [0, 1] (NaN without points)."""
+    m = active_mapping(mapping, cheapest_eur_per_kwh)
+    if z_range is not None:
+        m = m[m["z"].between(*z_range)]
+    return float(m["active"].mean()) if len(m) else math.nan
+
+
+def mapping_curves(
+    mapping: pd.DataFrame, cheapest_eur_per_kwh: float | None = None
+) -> pd.DataFrame:
+    """Per context z of one occupant's mapping (every seed): the spread over seeds of the
+    effective daytime lower bound (:func:`spread` columns) and ``active_share``, the share of
+    seeds whose theta2* acts there."""
+    m = active_mapping(mapping, cheapest_eur_per_kwh)
+    curves = spread(m.pivot_table(index="z", columns="seed", values="effective_lower_c"))
+    curves["active_share"] = m.groupby("z")["active"].mean()
+    return curves
+
+
+# --------------------------------------------------------------------------------------
+# the numbers each notebook records
+# --------------------------------------------------------------------------------------
+def _protocol(days: pd.DataFrame) -> str:
+    """The one protocol of the runs in ``days`` (a ValueError when they mix protocols)."""
+    if "protocol" not in days.columns:
+        return config.DEFAULT_PROTOCOL
+    found = sorted(set(days["protocol"]))
+    if len(found) != 1:
+        raise ValueError(f"the runs mix protocols {found}; summarise one protocol at a time")
+    return str(found[0])
+
+
+def calendar_days(days: pd.DataFrame, kind: str) -> pd.DataFrame:
+    """The rows of ``days`` on weekdays (``kind="weekdays"``, Monday-Friday) or weekends
+    (``"weekends"``), whatever the protocol (:func:`cpbo_lite.inputs.weekday_mask`)."""
+    if kind not in ("weekdays", "weekends"):
+        raise ValueError(f"kind must be 'weekdays' or 'weekends', got {kind!r}")
+    wd = weekday_mask(days["day"].to_numpy(float) * config.DAY_S)
+    return days[wd if kind == "weekdays" else ~wd]
+
+
+def running_average_trend(
+    days: pd.DataFrame, occupant: str, method: str, *, skip_days: int = 7
+) -> float:
+    """Least-squares slope of the running-average loss -R_t^ave (mean over seeds) against
+    the day [loss units per day], over the days after the first ``skip_days`` (the first
+    days' average is a handful of days; all days when the run is that short). Negative: the
+    running average decreases."""
+    ave = running_average_loss(_select(days, method, occupant), occupant).mean(axis=1)
+    if len(ave) > skip_days + 1:
+        ave = ave.iloc[skip_days:]
+    return fitted_slope(ave.index.to_numpy(float), ave.to_numpy(float))
+
+
+def energy_numbers(days: pd.DataFrame, methods: tuple[str, ...] = ("pbo", "cpbo")) -> dict:
+    """The energy occupant's headline numbers (Fig. 4, notebook 03) from the per-day rows of
+    one protocol's baseline and tuned energy runs.
+
+    Keys: ``cost_reduction_{m}_pct`` (mean over seeds of the reduction of the cumulative
+    cost against the baseline [%]), ``_max_pct``, ``_min_pct``; ``cost_reduction_weekdays_
+    {m}_pct`` / ``_weekends_`` (the same over the weekdays' or the weekends' costs only);
+    ``running_average_decreases_{baseline,m}`` (1 when :func:`running_average_trend` < 0)
+    and ``running_average_slope_{...}_eur_per_day``; ``theta_last_week_mean`` (theta over
+    the last 7 days, days without a proposal left out); ``baseline_cost_eur``,
+    ``mpc_solve_ms_median``, ``mpc_fallbacks``, ``n_seeds``, ``n_days``, ``protocol``.
+    """
+    days = days[(days["method"] == "baseline") | (days["occupant"] == "energy")]
+    imp = improvement_table(days, "energy", methods)
+    out: dict[str, Any] = {"protocol": _protocol(days)}
+    for m in methods:
+        s = summarize_improvement(imp.loc[imp["method"] == m, "improvement_pct"])
+        out[f"cost_reduction_{m}_pct"] = s["mean"]
+        out[f"cost_reduction_{m}_max_pct"] = s["max"]
+        out[f"cost_reduction_{m}_min_pct"] = s["min"]
+    for kind in ("weekdays", "weekends"):
+        sub = calendar_days(days, kind)
+        for m in methods:
+            key = f"cost_reduction_{kind}_{m}_pct"
+            if sub.empty:
+                out[key] = math.nan
+                continue
+            part = improvement_table(sub, "energy", (m,))
+            out[key] = float(part["improvement_pct"].mean())
+    for m in ("baseline", *methods):
+        slope = running_average_trend(days, "energy", m)
+        out[f"running_average_slope_{m}_eur_per_day"] = slope
+        out[f"running_average_decreases_{m}"] = int(slope < 0)
+    tuned = days[days["method"] != "baseline"]
+    last_week = tuned[tuned["day"] >= tuned["day"].max() - 6]
+    out["theta_last_week_mean"] = last_week.groupby("method")[["theta1", "theta2"]].mean().to_dict()
+    out["baseline_cost_eur"] = float(imp["baseline_total"].iloc[0])
+    out["mpc_solve_ms_median"] = float(tuned["mpc_solve_ms_median"].median())
+    out["mpc_fallbacks"] = int(tuned["mpc_fallbacks"].sum())
+    out["n_seeds"] = int(tuned["seed"].nunique())
+    out["n_days"] = int(tuned["day"].nunique())
+    return out
+
+
+def comfort_numbers(days: pd.DataFrame, methods: tuple[str, ...] = ("pbo", "cpbo")) -> dict:
+    """The comfort occupant's headline numbers (Fig. 5, notebook 04) from the per-day rows
+    of one protocol's baseline and tuned comfort runs; -R_T^sum sums the occupied days.
+
+    Keys: ``improvement_{m}_{mean,median,min,max}_pct``, ``seeds_worse_than_baseline``
+    (static PBO's seeds with a negative improvement), ``seeds_worse_than_baseline_cpbo``,
+    ``theta2_target_error_c`` (:func:`theta2_tracking_error`), ``baseline_discomfort_sum``,
+    ``n_seeds``, ``n_days`` (calendar days), ``n_occupied_days``, ``protocol``.
+    """
+    days = days[(days["method"] == "baseline") | (days["occupant"] == "comfort")]
+    imp = improvement_table(days, "comfort", methods)
+    out: dict[str, Any] = {"protocol": _protocol(days)}
+    for m in methods:
+        s = summarize_improvement(imp.loc[imp["method"] == m, "improvement_pct"])
+        out.update({f"improvement_{m}_{k}_pct": s[k] for k in ("mean", "median", "min", "max")})
+    worse = seeds_worse_than_baseline(imp, methods)
+    out["seeds_worse_than_baseline"] = worse.get("pbo")
+    out.update({f"seeds_worse_than_baseline_{m}": n for m, n in worse.items() if m != "pbo"})
+    out["theta2_target_error_c"] = theta2_tracking_error(days, "comfort").to_dict()
+    out["baseline_discomfort_sum"] = float(imp["baseline_total"].iloc[0])
+    tuned = days[days["method"] != "baseline"]
+    out["n_seeds"] = int(tuned["seed"].nunique())
+    out["n_days"] = int(tuned["day"].nunique())
+    out["n_occupied_days"] = int(scored_days(_select(days, "baseline", "comfort"),
+                                             "comfort")["day"].nunique())  # fmt: skip
+    return out
+
+
+def mapping_numbers(days: pd.DataFrame, mapping: pd.DataFrame, method: str = "cpbo") -> dict:
+    """Fig. 6's numbers (notebook 05) from one protocol's per-day rows and learned mappings
+    theta*(z) (:func:`cpbo_lite.tuning.mapping_table`) of ``method``'s runs.
+
+    Keys: ``theta2_slope_{occ}`` (:func:`active_slope` over the contexts seen, NaN with
+    ``theta2_slope_{occ}_note`` saying why), ``theta2_slope_{occ}_full_range`` (over all of
+    Z), ``theta2_active_share_{occ}`` (:func:`active_share` over the contexts seen) and its
+    ``_full_range``, ``theta1_star_mean`` and ``theta1_star_active_share`` (per occupant,
+    over the contexts seen), ``adaptive_target_slope`` (of z + 20 clipped to Theta over the
+    contexts seen), ``z_seen_c``, ``cheapest_daytime_price_eur_per_kwh``, ``n_seeds``,
+    ``n_days``, ``protocol``.
+    """
+    p_min = cheapest_daytime_price()
+    seen = contexts_seen(days, method)
+    maps = mapping[mapping["method"] == method]
+    out: dict[str, Any] = {"protocol": _protocol(days), "z_seen_c": list(seen),
+                           "cheapest_daytime_price_eur_per_kwh": p_min}  # fmt: skip
+    t1_mean, t1_share = {}, {}
+    for occ, g in maps.groupby("occupant"):
+        slope, why = active_slope(g, seen, p_min)
+        out[f"theta2_slope_{occ}"] = slope
+        if why:
+            out[f"theta2_slope_{occ}_note"] = why
+        out[f"theta2_slope_{occ}_full_range"] = active_slope(g, None, p_min)[0]
+        out[f"theta2_active_share_{occ}"] = active_share(g, seen, p_min)
+        out[f"theta2_active_share_{occ}_full_range"] = active_share(g, None, p_min)
+        in_seen = g[g["z"].between(*seen)]
+        t1_mean[occ] = float(in_seen["theta1"].mean())
+        t1_share[occ] = float(theta2_acts(in_seen["theta1"], p_min).mean())
+    out["theta1_star_mean"] = t1_mean
+    out["theta1_star_active_share"] = t1_share
+    zz = np.linspace(*config.CONTEXT_BOUNDS_C, 101)
+    inside = (zz >= seen[0]) & (zz <= seen[1])
+    out["adaptive_target_slope"] = (fitted_slope(zz[inside], theta2_target_c(zz)[inside])
+                                    if inside.sum() >= 2 else math.nan)  # fmt: skip
+    tuned = days[days["method"] == method]
+    out["n_seeds"] = int(tuned["seed"].nunique())
+    out["n_days"] = int(tuned["day"].nunique())
+    return out
+
+
+def online_week(run_days: pd.DataFrame, start_day: int, n_days: int) -> pd.DataFrame:
+    """Fig. 3b's days: one tuned run's rows from ``start_day`` for ``n_days`` days (those the
+    run has), with theta, the day's cost, the answer q_t (NaN: none), ``occupied`` and the
+    effective daytime lower bound (:func:`effective_daytime_lower_c`), indexed by day."""
+    if run_days["seed"].nunique() != 1 or run_days["method"].nunique() != 1:
+        raise ValueError("online_week takes the rows of one run")
+    sel = run_days[run_days["day"].between(start_day, start_day + n_days - 1)]
+    if sel.empty:
+        raise ValueError(f"the run has no day in {start_day} .. {start_day + n_days - 1}")
+    week = sel.set_index("day")[["theta1", "theta2", "cost_eur", "q", "occupied", "z_c"]].copy()
+    week["effective_lower_c"] = effective_daytime_lower_c(week["theta1"], week["theta2"])
+    return week
+
+
+def online_week_numbers(week: pd.DataFrame, *, seed: int, start_day: int, protocol: str) -> dict:
+    """The ``online_week`` section: ``seed``, ``start_day``, ``protocol`` and per day d
+    ``theta1_d{d}``, ``theta2_d{d}``, ``cost_d{d}_eur``, ``q_d{d}`` (None: no answer),
+    ``effective_lower_d{d}_c`` (None: no proposal) and ``occupied_d{d}`` (0/1)."""
+    out: dict[str, Any] = {"seed": int(seed), "start_day": int(start_day), "protocol": protocol,
+                           "days": [int(d) for d in week.index]}  # fmt: skip
+    for d, r in week.iterrows():
+        out[f"theta1_d{d}"] = float(r["theta1"])
+        out[f"theta2_d{d}"] = float(r["theta2"])
+        out[f"cost_d{d}_eur"] = float(r["cost_eur"])
+        out[f"q_d{d}"] = None if not np.isfinite(r["q"]) else int(r["q"])
+        out[f"effective_lower_d{d}_c"] = float(r["effective_lower_c"])
+        out[f"occupied_d{d}"] = int(bool(r["occupied"]))
+    return out

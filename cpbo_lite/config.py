@@ -87,8 +87,30 @@ SLACK_WEIGHT: float = 1000.0  # weight of the soft-constraint slack
 UPPER_BOUND_C: float = 26.0  # y <= 26 + eps, always
 NIGHT_LOWER_BOUND_C: float = 15.0  # y >= 15 - eps at night
 HIGH_PRICE_LOWER_BOUND_C: float = 20.0  # daytime lower bound when p > theta1
-DAYTIME_START_H: float = 7.0  # daytime 07:00-19:00, every day
+DAYTIME_START_H: float = 7.0  # daytime 07:00-19:00 (the occupied hours of a day)
 DAYTIME_END_H: float = 19.0
+
+# --- Protocol: on which days the occupant is present ------------------------------------
+# The paper scores "daytime hours when the occupant is present" and applies theta's bounds
+# "during daytime" without saying which days. BOPTEST's comfort bounds for this test case
+# answer it: occupied on weekdays 07:00-19:00 only (emulator facts; day 0 is a Monday).
+#   "occupied" (default): the MPC applies theta's daytime bounds in those hours only and the
+#       unoccupied 15 C bound at all other times, weekends included; the occupant answers on
+#       occupied days only, comparing each with the previous occupied day (Monday with
+#       Friday), and the tuner proposes for occupied days only.
+#   "everyday": daytime 07:00-19:00 on every day, weekends included (the former protocol).
+# The building runs and costs count on every calendar day under both. The one rule that
+# reads it is :func:`cpbo_lite.inputs.occupied_mask`.
+PROTOCOLS: tuple[str, ...] = ("occupied", "everyday")
+DEFAULT_PROTOCOL: str = "occupied"
+
+
+def check_protocol(protocol: Any, name: str = "protocol") -> str:
+    """``protocol`` if it is one of :data:`PROTOCOLS`, else a ValueError naming ``name``."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"{name} must be one of {PROTOCOLS}, got {protocol!r}")
+    return str(protocol)
+
 
 # --- ARX model (paper, Sec. 4.1.1) ------------------------------------------------------
 N_ARX: int = 10  # model order
@@ -153,10 +175,11 @@ FULL: RunSizes = RunSizes(
     n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
 )  # fmt: skip
 #: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
-#: three-day test span, one closed-loop day, five tuning days, two seeds, an 8 x 8 grid.
+#: three-day test span, one closed-loop day, seven tuning days (Monday to Sunday, so that a
+#: weekend's unoccupied days are in it), two seeds, an 8 x 8 grid.
 QUICK: RunSizes = RunSizes(
     quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
-    week_warmup_start_day=FIG3_START_DAY - 2, n_days=5, n_seeds=2, grid_size=8,
+    week_warmup_start_day=FIG3_START_DAY - 2, n_days=7, n_seeds=2, grid_size=8,
     arx_model="data/arx_model_quick.json",
 )  # fmt: skip
 
@@ -181,6 +204,19 @@ WEATHER_URL: str = (
     f"{WEATHER_FILE_NAME}"
 )
 
+# --- BOPTEST's measured occupancy and internal gains (emulator facts) -------------------
+# BOPTEST's full-year series of this test case (900 s): the building's occupants. Resolved
+# like the weather file (:func:`cpbo_lite.inputs.resolve_occupancy_path`), never committed.
+OCCUPANCY_FILE_NAME: str = "occupancy_internalgains.csv"
+#: sha256 of the series as the project's shared folder holds it
+#: (``../shared/reference/boptest_occupancy_internalgains.csv``).
+OCCUPANCY_SHA256: str = "43f6bc316a8e54275378f88fa1f27f840a254a5e7cb342175b9cdd05b21d6c95"
+OCCUPANCY_URL: str = (
+    "https://raw.githubusercontent.com/ibpsa/project1-boptest/"
+    f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
+    f"{OCCUPANCY_FILE_NAME}"
+)
+
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
     0.03729, 0.03280, 0.02971, 0.03100, 0.03608, 0.04002, 0.04644, 0.05519,
@@ -200,7 +236,11 @@ DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
 ENV_FMU: str = "CPBO_FMU"
 #: The weather file (``.mos`` or ``.epw``); see :func:`cpbo_lite.inputs.resolve_weather_path`.
 ENV_WEATHER_FILE: str = "CPBO_WEATHER_FILE"
-#: The folder whose ``weather/`` caches a downloaded weather file (default ``data/``).
+#: BOPTEST's occupancy and internal-gains series (``occupancy_internalgains.csv``); see
+#: :func:`cpbo_lite.inputs.resolve_occupancy_path`.
+ENV_OCCUPANCY_FILE: str = "CPBO_OCCUPANCY_FILE"
+#: The folder whose ``weather/`` and ``occupancy/`` cache downloaded input files (default
+#: ``data/``).
 ENV_DATA_DIR: str = "CPBO_DATA_DIR"
 #: The results folder of the closed-loop runs (default ``data/results/``).
 ENV_RESULTS_DIR: str = "CPBO_RESULTS_DIR"
@@ -220,6 +260,7 @@ class Paths:
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
     results: str = "data/results"
     weather_cache: str = "data/weather"
+    occupancy_cache: str = "data/occupancy"
     figures: str = "figures"
 
 
@@ -277,6 +318,18 @@ def weather_cache_dir() -> Path:
     ``data/weather/``."""
     data = env_path(ENV_DATA_DIR)
     return data / "weather" if data is not None else resolve(PATHS.weather_cache)
+
+
+def occupancy_file_env() -> Path | None:
+    """The occupancy file named by ``$CPBO_OCCUPANCY_FILE``, or None when it is unset."""
+    return env_path(ENV_OCCUPANCY_FILE)
+
+
+def occupancy_cache_dir() -> Path:
+    """Where a downloaded occupancy file is cached: ``$CPBO_DATA_DIR/occupancy``, else
+    ``data/occupancy/``."""
+    data = env_path(ENV_DATA_DIR)
+    return data / "occupancy" if data is not None else resolve(PATHS.occupancy_cache)
 
 
 def shared_dir() -> Path:

@@ -329,17 +329,52 @@ def daytime_mask(
     end_h: float = config.DAYTIME_END_H,
 ) -> np.ndarray:
     """True during daytime, ``start_h <= hour < end_h`` every day (default: the paper's
-    07:00-19:00). The one definition of daytime: the MPC's bounds, the comfort occupant's
-    daytime means and BOPTEST's occupied hours all use it."""
+    07:00-19:00). The hours of a day in which the occupant can be present;
+    :func:`occupied_mask` adds the protocol's days."""
     h = hour_of_day(times_s)
     return (h >= start_h) & (h < end_h)
 
 
-def occupied_mask(times_s: np.ndarray | float) -> np.ndarray:
-    """True in BOPTEST's occupied hours: weekdays (day 0 is a Monday) in daytime."""
+def weekday_mask(times_s: np.ndarray | float) -> np.ndarray:
+    """True on Monday to Friday (day 0 of the year is a Monday in this test case)."""
     t = np.asarray(times_s, dtype=float)
-    weekday = (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
-    return weekday & daytime_mask(t)
+    return (np.mod(t, 7 * config.DAY_S) // config.DAY_S) < 5
+
+
+def occupied_mask(
+    times_s: np.ndarray | float,
+    protocol: str = config.DEFAULT_PROTOCOL,
+    start_h: float = config.DAYTIME_START_H,
+    end_h: float = config.DAYTIME_END_H,
+) -> np.ndarray:
+    """True when the occupant is present: the one definition of the occupied hours.
+
+    Under the ``"occupied"`` protocol (default; BOPTEST's comfort bounds) weekdays in
+    daytime, ``start_h <= hour < end_h``; under ``"everyday"`` daytime on every day (see
+    :data:`cpbo_lite.config.PROTOCOLS`). The MPC's theta-dependent bounds
+    (:func:`cpbo_lite.mpc.lower_bound_c`), the comfort occupant's daytime means, the days
+    the occupant answers (:func:`occupied_day`) and BOPTEST's comfort bounds all use it.
+    """
+    config.check_protocol(protocol)
+    day = daytime_mask(times_s, start_h, end_h)
+    return day if protocol == "everyday" else day & weekday_mask(times_s)
+
+
+def day_sample_times_s(day: int | np.ndarray) -> np.ndarray:
+    """The sample times t_{k+1} [s] of day ``day``'s 96 steps, k = 0..95 (the end of each
+    step, as the occupant's metrics sample the zone temperature); shape ``day.shape + (96,)``."""
+    d = np.asarray(day, dtype=float)[..., None]
+    return d * config.DAY_S + config.STEP_S * np.arange(1, config.STEPS_PER_DAY + 1)
+
+
+def occupied_day(
+    day: int | np.ndarray, protocol: str = config.DEFAULT_PROTOCOL
+) -> bool | np.ndarray:
+    """Whether day ``day`` of the year (or each of an array of days) has occupied hours
+    (:func:`occupied_mask` at its sample times): the days the occupant answers and the
+    tuner proposes for."""
+    occ = occupied_mask(day_sample_times_s(day), protocol).any(axis=-1)
+    return bool(occ) if np.ndim(day) == 0 else occ
 
 
 def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -348,7 +383,7 @@ def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.
     Lower 21 C in the occupied hours (weekdays 07:00-19:00), else 15 C; upper 26 C always.
     """
     t = np.asarray(times_s, dtype=float)
-    occ = occupied_mask(t)
+    occ = occupied_mask(t, "occupied")
     lower = np.where(occ, config.BOPTEST_LOWER_OCCUPIED_C, config.BOPTEST_LOWER_UNOCCUPIED_C)
     return lower, np.full_like(lower, config.BOPTEST_UPPER_C)
 

@@ -8,9 +8,11 @@ Problem, for the N = 64 steps of 900 s ahead of the current time t_0::
           y(k+1) >= L_k - eps_k
           0 <= u_k <= 1,  eps_k >= 0
 
-with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 during daytime
-(07-19 h, every day) when the price ``p_{k+1} <= theta1``, 20 C during daytime when
-``p_{k+1} > theta1``, 15 C at night. ``p_k`` is the heating price [EUR/kWh] over step k and
+with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 in the
+occupied hours (the paper's "daytime"; 07-19 h on weekdays under the default protocol, every
+day under the "everyday" one, :func:`cpbo_lite.inputs.occupied_mask`) when the price
+``p_{k+1} <= theta1``, 20 C in them when ``p_{k+1} > theta1``, and 15 C (the paper's night
+bound, BOPTEST's unoccupied one) at all other times. ``p_k`` is the heating price [EUR/kWh] over step k and
 the cost uses ``p_k u_k`` as the paper writes it (valve position times price, not energy).
 
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
@@ -40,6 +42,7 @@ from .config import (
     DAY_S,
     DAYTIME_END_H,
     DAYTIME_START_H,
+    DEFAULT_PROTOCOL,
     HIGH_PRICE_LOWER_BOUND_C,
     MPC_HORIZON,
     NIGHT_LOWER_BOUND_C,
@@ -49,10 +52,11 @@ from .config import (
     THETA_BOUNDS,
     UPPER_BOUND_C,
     ThetaBounds,
+    check_protocol,
     check_theta,
     check_theta_bounds,
 )
-from .inputs import daytime_mask, heating_price
+from .inputs import daytime_mask, heating_price, occupied_mask
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
@@ -69,10 +73,13 @@ class MPCSettings:
     step_s : step length [s] (paper: 900).
     slack_weight : weight of the slack eps_k in the cost (paper: 1000).
     upper_c : upper temperature bound [degC] (paper: 26, always).
-    night_lower_c : lower bound at night [degC] (paper: 15).
+    night_lower_c : lower bound outside the occupied hours [degC] (paper: 15 at night;
+        BOPTEST's unoccupied bound).
     high_price_lower_c : daytime lower bound when the price exceeds theta1 [degC] (paper: 20).
-    day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
-        (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
+    day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` (config: 07-19 h;
+        :func:`cpbo_lite.inputs.daytime_mask`).
+    protocol : on which days daytime is occupied, "occupied" (weekdays; default) or
+        "everyday" (:data:`cpbo_lite.config.PROTOCOLS`); a tuning run gives it its own.
     control_input : the model input the MPC manipulates (the radiator valve).
     time_limit_s : HiGHS time limit per solve [s]; hitting it counts as a failed solve.
     theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
@@ -90,6 +97,7 @@ class MPCSettings:
     control_input: str = "oveValRad_u"
     time_limit_s: float = 1.0
     theta_bounds: ThetaBounds = THETA_BOUNDS
+    protocol: str = DEFAULT_PROTOCOL
 
     def __post_init__(self) -> None:
         if not isinstance(self.horizon, int | np.integer) or self.horizon < 1:
@@ -105,6 +113,7 @@ class MPCSettings:
         if not self.time_limit_s > 0:
             raise ValueError(f"time_limit_s must be > 0, got {self.time_limit_s}")
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+        check_protocol(self.protocol, "MPCSettings.protocol")
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,10 +150,11 @@ def lower_bound_c(
 ) -> np.ndarray:
     """The paper's rule: the lower temperature bound [degC] that applies at ``times_s``.
 
-    At night 15 C; in daytime (:func:`cpbo_lite.inputs.daytime_mask` with the settings'
-    hours, 07-19 h) theta2 when the price is at or below theta1, 20 C when it is above.
-    This is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the
-    bounds drawn in Fig. 3 and the violation counts all use it.
+    In the occupied hours (:func:`cpbo_lite.inputs.occupied_mask` with the settings' hours,
+    07-19 h, and protocol) theta2 when the price is at or below theta1, 20 C when it is
+    above; 15 C at all other times (nights, and weekends under the default protocol). This
+    is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the bounds
+    drawn in Fig. 3 and the violation counts all use it.
 
     Parameters
     ----------
@@ -152,11 +162,11 @@ def lower_bound_c(
     price : the price [EUR/kWh] that decides each bound: for the bound on y(k+1) at
         t_{k+1}, the price p_{k+1} of the step that starts there (same shape as times_s).
     theta : (theta1 [EUR/kWh], theta2 [degC]), checked against ``settings.theta_bounds``.
-    settings : bounds and daytime hours (default: the paper's).
+    settings : bounds, daytime hours and protocol (default: the paper's, occupied weekdays).
     """
     s = settings or MPCSettings()
     t1, t2 = check_theta(theta, s.theta_bounds)
-    day = daytime_mask(times_s, s.day_start_h, s.day_end_h)
+    day = occupied_mask(times_s, s.protocol, s.day_start_h, s.day_end_h)
     p = np.asarray(price, float)
     return np.where(day, np.where(p <= t1, t2, s.high_price_lower_c), s.night_lower_c)
 

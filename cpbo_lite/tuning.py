@@ -1,17 +1,24 @@
 """The daily tuning loop of the paper (Secs. 2, 4.2, 5), cached runs and parallel sweeps.
 
-One *run* is a method (``"baseline"``, ``"pbo"`` or ``"cpbo"``), an occupant type and a seed,
-simulated on the building FMU for ``n_days`` days from ``start_day`` after a warm-up under the
-FMU's own (baseline) controller from ``warmup_start_day``. Each day t:
+One *run* is a method (``"baseline"``, ``"pbo"`` or ``"cpbo"``), an occupant type, a seed and
+a protocol, simulated on the building FMU for ``n_days`` calendar days from ``start_day`` after
+a warm-up under the FMU's own (baseline) controller from ``warmup_start_day``. The protocol
+(:data:`cpbo_lite.config.PROTOCOLS`) says when the occupant is present: on weekdays 07-19 h
+(``"occupied"``, the default: BOPTEST's comfort bounds) or 07-19 h every day (``"everyday"``).
+Each calendar day t:
 
 1. the context z_t = the day's mean outdoor temperature [C] from the forecast of its 96 steps;
-2. the tuner proposes theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t (Algorithm 1; the first
-   day uses the tuner's first theta);
-3. the economic MPC runs 96 receding-horizon steps of 900 s on the FMU with theta_t (the
-   closed-loop engine, :func:`cpbo_lite.engine.run_steps`);
-4. the day's cost c_t and discomfort d_t are computed from the realised trajectory, the
-   occupant's J_t = -c_t or -d_t, and (from the second day on) the answer
-   q_t = 1[J_t >= J_{t-1}] is given to the tuner.
+2. on an occupied day (:func:`cpbo_lite.inputs.occupied_day`) the tuner proposes
+   theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t (Algorithm 1; the first occupied day uses
+   the tuner's first theta). An unoccupied day gets no proposal and records theta as NaN:
+   its MPC has no theta-dependent bound that day (15 C throughout) and keeps the last
+   proposed theta, which only shapes its look-ahead into the next occupied morning;
+3. the economic MPC runs 96 receding-horizon steps of 900 s on the FMU (the closed-loop
+   engine, :func:`cpbo_lite.engine.run_steps`), the building running every day;
+4. the day's cost c_t (every day) and discomfort d_t (over the occupied hours; NaN on an
+   unoccupied day) are computed from the realised trajectory; on an occupied day the
+   occupant's J_t = -c_t or -d_t is compared with J of the previous occupied day (Monday
+   with Friday) and the answer q_t = 1[J_t >= J_prev] is given to the tuner.
 
 The baseline run uses the FMU's controller throughout (no MPC, no tuner); it records both the
 cost and the discomfort, so one baseline trajectory serves both occupants.
@@ -43,7 +50,7 @@ from tqdm.auto import tqdm
 from . import config, engine, runstore
 from .arx import load_model
 from .building import BuildingLike, open_building
-from .inputs import daytime_mask
+from .inputs import occupied_day, occupied_mask
 from .mpc import MPCController, MPCSettings
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
@@ -68,6 +75,11 @@ class RunConfig:
     start_day : first tuning day of the year (config: 42).
     n_days : number of tuning days T (config: 60).
     warmup_start_day : start of the warm-up under the baseline controller (config: 28).
+    protocol : when the occupant is present, "occupied" (weekdays 07-19 h; default) or
+        "everyday" (:data:`cpbo_lite.config.PROTOCOLS`): the days the occupant answers and
+        the tuner proposes for, the hours the comfort occupant scores and the MPC applies
+        theta in. Handed to the MPC (:meth:`mpc_settings`), so ``mpc.protocol`` must be left
+        at the default or equal this.
     pbo : settings of the preferential BO tuner; its ``theta_bounds`` are the run's Theta and
         its ``context_bounds`` the range the day's context is clipped to.
     mpc : settings of the economic MPC (None = defaults); the run gives the MPC the tuner's
@@ -92,6 +104,7 @@ class RunConfig:
     start_day: int = config.TUNING_START_DAY
     n_days: int = config.TUNING_DAYS
     warmup_start_day: int = config.WARMUP_START_DAY
+    protocol: str = config.DEFAULT_PROTOCOL
     pbo: PBOSettings = field(default_factory=PBOSettings)
     mpc: MPCSettings | None = None
     pmv: PMVSettings = field(default_factory=PMVSettings)
@@ -124,6 +137,15 @@ class RunConfig:
             raise ValueError(f"noise_scale must be >= 0, got {self.noise_scale}")
         if not isinstance(self.mapping_points, int | np.integer) or self.mapping_points < 2:
             raise ValueError(f"mapping_points must be an integer >= 2, got {self.mapping_points}")
+        config.check_protocol(self.protocol, "RunConfig.protocol")
+        if self.mpc is not None and self.mpc.protocol not in (
+            config.DEFAULT_PROTOCOL, self.protocol
+        ):
+            raise ValueError(
+                f"mpc.protocol {self.mpc.protocol!r} differs from the run's protocol "
+                f"{self.protocol!r}: a run's protocol is set once, in RunConfig.protocol, and "
+                "handed to the MPC"
+            )
         if self.mpc is not None and self.mpc.theta_bounds not in (
             config.THETA_BOUNDS, self.pbo.theta_bounds
         ):
@@ -147,19 +169,24 @@ class RunConfig:
 
     def mpc_settings(self) -> MPCSettings:
         """The economic MPC's settings of this run: ``mpc`` (or the defaults) with the tuner's
-        Theta, so that the MPC accepts every theta the tuner proposes."""
-        return dataclasses.replace(self.mpc or MPCSettings(), theta_bounds=self.pbo.theta_bounds)
+        Theta, so that the MPC accepts every theta the tuner proposes, and the run's
+        protocol."""
+        return dataclasses.replace(self.mpc or MPCSettings(), theta_bounds=self.pbo.theta_bounds,
+                                   protocol=self.protocol)  # fmt: skip
 
     def label(self) -> str:
-        """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline``."""
-        return "baseline" if self.is_baseline else f"{self.method}-{self.occupant}-s{self.seed}"
+        """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline`` (with
+        ``-everyday`` appended under a protocol other than the default)."""
+        name = "baseline" if self.is_baseline else f"{self.method}-{self.occupant}-s{self.seed}"
+        return name if self.protocol == config.DEFAULT_PROTOCOL else f"{name}-{self.protocol}"
 
     def key_payload(self) -> dict[str, Any]:
         """What the run's key hashes (:func:`cpbo_lite.runstore.run_key`): the relevant
         settings, the input files' sha256 and the sha256 of the code a run executes.
 
         The baseline's payload leaves out the settings it does not use (occupant, seed,
-        tuner, MPC, ARX model), so all occupants and seeds share one baseline run. The code
+        tuner, MPC, ARX model), so all occupants and seeds share one baseline run; the
+        protocol is in every payload (it decides which hours the baseline is scored on). The code
         is that of every package module the tuning loop imports
         (:func:`cpbo_lite.runstore.run_modules`), so a code fix invalidates the runs.
         """
@@ -169,6 +196,7 @@ class RunConfig:
             "start_day": self.start_day,
             "n_days": self.n_days,
             "warmup_start_day": self.warmup_start_day,
+            "protocol": self.protocol,
             "pmv": runstore.canonical(self.pmv),
             "building": self.building,
             "code_sha256": runstore.code_sha256(),
@@ -196,14 +224,19 @@ class InputsChangedError(RuntimeError):
 # the closed loop
 # --------------------------------------------------------------------------------------
 def day_metrics(
-    steps: pd.DataFrame, pmv: PMVSettings | None = None, *, t_env_c: float | None = None
+    steps: pd.DataFrame,
+    pmv: PMVSettings | None = None,
+    *,
+    t_env_c: float | None = None,
+    protocol: str = config.DEFAULT_PROTOCOL,
 ) -> dict[str, float]:
     """Cost and discomfort of one day from its 96 rows of a step table (:mod:`.engine`).
 
     The cost is the integral of the steps' mean power ``q_mean_w`` times the price during
     each step (:func:`cpbo_lite.engine.total_cost_eur`). The discomfort is taken over the
-    zone temperatures ``y_next_c`` [C], sampled at the ends of the steps t_{k+1}, and the
-    daytime mask is taken at those sample times. ``t_env_c`` is the day's mean outdoor
+    zone temperatures ``y_next_c`` [C], sampled at the ends of the steps t_{k+1}, in the
+    occupied hours of ``protocol`` (:func:`cpbo_lite.inputs.occupied_mask` at those sample
+    times); a day without occupied hours has no discomfort (NaN) and ``occupied`` False. ``t_env_c`` is the day's mean outdoor
     temperature T_env [C]; the loop passes the context z_t, which the paper defines as that
     same quantity (Sec. 4.2), so that the occupant's T_env and the tuner's z_t are one
     number. Without it, the mean of the measured ``t_out_next_c`` samples is used.
@@ -212,16 +245,17 @@ def day_metrics(
     t_out = (
         steps["t_out_next_c"].to_numpy(float) if t_env_c is None else np.array([float(t_env_c)])
     )
-    d = discomfort(steps["y_next_c"].to_numpy(float), t_out, daytime_mask(t_sample), pmv)
-    return {
-        "cost_eur": engine.total_cost_eur(steps),
-        "discomfort": d.total,
-        "ppd_mean_pct": d.ppd_mean_pct,
-        "adaptive": d.adaptive,
-        "t_ave_c": d.t_ave_c,
-        "t_env_c": d.t_env_c,
-        "energy_kwh": engine.total_energy_kwh(steps),
-    }
+    occ = occupied_mask(t_sample, protocol)
+    out = {"cost_eur": engine.total_cost_eur(steps), "occupied": bool(occ.any())}
+    if occ.any():
+        d = discomfort(steps["y_next_c"].to_numpy(float), t_out, occ, pmv)
+        parts = (d.total, d.ppd_mean_pct, d.adaptive, d.t_ave_c, d.t_env_c)
+    else:
+        parts = (math.nan,) * 4 + (float(np.mean(t_out)),)
+    out.update(zip(("discomfort", "ppd_mean_pct", "adaptive", "t_ave_c", "t_env_c"), parts,
+                   strict=True))  # fmt: skip
+    out["energy_kwh"] = engine.total_energy_kwh(steps)
+    return out
 
 
 def make_building(cfg: RunConfig) -> BuildingLike:
@@ -309,15 +343,16 @@ def simulate(cfg: RunConfig) -> RunResult:
 
     day_rows: list[dict[str, Any]] = []
     step_rows: list[pd.DataFrame] = []
-    j_prev = math.nan
+    j_prev = math.nan  # J of the previous occupied day
     for d in range(cfg.n_days):
         day = cfg.start_day + d
         t_day = day * config.DAY_S
         fc_day = reader(config.STEPS_PER_DAY, t_day)
         z = float(fc_day["TDryBul"].to_numpy(float).mean() - config.T0_K)
+        occupied = occupied_day(day, cfg.protocol)
         theta = (math.nan, math.nan)
         propose_s = 0.0
-        if tuned:
+        if tuned and occupied:
             z_in = float(np.clip(z, *cfg.pbo.context_bounds))
             t0 = time.perf_counter()
             theta = tuple(float(v) for v in tuner.propose(z_in))
@@ -334,14 +369,18 @@ def simulate(cfg: RunConfig) -> RunResult:
             meter=meter,
         )
         y_now = engine.last_y_c(table)
-        metrics = day_metrics(table, cfg.pmv, t_env_c=z)
+        metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
+        if metrics["occupied"] != occupied:  # one rule, occupied_mask, decides both
+            raise RuntimeError(f"day {day}: occupied_day and the day's occupied hours disagree")
         steps = _stored_steps(table, tuned)
-        j = occupant.utility(cost_eur=metrics["cost_eur"], discomfort_total=metrics["discomfort"])
-        q = math.nan
-        if tuned and d > 0:
-            q = occupant.feedback(j, j_prev, day=day)
-            tuner.observe(q)
-        j_prev = j
+        j = q = math.nan
+        if occupied:
+            j = occupant.utility(cost_eur=metrics["cost_eur"],
+                                 discomfort_total=metrics["discomfort"])  # fmt: skip
+            if tuned and math.isfinite(j_prev):
+                q = occupant.feedback(j, j_prev, day=day)
+                tuner.observe(q)
+            j_prev = j
         recs = ctrl.records[n_rec0:] if tuned else []
         solve_ms = np.array([1e3 * r.solve_time_s for r in recs]) if recs else np.array([np.nan])
         slack = np.array([r.max_slack for r in recs if r.success]) if recs else np.array([])
@@ -367,6 +406,7 @@ def simulate(cfg: RunConfig) -> RunResult:
         step_rows.append(steps)
 
     days = pd.DataFrame(day_rows)
+    days.insert(0, "protocol", cfg.protocol)
     days.insert(0, "seed", -1 if cfg.is_baseline else int(cfg.seed))
     days.insert(0, "occupant", "both" if cfg.is_baseline else cfg.occupant)
     days.insert(0, "method", cfg.method)

@@ -29,8 +29,11 @@ def model():
 
 
 def random_case(rng: np.random.Generator):
-    """A random state, forecast, theta and time (all in realistic ranges)."""
+    """A random state, forecast, theta and time (all in realistic ranges; the time on a
+    weekday, where theta's daytime bounds apply under the default protocol)."""
     time_s = float(rng.integers(35 * 96, 95 * 96)) * STEP_S
+    if (time_s // DAY_S) % 7 >= 5:  # Saturday or Sunday: the same time on the Friday
+        time_s -= ((time_s // DAY_S) % 7 - 4) * DAY_S
     base = rng.uniform(16.5, 24.5)
     y_hist = base + np.cumsum(rng.normal(0, 0.15, 12))[::-1] * 0.3
     u_hist = np.column_stack(
@@ -146,8 +149,8 @@ def test_prediction_is_the_arx_model(model):
 def test_lower_bounds_follow_the_paper():
     s = MPCSettings(horizon=4)
     theta = (0.095, 23.0)
-    # t0 = 06:15: the bounds apply to y at 06:30, 06:45, 07:00, 07:15
-    t0 = 40 * DAY_S + 6.25 * 3600
+    # t0 = 06:15 on day 43, a Tuesday: the bounds apply to y at 06:30, 06:45, 07:00, 07:15
+    t0 = 43 * DAY_S + 6.25 * 3600
     price = np.array([0.09, 0.09, 0.09, 0.10, 0.09])  # p_0..p_4
     lo = lower_bounds(t0, price, theta, s)
     # 06:30, 06:45 night -> 15; 07:00 day, p_3 = 0.10 > theta1 -> 20; 07:15 day, p_4 <= -> 23
@@ -156,8 +159,27 @@ def test_lower_bounds_follow_the_paper():
     lo = lower_bounds(t0, price[:4], theta, s)
     np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 20.0])
     # 19:00 is night again
-    lo = lower_bounds(40 * DAY_S + 18.5 * 3600, np.full(5, 0.09), theta, s)
+    lo = lower_bounds(43 * DAY_S + 18.5 * 3600, np.full(5, 0.09), theta, s)
     np.testing.assert_array_equal(lo, [23.0, 15.0, 15.0, 15.0])
+
+
+def test_weekend_bounds_follow_the_protocol():
+    """Under the default protocol a weekend is unoccupied: 15 C all day whatever theta and
+    the price; the former every-day protocol applies theta's daytime bounds on it too."""
+    theta = (0.095, 23.0)
+    price = np.array([0.09, 0.09, 0.09, 0.10, 0.09])
+    for day in (47, 48):  # Saturday and Sunday (day 0 is a Monday)
+        t0 = day * DAY_S + 6.25 * 3600
+        lo = lower_bounds(t0, price, theta, MPCSettings(horizon=4))
+        np.testing.assert_array_equal(lo, [15.0, 15.0, 15.0, 15.0])
+        lo = lower_bounds(t0, price, theta, MPCSettings(horizon=4, protocol="everyday"))
+        np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 23.0])
+    # a horizon from Sunday 23:00 into Monday 07:00: the Monday's occupied hours get theta2
+    s = MPCSettings(horizon=33)
+    lo = lower_bounds(48 * DAY_S + 23 * 3600, np.full(34, 0.09), theta, s)
+    assert np.all(lo[:31] == 15.0) and np.all(lo[31:] == 23.0)  # 07:00 = step 32 of 33
+    with pytest.raises(ValueError, match="protocol"):
+        MPCSettings(protocol="weekdays")
 
 
 def test_theta_and_forecast_errors(model):

@@ -81,6 +81,53 @@ def test_loop_records_consistent_days_and_steps(arx_file):
     assert np.all(np.abs(d["z_c"].to_numpy() - measured) < 0.5)
 
 
+def test_occupied_protocol_skips_the_weekend_and_compares_monday_with_friday(arx_file):
+    """Friday to Monday under the default protocol: the building runs and is paid for every
+    day; the weekend has no proposal (theta NaN), no discomfort and no answer, its bounds are
+    15 C throughout; Monday's answer compares Monday with Friday. The every-day protocol
+    proposes, scores and answers on all four days."""
+    res = tuning.simulate(cfg(arx_file, start_day=46, n_days=4, warmup_start_day=44))
+    d, s = res.days.set_index("day"), res.steps
+    assert list(d.index) == [46, 47, 48, 49] and (d["protocol"] == "occupied").all()
+    assert list(d["occupied"]) == [True, False, False, True]
+    weekend = d.loc[[47, 48]]
+    assert weekend[["theta1", "theta2", "discomfort", "J", "q"]].isna().all().all()
+    assert (d["cost_eur"] >= 0).all() and d.loc[[46, 48, 49], "cost_eur"].gt(0).all()
+    assert (d["mpc_solves"] == 96).all()
+    assert (s.loc[s["day"].isin([47, 48]), "lower_c"] == 15.0).all()
+    assert np.isnan(d.loc[46, "q"])  # the run's first occupied day has nothing to compare
+    assert d.loc[49, "q"] == float(d.loc[49, "J"] >= d.loc[46, "J"])  # Monday with Friday
+    np.testing.assert_allclose(d.loc[[46, 49], "J"], -d.loc[[46, 49], "discomfort"])
+    assert d.loc[[46, 49], "theta1"].between(0.0889, 0.1019).all()
+    every = tuning.simulate(cfg(arx_file, start_day=46, n_days=4, warmup_start_day=44,
+                                protocol="everyday")).days.set_index("day")  # fmt: skip
+    assert every["occupied"].all() and every["theta1"].notna().all()
+    assert every["discomfort"].notna().all() and every["q"].iloc[1:].notna().all()
+    assert every.loc[47, "q"] == float(every.loc[47, "J"] >= every.loc[46, "J"])
+    # the MPC's bound on Saturday follows theta there (some daytime bound above 15 C)
+    sat = tuning.simulate(cfg(arx_file, start_day=46, n_days=2, warmup_start_day=44,
+                              protocol="everyday")).steps  # fmt: skip
+    assert (sat.loc[sat["day"] == 47, "lower_c"] > 15.0).any()
+    # comfort losses sum the occupied days only; costs every day
+    both = pd.concat([res.days, tuning.simulate(cfg(arx_file, method="baseline", start_day=46,
+                      n_days=4, warmup_start_day=44)).days])  # fmt: skip
+    assert list(analysis.loss_matrix(both[both["method"] == "cpbo"], "comfort").index) == [46, 49]
+    assert len(analysis.loss_matrix(both[both["method"] == "cpbo"], "energy")) == 4
+
+
+def test_protocol_is_one_setting_of_the_run(arx_file):
+    c = cfg(arx_file, protocol="everyday")
+    assert c.mpc_settings().protocol == "everyday" and c.label().endswith("-everyday")
+    assert cfg(arx_file).mpc_settings().protocol == "occupied"
+    assert runstore.run_key(c) != runstore.run_key(cfg(arx_file))
+    b = [cfg(arx_file, method="baseline", protocol=p) for p in ("occupied", "everyday")]
+    assert runstore.run_key(b[0]) != runstore.run_key(b[1])  # scored on other hours
+    with pytest.raises(ValueError, match="protocol"):
+        cfg(arx_file, protocol="weekends")
+    with pytest.raises(ValueError, match="protocol is set once"):
+        cfg(arx_file, protocol="occupied", mpc=MPCSettings(protocol="everyday"))
+
+
 def test_same_seed_same_results_and_seeds_differ(arx_file):
     a = tuning.simulate(cfg(arx_file, seed=3)).days.drop(columns=TIMING)
     b = tuning.simulate(cfg(arx_file, seed=3)).days.drop(columns=TIMING)
