@@ -7,6 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell sha256sum environment.lock pyproject.toml | sha256sum | cut -c1-12)
 export CPBO_WEATHER_FILE ?= $(if $(wildcard ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),$(abspath ../shared/weather/DNK_Copenhagen.061800_IWEC.mos),)
+export CPBO_OCCUPANCY_FILE ?= $(if $(wildcard ../shared/reference/boptest_occupancy_internalgains.csv),$(abspath ../shared/reference/boptest_occupancy_internalgains.csv),)
 
 # Small dense linear algebra is much faster single-threaded on 2 cores (see benchmarks/).
 export OPENBLAS_NUM_THREADS ?= 1

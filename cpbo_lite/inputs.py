@@ -6,7 +6,9 @@ BOPTEST's ``singlezone_commercial_hydronic``) and uses BOPTEST's column names an
 Weather resolution order (:func:`resolve_weather_path`): an explicit path; else the
 ``CPBO_WEATHER_FILE`` environment variable; else a cached copy in ``data/weather/``; else the
 pinned public file is downloaded (``config.WEATHER_URL``, verified by sha256); else a clear
-error says how to provide one. The weather file is never committed.
+error says how to provide one. BOPTEST's measured occupancy and internal gains are found the
+same way (:func:`resolve_occupancy_path`: a path, ``CPBO_OCCUPANCY_FILE``,
+``data/occupancy/``, ``config.OCCUPANCY_URL``). Neither file is ever committed.
 """
 
 from __future__ import annotations
@@ -54,23 +56,23 @@ _EPW_COLUMNS: dict[str, int] = {
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
 
-#: Average occupant count by hour on weekdays (hours 00-23), BOPTEST's measured occupancy
-#: averaged over the weekdays of days 28-48 (emulator facts: 08 h 76, 09 h 435, 10-13 h 540-580,
-#: 15 h 452, 16 h 276, 17 h 79, nights 2-9).
-WEEKDAY_OCCUPANCY: tuple[float, ...] = (
-    2, 3, 3, 4, 5, 6, 9, 16, 76, 435, 538, 578, 573, 581, 539, 452, 276, 79, 43, 19, 11, 6, 4, 3,
+#: BOPTEST's occupancy and internal-gain columns (count [1]; convective, radiant, latent [W]),
+#: in the order the FMU's ``resources/occupancy.csv`` holds them.
+OCCUPANCY_COLUMNS: tuple[str, ...] = (
+    "Occupancy[1]", "InternalGainsCon[1]", "InternalGainsRad[1]", "InternalGainsLat[1]",
 )  # fmt: skip
-#: Weekend profile by hour: BOPTEST's yearly weekend means (daily peaks average about 32).
-WEEKEND_OCCUPANCY: tuple[float, ...] = (
-    4, 5, 5, 5, 6, 6, 6, 7, 9, 14, 20, 24, 26, 25, 23, 20, 14, 10, 8, 6, 4, 3, 3, 3,
-)  # fmt: skip
-#: Internal gains per counted occupant [W] and their split (emulator facts).
-GAIN_PER_OCCUPANT_W: float = 96.0
-GAIN_SPLIT: dict[str, float] = {"Rad": 0.4, "Con": 0.4, "Lat": 0.2}
+#: Plausibility limits of the occupancy file (emulator facts: at most 1204 occupants in the
+#: year, 96 W each, peak gains about 116 kW): generous, to catch a garbled file only.
+OCCUPANCY_MAX_COUNT: float = 10_000.0
+INTERNAL_GAINS_MAX_W: float = 2.0e6
 
 
 class WeatherFileError(ValueError):
     """A weather file is missing, truncated, garbled or fails its checksum."""
+
+
+class OccupancyFileError(ValueError):
+    """An occupancy file is missing, truncated, garbled or fails its checksum."""
 
 
 # --------------------------------------------------------------------------------------
@@ -83,6 +85,42 @@ def sha256_of(path: str | Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def _download_pinned(
+    url: str, dest: Path, sha256: str, *, error: type[ValueError], what: str, env: str,
+    timeout_s: float,
+) -> Path:  # fmt: skip
+    """Download ``url`` to ``dest`` if ``dest`` is not already the file with ``sha256``.
+
+    The file is written to a temporary name and moved into place only when its checksum
+    matches, so a failed or corrupted download leaves nothing in the cache; errors are
+    ``error`` and say how to provide the file instead (``env``).
+    """
+    if dest.exists() and sha256_of(dest) == sha256:
+        return dest
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=dest.parent, suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as out, urllib.request.urlopen(url, timeout=timeout_s) as r:
+            while chunk := r.read(1 << 20):
+                out.write(chunk)
+        got = sha256_of(tmp)
+        if got != sha256:
+            raise error(
+                f"downloaded {what} from {url} has sha256 {got}, expected {sha256}; "
+                "nothing was cached"
+            )
+        os.replace(tmp, dest)
+    except OSError as e:
+        raise error(
+            f"could not download the {what} from {url}: {e}. Provide it with "
+            f"{env}=/path/to/{dest.name} or copy it to {dest}"
+        ) from e
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+    return dest
 
 
 def download_weather(
@@ -99,30 +137,8 @@ def download_weather(
     ``dest`` with the right checksum is kept and nothing is downloaded.
     """
     dest = Path(dest) if dest is not None else config.weather_cache_dir() / config.WEATHER_FILE_NAME
-    if dest.exists() and sha256_of(dest) == sha256:
-        return dest
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=dest.parent, suffix=".part")
-    try:
-        with os.fdopen(fd, "wb") as out, urllib.request.urlopen(url, timeout=timeout_s) as r:
-            while chunk := r.read(1 << 20):
-                out.write(chunk)
-        got = sha256_of(tmp)
-        if got != sha256:
-            raise WeatherFileError(
-                f"downloaded weather file from {url} has sha256 {got}, expected {sha256}; "
-                "nothing was cached"
-            )
-        os.replace(tmp, dest)
-    except OSError as e:
-        raise WeatherFileError(
-            f"could not download the weather file from {url}: {e}. Provide it with "
-            f"CPBO_WEATHER_FILE=/path/to/{config.WEATHER_FILE_NAME} or copy it to {dest}"
-        ) from e
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return dest
+    return _download_pinned(url, dest, sha256, error=WeatherFileError, what="weather file",
+                            env=config.ENV_WEATHER_FILE, timeout_s=timeout_s)  # fmt: skip
 
 
 def resolve_weather_path(path: str | Path | None = None, *, download: bool = True) -> Path:
@@ -290,29 +306,109 @@ def _check_step(step_s: int) -> None:
         raise ValueError(f"step_s must be an integer divisor of 3600 s in [1, 3600], got {step_s}")
 
 
-def occupancy(times_s: np.ndarray | float) -> np.ndarray:
-    """Occupant count at ``times_s`` [s]: the weekday/weekend hourly schedule."""
-    t = np.mod(np.asarray(times_s, dtype=float), 7 * config.DAY_S)
-    hour = np.floor(np.mod(t, config.DAY_S) / 3600.0).astype(int)
-    weekend = (t // config.DAY_S) >= 5
-    return np.where(
-        weekend, np.asarray(WEEKEND_OCCUPANCY)[hour], np.asarray(WEEKDAY_OCCUPANCY)[hour]
-    ).astype(float)
+def download_occupancy(
+    url: str = config.OCCUPANCY_URL,
+    dest: str | Path | None = None,
+    *,
+    sha256: str = config.OCCUPANCY_SHA256,
+    timeout_s: float = 60.0,
+) -> Path:
+    """Download BOPTEST's pinned occupancy file to ``dest`` (default the cache,
+    ``data/occupancy/``) and verify its sha256; as :func:`download_weather`."""
+    dest = (Path(dest) if dest is not None
+            else config.occupancy_cache_dir() / config.OCCUPANCY_FILE_NAME)  # fmt: skip
+    return _download_pinned(url, dest, sha256, error=OccupancyFileError,
+                            what="occupancy file", env=config.ENV_OCCUPANCY_FILE,
+                            timeout_s=timeout_s)  # fmt: skip
 
 
-def occupancy_table(step_s: int = 900, *, extra_days: int = 2) -> pd.DataFrame:
-    """BOPTEST-style occupancy and internal gains [W] by ``time`` [s].
+def resolve_occupancy_path(path: str | Path | None = None, *, download: bool = True) -> Path:
+    """Find BOPTEST's occupancy and internal-gains file: ``path``, ``$CPBO_OCCUPANCY_FILE``,
+    the cache (``data/occupancy/``, checked by sha256), or the pinned download; else an
+    :class:`OccupancyFileError` saying how to provide it."""
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise OccupancyFileError(f"occupancy file {p} does not exist")
+        return p
+    env = config.occupancy_file_env()
+    if env is not None:
+        if not env.is_file():
+            raise OccupancyFileError(f"{config.ENV_OCCUPANCY_FILE}={env} does not exist")
+        return env
+    cached = config.occupancy_cache_dir() / config.OCCUPANCY_FILE_NAME
+    if cached.is_file() and sha256_of(cached) == config.OCCUPANCY_SHA256:
+        return cached
+    if download:
+        return download_occupancy(dest=cached)
+    raise OccupancyFileError(
+        f"no occupancy file: pass a path, set {config.ENV_OCCUPANCY_FILE} (e.g. to "
+        "../shared/reference/boptest_occupancy_internalgains.csv), or place "
+        f"{config.OCCUPANCY_FILE_NAME} in {cached.parent}"
+    )
+
+
+def read_occupancy(path: str | Path | None = None) -> pd.DataFrame:
+    """BOPTEST's measured occupancy and internal gains (found by
+    :func:`resolve_occupancy_path`), checked.
+
+    Returns
+    -------
+    DataFrame indexed by ``time`` [s of the year], from 0 to the end of the year, with the
+    columns :data:`OCCUPANCY_COLUMNS` (occupant count [1]; gains [W]). A time listed twice
+    (BOPTEST's files repeat a time at some steps) keeps its first row.
+    """
+    p = resolve_occupancy_path(path)
+    try:
+        raw = pd.read_csv(p)
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        raise OccupancyFileError(f"cannot read occupancy file {p}: {e}") from e
+    missing = [c for c in ("time", *OCCUPANCY_COLUMNS) if c not in raw.columns]
+    if missing:
+        raise OccupancyFileError(
+            f"occupancy file {p} lacks columns {missing}; it needs time and "
+            f"{list(OCCUPANCY_COLUMNS)} (BOPTEST's occupancy_internalgains.csv)"
+        )
+    num = raw[["time", *OCCUPANCY_COLUMNS]].apply(pd.to_numeric, errors="coerce")
+    if num.isna().any().any():
+        bad = num.columns[num.isna().any()].tolist()
+        raise OccupancyFileError(f"occupancy file {p} has missing or non-numeric values in {bad}")
+    num = num[~num["time"].duplicated(keep="first")]
+    t = num["time"].to_numpy(float)
+    if not np.all(np.diff(t) > 0):
+        raise OccupancyFileError(f"occupancy file {p}: time is not increasing")
+    if t[0] > 0.0 or t[-1] < config.YEAR_S:
+        raise OccupancyFileError(
+            f"occupancy file {p} covers {t[0]:.0f} to {t[-1]:.0f} s, not the year 0 to "
+            f"{config.YEAR_S} s: truncated?"
+        )
+    limits = {"Occupancy[1]": OCCUPANCY_MAX_COUNT}
+    limits.update({c: INTERNAL_GAINS_MAX_W for c in OCCUPANCY_COLUMNS[1:]})
+    for col, hi in limits.items():
+        if not num[col].between(0.0, hi).all():
+            raise OccupancyFileError(
+                f"occupancy file {p}: column {col} outside [0, {hi:g}] (garbled file?)"
+            )
+    return num.set_index("time")[list(OCCUPANCY_COLUMNS)].astype(float)
+
+
+def occupancy_table(
+    step_s: int = 900, *, extra_days: int = 2, path: str | Path | None = None
+) -> pd.DataFrame:
+    """BOPTEST's measured occupancy and internal gains by ``time`` [s], every ``step_s`` from
+    0 to ``extra_days`` past the end of the year (linear interpolation of
+    :func:`read_occupancy`, periodic over the year), for the FMU's ``resources/``.
 
     Columns ``Occupancy[1]``, ``InternalGainsCon[1]``, ``InternalGainsRad[1]``,
     ``InternalGainsLat[1]``.
     """
     _check_step(step_s)
+    src = read_occupancy(path)
     t = np.arange(0, config.YEAR_S + extra_days * config.DAY_S + 1, step_s, dtype=float)
-    occ = occupancy(t)
-    gains = {f"InternalGains{k}[1]": occ * GAIN_PER_OCCUPANT_W * v for k, v in GAIN_SPLIT.items()}
-    return pd.DataFrame({"Occupancy[1]": occ, **gains}, index=pd.Index(t, name="time"))[
-        ["Occupancy[1]", "InternalGainsCon[1]", "InternalGainsRad[1]", "InternalGainsLat[1]"]
-    ]
+    ty = np.where(t > config.YEAR_S, t - config.YEAR_S, t)
+    ts = src.index.to_numpy(float)
+    cols = {c: np.interp(ty, ts, src[c].to_numpy(float)) for c in OCCUPANCY_COLUMNS}
+    return pd.DataFrame(cols, index=pd.Index(t, name="time"))[list(OCCUPANCY_COLUMNS)]
 
 
 # --------------------------------------------------------------------------------------
@@ -391,18 +487,24 @@ def boptest_comfort_bounds(times_s: np.ndarray | float) -> tuple[np.ndarray, np.
 # --------------------------------------------------------------------------------------
 # FMU resources
 # --------------------------------------------------------------------------------------
-def write_fmu_resources(folder: str | Path, weather_path: str | Path | None = None) -> list[Path]:
+def write_fmu_resources(
+    folder: str | Path,
+    weather_path: str | Path | None = None,
+    occupancy_path: str | Path | None = None,
+) -> list[Path]:
     """Write ``weather.csv``, ``prices.csv`` and ``occupancy.csv`` for the FMU's ``resources/``.
 
-    Each has a first column ``time`` [s] followed by BOPTEST column names in SI units. Values
-    are written with fixed precision so that the same inputs give byte-identical files.
+    Each has a first column ``time`` [s] followed by BOPTEST column names in SI units: the
+    weather file, the project's heating price and BOPTEST's measured occupancy and internal
+    gains (:func:`read_occupancy`). Values are written with fixed precision so that the same
+    inputs give byte-identical files.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     tables = {
         "weather.csv": read_weather(weather_path),
         "prices.csv": price_table(3600),
-        "occupancy.csv": occupancy_table(900),
+        "occupancy.csv": occupancy_table(900, path=occupancy_path),
     }
     paths = []
     for name, df in tables.items():

@@ -17,6 +17,7 @@ from cpbo_lite import config  # noqa: E402 (after the BLAS threads are set)
 ROOT = config.repo_root()
 SHARED = config.shared_dir()
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
+OCCUPANCY_REL = Path("reference/boptest_occupancy_internalgains.csv")
 
 
 def shared_path(rel: str | Path) -> Path:
@@ -44,6 +45,15 @@ def weather_file() -> Path:
     if env is not None and env.is_file():
         return env
     return shared_path(WEATHER_REL)
+
+
+@pytest.fixture(scope="session")
+def occupancy_file() -> Path:
+    """BOPTEST's occupancy series from ``../shared`` (or ``CPBO_OCCUPANCY_FILE``)."""
+    env = config.occupancy_file_env()
+    if env is not None and env.is_file():
+        return env
+    return shared_path(OCCUPANCY_REL)
 
 
 _QUICK_RUNS: dict[str, object] = {}

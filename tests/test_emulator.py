@@ -8,13 +8,14 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from cpbo_lite import config
+from cpbo_lite import config, inputs
 from cpbo_lite.building import Building, ensure_fmu
 from cpbo_lite.emulator import build
 
@@ -24,9 +25,25 @@ STEADY = {"dbg_constWea": True, "dbg_TDryBul": 273.15, "dbg_solSca": 0.0, "dbg_o
 
 
 @pytest.fixture(scope="module")
-def fmu(weather_file: Path) -> Path:
+def fmu(weather_file: Path, occupancy_file: Path) -> Path:
     os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    os.environ.setdefault("CPBO_OCCUPANCY_FILE", str(occupancy_file))
     return ensure_fmu()
+
+
+def test_the_fmus_occupants_are_boptests_measured_series(fmu: Path, occupancy_file: Path,
+                                                         tmp_path: Path) -> None:  # fmt: skip
+    """resources/occupancy.csv carries BOPTEST's series (peaks near 116 kW of gains on some
+    weekdays, about 32 occupants at weekends), not one average weekday replayed."""
+    extract(str(fmu), str(tmp_path / "x"))
+    occ = pd.read_csv(tmp_path / "x" / "resources" / "occupancy.csv").set_index("time")
+    ref = inputs.read_occupancy(occupancy_file)
+    year = occ.loc[: config.YEAR_S]
+    np.testing.assert_allclose(year.to_numpy(), ref.loc[year.index].to_numpy(), atol=1e-6)
+    daily_peak = occ["Occupancy[1]"].loc[: config.YEAR_S - 1].groupby(
+        (occ.loc[: config.YEAR_S - 1].index // DAY).astype(int)).max()  # fmt: skip
+    weekdays = daily_peak[daily_peak.index % 7 < 5]
+    assert weekdays.std() > 0.1 * weekdays.mean()  # the days differ: a measured series
 
 
 def test_fmpy_validation_reports_no_problems(fmu: Path) -> None:

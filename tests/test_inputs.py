@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import shared_path
+from conftest import OCCUPANCY_REL, shared_path
 
 from cpbo_lite import config, inputs
 
@@ -169,38 +169,107 @@ def test_price_has_the_documented_range_and_period() -> None:
     assert list(tab.columns) == ["PriceDistrictHeatingPower"]
 
 
-def test_occupancy_schedule_period_and_gains() -> None:
+def test_occupancy_is_boptests_measured_series(monkeypatch) -> None:
+    ref = pd.read_csv(shared_occupancy()).set_index("time")
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(shared_occupancy()))
     tab = inputs.occupancy_table(900)
-    week = 7 * config.STEPS_PER_DAY
-    occ = tab["Occupancy[1]"].to_numpy()
-    np.testing.assert_array_equal(occ[:week], occ[week : 2 * week])  # weekly period
-    assert occ.min() >= 0 and occ.max() <= 1204  # the highest count in the year
-    gains = tab[["InternalGainsCon[1]", "InternalGainsRad[1]", "InternalGainsLat[1]"]].sum(axis=1)
-    np.testing.assert_allclose(gains, 96.0 * occ)
-    np.testing.assert_allclose(tab["InternalGainsRad[1]"], tab["InternalGainsCon[1]"])
+    assert list(tab.columns) == list(inputs.OCCUPANCY_COLUMNS)
+    # the year is BOPTEST's series sample for sample; the two extra days repeat its start
+    year = tab.loc[: config.YEAR_S]
+    np.testing.assert_allclose(year.to_numpy(), ref.loc[year.index, list(tab.columns)])
+    np.testing.assert_allclose(tab.loc[config.YEAR_S + 900 :].to_numpy(),
+                               tab.iloc[1 : 1 + len(tab.loc[config.YEAR_S + 900 :])])  # fmt: skip
+    # emulator facts: peak internal gains about 116 kW, at most 1204 occupants in the year,
+    # 96 W per occupant split 40/40/20
+    gains = tab[list(inputs.OCCUPANCY_COLUMNS[1:])].sum(axis=1)
+    assert gains.max() == pytest.approx(116e3, rel=0.05)
+    assert tab["Occupancy[1]"].max() <= 1204
+    ok = tab["Occupancy[1]"] > 100
+    assert np.median(gains[ok] / tab["Occupancy[1]"][ok]) == pytest.approx(96.0, rel=0.2)
     with pytest.raises(ValueError, match="step_s"):
         inputs.occupancy_table(7)
 
 
-def test_occupancy_schedule_matches_boptest_measured_series() -> None:
-    ref = pd.read_csv(shared_path("reference/boptest_occupancy_internalgains.csv"))
-    t = ref["time"].to_numpy()
-    day, hour = t // config.DAY_S, (t % config.DAY_S) // 3600
-    sel = (day >= 28) & (day < 49)
-    ours = inputs.occupancy(t[sel])
-    theirs = ref["Occupancy[1]"].to_numpy()[sel]
-    # weekday hourly means of days 28-48: the schedule is those means, rounded to a person
-    wd = (day[sel] % 7) < 5
-    for h in (9, 12, 16):
-        m = (hour[sel] == h) & wd
-        assert ours[m].mean() == pytest.approx(theirs[m].mean(), rel=0.02)
-    # the three weeks' occupant-hours (and so internal-gain energy) within 2 %
-    assert ours.sum() == pytest.approx(theirs.sum(), rel=0.02)
-    # BOPTEST's gains are 96 W per occupant, split 40/40/20 (emulator facts)
-    occ = ref["Occupancy[1]"].to_numpy()
-    tot = ref[["InternalGainsCon[1]", "InternalGainsRad[1]", "InternalGainsLat[1]"]].sum(axis=1)
-    ok = occ > 100
-    assert np.median(tot[ok] / occ[ok]) == pytest.approx(96.0, rel=0.2)
+def shared_occupancy() -> Path:
+    """The shared copy of BOPTEST's occupancy series (the test skips without it)."""
+    return shared_path(OCCUPANCY_REL)
+
+
+def test_occupancy_resolution_order(tmp_path, monkeypatch) -> None:
+    src = shared_occupancy()
+    monkeypatch.delenv("CPBO_OCCUPANCY_FILE", raising=False)
+    monkeypatch.setenv("CPBO_DATA_DIR", str(tmp_path / "data"))
+    # nothing anywhere: a clear error naming the variable and the cache folder
+    with pytest.raises(inputs.OccupancyFileError, match="CPBO_OCCUPANCY_FILE.*occupancy"):
+        inputs.resolve_occupancy_path(download=False)
+    # the cache, if its checksum is the pinned one
+    cached = tmp_path / "data" / "occupancy" / config.OCCUPANCY_FILE_NAME
+    cached.parent.mkdir(parents=True)
+    cached.write_bytes(src.read_bytes()[:-50])  # a damaged copy is not used
+    with pytest.raises(inputs.OccupancyFileError, match="no occupancy file"):
+        inputs.resolve_occupancy_path(download=False)
+    shutil.copy(src, cached)
+    assert inputs.resolve_occupancy_path(download=False) == cached
+    # the variable before the cache, an explicit path before both
+    other = tmp_path / "other.csv"
+    shutil.copy(src, other)
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
+    assert inputs.resolve_occupancy_path() == other
+    assert inputs.resolve_occupancy_path(src) == src
+    # a variable or a path naming nothing is an error, never a silent fallback
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(tmp_path / "nope.csv"))
+    with pytest.raises(inputs.OccupancyFileError, match="CPBO_OCCUPANCY_FILE=.*does not exist"):
+        inputs.resolve_occupancy_path()
+    with pytest.raises(inputs.OccupancyFileError, match="does not exist"):
+        inputs.resolve_occupancy_path(tmp_path / "gone.csv")
+
+
+def test_occupancy_download_is_pinned(local_server, tmp_path) -> None:
+    src = shared_occupancy()
+    www, url = local_server
+    shutil.copy(src, www / config.OCCUPANCY_FILE_NAME)
+    (www / "bad.csv").write_bytes(src.read_bytes()[:-100])
+    dest = tmp_path / "cache" / config.OCCUPANCY_FILE_NAME
+    with pytest.raises(inputs.OccupancyFileError, match="sha256.*nothing was cached"):
+        inputs.download_occupancy(f"{url}/bad.csv", dest)
+    assert not dest.exists() and list(dest.parent.iterdir()) == []
+    with pytest.raises(inputs.OccupancyFileError, match="could not download.*CPBO_OCCUPANCY_FILE"):
+        inputs.download_occupancy(f"{url}/missing.csv", dest)
+    got = inputs.download_occupancy(f"{url}/{config.OCCUPANCY_FILE_NAME}", dest)
+    assert got == dest and inputs.sha256_of(dest) == config.OCCUPANCY_SHA256
+    assert inputs.sha256_of(src) == config.OCCUPANCY_SHA256  # the pin is the shared copy's
+
+
+def test_bad_occupancy_files_are_named_in_the_error(tmp_path) -> None:
+    lines = shared_occupancy().read_text().splitlines(True)
+
+    def write(name, rows):
+        p = tmp_path / name
+        p.write_text("".join(rows))
+        return p
+
+    with pytest.raises(inputs.OccupancyFileError, match=r"short\.csv.*truncated"):
+        inputs.read_occupancy(write("short.csv", lines[:5000]))
+    with pytest.raises(inputs.OccupancyFileError, match=r"cols\.csv.*lacks columns"):
+        inputs.read_occupancy(write("cols.csv", [lines[0].replace("Occupancy[1]", "People")]
+                                    + lines[1:]))  # fmt: skip
+    garbled = list(lines)
+    garbled[200] = garbled[200].replace(",", ",x", 1)
+    with pytest.raises(inputs.OccupancyFileError, match=r"garbled\.csv.*non-numeric"):
+        inputs.read_occupancy(write("garbled.csv", garbled))
+    neg = list(lines)
+    t, *vals = neg[300].strip().split(",")
+    neg[300] = ",".join([t, "-5", *vals[1:]]) + "\n"
+    with pytest.raises(inputs.OccupancyFileError, match=r"neg\.csv.*outside"):
+        inputs.read_occupancy(write("neg.csv", neg))
+    swapped = list(lines)
+    swapped[400], swapped[401] = swapped[401], swapped[400]
+    with pytest.raises(inputs.OccupancyFileError, match="not increasing"):
+        inputs.read_occupancy(write("swapped.csv", swapped))
+    # BOPTEST's files repeat a time at some steps: the first row of a time is kept
+    dup = lines[:101] + [lines[100].replace(",0.0,0,", ",5.0,1,", 1)] + lines[101:]
+    a = inputs.read_occupancy(write("dup.csv", dup))
+    pd.testing.assert_frame_equal(a, inputs.read_occupancy(shared_occupancy()))
 
 
 def test_daytime_and_comfort_bounds() -> None:
@@ -236,11 +305,17 @@ def test_occupied_mask_weekdays_edges_and_protocols() -> None:
         inputs.occupied_mask(0.0, "sometimes")
 
 
-def test_fmu_resources_are_written_byte_identically(weather_file, tmp_path) -> None:
-    a = inputs.write_fmu_resources(tmp_path / "a", weather_file)
-    b = inputs.write_fmu_resources(tmp_path / "b", weather_file)
+def test_fmu_resources_are_written_byte_identically(weather_file, occupancy_file,
+                                                   tmp_path) -> None:  # fmt: skip
+    a = inputs.write_fmu_resources(tmp_path / "a", weather_file, occupancy_file)
+    b = inputs.write_fmu_resources(tmp_path / "b", weather_file, occupancy_file)
     assert [p.name for p in a] == ["weather.csv", "prices.csv", "occupancy.csv"]
     for pa, pb in zip(a, b, strict=True):
         assert pa.read_bytes() == pb.read_bytes()
     w = pd.read_csv(a[0])
     assert w.columns[0] == "time" and "TDryBul" in w.columns and len(w) == 8760
+    # the FMU's occupants are BOPTEST's measured series, not a schedule
+    occ = pd.read_csv(a[2]).set_index("time")
+    ref = inputs.read_occupancy(occupancy_file)
+    year = occ.loc[: config.YEAR_S]
+    np.testing.assert_allclose(year.to_numpy(), ref.loc[year.index].to_numpy(), atol=1e-6)

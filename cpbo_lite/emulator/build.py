@@ -258,12 +258,19 @@ def stamp_path(out: Path) -> Path:
 
 
 def build_fmu(
-    out: str | Path | None = None, *, force: bool = False, weather_path: str | Path | None = None
+    out: str | Path | None = None,
+    *,
+    force: bool = False,
+    weather_path: str | Path | None = None,
+    occupancy_path: str | Path | None = None,
 ) -> Path:
     """Build the FMU at ``out`` (default :func:`fmu_path`) unless it is up to date.
 
-    Returns the FMU path. The stamp covers the sources and the bytes of the resources, so a
-    changed weather file, price or occupancy schedule triggers a rebuild too.
+    Returns the FMU path. The weather and BOPTEST's occupancy series are found as
+    :func:`cpbo_lite.inputs.resolve_weather_path` and
+    :func:`cpbo_lite.inputs.resolve_occupancy_path` find them (unless given). The stamp
+    covers the sources and the bytes of the resources, so a changed weather file, price or
+    occupancy series triggers a rebuild too.
     """
     from .. import inputs
 
@@ -272,7 +279,7 @@ def build_fmu(
     with tempfile.TemporaryDirectory(prefix="cpbo_fmu_") as tmpd:
         tmp = Path(tmpd)
         res_dir = tmp / "resources"
-        res = inputs.write_fmu_resources(res_dir, weather_path)
+        res = inputs.write_fmu_resources(res_dir, weather_path, occupancy_path)
         src = source_digest()
         h = hashlib.sha256(src.encode())
         for p in sorted(res):
