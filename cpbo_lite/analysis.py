@@ -25,7 +25,7 @@ import pandas as pd
 
 from . import config
 from .config import HIGH_PRICE_LOWER_BOUND_C, THETA2_BOUNDS_C
-from .inputs import weekday_mask
+from .inputs import occupied_day, occupied_mask, weekday_mask
 from .mpc import cheapest_daytime_price
 from .occupants import ADAPTIVE_OFFSET_C
 
@@ -461,6 +461,36 @@ def mapping_numbers(days: pd.DataFrame, mapping: pd.DataFrame, method: str = "cp
     out["n_seeds"] = int(tuned["seed"].nunique())
     out["n_days"] = int(tuned["day"].nunique())
     return out
+
+
+def week_threshold(
+    steps: pd.DataFrame, theta1: float | pd.Series, protocol: str = config.DEFAULT_PROTOCOL
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3's price threshold per step of a step table and where it bites.
+
+    Parameters
+    ----------
+    steps : step table (``time_s``, ``price``).
+    theta1 : the threshold [EUR/kWh], one for the whole table or per day of the year (a
+        Series; NaN on days without a proposal).
+    protocol : the run's protocol; theta1 has no effect on a day without occupied hours.
+
+    Returns
+    -------
+    (theta1 in force during each step, NaN on days it has no effect; whether the step's
+    price is above it in the occupied hours, where the lower bound is then 20 C instead of
+    theta2).
+    """
+    t = steps["time_s"].to_numpy(float)
+    day = (t // config.DAY_S).astype(int)
+    if isinstance(theta1, pd.Series):
+        th = theta1.reindex(day).to_numpy(float)
+    else:
+        th = np.full(t.shape, float(theta1))
+    th = np.where(occupied_day(day, protocol), th, np.nan)
+    price = steps["price"].to_numpy(float)
+    above = np.isfinite(th) & (price > np.nan_to_num(th, nan=np.inf))
+    return th, above & occupied_mask(t, protocol)
 
 
 def online_week(run_days: pd.DataFrame, start_day: int, n_days: int) -> pd.DataFrame:

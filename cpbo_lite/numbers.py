@@ -13,7 +13,15 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from .config import figures_dir
+from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir
+
+
+def section_name(base: str, protocol: str) -> str:
+    """The section a protocol's numbers go to: ``base`` for the default protocol
+    (:data:`cpbo_lite.config.DEFAULT_PROTOCOL`), ``base_<protocol>`` for another (e.g.
+    ``energy_occupant_everyday``)."""
+    check_protocol(protocol)
+    return base if protocol == DEFAULT_PROTOCOL else f"{base}_{protocol}"
 
 
 def numbers_path(quick: bool = False) -> Path:

@@ -14,9 +14,11 @@ from conftest import run_quick_notebooks
 
 from cpbo_lite import analysis, config, tuning
 from cpbo_lite.config import figures_dir
+from cpbo_lite.mpc import cheapest_daytime_price
+from cpbo_lite.numbers import section_name
 from cpbo_lite.pbo import PBOSettings
 
-pytestmark = pytest.mark.slow  # the quick pipeline: about a minute for 03-05 on 2 cores
+pytestmark = pytest.mark.slow  # the quick pipeline: a few minutes for 03-05 on 2 cores
 
 SIZE = config.run_sizes(quick=True)  # what the notebooks' QUICK runs use
 
@@ -26,43 +28,104 @@ def numbers(weather_file):
     return run_quick_notebooks("05")
 
 
-def quick_runs(occupants):
+def quick_runs(occupants, protocol=config.DEFAULT_PROTOCOL):
     cfgs = tuning.sweep_configs(
         seeds=range(SIZE.n_seeds),
         occupants=occupants,
         n_days=SIZE.n_days,
         arx_path=SIZE.arx_model,
+        protocol=protocol,
         pbo=PBOSettings(grid_size=SIZE.grid_size),
     )
     assert not tuning.pending(cfgs), "the notebooks should have cached every quick run"
     return tuning.run_sweep(cfgs, n_workers=1, progress=False)
 
 
-def quick_results(occupants):
-    return tuning.days_table(quick_runs(occupants))
+def quick_results(occupants, protocol=config.DEFAULT_PROTOCOL):
+    return tuning.days_table(quick_runs(occupants, protocol))
+
+
+def section(numbers, base, protocol):
+    name = section_name(base, protocol)
+    assert name in numbers, f"the quick run recorded no {name!r} section"
+    assert numbers[name]["protocol"] == protocol
+    return numbers[name]
 
 
 def test_figures_written(numbers):
-    for stem in ("fig4_energy_occupant", "fig5_comfort_boxplot", "fig6_context_theta2"):
+    stems = ("fig3b_online_week", "fig4_energy_occupant", "fig5_comfort_boxplot",
+             "fig6_context_theta2")  # fmt: skip
+    for stem in stems:
         for ext in ("pdf", "png"):
             p = figures_dir(quick=True) / f"{stem}.{ext}"
             assert p.is_file() and p.stat().st_size > 1000, p
 
 
-def test_energy_numbers_are_those_of_the_cached_runs(numbers):
-    e = numbers["energy_occupant"]
-    imp = analysis.improvement_table(quick_results(("energy",)), "energy")
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+def test_energy_numbers_are_those_of_the_cached_runs(numbers, protocol):
+    e = section(numbers, "energy_occupant", protocol)
+    days = quick_results(("energy",), protocol)
+    imp = analysis.improvement_table(days, "energy")
     for m in ("pbo", "cpbo"):
         v = imp.loc[imp["method"] == m, "improvement_pct"]
         assert e[f"cost_reduction_{m}_pct"] == pytest.approx(v.mean())
         assert e[f"cost_reduction_{m}_max_pct"] == pytest.approx(v.max())
+        assert e[f"cost_reduction_{m}_min_pct"] == pytest.approx(v.min())
+        assert e[f"running_average_decreases_{m}"] in (0, 1)
+        # weekdays' and weekends' reductions are those of the days' costs alone
+        for kind, days_of in (("weekdays", [42, 43, 44, 45, 46]), ("weekends", [47, 48])):
+            part = analysis.improvement_table(days[days["day"].isin(days_of)], "energy", (m,))
+            assert e[f"cost_reduction_{kind}_{m}_pct"] == pytest.approx(
+                part["improvement_pct"].mean())
     assert e["n_seeds"] == SIZE.n_seeds and e["n_days"] == SIZE.n_days
-    assert e["baseline_cost_eur"] > 0 and e["mpc_fallbacks"] >= 0
+    assert e["baseline_cost_eur"] > 0 and e["mpc_fallbacks"] == 0
 
 
-def test_comfort_numbers_are_those_of_the_cached_runs(numbers):
-    c = numbers["comfort_occupant"]
-    days = quick_results(("comfort",))
+def test_the_protocols_differ_where_they_should(numbers):
+    """Costs count every day under both protocols, so the baseline's bill is the same; the
+    weekend is where they differ: the every-day protocol holds theta's daytime bounds on
+    Saturday and Sunday, the occupied one sets back to 15 C. Bands with reasons: the MPC at
+    its 15 C unoccupied bound cannot cost more than the baseline's 19 C weekend by more than
+    model error (> -10 %); holding >= 20 C all weekend day costs more than the baseline's
+    setback (< 0 %), and more than the occupied protocol's weekend."""
+    occ, every = (section(numbers, "energy_occupant", p) for p in ("occupied", "everyday"))
+    assert occ["baseline_cost_eur"] == pytest.approx(every["baseline_cost_eur"])
+    for m in ("pbo", "cpbo"):
+        assert occ[f"cost_reduction_weekends_{m}_pct"] > -10.0
+        assert every[f"cost_reduction_weekends_{m}_pct"] < 0.0
+        assert every[f"cost_reduction_weekends_{m}_pct"] < occ[f"cost_reduction_weekends_{m}_pct"]
+        assert occ[f"cost_reduction_weekdays_{m}_pct"] > 0.0  # 20/15 C instead of 22/19 C
+    c_occ, c_every = (section(numbers, "comfort_occupant", p) for p in ("occupied", "everyday"))
+    assert c_occ["n_occupied_days"] == 5 and c_every["n_occupied_days"] == SIZE.n_days
+
+
+def test_online_week_is_the_cached_runs_week(numbers):
+    w = numbers["online_week"]
+    assert w["seed"] == 0 and w["start_day"] == config.FIG3_START_DAY
+    run = next(r for r in quick_runs(("energy",))
+               if r.config.method == "cpbo" and r.config.seed == w["seed"])  # fmt: skip
+    d = run.days.set_index("day")
+    assert w["days"] == [x for x in d.index if x >= config.FIG3_START_DAY][: config.FIG3_DAYS]
+    prev = None  # the previous occupied day's cost
+    p_min = cheapest_daytime_price()
+    for day in w["days"]:
+        assert w[f"cost_d{day}_eur"] == pytest.approx(d.loc[day, "cost_eur"])
+        if not w[f"occupied_d{day}"]:  # Saturday 47 and Sunday 48: no theta, no answer
+            assert day % 7 >= 5
+            assert w[f"theta1_d{day}"] is None and w[f"q_d{day}"] is None
+            assert w[f"effective_lower_d{day}_c"] is None
+            continue
+        t1, t2 = w[f"theta1_d{day}"], w[f"theta2_d{day}"]
+        assert w[f"effective_lower_d{day}_c"] == (t2 if t1 >= p_min else 20.0)
+        if prev is not None:  # q_t = 1 iff the day cost no more than the previous occupied day
+            assert w[f"q_d{day}"] == int(w[f"cost_d{day}_eur"] <= prev)
+        prev = w[f"cost_d{day}_eur"]
+
+
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+def test_comfort_numbers_are_those_of_the_cached_runs(numbers, protocol):
+    c = section(numbers, "comfort_occupant", protocol)
+    days = quick_results(("comfort",), protocol)
     imp = analysis.improvement_table(days, "comfort")
     for m in ("pbo", "cpbo"):
         v = imp.loc[imp["method"] == m, "improvement_pct"].to_numpy()
@@ -70,21 +133,37 @@ def test_comfort_numbers_are_those_of_the_cached_runs(numbers):
         assert c[f"improvement_{m}_min_pct"] == pytest.approx(v.min())
         assert c[f"improvement_{m}_max_pct"] == pytest.approx(v.max())
     assert c["n_seeds"] == SIZE.n_seeds
-    assert c["seeds_worse_than_baseline"] == analysis.seeds_worse_than_baseline(imp)
+    worse = analysis.seeds_worse_than_baseline(imp)
+    assert c["seeds_worse_than_baseline"] == worse["pbo"]
+    assert c["seeds_worse_than_baseline_cpbo"] == worse["cpbo"]
     track = analysis.theta2_tracking_error(days, "comfort")
     assert c["theta2_target_error_c"] == pytest.approx(track.to_dict())
+    # -R_T^sum sums the occupied days only
+    base = days[days["method"] == "baseline"]
+    assert c["baseline_discomfort_sum"] == pytest.approx(base.loc[base["occupied"], "discomfort"].sum())
 
 
-def test_mapping_numbers_and_nothing_recomputed(numbers):
-    m = numbers["context_mapping"]
-    runs = quick_runs(("energy", "comfort"))
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+def test_mapping_numbers_and_nothing_recomputed(numbers, protocol):
+    m = section(numbers, "context_mapping", protocol)
+    runs = quick_runs(("energy", "comfort"), protocol)
     days = tuning.days_table(runs)
     maps = tuning.mapping_table(runs)
     seen = analysis.contexts_seen(days, "cpbo")
     assert m["z_seen_c"] == pytest.approx(list(seen))
+    p_min = cheapest_daytime_price()
     for occ in ("comfort", "energy"):
         g = maps[(maps["method"] == "cpbo") & (maps["occupant"] == occ)]
         assert g["theta2"].between(*config.THETA2_BOUNDS_C).all()
-        assert m[f"theta2_slope_{occ}"] == pytest.approx(analysis.slope_over_contexts(g, seen))
-        assert math.isfinite(m[f"theta2_slope_{occ}"])
+        inside = g[g["z"].between(*seen)]
+        share = float((inside["theta1"] >= p_min).mean())
+        assert m[f"theta2_active_share_{occ}"] == pytest.approx(share)
+        assert m["theta1_star_active_share"][occ] == pytest.approx(share)
+        slope, why = analysis.active_slope(g, seen)
+        if math.isfinite(slope):  # fitted over the active points only
+            act = inside[inside["theta1"] >= p_min]
+            assert m[f"theta2_slope_{occ}"] == pytest.approx(np.polyfit(act["z"], act["theta2"], 1)[0])
+        else:  # recorded as missing, with the reason
+            assert m[f"theta2_slope_{occ}"] is None and "a slope needs 2" in why
+            assert m[f"theta2_slope_{occ}_note"] == why
     assert m["runs_computed"] == 0  # 05 only reads the runs of 03 and 04 from the cache
