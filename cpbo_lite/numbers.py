@@ -12,7 +12,16 @@ from pathlib import Path
 from typing import Any
 
 from . import files
-from .config import figures_dir
+from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir
+
+
+def section_name(base: str, protocol: str) -> str:
+    """The section a protocol's numbers go to: ``base`` for the default protocol
+    (:data:`cpbo_lite.config.DEFAULT_PROTOCOL`), ``base_<protocol>`` for another (e.g.
+    ``energy_occupant_everyday``)."""
+    check_protocol(protocol)
+    return base if protocol == DEFAULT_PROTOCOL else f"{base}_{protocol}"
+
 
 #: The lock file of the numbers files' read-modify-write, next to them (not committed).
 LOCK_FILE: str = ".numbers.lock"

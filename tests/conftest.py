@@ -18,6 +18,7 @@ ROOT = config.repo_root()
 SHARED = config.shared_dir()
 WEATHER_REL = Path("weather/DNK_Copenhagen.061800_IWEC.mos")
 INTERFACE_REL = Path("reference/boptest_interface")
+OCCUPANCY_REL = Path("reference/boptest_occupancy_internalgains.csv")
 
 
 def shared_path(rel: str | Path) -> Path:
@@ -67,6 +68,15 @@ def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
     from standin_fmu import build_standin
 
     return build_standin(tmp_path_factory.mktemp("standin_fmu") / "wrapped.fmu")
+
+
+@pytest.fixture(scope="session")
+def occupancy_file() -> Path:
+    """BOPTEST's occupancy series from ``../shared`` (or ``CPBO_OCCUPANCY_FILE``)."""
+    env = config.occupancy_file_env()
+    if env is not None and env.is_file():
+        return env
+    return shared_path(OCCUPANCY_REL)
 
 
 _QUICK_RUNS: dict[str, object] = {}

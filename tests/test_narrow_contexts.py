@@ -41,6 +41,10 @@ def test_a_narrow_range_uses_the_grid_contexts_bracketing_it(z_range, bracket) -
     window = GRID[analysis.context_window(GRID, z_range)]
     assert (window.min(), window.max()) == bracket
     assert analysis.slope_over_contexts(_mapping(-0.2), z_range) == pytest.approx(-0.2)
+    # the slope over the points where theta2 acts takes the same window
+    active = _mapping(-0.2).assign(theta1=config.THETA1_BOUNDS_EUR_PER_KWH[1])
+    assert analysis.active_slope(active, z_range) == (pytest.approx(-0.2), "")
+    assert analysis.active_share(active, z_range) == 1.0
 
 
 @pytest.mark.slow
@@ -63,7 +67,13 @@ def test_notebook_05_completes_and_says_why_when_one_day_was_seen(tmp_path: Path
     numbers = json.loads((tmp_path / "figures" / "quick" / "numbers.json").read_text())
     m = numbers["context_mapping"]
     assert m["z_seen_c"][0] == m["z_seen_c"][1]
-    assert np.isfinite(m["theta2_slope_comfort"]) and np.isfinite(m["theta2_slope_energy"])
+    # theta2*'s slope is fitted over the points where theta2 acts (theta1* at least the
+    # cheapest daytime price), in the bracketing grid contexts: a number, or None with the
+    # reason (fewer than two active points there), never a failure
+    for occ in ("comfort", "energy"):
+        slope, note = m[f"theta2_slope_{occ}"], m.get(f"theta2_slope_{occ}_note", "")
+        assert (slope is not None and np.isfinite(slope) and not note) or (
+            slope is None and "a slope needs 2" in note), (occ, slope, note)
     assert m["fmu"] == {"stand_in": SPEC}
     text = out.read_text()
     assert "less than one step of the grid" in text
