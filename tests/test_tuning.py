@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, config, runstore, tuning
+from cpbo_lite import analysis, config, inputs, mpc, runstore, tuning
 from cpbo_lite.arx import load_model, save_model
 from cpbo_lite.building import building_record, ensure_fmu
 from cpbo_lite.config import DAY_S, STEP_S
@@ -115,6 +115,30 @@ def test_occupied_protocol_skips_the_weekend_and_compares_monday_with_friday(arx
                       n_days=4, warmup_start_day=44)).days])  # fmt: skip
     assert list(analysis.loss_matrix(both[both["method"] == "cpbo"], "comfort").index) == [46, 49]
     assert len(analysis.loss_matrix(both[both["method"] == "cpbo"], "energy")) == 4
+
+
+def test_the_every_day_protocol_is_the_former_rule_and_weekdays_agree(arx_file):
+    """The every-day protocol is the former behaviour: theta's bounds in daytime on every
+    day (the rule written out here with the daytime mask alone, weekends included). Monday
+    to Wednesday, whose MPC horizons never reach a weekend, the two protocols give the same
+    run: they differ on weekends only."""
+    t = 40 * DAY_S + STEP_S * np.arange(1, 7 * 96 + 1)  # Saturday to Friday
+    p = inputs.heating_price(t)
+    theta = (0.0995, 23.0)
+    former = np.where(inputs.daytime_mask(t), np.where(p <= theta[0], theta[1], 20.0), 15.0)
+    np.testing.assert_array_equal(
+        mpc.lower_bound_c(t, p, theta, MPCSettings(protocol="everyday")), former)
+    weekday = inputs.weekday_mask(t)
+    np.testing.assert_array_equal(mpc.lower_bound_c(t, p, theta), np.where(weekday, former, 15.0))
+    # the samples are the steps' ends t_{k+1}: Sunday's last one is Monday 00:00
+    assert weekday.sum() == 5 * 96 and not weekday[: 2 * 96 - 1].any()
+    runs = {pr: tuning.simulate(cfg(arx_file, n_days=3, protocol=pr)) for pr in config.PROTOCOLS}
+    a, b = runs["occupied"], runs["everyday"]
+    drop = [*TIMING, "protocol"]
+    pd.testing.assert_frame_equal(a.days.drop(columns=drop), b.days.drop(columns=drop))
+    pd.testing.assert_frame_equal(a.steps.drop(columns=["solve_ms"]),
+                                  b.steps.drop(columns=["solve_ms"]))  # fmt: skip
+    pd.testing.assert_frame_equal(a.mapping, b.mapping)
 
 
 def test_protocol_is_one_setting_of_the_run(arx_file):
