@@ -28,6 +28,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from .config import PROTOCOLS as PROTOCOL_NAMES
+from .numbers import section_name
 from .reproduction import paper_value
 
 HOLDS = "holds"
@@ -37,7 +39,7 @@ NOT_EVALUATED = "not evaluated"
 SAME = "same under both"
 
 #: Protocols and the suffix of their sections in numbers.json.
-PROTOCOLS: dict[str, str] = {"occupied": "", "everyday": "_everyday"}
+PROTOCOLS: dict[str, str] = {p: section_name("", p) for p in PROTOCOL_NAMES}
 #: What each protocol means, for the reports.
 PROTOCOL_TEXT: dict[str, str] = {
     "occupied": "occupied = weekdays 07-19 (BOPTEST's occupied hours); the occupant answers "

@@ -137,7 +137,14 @@ def prepare_fmu() -> FMUInfo:
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
-    from .inputs import WeatherFileError, resolve_weather_path, sha256_of, weather_info
+    from .inputs import (
+        OccupancyFileError,
+        WeatherFileError,
+        resolve_occupancy_path,
+        resolve_weather_path,
+        sha256_of,
+        weather_info,
+    )
 
     try:
         commit = subprocess.run(
@@ -164,6 +171,13 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         weather = weather_info(resolve_weather_path(download=False))
     except WeatherFileError:
         weather = None
+    try:  # BOPTEST's occupancy series the FMU was built from
+        occ_path = resolve_occupancy_path(download=False)
+        occ_sha = sha256_of(occ_path)
+        occupancy = {"path": str(occ_path), "sha256": occ_sha,
+                     "pinned": occ_sha == config.OCCUPANCY_SHA256}  # fmt: skip
+    except OccupancyFileError:
+        occupancy = None
     numbers = read_numbers(quick)
     # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
     seeds = {
@@ -177,6 +191,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "packages": versions,
         "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
         "weather": weather,
+        "occupancy": occupancy,
         "quick": quick,
         "seeds": seeds,
         "notebook_seconds": seconds,

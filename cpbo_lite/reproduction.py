@@ -193,11 +193,11 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
-def _weather_line(weather: dict[str, Any] | None) -> str:
+def _weather_line(weather: dict[str, Any] | None, what: str = "weather file") -> str:
     if not weather:
-        return "- weather file: not recorded"
+        return f"- {what}: not recorded"
     pinned = "the pinned file" if weather.get("pinned") else "**not the pinned file**"
-    return f"- weather file sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
+    return f"- {what} sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
 
 
 #: Sections computed without any building (notebook 00's toy problem): they record no FMU
@@ -383,6 +383,7 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         f"- run: {'quick (CI-sized)' if quick else 'full'}; git commit `{run.get('git_commit', '?')}`",
         f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
         _weather_line(run.get("weather")),
+        _weather_line(run.get("occupancy"), "BOPTEST's occupancy series (the FMU's occupants)"),
         "",
         "## The paper's claims",
         "",

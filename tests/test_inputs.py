@@ -227,6 +227,26 @@ def test_occupancy_resolution_order(tmp_path, monkeypatch) -> None:
         inputs.resolve_occupancy_path(tmp_path / "gone.csv")
 
 
+def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
+    from cpbo_lite import pipeline
+
+    src = shared_occupancy()
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(src))
+    meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
+    assert meta["occupancy"] == {"path": str(src), "sha256": config.OCCUPANCY_SHA256,
+                                 "pinned": True}  # fmt: skip
+    other = tmp_path / "other.csv"
+    other.write_bytes(src.read_bytes().replace(b"\n", b"\r\n", 1))  # same values, other bytes
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
+    meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
+    assert meta["occupancy"] == {"path": str(other), "sha256": inputs.sha256_of(other),
+                                 "pinned": False}  # fmt: skip
+    # none found (the FMU build would have failed first): recorded as not recorded
+    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(tmp_path / "gone.csv"))
+    assert pipeline.run_metadata(tmp_path, quick=True, seconds={})["occupancy"] is None
+
+
 def test_occupancy_download_is_pinned(local_server, tmp_path) -> None:
     src = shared_occupancy()
     www, url = local_server
