@@ -39,8 +39,12 @@ FIGURES: tuple[tuple[str, str, str | None], ...] = (
      "today with yesterday, and the tuner sets tomorrow's MPC parameters.", None),
     ("fig2_system_id", "Fig. 2. Zone temperature, measured and predicted open loop by the "
      "ARX(10) model, on the training and the test data.", "01_system_identification"),
-    ("fig3_closed_loop_week", "Fig. 3. The economic MPC against the building's baseline "
-     "controller over one week.", "02_mpc_validation"),
+    ("fig3_closed_loop_week", "Fig. 3a. The economic MPC against the building's baseline "
+     "controller over one week at a fixed lower bound of 20 °C (the paper's caption).",
+     "02_mpc_validation"),
+    ("fig3b_online_week", "Fig. 3b. A week of online tuning: contextual PBO for the "
+     "energy-focused occupant, θ chosen daily, with each day's cost and answer (the paper's "
+     "Sec. 5.1).", "03_energy_occupant"),
     ("fig4_energy_occupant", "Fig. 4. Energy-focused occupant: cumulative and running-average "
      "cost of the baseline, PBO and contextual PBO.", "03_energy_occupant"),
     ("fig5_comfort_boxplot", "Fig. 5. Comfort-focused occupant: improvement over the baseline, "
