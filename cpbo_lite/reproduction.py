@@ -282,8 +282,15 @@ def _claims():  # noqa: ANN202
     return claims
 
 
+#: The notebooks of the sections no band reads.
+UNBANDED_SECTIONS: dict[str, str] = {
+    "online_week": "03_energy_occupant",
+    "comfort_occupant_constant_beta": "04_comfort_occupant",
+}
+
+
 def _section_notebook() -> dict[str, str]:
-    return {b.section: b.notebook for b in BANDS}
+    return {**UNBANDED_SECTIONS, **{b.section: b.notebook for b in BANDS}}
 
 
 def _sections_table(numbers: dict[str, Any]) -> list[str]:
