@@ -8,9 +8,11 @@ Problem, for the N = 64 steps of 900 s ahead of the current time t_0::
           y(k+1) >= L_k - eps_k
           0 <= u_k <= 1,  eps_k >= 0
 
-with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 during daytime
-(07-19 h, every day) when the price ``p_{k+1} <= theta1``, 20 C during daytime when
-``p_{k+1} > theta1``, 15 C at night. ``p_k`` is the heating price [EUR/kWh] over step k and
+with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 in the
+occupied hours (the paper's "daytime"; 07-19 h on weekdays under the default protocol, every
+day under the "everyday" one, :func:`cpbo_lite.inputs.occupied_mask`) when the price
+``p_{k+1} <= theta1``, 20 C in them when ``p_{k+1} > theta1``, and 15 C (the paper's night
+bound, BOPTEST's unoccupied one) at all other times. ``p_k`` is the heating price [EUR/kWh] over step k and
 the cost uses ``p_k u_k`` as the paper writes it (valve position times price, not energy).
 
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
@@ -44,6 +46,7 @@ from .config import (
     DAY_S,
     DAYTIME_END_H,
     DAYTIME_START_H,
+    DEFAULT_PROTOCOL,
     HIGH_PRICE_LOWER_BOUND_C,
     MPC_HORIZON,
     NIGHT_LOWER_BOUND_C,
@@ -52,11 +55,13 @@ from .config import (
     T0_K,
     THETA_BOUNDS,
     UPPER_BOUND_C,
+    WEEK_S,
     ThetaBounds,
+    check_protocol,
     check_theta,
     check_theta_bounds,
 )
-from .inputs import daytime_mask, heating_price
+from .inputs import daytime_mask, heating_price, occupied_mask
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
@@ -94,10 +99,13 @@ class MPCSettings:
     step_s : step length [s] (paper: 900).
     slack_weight : weight of the slack eps_k in the cost (paper: 1000).
     upper_c : upper temperature bound [degC] (paper: 26, always).
-    night_lower_c : lower bound at night [degC] (paper: 15).
+    night_lower_c : lower bound outside the occupied hours [degC] (paper: 15 at night;
+        BOPTEST's unoccupied bound).
     high_price_lower_c : daytime lower bound when the price exceeds theta1 [degC] (paper: 20).
-    day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` every day
-        (config: 07-19 h; :func:`cpbo_lite.inputs.daytime_mask`).
+    day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` (config: 07-19 h;
+        :func:`cpbo_lite.inputs.daytime_mask`).
+    protocol : on which days daytime is occupied, "occupied" (weekdays; default) or
+        "everyday" (:data:`cpbo_lite.config.PROTOCOLS`); a tuning run gives it its own.
     control_input : the model input the MPC manipulates (the radiator valve).
     iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
         stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
@@ -127,6 +135,7 @@ class MPCSettings:
     iteration_limit: int = 10_000
     time_limit_s: float = 60.0
     theta_bounds: ThetaBounds = THETA_BOUNDS
+    protocol: str = DEFAULT_PROTOCOL
 
     def __post_init__(self) -> None:
         for name in ("horizon", "iteration_limit"):
@@ -155,6 +164,7 @@ class MPCSettings:
             raise ValueError(f"control_input must be a model input's name, got "
                              f"{self.control_input!r}")  # fmt: skip
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+        check_protocol(self.protocol, "MPCSettings.protocol")
 
 
 #: The range [degC] an MPC temperature bound must lie in (a zone's bounds, not a typo: NaN,
@@ -215,10 +225,11 @@ def lower_bound_c(
 ) -> np.ndarray:
     """The paper's rule: the lower temperature bound [degC] that applies at ``times_s``.
 
-    At night 15 C; in daytime (:func:`cpbo_lite.inputs.daytime_mask` with the settings'
-    hours, 07-19 h) theta2 when the price is at or below theta1, 20 C when it is above.
-    This is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the
-    bounds drawn in Fig. 3 and the violation counts all use it.
+    In the occupied hours (:func:`cpbo_lite.inputs.occupied_mask` with the settings' hours,
+    07-19 h, and protocol) theta2 when the price is at or below theta1, 20 C when it is
+    above; 15 C at all other times (nights, and weekends under the default protocol). This
+    is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the bounds
+    drawn in Fig. 3 and the violation counts all use it.
 
     Parameters
     ----------
@@ -226,19 +237,21 @@ def lower_bound_c(
     price : the price [EUR/kWh] that decides each bound: for the bound on y(k+1) at
         t_{k+1}, the price p_{k+1} of the step that starts there (same shape as times_s).
     theta : (theta1 [EUR/kWh], theta2 [degC]), checked against ``settings.theta_bounds``.
-    settings : bounds and daytime hours (default: the paper's).
+    settings : bounds, daytime hours and protocol (default: the paper's, occupied weekdays).
     """
     s = settings or MPCSettings()
     t1, t2 = check_theta(theta, s.theta_bounds)
-    day = daytime_mask(times_s, s.day_start_h, s.day_end_h)
+    day = occupied_mask(times_s, s.protocol, s.day_start_h, s.day_end_h)
     return _lower_bound_rule(day, np.asarray(price, float), t1, t2, s)
 
 
 def _lower_bound_rule(
-    day: np.ndarray, price: np.ndarray, theta1: float, theta2: float, s: MPCSettings
+    occupied: np.ndarray, price: np.ndarray, theta1: float, theta2: float, s: MPCSettings
 ) -> np.ndarray:
-    """The rule of :func:`lower_bound_c` on a daytime mask, theta already checked."""
-    return np.where(day, np.where(price <= theta1, theta2, s.high_price_lower_c), s.night_lower_c)
+    """The rule of :func:`lower_bound_c` on an occupied-hours mask, theta already checked."""
+    return np.where(
+        occupied, np.where(price <= theta1, theta2, s.high_price_lower_c), s.night_lower_c
+    )
 
 
 def lower_bounds(
@@ -362,17 +375,18 @@ class EconomicMPC:
         self._day_masks: dict[float, np.ndarray] = {}
         self._theta: tuple[float, float] | None = None
 
-    def _daytime_ahead(self, time_s: float) -> np.ndarray:
-        """:func:`cpbo_lite.inputs.daytime_mask` at t_{k+1} = ``time_s`` + (k+1) step, k =
-        0..N-1. At whole seconds the mask depends on the time of day only (the arithmetic
-        is exact), so it is kept per time of day; other times compute it afresh."""
+    def _occupied_ahead(self, time_s: float) -> np.ndarray:
+        """:func:`cpbo_lite.inputs.occupied_mask` (the settings' protocol and hours) at
+        t_{k+1} = ``time_s`` + (k+1) step, k = 0..N-1. At whole seconds the mask depends on
+        the time of the week only (the arithmetic is exact; day 0 is a Monday), so it is
+        kept per time of the week; other times compute it afresh."""
         s = self.settings
         if time_s != int(time_s) or s.step_s != int(s.step_s):
-            return daytime_mask(time_s + self._t_ahead, s.day_start_h, s.day_end_h)
-        phase = time_s % DAY_S
+            return occupied_mask(time_s + self._t_ahead, s.protocol, s.day_start_h, s.day_end_h)
+        phase = time_s % WEEK_S
         mask = self._day_masks.get(phase)
         if mask is None:
-            mask = daytime_mask(phase + self._t_ahead, s.day_start_h, s.day_end_h)
+            mask = occupied_mask(phase + self._t_ahead, s.protocol, s.day_start_h, s.day_end_h)
             mask.setflags(write=False)
             self._day_masks[phase] = mask
         return mask
@@ -455,7 +469,7 @@ class EconomicMPC:
             z[self._z_in[name]] = v
         y_free = self._free.matrix @ z
         p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
-        lo = _lower_bound_rule(self._daytime_ahead(time_s), p_next, t1, t2, s)
+        lo = _lower_bound_rule(self._occupied_ahead(time_s), p_next, t1, t2, s)
         h = self._h
         h.changeColsCost(N, self._cols, price[:N])
         np.subtract(lo, y_free, out=self._row_lo[N:])

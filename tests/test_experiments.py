@@ -22,7 +22,7 @@ from cpbo_lite.engine import (
 )
 from cpbo_lite.excitation import ExcitationSettings
 from cpbo_lite.experiments import SysIdSettings, run_closed_loop, run_identification
-from cpbo_lite.mpc import lower_bound_c
+from cpbo_lite.mpc import MPCSettings, lower_bound_c
 
 SHORT = SysIdSettings(
     warmup_start_day=33,
@@ -109,16 +109,23 @@ def test_cost_and_violation_integrals():
 
 
 def test_active_lower_bound_rule():
-    day = 40 * DAY_S
-    t = np.array([day + 3 * 3600, day + 8 * 3600, day + 8 * 3600, day + 19 * 3600])
-    p = np.array([0.2, 0.09, 0.101, 0.09])
-    lo = lower_bound_c(t, p, (0.1, 23.0))
-    np.testing.assert_array_equal(lo, [15.0, 23.0, 20.0, 15.0])
-    steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600], "price": [0.09, 0.095]})
-    t_end, lo, up = sample_bounds(steps, (0.1, 23.0))
-    np.testing.assert_array_equal(t_end, [day + 7 * 3600, day + 7.25 * 3600])
-    np.testing.assert_array_equal(lo, [23.0, 23.0])
-    np.testing.assert_array_equal(up, [26.0, 26.0])
+    # day 40 is a Saturday: theta's daytime bounds act there under the every-day protocol only;
+    # day 42 is a Monday, where both protocols apply them
+    everyday = MPCSettings(protocol="everyday")
+    for day_no, settings, weekday in ((40, everyday, False), (42, everyday, True),
+                                      (42, None, True), (40, None, False)):  # fmt: skip
+        day = day_no * DAY_S
+        t = np.array([day + 3 * 3600, day + 8 * 3600, day + 8 * 3600, day + 19 * 3600])
+        p = np.array([0.2, 0.09, 0.101, 0.09])
+        lo = lower_bound_c(t, p, (0.1, 23.0), settings)
+        occupied = settings is everyday or weekday
+        np.testing.assert_array_equal(lo, [15.0, 23.0, 20.0, 15.0] if occupied else [15.0] * 4)
+        steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600],
+                              "price": [0.09, 0.095]})  # fmt: skip
+        t_end, lo, up = sample_bounds(steps, (0.1, 23.0), settings)
+        np.testing.assert_array_equal(t_end, [day + 7 * 3600, day + 7.25 * 3600])
+        np.testing.assert_array_equal(lo, [23.0, 23.0] if occupied else [15.0, 15.0])
+        np.testing.assert_array_equal(up, [26.0, 26.0])
 
 
 def test_history_and_settings_errors(sysid):
