@@ -88,8 +88,10 @@ def test_the_protocols_differ_where_they_should(numbers):
     costs more than the baseline's setback (< 0 %), and more than the occupied protocol's
     weekend. The occupied protocol's weekend is not held to a band of its own: its MPC may
     still cost more than the baseline there (on the full run contextual PBO's weekend days
-    cost about 13 % more, against 25 % less on weekdays), so what is asserted is that the
-    weekdays' savings outweigh it on the whole bill."""
+    cost about 13 % more, against 25 % less on weekdays): from Sunday evening its horizon
+    reaches Monday's 07:00 bound and it pre-heats in Sunday's cheap hours, what the baseline
+    spends on Monday morning (seed 0: 87 against 16 EUR on Sunday 20-24 h, 154 against 280 EUR
+    on Monday). So what is asserted is that the weekdays' savings outweigh it on the bill."""
     occ, every = (section(numbers, "energy_occupant", p) for p in ("occupied", "everyday"))
     assert occ["baseline_cost_eur"] == pytest.approx(every["baseline_cost_eur"])
     for m in ("pbo", "cpbo"):
