@@ -223,6 +223,10 @@ ENV_RESULTS_DIR: str = "CPBO_RESULTS_DIR"
 ENV_FIGURES_DIR: str = "CPBO_FIGURES_DIR"
 #: The project's shared folder: paper, BOPTEST reference trajectories (default ``../shared``).
 ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
+#: Where sweeps run (:mod:`cpbo_lite.dispatch`): unset (or ``process``) = this machine's
+#: process pool, ``local`` = a Dask cluster started on this machine for each sweep, else the
+#: address of a running Dask scheduler (``tcp://host:8786``); see :func:`dask_backend`.
+ENV_DASK: str = "CPBO_DASK"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -321,3 +325,55 @@ def shared_dir() -> Path:
     """The project's shared folder (paper, BOPTEST's reference trajectories, weather):
     ``$CPBO_SHARED_DIR``, else ``../shared`` next to the repository."""
     return env_path(ENV_SHARED_DIR) or repo_root().parent / "shared"
+
+
+# --- Where sweeps run (cpbo_lite.dispatch) ----------------------------------------------
+#: The backend of today's sweeps: a pool of worker processes on this machine.
+BACKEND_PROCESS: str = "process"
+#: A Dask cluster started on this machine for one sweep (:class:`distributed.LocalCluster`).
+BACKEND_LOCAL: str = "local"
+#: The schemes of a Dask scheduler's address that a backend may name.
+DASK_SCHEMES: tuple[str, ...] = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_backend(value: str | None, name: str = ENV_DASK) -> str:
+    """Where a sweep runs, checked: ``"process"`` (for None, an empty string or
+    ``"process"``: the local process pool), ``"local"`` (a local Dask cluster) or the address
+    of a Dask scheduler (``scheme://host:port`` with a scheme of :data:`DASK_SCHEMES`, or
+    ``host:port``, taken as tcp). Anything else is a ValueError naming ``name`` (the
+    variable or option it came from) and what is allowed."""
+    v = "" if value is None else str(value).strip()
+    if v in ("", BACKEND_PROCESS):
+        return BACKEND_PROCESS
+    if v == BACKEND_LOCAL:
+        return v
+    scheme, sep, rest = v.partition("://")
+    if sep and scheme in DASK_SCHEMES and rest and not any(c.isspace() for c in rest):
+        return v
+    host, _, port = v.rpartition(":")
+    if host and port.isdigit() and 0 < int(port) < 65536 and "/" not in host and " " not in host:
+        return f"tcp://{v}"
+    raise ValueError(
+        f"{name} must be unset or 'process' (this machine's process pool), 'local' (a Dask "
+        f"cluster started on this machine) or a Dask scheduler's address such as "
+        f"tcp://host:8786 (schemes {', '.join(DASK_SCHEMES)}), got {value!r}"
+    )
+
+
+def dask_backend() -> str:
+    """Where sweeps run: ``$CPBO_DASK`` checked by :func:`check_backend` (unset =
+    ``"process"``, the local process pool)."""
+    return check_backend(os.environ.get(ENV_DASK), ENV_DASK)
+
+
+def set_dask_backend(value: str | None, name: str = ENV_DASK) -> str:
+    """Check ``value`` (:func:`check_backend`, errors naming ``name``, e.g. ``--dask``) and
+    put it in ``$CPBO_DASK`` of this process, so that the processes it starts (the pipeline's
+    notebook kernels) run their sweeps there too; None or ``"process"`` unsets it. Returns
+    the checked backend."""
+    backend = check_backend(value, name)
+    if backend == BACKEND_PROCESS:
+        os.environ.pop(ENV_DASK, None)
+    else:
+        os.environ[ENV_DASK] = backend
+    return backend

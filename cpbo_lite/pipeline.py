@@ -11,6 +11,8 @@ The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or
 checked before anything runs, and an FMU that cannot be used stops the run with one line
 saying which FMU and what is wrong. The calibration step compares our emulator with BOPTEST's
 reference trajectories: on another FMU it is skipped, and said so.
+``--dask local`` (or a Dask scheduler's address) runs the sweeps of notebooks 03-05 on Dask
+(it sets ``$CPBO_DASK`` for the notebook kernels, :mod:`cpbo_lite.dispatch`).
 ``--report`` only rewrites ``REPRODUCTION.md`` (and, for a full run, the README's results
 table) from the recorded ``numbers.json``.
 """
@@ -322,19 +324,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="+", metavar="NN", help="run only these notebooks, e.g. 03")
     ap.add_argument("--check", action="store_true",
                     help="check the FMU and print what a run would do; run nothing else")
+    ap.add_argument("--dask", metavar="local|ADDRESS",
+                    help="run the notebooks' sweeps on Dask: 'local' (a Dask cluster on this "
+                         "machine, started per sweep) or a running scheduler's address "
+                         f"(tcp://host:8786); sets ${config.ENV_DASK} for the notebooks. "
+                         "Default: this machine's process pool")  # fmt: skip
     ap.add_argument("--report", action="store_true",
                     help="only rewrite REPRODUCTION.md (and the README's results table) from "
                          "the recorded numbers.json")  # fmt: skip
     args = ap.parse_args(argv)
+    from .dispatch import DispatchError, check_reachable
     from .site import SiteError
 
     try:
+        # where the sweeps run, checked (and a scheduler reached) before any work
+        backend = (config.dask_backend() if args.dask is None
+                   else config.set_dask_backend(args.dask, "--dask"))  # fmt: skip
+        check_reachable(backend)
+        if backend != config.BACKEND_PROCESS:
+            print(f"[pipeline] sweeps run on Dask: {backend}", flush=True)
         if args.report:
             for msg in write_reports(repo_root(), quick=args.quick):
                 print(f"[pipeline] outside its band: {msg}", flush=True)
             return 0
         run(quick=args.quick, only=args.only, check=args.check)
-    except (PipelineError, SiteError, ValueError) as e:
+    except (PipelineError, SiteError, DispatchError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
         return 1
     return 0

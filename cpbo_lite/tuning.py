@@ -35,14 +35,12 @@ with identical results.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-import multiprocessing
-import os
-import threading
+import tempfile
 import time
 import warnings
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,7 +48,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import config, engine, files, runstore
+from . import config, dispatch, engine, files, runstore
 from .arx import load_model
 from .building import BuildingLike, building_record, open_building
 from .inputs import daytime_mask
@@ -608,32 +606,137 @@ def run(
     return stored
 
 
-def _watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
-    """Worker initialiser: end this worker when the process that started it dies.
-
-    A killed sweep (``kill -9``) cannot stop its workers; without this they would finish
-    their run and then wait forever for more work. The worker polls its parent's pid and
-    exits at once when it changes; the run it was computing is lost (its lock dies with it,
-    its temporary folder is deleted by the next sweep).
-    """
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(interval_s)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
-
-
 def _worker(cfg: RunConfig, cache_dir: str, wait: bool = True) -> tuple[str, Any]:
-    """Compute and cache one run (sweep entry point). Returns (label, outcome): "done",
-    "busy" (``wait=False`` and another process holds the run's lock) or, for a result that
-    could not be cached (:class:`TimingDependentWarning`), the :class:`RunResult` itself."""
+    """Compute and cache one run (the process pool's task: the worker writes the results
+    folder it shares with the sweep). Returns (label, outcome): "done", "busy"
+    (``wait=False`` and another process holds the run's lock) or, for a result that could not
+    be cached (:class:`TimingDependentWarning`), the :class:`RunResult` itself."""
     try:
         res = run(cfg, cache_dir=cache_dir, wait=wait, warn=False)
     except files.LockBusyError:
         return cfg.label(), "busy"
     return cfg.label(), res if res.meta.get("timing_dependent") else "done"
+
+
+#: A warm-up's end state as a task carries it: (its key, the FMU state, its arrays).
+WarmUpState = tuple[str, bytes, dict[str, np.ndarray]]
+#: Warm-up end states a Dask worker computed or was given, by key, for its later runs.
+_WARM_UPS: dict[str, WarmUpState] = {}
+
+
+@dataclass(frozen=True, eq=False)
+class RemoteRun:
+    """A run sent to a Dask worker, with the end state of its warm-up when the sweep's
+    results folder holds it (else the worker computes the warm-up itself)."""
+
+    config: RunConfig
+    warm_up: WarmUpState | None = None
+
+    def label(self) -> str:
+        """The run's label."""
+        return self.config.label()
+
+
+def _remote_worker(task: RemoteRun) -> tuple[RunResult, dict[str, Any], WarmUpState | None]:
+    """Simulate one run on a Dask worker, which need not see the sweep's results folder:
+    returns the result, the run's key payload as computed here (so the sweep can check this
+    worker's FMU, ARX model and code are its own) and the warm-up's end state when this
+    worker computed it (for the sweep to store). The warm-up comes from the task, or from an
+    earlier run on this worker, through a temporary store of this worker's own
+    (:func:`_warm_up`), so the run continues from exactly the state it would read from the
+    results folder."""
+    cfg = task.config
+    key = WarmUpKey.of(cfg)
+    wkey = runstore.run_key(key)
+    warm = task.warm_up if task.warm_up is not None and task.warm_up[0] == wkey else None
+    warm = warm or _WARM_UPS.get(wkey)
+    with tempfile.TemporaryDirectory(prefix="cpbo-warm-up-") as tmp:
+        if warm is not None:
+            runstore.write_state(key, warm[1], warm[2], tmp)
+        res = simulate(cfg, warm_up_store=tmp)
+        computed = None
+        if warm is None:
+            hit = runstore.load_state(key, tmp, warn=False)
+            if hit is not None:  # the building serialises its state: keep it for later runs
+                computed = _WARM_UPS[wkey] = (wkey, *hit)
+    return res, cfg.key_payload(), computed
+
+
+def _store_returned(
+    cfg: RunConfig, res: RunResult, payload: dict[str, Any], cache: Path,
+    uncached: dict[str, RunResult],
+) -> None:  # fmt: skip
+    """Store a run a Dask worker returned (as :func:`run` stores one it computed), after
+    checking that the worker computed the run this process asked for."""
+    mine = cfg.key_payload()
+    if res.key != runstore.run_key(cfg):
+        differ = sorted(k for k in mine.keys() | payload.keys() if mine.get(k) != payload.get(k))
+        raise InputsChangedError(
+            f"run {cfg.label()}: the worker that computed it has other inputs than this "
+            f"process ({', '.join(differ) or 'its key'} differ): the workers need the same "
+            "version of the package and the same FMU and ARX model files; it was not stored"
+        )
+    if res.meta.get("timing_dependent"):
+        warnings.warn(
+            f"run {cfg.label()}: {res.meta['mpc_time_limited']} MPC solves stopped at their "
+            "wall-clock time limit (MPCSettings.time_limit_s), so the result depends on the "
+            "machine's load; it is not cached",
+            TimingDependentWarning,
+            stacklevel=3,
+        )
+        uncached[res.key] = res
+        return
+    runstore.write_run(res, cache)
+
+
+def _sweep_in_pool(
+    todo: list[RunConfig], cache: Path, n_workers: int, progress: bool,
+    uncached: dict[str, RunResult],
+) -> None:  # fmt: skip
+    """The runs computed in this machine's worker processes, each writing its run to the
+    shared results folder under the run's lock; runs another sweep is computing are taken
+    last (by then they are usually stored and only loaded)."""
+    busy: list[RunConfig] = []
+    for wait, batch in ((False, todo), (True, busy)):
+        worker = functools.partial(_worker, cache_dir=str(cache), wait=wait)
+        desc = "tuning runs" if not wait else "tuning runs computed by another sweep"
+        for i, (_, outcome) in dispatch.map_as_completed(
+            worker, batch, backend=config.BACKEND_PROCESS, n_workers=n_workers, desc=desc,
+            progress=progress,
+        ):  # fmt: skip
+            if outcome == "busy":
+                busy.append(batch[i])
+            elif isinstance(outcome, RunResult):
+                uncached[outcome.key] = outcome
+
+
+def _sweep_on_dask(
+    todo: list[RunConfig], cache: Path, backend: str, n_workers: int, progress: bool,
+    uncached: dict[str, RunResult],
+) -> None:  # fmt: skip
+    """The runs computed on a Dask cluster: the workers return them and this process, which
+    owns the results folder, stores each as it arrives (and the warm-up states the workers
+    computed). A warm-up already stored is sent with each run that needs it."""
+    warm: dict[str, WarmUpState | None] = {}
+    tasks = []
+    for c in todo:
+        key = WarmUpKey.of(c)
+        wkey = runstore.run_key(key)
+        if wkey not in warm:
+            hit = runstore.load_state(key, cache)
+            warm[wkey] = None if hit is None else (wkey, *hit)
+        tasks.append(RemoteRun(c, warm[wkey]))
+    for i, (res, payload, computed) in dispatch.map_as_completed(
+        _remote_worker, tasks, backend=backend, n_workers=n_workers, desc="tuning runs",
+        progress=progress,
+    ):  # fmt: skip
+        c = todo[i]
+        if computed is not None and warm.get(computed[0]) is None:
+            key = WarmUpKey.of(c)
+            if runstore.run_key(key) == computed[0]:
+                runstore.write_state(key, computed[1], computed[2], cache)
+                warm[computed[0]] = computed
+        _store_returned(c, res, payload, cache, uncached)
 
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
@@ -662,28 +765,47 @@ def run_sweep(
     n_workers: int = 2,
     cache_dir: str | Path | None = None,
     progress: bool = True,
+    backend: str | None = None,
 ) -> list[RunResult]:
-    """Run many configurations, in parallel worker processes, caching each.
+    """Run many configurations, in parallel, caching each.
 
-    Finished runs are loaded from the cache; the others are simulated by ``n_workers``
-    spawned processes (each run is written to the cache as soon as it finishes, so an
-    interrupted sweep resumes). Returns the results in the order of ``configs``.
+    Finished runs are loaded from the cache; the others are computed where ``backend`` says
+    (:func:`cpbo_lite.dispatch.map_as_completed`), and each is in the cache as soon as it
+    finishes, so an interrupted sweep (Ctrl-C, a kill) keeps its finished runs and resumes.
+    Returns the results in the order of ``configs``; they are the same, to the last bit,
+    whatever computed them.
 
-    Safe to run twice at once on one cache: each run is computed under its lock, runs that
-    another sweep is computing are put back and taken last (by then they are usually stored
-    and only loaded). Temporary folders of killed writers are deleted first
-    (:func:`cpbo_lite.runstore.clean_stale`). The workers exit when this process dies.
+    On the process pool (the default) ``n_workers`` spawned processes compute the runs and
+    write them to the results folder themselves, each under its lock: two sweeps on one
+    results folder at once compute each run once (runs that another sweep is computing are
+    taken last, when they are usually stored and only loaded); the workers exit when this
+    process dies. On Dask (``"local"`` or a scheduler's address) the workers return the runs
+    and this process, which owns the results folder, stores them, so the workers need not
+    see it; they need the same package and the same FMU and ARX model files (a run whose
+    worker computed another key is refused, naming what differs). Temporary folders of
+    killed writers are deleted first (:func:`cpbo_lite.runstore.clean_stale`).
 
     Parameters
     ----------
     configs : the runs.
-    n_workers : worker processes (>= 1); 1 runs in this process.
+    n_workers : worker processes (>= 1) of the process pool (1 runs in this process) or of
+        the local Dask cluster; a running scheduler's cluster keeps its own size.
     cache_dir : results folder (default ``data/results``).
     progress : show a tqdm progress bar (on stderr, as text also in a notebook: the
         pipeline sends a notebook's stderr to its terminal and keeps it out of the notebook).
+    backend : ``"process"``, ``"local"`` or a Dask scheduler's address; None =
+        ``$CPBO_DASK`` (:func:`cpbo_lite.config.dask_backend`: unset = the process pool).
+
+    Raises
+    ------
+    :class:`cpbo_lite.dispatch.TaskLostError` naming the runs lost when a worker died (a
+    Dask cluster first retries them on other workers), :class:`cpbo_lite.dispatch.
+    SchedulerError` when the scheduler cannot be reached; the finished runs stay stored.
     """
-    if not isinstance(n_workers, int) or n_workers < 1:
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    where = (config.check_backend(backend, "backend") if backend is not None
+             else config.dask_backend())  # fmt: skip
     configs = list(configs)
     cache = runstore.results_dir(cache_dir)
     runstore.clean_stale(cache)
@@ -691,53 +813,10 @@ def run_sweep(
     todo = pending(configs, cache)
     check_models(todo)
     uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
-    if todo:
-        from tqdm import tqdm  # text bar on stderr; a worker never shows progress: not at import
-
-        bar = tqdm(total=len(todo), desc="tuning runs", disable=not progress)
-
-        def done(label: str, outcome: Any) -> None:
-            if isinstance(outcome, RunResult):
-                uncached[outcome.key] = outcome
-            bar.set_postfix_str(label)
-            bar.update()
-
-        if n_workers == 1 or len(todo) == 1:
-            busy = []
-            for c in todo:
-                label, outcome = _worker(c, str(cache), False)
-                if outcome == "busy":  # another sweep computes it: wait for it last
-                    busy.append(c)
-                else:
-                    done(label, outcome)
-            for c in busy:
-                done(*_worker(c, str(cache), True))
-        else:
-            # one BLAS thread per worker: the matrices are small and the cores are shared
-            saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-            os.environ.update({k: "1" for k in _THREAD_VARS})
-            try:
-                ctx = multiprocessing.get_context("spawn")
-                with ProcessPoolExecutor(
-                    max_workers=n_workers, mp_context=ctx, initializer=_watch_parent,
-                    initargs=(os.getpid(),),
-                ) as pool:  # fmt: skip
-                    futures = {pool.submit(_worker, c, str(cache), False): c for c in todo}
-                    while futures:
-                        fut = next(as_completed(futures))
-                        c = futures.pop(fut)
-                        label, outcome = fut.result()
-                        if outcome == "busy":  # another sweep computes it: wait for it last
-                            futures[pool.submit(_worker, c, str(cache), True)] = c
-                        else:
-                            done(label, outcome)
-            finally:
-                for k, v in saved.items():
-                    if v is None:
-                        os.environ.pop(k, None)
-                    else:
-                        os.environ[k] = v
-        bar.close()
+    if todo and where == config.BACKEND_PROCESS:
+        _sweep_in_pool(todo, cache, n_workers, progress, uncached)
+    elif todo:
+        _sweep_on_dask(todo, cache, where, n_workers, progress, uncached)
     out = []
     for c, key in zip(configs, keys, strict=True):
         if runstore.run_key(c) != key:
@@ -749,9 +828,6 @@ def run_sweep(
         # stored but changed since (reported by load_run), or never stored: compute it here
         out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
     return out
-
-
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def check_models(configs: Iterable[RunConfig]) -> None:

@@ -1,4 +1,4 @@
-"""Importing the computing modules pays for no plotting and no comfort model.
+"""Importing the computing modules pays for no plotting, no comfort model and no Dask.
 
 Every worker of a sweep and every notebook kernel imports :mod:`cpbo_lite.tuning`; matplotlib
 and pythermalcomfort (which compiles its models with numba when imported) are loaded only by
@@ -16,7 +16,8 @@ from cpbo_lite import config
 #: The modules that draw (they import matplotlib on purpose).
 DRAWING: frozenset[str] = frozenset({"cpbo_lite.plotting", "cpbo_lite.diagram",
                                      "cpbo_lite.pipeline"})  # fmt: skip
-HEAVY: tuple[str, ...] = ("matplotlib", "pythermalcomfort", "numba")
+#: Dask is loaded only when a sweep runs on it (``cpbo_lite.dispatch``).
+HEAVY: tuple[str, ...] = ("matplotlib", "pythermalcomfort", "numba", "dask", "distributed")
 
 
 def computing_modules() -> list[str]:

@@ -1,0 +1,326 @@
+"""Where tasks run: this machine's process pool or a Dask cluster, behind one function.
+
+:func:`map_as_completed` applies a function to many items and yields ``(index, result)`` as
+the tasks finish, with a progress bar on the terminal. This module is the one place that
+knows where they run; the *backend* is
+
+- ``"process"`` (the default, ``$CPBO_DASK`` unset): a pool of spawned worker processes on
+  this machine, one BLAS thread each, which exit when the process that started them dies; one
+  worker (or one task) runs in this process;
+- ``"local"``: a Dask cluster (:class:`distributed.LocalCluster`) started on this machine for
+  the call and closed after it: worker processes with one thread each;
+- any other value: the address of a running Dask scheduler (``tcp://host:8786``), whose
+  workers need this package (the same version) and the files the tasks read.
+
+The backend comes from :func:`cpbo_lite.config.dask_backend` (``$CPBO_DASK``, or the
+pipeline's ``--dask``) unless the caller names one. A per-call local Dask cluster costs its
+start-up time (measured in ``benchmarks/bench_dispatch.py``) and on a machine of two cores
+computes nothing faster than the pool, so the pool stays the default; Dask is for running on
+more machines. Dask is imported only when a Dask backend is used.
+
+Whatever the backend, a task's result is what the function returns in the worker, pickled
+back to this process: a task must not rely on a disk shared with this process (with Dask,
+the workers may be elsewhere).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any
+
+from . import config
+
+#: Environment variables that set the BLAS/OpenMP threads of a worker: one thread each (the
+#: matrices are small and the cores are shared by the workers).
+THREAD_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: How long to try to reach a Dask scheduler before giving up [s].
+CONNECT_TIMEOUT_S: float = 10.0
+
+
+class DispatchError(RuntimeError):
+    """Tasks could not be run where they were sent (the message says where and why)."""
+
+
+class SchedulerError(DispatchError):
+    """The Dask scheduler named by the backend cannot be reached or used."""
+
+
+class TaskLostError(DispatchError):
+    """A task did not finish because the worker process running it died (killed, out of
+    memory, crashed), not because the task raised. ``index`` is the task's index in the
+    items, ``names`` the names of the tasks that were lost."""
+
+    def __init__(self, message: str, index: int, names: list[str]):
+        super().__init__(message)
+        self.index = index
+        self.names = names
+
+
+def task_name(item: Any) -> str:
+    """The name of a task in progress bars and errors: ``item.label()`` when the item has
+    one (e.g. a :class:`cpbo_lite.tuning.RunConfig`), else a short ``repr``."""
+    label = getattr(item, "label", None)
+    if callable(label):
+        return str(label())
+    text = repr(item)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def default_workers() -> int:
+    """Workers when the caller does not say: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def map_as_completed(
+    fn: Callable[[Any], Any],
+    items: Iterable[Any],
+    *,
+    backend: str | None = None,
+    n_workers: int | None = None,
+    desc: str | None = None,
+    progress: bool = True,
+) -> Iterator[tuple[int, Any]]:
+    """``fn(item)`` for every item, run where ``backend`` says, yielded as ``(index, result)``
+    in the order the tasks finish (``index`` = the item's position in ``items``).
+
+    Parameters
+    ----------
+    fn : a function of one argument, picklable by reference: a module-level function (or a
+        :func:`functools.partial` of one), since it runs in other processes. Its argument and
+        result are pickled; the result is what this process receives.
+    items : the tasks' arguments (each picklable).
+    backend : ``"process"`` (this machine's process pool), ``"local"`` (a Dask cluster
+        started for this call) or a Dask scheduler's address; None = ``$CPBO_DASK``
+        (:func:`cpbo_lite.config.dask_backend`). Checked by
+        :func:`cpbo_lite.config.check_backend`.
+    n_workers : worker processes of the process pool or the local Dask cluster (>= 1; None =
+        the cores of this machine, :func:`default_workers`). With ``"process"``, one worker
+        (or a single task) runs the tasks in this process, one after the other. A running
+        scheduler's cluster keeps its own size (``n_workers`` is ignored).
+    desc : the progress bar's label.
+    progress : show a tqdm progress bar (on stderr; its postfix names the last finished task,
+        :func:`task_name`).
+
+    Yields
+    ------
+    (index, result) for each task, as it finishes. Every task is yielded exactly once.
+
+    Raises
+    ------
+    The exception a task raised (with a note naming the task), once that task's turn comes;
+    the tasks still running are cancelled. :class:`TaskLostError` when a worker running a task
+    died (the process pool cannot go on then; a Dask cluster first retries the task on
+    other workers and gives up after ``distributed.scheduler.allowed-failures`` deaths).
+    :class:`SchedulerError` (one line) when the scheduler cannot be reached.
+    ValueError for a bad ``backend`` or ``n_workers``.
+
+    The arguments are checked when this is called; the tasks start when the first result is
+    asked for. Stopping the iteration early (``break``, an exception in the caller, Ctrl-C) cancels the
+    tasks not yet finished and stops the workers; on Ctrl-C the results of tasks already
+    finished are yielded before the KeyboardInterrupt is raised, so the caller keeps them.
+    """
+    where = config.check_backend(backend, "backend") if backend is not None \
+        else config.dask_backend()  # fmt: skip
+    if n_workers is None:
+        n_workers = default_workers()
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
+        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
+    return _results(fn, list(items), where, n_workers, desc, progress)
+
+
+def _results(fn: Callable[[Any], Any], items: list[Any], where: str, n_workers: int,
+             desc: str | None, progress: bool) -> Iterator[tuple[int, Any]]:  # fmt: skip
+    """:func:`map_as_completed` once its arguments are checked (a generator: the tasks start
+    when the caller asks for the first result)."""
+    if not items:
+        return
+    from tqdm import tqdm  # imported when tasks run (a worker never shows a bar)
+
+    bar = tqdm(total=len(items), desc=desc, disable=not progress)
+    try:
+        if where == config.BACKEND_PROCESS:
+            done = _in_pool(fn, items, n_workers)
+        else:
+            done = _on_dask(fn, items, where, n_workers)
+        for i, result in done:
+            bar.set_postfix_str(task_name(items[i]), refresh=False)
+            bar.update()
+            yield i, result
+    finally:
+        bar.close()
+
+
+def _failed(e: BaseException, i: int, items: list[Any], where: str) -> BaseException:
+    """The exception task ``i`` raised, with a note naming the task and where it ran."""
+    e.add_note(f"raised by task {i + 1} of {len(items)} ({task_name(items[i])}) on the "
+               f"{where} backend")  # fmt: skip
+    return e
+
+
+# --------------------------------------------------------------------------------------
+# the process pool
+# --------------------------------------------------------------------------------------
+def watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
+    """Worker initialiser: end this worker when the process that started it dies.
+
+    A killed parent (``kill -9``) cannot stop its workers; without this they would finish
+    their task and then wait forever for more work. The worker polls its parent's pid and
+    exits at once when it changes; the task it was running is lost.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(interval_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def _in_pool(fn: Callable[[Any], Any], items: list[Any], n_workers: int
+             ) -> Iterator[tuple[int, Any]]:  # fmt: skip
+    """The process backend: in this process for one worker or one task, else a pool of
+    ``n_workers`` spawned processes (one BLAS thread each, :func:`watch_parent`)."""
+    if n_workers == 1 or len(items) == 1:
+        for i, item in enumerate(items):
+            try:
+                result = fn(item)
+            except Exception as e:
+                raise _failed(e, i, items, config.BACKEND_PROCESS) from None
+            yield i, result
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    # the workers inherit the environment when they are spawned (in submit, below)
+    saved = {k: os.environ.get(k) for k in THREAD_VARS}
+    os.environ.update({k: "1" for k in THREAD_VARS})
+    pool = ProcessPoolExecutor(
+        max_workers=min(n_workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
+        initializer=watch_parent, initargs=(os.getpid(),),
+    )  # fmt: skip
+    try:
+        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
+        while futures:
+            try:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+            except KeyboardInterrupt:
+                # keep what finished: yield it, then stop
+                for fut in [f for f in futures if f.done() and not f.cancelled()
+                            and f.exception() is None]:  # fmt: skip
+                    yield futures.pop(fut), fut.result()
+                raise
+            for fut in sorted(finished, key=futures.__getitem__):
+                i = futures.pop(fut)
+                try:
+                    result = fut.result()
+                except BrokenProcessPool as e:
+                    lost = sorted([i, *futures.values()])
+                    names = [task_name(items[j]) for j in lost]
+                    raise TaskLostError(
+                        f"a worker process of the pool died (killed, out of memory or "
+                        f"crashed) while these tasks were unfinished: {', '.join(names)}; "
+                        "the tasks that finished are kept; run again to finish the others",
+                        i, names,
+                    ) from e  # fmt: skip
+                except Exception as e:
+                    raise _failed(e, i, items, config.BACKEND_PROCESS) from None
+                yield i, result
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+# --------------------------------------------------------------------------------------
+# Dask
+# --------------------------------------------------------------------------------------
+def _connect(where: str, n_workers: int) -> tuple[Any, Any]:
+    """A Dask client for the backend (and the local cluster it started, or None)."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as e:  # pragma: no cover - a dependency of the project
+        raise SchedulerError(f"the {where!r} backend needs Dask's 'distributed' package "
+                             f"({e})") from None  # fmt: skip
+    if where == config.BACKEND_LOCAL:
+        cluster = LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True,
+            dashboard_address=None, env={k: "1" for k in THREAD_VARS},
+        )  # fmt: skip
+        try:
+            return Client(cluster), cluster
+        except BaseException:
+            cluster.close()
+            raise
+    try:
+        client = Client(where, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as e:
+        reason = " ".join(str(e).split()) or type(e).__name__
+        raise SchedulerError(
+            f"cannot reach the Dask scheduler at {where} (the sweeps' backend, from "
+            f"${config.ENV_DASK} or --dask unless a caller names one) within "
+            f"{CONNECT_TIMEOUT_S:g} s: {reason}"
+        ) from None
+    return client, None
+
+
+def check_reachable(backend: str | None = None) -> None:
+    """Raise :class:`SchedulerError` (one line) when ``backend`` (None = ``$CPBO_DASK``) is a
+    Dask scheduler's address that cannot be reached; the process pool and a local cluster
+    need nothing. For checking before any work is done (the pipeline's ``--dask``)."""
+    where = config.check_backend(backend, "backend") if backend is not None \
+        else config.dask_backend()  # fmt: skip
+    if where in (config.BACKEND_PROCESS, config.BACKEND_LOCAL):
+        return
+    client, _ = _connect(where, 1)
+    client.close()
+
+
+def _on_dask(fn: Callable[[Any], Any], items: list[Any], where: str, n_workers: int
+             ) -> Iterator[tuple[int, Any]]:  # fmt: skip
+    """The Dask backends: every task submitted at once, results gathered as they finish."""
+    from distributed import KilledWorker, as_completed
+
+    client, cluster = _connect(where, n_workers)
+    futures: dict[Any, int] = {}
+    try:
+        for i, item in enumerate(items):
+            # pure=False: every task runs, even two with equal arguments
+            futures[client.submit(fn, item, pure=False)] = i
+        pending = as_completed(list(futures))
+        while futures:
+            try:
+                fut = next(pending)
+            except KeyboardInterrupt:
+                for f in [f for f in futures if f.status == "finished"]:
+                    yield futures.pop(f), f.result()
+                raise
+            i = futures.pop(fut)
+            try:
+                result = fut.result()
+            except KilledWorker as e:
+                name = task_name(items[i])
+                raise TaskLostError(
+                    f"task {name} was lost: the Dask workers running it died again and again "
+                    f"({e}); the tasks that finished are kept; run again to finish the others",
+                    i, [name],
+                ) from None
+            except Exception as e:
+                raise _failed(e, i, items, where) from None
+            fut.release()
+            yield i, result
+    finally:
+        for f in futures:
+            f.cancel()
+        client.close()
+        if cluster is not None:
+            cluster.close()

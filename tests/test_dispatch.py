@@ -1,0 +1,102 @@
+"""Where tasks run (``cpbo_lite.dispatch``): every backend runs every task once and returns
+what the task returned; a task's error, a dead worker and an unreachable scheduler end in a
+clear error, and a bad backend is refused before anything runs."""
+
+from __future__ import annotations
+
+import os
+
+import dask
+import pytest
+
+from cpbo_lite import config, dispatch
+
+BACKENDS = [("process", 1), ("process", 2), ("local", 1), ("local", 2)]
+
+
+def square(x: int) -> tuple[int, str | None]:
+    """The task of these tests: x^2 and the BLAS threads its worker was given."""
+    return x * x, os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def fail_on_three(x: int) -> int:
+    if x == 3:
+        raise ArithmeticError("three is refused")
+    return x
+
+
+def die_on_one(x: int) -> int:
+    """Kill the worker process running it (a crash, the OOM killer), for x == 1."""
+    if x == 1:
+        os._exit(3)
+    return x
+
+
+@pytest.mark.parametrize("backend, n", BACKENDS)
+def test_every_task_runs_once_and_returns_its_result(backend, n, monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "7")
+    out = list(dispatch.map_as_completed(square, range(5), backend=backend, n_workers=n,
+                                         progress=False))  # fmt: skip
+    assert sorted(i for i, _ in out) == list(range(5))
+    assert {i: r[0] for i, r in out} == {i: i * i for i in range(5)}
+    threads = {r[1] for _, r in out}
+    # workers get one BLAS thread each; one worker of the pool is this process
+    assert threads == ({"7"} if (backend, n) == ("process", 1) else {"1"})
+
+
+def test_the_environment_variable_chooses_the_backend(monkeypatch):
+    monkeypatch.setenv(config.ENV_DASK, "local")
+    assert config.dask_backend() == "local"
+    out = dict(dispatch.map_as_completed(square, [2], n_workers=1,
+                                         progress=False))  # fmt: skip
+    assert out == {0: (4, "1")}
+    monkeypatch.setenv(config.ENV_DASK, "scheduler.example:8786")
+    assert config.dask_backend() == "tcp://scheduler.example:8786"
+    monkeypatch.delenv(config.ENV_DASK)
+    assert config.dask_backend() == "process"
+
+
+@pytest.mark.parametrize("value", ["lcoal", "http://host:8786", "host:99999", "tcp://"])
+def test_a_bad_backend_is_refused_naming_the_variable(value, monkeypatch):
+    monkeypatch.setenv(config.ENV_DASK, value)
+    with pytest.raises(ValueError, match=rf"CPBO_DASK must be .*'local'.*got '{value}'"):
+        dispatch.map_as_completed(square, [1])  # refused when called, before any task
+    with pytest.raises(ValueError, match=r"backend must be .*tcp://host:8786"):
+        dispatch.map_as_completed(square, [1], backend=value)
+    with pytest.raises(ValueError, match="n_workers must be an integer >= 1"):
+        dispatch.map_as_completed(square, [1], backend="process", n_workers=0)
+
+
+@pytest.mark.parametrize("backend, n", BACKENDS)
+def test_a_failing_task_raises_its_error_naming_the_task(backend, n):
+    with pytest.raises(ArithmeticError, match="three is refused") as info:
+        list(dispatch.map_as_completed(fail_on_three, range(5), backend=backend, n_workers=n,
+                                       progress=False))  # fmt: skip
+    assert any("task 4 of 5 (3)" in note for note in info.value.__notes__)
+
+
+def test_a_dead_pool_worker_is_a_clear_error_naming_the_tasks():
+    with pytest.raises(dispatch.TaskLostError, match=r"worker process of the pool died") as e:
+        list(dispatch.map_as_completed(die_on_one, range(3), backend="process", n_workers=2,
+                                       progress=False))  # fmt: skip
+    assert "1" in e.value.names
+
+
+def test_a_task_that_kills_its_dask_workers_is_a_clear_error():
+    # the cluster retries a task whose worker died on another worker; allow one retry
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        with pytest.raises(dispatch.TaskLostError, match=r"task 1 was lost: the Dask workers"):
+            list(dispatch.map_as_completed(die_on_one, range(3), backend="local", n_workers=2,
+                                           progress=False))  # fmt: skip
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error(monkeypatch):
+    monkeypatch.setattr(dispatch, "CONNECT_TIMEOUT_S", 2.0)
+    with pytest.raises(dispatch.SchedulerError) as e:
+        list(dispatch.map_as_completed(square, [1], backend="tcp://127.0.0.1:9",
+                                       progress=False))  # fmt: skip
+    msg = str(e.value)
+    assert "\n" not in msg and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in msg
+    with pytest.raises(dispatch.SchedulerError, match="cannot reach"):
+        dispatch.check_reachable("tcp://127.0.0.1:9")
+    dispatch.check_reachable("local")  # nothing to reach
