@@ -26,6 +26,7 @@ the workers may be elsewhere).
 from __future__ import annotations
 
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -252,10 +253,19 @@ def _connect(where: str, n_workers: int) -> tuple[Any, Any]:
         raise SchedulerError(f"the {where!r} backend needs Dask's 'distributed' package "
                              f"({e})") from None  # fmt: skip
     if where == config.BACKEND_LOCAL:
-        cluster = LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True,
-            dashboard_address=None, env={k: "1" for k in THREAD_VARS},
-        )  # fmt: skip
+        # Ctrl-C at a terminal reaches the whole process group: the workers, started with
+        # SIGINT ignored (Python keeps an ignored SIGINT), leave it to this process, which
+        # closes the cluster
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(
+                n_workers=n_workers, threads_per_worker=1, processes=True,
+                dashboard_address=None, env={k: "1" for k in THREAD_VARS},
+            )  # fmt: skip
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
         try:
             return Client(cluster), cluster
         except BaseException:

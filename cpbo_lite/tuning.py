@@ -799,8 +799,9 @@ def run_sweep(
     Raises
     ------
     :class:`cpbo_lite.dispatch.TaskLostError` naming the runs lost when a worker died (a
-    Dask cluster first retries them on other workers), :class:`cpbo_lite.dispatch.
-    SchedulerError` when the scheduler cannot be reached; the finished runs stay stored.
+    Dask cluster first retries them on other workers);
+    :class:`cpbo_lite.dispatch.SchedulerError` when the scheduler cannot be reached. The
+    finished runs stay stored.
     """
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
