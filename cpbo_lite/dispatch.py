@@ -122,9 +122,10 @@ def map_as_completed(
     ValueError for a bad ``backend`` or ``n_workers``.
 
     The arguments are checked when this is called; the tasks start when the first result is
-    asked for. Stopping the iteration early (``break``, an exception in the caller, Ctrl-C) cancels the
-    tasks not yet finished and stops the workers; on Ctrl-C the results of tasks already
-    finished are yielded before the KeyboardInterrupt is raised, so the caller keeps them.
+    asked for. Stopping the iteration early (``break``, an exception in the caller, Ctrl-C)
+    cancels the tasks not yet finished and stops the workers; on Ctrl-C the results of tasks
+    already finished are yielded before the KeyboardInterrupt is raised, so the caller keeps
+    them.
     """
     where = config.check_backend(backend, "backend") if backend is not None \
         else config.dask_backend()  # fmt: skip
@@ -144,16 +145,17 @@ def _results(fn: Callable[[Any], Any], items: list[Any], where: str, n_workers: 
     from tqdm import tqdm  # imported when tasks run (a worker never shows a bar)
 
     bar = tqdm(total=len(items), desc=desc, disable=not progress)
+    if where == config.BACKEND_PROCESS:
+        done = _in_pool(fn, items, n_workers)
+    else:
+        done = _on_dask(fn, items, where, n_workers)
     try:
-        if where == config.BACKEND_PROCESS:
-            done = _in_pool(fn, items, n_workers)
-        else:
-            done = _on_dask(fn, items, where, n_workers)
         for i, result in done:
             bar.set_postfix_str(task_name(items[i]), refresh=False)
             bar.update()
             yield i, result
     finally:
+        done.close()  # stops the workers now, also when the caller stopped early
         bar.close()
 
 
@@ -261,7 +263,10 @@ def _connect(where: str, n_workers: int) -> tuple[Any, Any]:
         try:
             cluster = LocalCluster(
                 n_workers=n_workers, threads_per_worker=1, processes=True,
-                dashboard_address=None, env={k: "1" for k in THREAD_VARS},
+                env={k: "1" for k in THREAD_VARS},
+                # no dashboard; the scheduler's own HTTP routes on a free local port, not
+                # on 8787, which another cluster on this machine may hold
+                dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
             )  # fmt: skip
         finally:
             if main:

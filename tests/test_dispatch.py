@@ -4,6 +4,7 @@ clear error, and a bad backend is refused before anything runs."""
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 
 import dask
@@ -100,3 +101,13 @@ def test_an_unreachable_scheduler_is_a_one_line_error(monkeypatch):
     with pytest.raises(dispatch.SchedulerError, match="cannot reach"):
         dispatch.check_reachable("tcp://127.0.0.1:9")
     dispatch.check_reachable("local")  # nothing to reach
+
+
+def test_stopping_early_stops_the_workers():
+    """A caller that stops after the first result leaves no worker running."""
+    for backend in ("process", "local"):
+        it = dispatch.map_as_completed(square, range(6), backend=backend, n_workers=2,
+                                       progress=False)  # fmt: skip
+        next(it)
+        it.close()
+        assert multiprocessing.active_children() == [], backend
