@@ -111,3 +111,16 @@ def test_stopping_early_stops_the_workers():
         next(it)
         it.close()
         assert multiprocessing.active_children() == [], backend
+
+
+def test_a_running_schedulers_address_runs_the_tasks_on_its_cluster(monkeypatch):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cluster:  # fmt: skip
+        monkeypatch.setenv(config.ENV_DASK, cluster.scheduler_address)
+        dispatch.check_reachable()
+        out = dict(dispatch.map_as_completed(square, range(4), progress=False))
+        assert {i: r[0] for i, r in out.items()} == {i: i * i for i in range(4)}
+        assert cluster.scheduler_info["workers"]  # the cluster is still there: not ours to close
