@@ -23,6 +23,7 @@ BENCH_DIR = config.repo_root() / "benchmarks"
 #: The smallest run of each benchmark that still goes through all of its code paths.
 SMALL_ARGS: dict[str, list[str]] = {
     "bench_closed_loop.py": ["--days", "1", "--grid", "4", "--arx", "{arx}"],
+    "bench_dispatch.py": ["--seeds", "1", "--days", "1", "--grid", "4"],
     "bench_fmu.py": [],
     "bench_mpc.py": ["--days", "1", "--rebuild-steps", "3", "--repeat", "1", "--arx", "{arx}"],
     "bench_pbo.py": ["--n-ref", "3", "--n-ipopt", "3", "--repeats", "1"],
