@@ -8,7 +8,9 @@ notebooks' generated sentences (:func:`notebook_markdown`), the README's results
 (:func:`readme_block`) and ``figures/REPRODUCTION.md``
 (:func:`cpbo_lite.reproduction.write_markdown`) all read its verdicts.
 
-A verdict is one of :data:`HOLDS`, :data:`FAILS` (with the measured reason) or
+A verdict is one of :data:`HOLDS`, :data:`FAILS` (with the measured reason),
+:data:`UNDECIDED` (the run cannot decide it: the tolerance its reason gives is as wide as the
+claimed number itself, so that no improvement at all would hold too) or
 :data:`NOT_EVALUATED` (a number it needs is not recorded, or was recorded as undefined). A
 claim's verdict is reported, not asserted: CI holds numbers to the bands of
 :mod:`cpbo_lite.reproduction`, not claims to "holds". Tolerances are fixed by the reasons
@@ -35,6 +37,7 @@ from .reproduction import paper_value
 HOLDS = "holds"
 FAILS = "does not hold"
 NOT_EVALUATED = "not evaluated"
+UNDECIDED = "undecided"
 #: Verdict of a claim under the every-day protocol when it reads no protocol-specific number.
 SAME = "same under both"
 
@@ -116,8 +119,9 @@ class Reader:
             return None
 
 
-#: A criterion: reads numbers, returns (holds, what was measured in words).
-Criterion = Callable[[Reader], tuple[bool, str]]
+#: A criterion: reads numbers, returns (holds: True, False or None for undecided, what was
+#: measured in words).
+Criterion = Callable[[Reader], tuple[bool | None, str]]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -139,7 +143,7 @@ class Verdict:
 
     claim: Claim
     protocol: str
-    verdict: str  #: HOLDS, FAILS, NOT_EVALUATED or SAME
+    verdict: str  #: HOLDS, FAILS, UNDECIDED, NOT_EVALUATED or SAME
     measured: str
 
 
@@ -209,15 +213,36 @@ def _below_baseline(r: Reader) -> tuple[bool, str]:
         f"{_pct(lows['cpbo'])} (every seed's cumulative cost is compared at the end of the run)")
 
 
-def _up_to_18_6(r: Reader) -> tuple[bool, str]:
+def _near(value: float, paper: float, tol: float) -> bool | None:
+    """Whether ``value`` is within ``tol`` of the paper's ``paper``; None (undecided) when the
+    tolerance is as wide as the claimed number itself (``tol >= |paper|``): then a value of 0,
+    no effect at all, would be "within" too, and the run cannot decide the claim."""
+    if tol >= abs(paper):
+        return None
+    return abs(value - paper) <= tol
+
+
+def _all(oks: list[bool | None]) -> bool | None:
+    """False if any part fails, else None if any is undecided, else True."""
+    if any(ok is False for ok in oks):
+        return False
+    return None if any(ok is None for ok in oks) else True
+
+
+def _undecided_note(ok: bool | None, tol: float, paper: float) -> str:
+    return (f" (undecided: the seeds spread over {tol:.1f} points, more than the claimed "
+            f"{paper:g} % itself)") if ok is None else ""  # fmt: skip
+
+
+def _up_to_18_6(r: Reader) -> tuple[bool | None, str]:
     paper = paper_value("energy_occupant", "cost_reduction_cpbo_max_pct")
-    ok, parts = True, []
+    oks, parts = [], []
     for m, name in (("pbo", "static PBO"), ("cpbo", "contextual PBO")):
         hi, lo, spread = _seed_spread(r, "energy_occupant", f"cost_reduction_{m}")
-        ok &= abs(hi - paper) <= spread
+        oks.append(_near(hi, paper, spread))
         parts.append(f"{name} up to {_pct(hi)} ({hi - paper:+.1f} points; seed spread "
-                     f"{spread:.1f})")  # fmt: skip
-    return ok, "; ".join(parts) + f"; paper {paper:g} %"
+                     f"{spread:.1f}){_undecided_note(oks[-1], spread, paper)}")  # fmt: skip
+    return _all(oks), "; ".join(parts) + f"; paper {paper:g} %"
 
 
 def _close(r: Reader) -> tuple[bool, str]:
@@ -251,12 +276,13 @@ def _running_average(r: Reader) -> tuple[bool, str]:
         f"{names[m]} {'decreases' if f else 'does not decrease'}" for m, f in flags.items())
 
 
-def _up_to_23(r: Reader) -> tuple[bool, str]:
+def _up_to_23(r: Reader) -> tuple[bool | None, str]:
     paper = paper_value("comfort_occupant", "improvement_cpbo_max_pct")
     hi, lo, spread = _seed_spread(r, "comfort_occupant", "improvement_cpbo")
-    return abs(hi - paper) <= spread, (f"contextual PBO up to {_pct(hi)} (seeds {_pct(lo)} to "
-                                       f"{_pct(hi)}): {hi - paper:+.1f} points against the seed "
-                                       f"spread {spread:.1f}")  # fmt: skip
+    ok = _near(hi, paper, spread)
+    against = _undecided_note(ok, spread, paper) or f" against the seed spread {spread:.1f}"
+    return ok, (f"contextual PBO up to {_pct(hi)} (seeds {_pct(lo)} to {_pct(hi)}): "
+                f"{hi - paper:+.1f} points{against}")
 
 
 def _beats_baseline(r: Reader) -> tuple[bool, str]:
@@ -490,7 +516,7 @@ def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdic
         r = Reader(numbers, protocol)
         try:
             ok, measured = c.decide(r)
-            verdict = HOLDS if ok else FAILS
+            verdict = UNDECIDED if ok is None else HOLDS if ok else FAILS
         except Missing as e:
             verdict, measured = NOT_EVALUATED, f"{e}"
         if protocol != "occupied" and not r.twinned:
@@ -500,8 +526,9 @@ def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdic
 
 
 def counts(verdicts: list[Verdict]) -> dict[str, int]:
-    """How many verdicts hold, do not hold, are not evaluated."""
-    return {v: sum(x.verdict == v for x in verdicts) for v in (HOLDS, FAILS, NOT_EVALUATED)}
+    """How many verdicts hold, do not hold, are undecided, are not evaluated."""
+    return {v: sum(x.verdict == v for x in verdicts)
+            for v in (HOLDS, FAILS, UNDECIDED, NOT_EVALUATED)}  # fmt: skip
 
 
 def _cell(text: str) -> str:
@@ -509,8 +536,8 @@ def _cell(text: str) -> str:
 
 
 def _verdict_text(v: Verdict) -> str:
-    return {HOLDS: "holds", FAILS: "**does not hold**", NOT_EVALUATED: "not evaluated",
-            SAME: "same"}[v.verdict]  # fmt: skip
+    return {HOLDS: "holds", FAILS: "**does not hold**", UNDECIDED: "*undecided*",
+            NOT_EVALUATED: "not evaluated", SAME: "same"}[v.verdict]  # fmt: skip
 
 
 def markdown_table(numbers: dict[str, Any], *, full: bool = True,
@@ -531,7 +558,7 @@ def markdown_table(numbers: dict[str, Any], *, full: bool = True,
         if keys is not None and c.key not in keys:
             continue
         e = every[c.key]
-        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict == FAILS else "")
+        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
         if full:
             rows.append(f"| `{c.key}` ({c.where}) | {_cell(c.paper)} | {_cell(c.criterion)} | "
                         f"{_cell(c.tolerance)} | {_cell(v.measured)} | {_verdict_text(v)} | "
@@ -552,12 +579,18 @@ def summary_sentence(numbers: dict[str, Any], protocol: str = "occupied") -> str
     n = counts(vs)
     text = (f"Of the paper's {len(vs)} claims, {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
             f"on our building under the {PROTOCOL_LABEL[protocol]} protocol, {n[FAILS]} "
-            f"{_verb(n[FAILS], 'does', 'do')} not and {n[NOT_EVALUATED]} "
+            f"{_verb(n[FAILS], 'does', 'do')} not, {n[UNDECIDED]} "
+            f"{_verb(n[UNDECIDED], 'is', 'are')} undecided (the seeds spread more than the "
+            f"claimed number) and {n[NOT_EVALUATED]} "
             f"{_verb(n[NOT_EVALUATED], 'is', 'are')} not evaluated (a number it needs is not "
             "recorded)")
     failing = [v for v in vs if v.verdict == FAILS]
     if failing:
         text += ". Not holding: " + "; ".join(f"`{v.claim.key}` ({v.measured})" for v in failing)
+    undecided = [v for v in vs if v.verdict == UNDECIDED]
+    if undecided:
+        text += ". Undecided: " + "; ".join(f"`{v.claim.key}` ({v.measured})"
+                                            for v in undecided)  # fmt: skip
     return text + "."
 
 

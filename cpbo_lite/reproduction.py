@@ -397,7 +397,9 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "Each claim of the paper's Sections 4-5 with the criterion that decides it from the "
         "numbers below, the tolerance of a number and why, what this run measured and the "
         "verdict (`cpbo_lite/claims.py`). Verdicts are reported, not asserted: CI holds the "
-        "numbers to the bands further down. The default protocol is "
+        "numbers to the bands further down. A claim is *undecided* when the tolerance its "
+        "reason gives is as wide as the claimed number itself: a run showing no effect at all "
+        "would then hold it too. The default protocol is "
         f"{claims.PROTOCOL_TEXT['occupied']}; the every-day protocol is "
         f"{claims.PROTOCOL_TEXT['everyday']}.",
         "",

@@ -256,3 +256,35 @@ def test_the_constant_beta_variant_keeps_the_mean_width():
     assert s.beta(3) == pytest.approx(0.5 * 2.0)
     with pytest.raises(ValueError, match="beta_growth"):
         PBOSettings(beta_growth="linear")
+
+
+#: Cases the run cannot decide: the seeds spread at least as wide as the claimed number, so
+#: a best seed at 0 % (no improvement at all) would be "within the tolerance" too.
+UNDECIDED: dict[str, list[Callable[[dict], None]]] = {
+    "comfort_up_to_23": [_both(_set("comfort_occupant", "improvement_cpbo_max_pct", 18.0),
+                               _set("comfort_occupant", "improvement_cpbo_min_pct", -37.0))],
+    "energy_up_to_18_6": [_both(_set("energy_occupant", "cost_reduction_cpbo_max_pct", 19.0),
+                                _set("energy_occupant", "cost_reduction_cpbo_min_pct", 0.0))],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("key", "case"), [(k, i) for k, cs in UNDECIDED.items() for i in range(len(cs))]
+)
+def test_a_claim_is_undecided_when_the_seeds_spread_more_than_it_claims(key: str, case: int):
+    n = holding()
+    UNDECIDED[key][case](n)
+    v = verdicts(n)[key]
+    assert v.verdict == claims.UNDECIDED, v.measured
+    assert "undecided: the seeds spread over" in v.measured
+    text = claims.summary_sentence(n)
+    assert "1 is undecided" in text and f"`{key}`" in text.split("Undecided:")[1]
+    assert "*undecided*" in claims.markdown_table(n)
+
+
+def test_an_undecided_part_does_not_hide_a_failing_one():
+    n = holding()
+    UNDECIDED["energy_up_to_18_6"][0](n)  # contextual PBO: undecided
+    _set("energy_occupant", "cost_reduction_pbo_max_pct", 30.0)(n)  # static PBO: fails
+    _set("energy_occupant", "cost_reduction_pbo_min_pct", 29.0)(n)
+    assert verdicts(n)["energy_up_to_18_6"].verdict == claims.FAILS
