@@ -2,6 +2,7 @@
 #   make reproduce   build the environment and the FMU, run the notebook pipeline, write figures/
 #                    and the site build/site/
 #   make test        build the environment and the FMU, run ruff and pytest (what CI runs)
+#   make study       the artifact's own study beyond the paper (notebook 06; not in reproduce)
 SHELL := /bin/bash
 PY ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
@@ -14,7 +15,7 @@ export CPBO_OCCUPANCY_FILE ?= $(if $(wildcard ../shared/reference/boptest_occupa
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
-.PHONY: venv fmu test reproduce quick site lab bench lock clean
+.PHONY: venv fmu test reproduce quick study study-quick site lab bench lock clean
 
 # Our emulator is built only when it is the FMU the run uses: an FMU named by CPBO_FMU (e.g.
 # BOPTEST's wrapped.fmu) is only ever read, and the pipeline checks it before it runs.
@@ -45,6 +46,14 @@ reproduce: venv $(EMULATOR)
 
 quick: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline --quick
+
+# The study beyond the paper (clairvoyant tuner, 32 seeds, noisy occupants, tuner settings):
+# notebook 06 on the full run's ARX model and cached runs; study-quick is its CI-sized run.
+study: venv $(EMULATOR)
+	$(BIN)/python -m cpbo_lite.pipeline --study
+
+study-quick: venv $(EMULATOR)
+	$(BIN)/python -m cpbo_lite.pipeline --study --quick
 
 # The executed notebooks of the last run as HTML: build/site/ (full) or build/site-quick/.
 site: venv

@@ -662,6 +662,35 @@ class MPCController:
         """Wall time of every solve so far [s]."""
         return np.array([r.solve_time_s for r in self.records])
 
+    def memory(self) -> ControllerMemory:
+        """What the controller's next moves depend on besides theta and the forecast: its ARX
+        history and the last plan with its age (for the fallback). A copy:
+        :meth:`restore` on a new controller of the same model and settings continues exactly
+        as this one would (the solver's warm start aside, which changes no optimum)."""
+        if self._y is None:
+            raise RuntimeError("MPCController: call initialise() with measured history first")
+        plan = None if self._plan is None else self._plan.copy()
+        return ControllerMemory(y=self._y.copy(), u=self._u.copy(), plan=plan,
+                                plan_age=self._plan_age)  # fmt: skip
+
+    def restore(self, memory: ControllerMemory) -> None:
+        """Continue from a :meth:`memory` (of a controller of the same model)."""
+        self.initialise(memory.y, memory.u)
+        self._plan = None if memory.plan is None else np.array(memory.plan, float)
+        self._plan_age = int(memory.plan_age)
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerMemory:
+    """An :class:`MPCController`'s memory (:meth:`MPCController.memory`): the last ``n``
+    zone temperatures [degC] (last = now), the inputs of the ``n - 1`` steps before now
+    (model units), and the last successful plan (valve positions) with the steps since."""
+
+    y: np.ndarray
+    u: np.ndarray
+    plan: np.ndarray | None
+    plan_age: int
+
 
 def cheapest_daytime_price(settings: MPCSettings | None = None) -> float:
     """The lowest price p_{k+1} [EUR/kWh] that decides a daytime bound L_k in a day.

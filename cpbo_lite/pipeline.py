@@ -1,4 +1,5 @@
 """Run the notebook pipeline 00 -> 05 with papermill: ``python -m cpbo_lite.pipeline``.
+``--study`` runs the artifact's own study (notebook 06) instead, which is not part of it.
 
 Executed copies go to ``build/notebooks/`` (full) or ``build/notebooks-quick/`` (quick); they
 are build products and never committed. The run stops at the first failing notebook and says
@@ -53,6 +54,10 @@ NOTEBOOKS: tuple[str, ...] = (
     "04_comfort_occupant",
     "05_context_theta_mapping",
 )
+
+#: The artifact's own study beyond the paper (clairvoyant tuner, robustness): not part of the
+#: default run; ``--study`` (``make study``) runs it, after the pipeline's notebook 01.
+STUDY_NOTEBOOK: str = "06_study"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -335,6 +340,30 @@ def run(
     return runs
 
 
+def run_study(*, quick: bool = False) -> NotebookRun:
+    """Check the FMU, run the study notebook (:data:`STUDY_NOTEBOOK`), rewrite
+    ``REPRODUCTION.md`` (its study section lists the study's numbers as the artifact's own)
+    and the site; prints the study's wall time. Its figures and its ``study`` section of
+    ``numbers.json`` go where the run's do (``figures/`` or ``figures/quick/``)."""
+    t_start = time.perf_counter()
+    root = repo_root()
+    read_numbers(quick)
+    check_notebook(root / "notebooks" / f"{STUDY_NOTEBOOK}.ipynb")
+    fmu = prepare_fmu()
+    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    print(f"[pipeline] {STUDY_NOTEBOOK} ({'quick' if quick else 'full'}) ...", flush=True)
+    r = run_notebook(STUDY_NOTEBOOK, quick=quick, root=root)
+    print(f"[pipeline] {STUDY_NOTEBOOK}: {r.seconds:.1f} s", flush=True)
+    for msg in write_reports(root, quick=quick):
+        print(f"[pipeline] outside its band: {msg}", flush=True)
+    from . import site
+
+    index = site.build(quick=quick)
+    print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
+    print(f"[pipeline] study done in {time.perf_counter() - t_start:.1f} s wall", flush=True)
+    return r
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m cpbo_lite.pipeline", description=__doc__)
     ap.add_argument("--quick", action="store_true", help="CI-sized run (figures/quick/)")
@@ -349,6 +378,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", action="store_true",
                     help="only rewrite REPRODUCTION.md (and the README's results table) from "
                          "the recorded numbers.json")  # fmt: skip
+    ap.add_argument("--study", action="store_true",
+                    help=f"run only the study beyond the paper (notebooks/{STUDY_NOTEBOOK}."
+                         "ipynb; needs notebook 01's ARX model)")  # fmt: skip
     args = ap.parse_args(argv)
     from .dispatch import DispatchError, check_reachable
     from .site import SiteError
@@ -363,6 +395,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.report:
             for msg in write_reports(repo_root(), quick=args.quick):
                 print(f"[pipeline] outside its band: {msg}", flush=True)
+            return 0
+        if args.study:
+            run_study(quick=args.quick)
             return 0
         run(quick=args.quick, only=args.only, check=args.check)
     except (PipelineError, SiteError, DispatchError, ValueError) as e:

@@ -375,6 +375,63 @@ def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
     return lines
 
 
+def _ci(d: dict[str, Any], unit: str = "") -> str:
+    """``mean [lo, hi]`` of a :func:`cpbo_lite.study.summary`."""
+    return f"{d['mean']:.3g}{unit} [{d['ci_lo']:.3g}, {d['ci_hi']:.3g}]"
+
+
+def _study_lines(numbers: dict[str, Any]) -> list[str]:
+    """The ``study`` section (notebook 06, ``make study``) as the artifact's own findings:
+    none of these numbers is the paper's, and no band holds them."""
+    st = numbers.get("study")
+    if not st:
+        return ["Not run: `make study` runs it (notebook 06; not part of `make reproduce`)."]
+    lines = [
+        "Numbers of the study that goes with the artifact (notebook 06): the paper reports "
+        "none of them and no band holds them. Intervals: percentile bootstrap of the mean "
+        f"over seeds. {st.get('n_days')} days, {st.get('grid_size')}² grid, "
+        f"{st.get('n_seeds')} seeds.",
+        "",
+        "| number | ours |",
+        "|---|---|",
+    ]
+    names = {"pbo": "static PBO", "cpbo": "contextual PBO"}
+    for occ, c in (st.get("captured") or {}).items():
+        lines.append(f"| {occ} occupant: clairvoyant's improvement over the baseline | "
+                     f"{c['clairvoyant_improvement_pct']:.1f} % |")  # fmt: skip
+        for m in ("pbo", "cpbo"):
+            lines.append(f"| {occ} occupant: share of it captured by {names[m]} | "
+                         f"{_ci(c[m])} |")  # fmt: skip
+    if st.get("clairvoyant_skipped"):
+        lines.append(f"| clairvoyant | skipped: {st['clairvoyant_skipped']} |")
+    for key, n in (("seeds_paper", st.get("paper_seeds")), ("seeds_all", st.get("n_seeds"))):
+        for occ, h in (st.get(key) or {}).items():
+            for m in ("pbo", "cpbo"):
+                lines.append(f"| {occ} occupant, {n} seeds: {names[m]}'s improvement over the "
+                             f"baseline | {_ci(h[m], ' %')}; worse in "
+                             f"{h[m]['worse_than_baseline']} |")  # fmt: skip
+            lines.append(f"| {occ} occupant, {n} seeds: contextual - static | "
+                         f"{_ci(h['cpbo_minus_pbo'], ' pp')} |")  # fmt: skip
+    for r in st.get("noise") or []:
+        lines.append(f"| {r['occupant']} occupant, noise {r['noise_factor']:g} x spread of J: "
+                     f"contextual - static | {r['cpbo_minus_pbo_mean']:.3g} pp "
+                     f"[{r['cpbo_minus_pbo_ci_lo']:.3g}, {r['cpbo_minus_pbo_ci_hi']:.3g}] |")
+    for r in st.get("settings") or []:
+        lines.append(f"| comfort occupant, {r['setting']}: contextual - static | "
+                     f"{r['cpbo_minus_pbo_mean']:.3g} pp [{r['cpbo_minus_pbo_ci_lo']:.3g}, "
+                     f"{r['cpbo_minus_pbo_ci_hi']:.3g}] |")  # fmt: skip
+    word = {True: "survives", False: "does not survive", None: "not evaluated"}
+    verdicts = st.get("findings") or []
+    if verdicts:
+        lines += ["", "Which of the paper's findings survive (`cpbo_lite.study.findings`):", ""]
+        lines += [f"- {v['statement']}: **{word[v['holds']]}** ({v['evidence']})"
+                  for v in verdicts]  # fmt: skip
+    wall = (st.get("wall_s") or {}).get("total")
+    if wall is not None:
+        lines += ["", f"Study wall time: {wall:.0f} s."]
+    return lines
+
+
 def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
     """Write ``REPRODUCTION.md``: the paper's claims and their verdicts
     (:func:`cpbo_lite.claims.evaluate`), both protocols' headline numbers side by side, the
@@ -425,13 +482,18 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         FIG3_NOTE,
         "",
+        "## The artifact's own study (not the paper's)",
+        "",
+        *_study_lines(numbers),
+        "",
         "## The bands CI holds the numbers to",
         "",
         *_bands_table(numbers, quick),
     ]
     extra = [(s, k, v) for s, d in numbers.items() if isinstance(d, dict) for k, v in d.items()
              if isinstance(v, int | float) and not isinstance(v, bool)
-             and not any(b.section == s and b.key == k for b in BANDS) and s != "run"]  # fmt: skip
+             and not any(b.section == s and b.key == k for b in BANDS)
+             and s not in ("run", "study")]  # fmt: skip
     if extra:
         lines += ["", "Other recorded numbers:", "", "| number | ours |", "|---|---|"]
         lines += [f"| `{s}.{k}` | {v:.4g} |" for s, k, v in extra]

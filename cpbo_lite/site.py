@@ -203,7 +203,8 @@ def build(quick: bool | None = None, out: Path | None = None) -> Path:
     if quick is None:
         quick = last_run_is_quick()
     src = executed_dir(quick)
-    names = [n for n in pipeline.NOTEBOOKS if (src / f"{n}.ipynb").is_file()]
+    names = [n for n in (*pipeline.NOTEBOOKS, pipeline.STUDY_NOTEBOOK)
+             if (src / f"{n}.ipynb").is_file()]
     if not names:
         raise SiteError(f"no executed notebooks in {executed.shown_path(src)}: run "
                         f"{'make quick' if quick else 'make reproduce'} first")  # fmt: skip
