@@ -245,17 +245,26 @@ def simulate_day(
     return table, ctrl.memory()
 
 
-def candidate_day(task: tuple[DayStart, tuple[float, float], int]) -> dict[str, float]:
+def candidate_day(task: tuple[DayStart, tuple[float, float], int]) -> pd.DataFrame:
     """Worker entry point: the day of ``task = (start, theta, n_steps)`` simulated in this
-    process; its scores (:func:`day_scores`), MPC fallbacks and ``sim_s``, the seconds it
-    took here (reported, never stored in a key)."""
+    process; its step table (:data:`cpbo_lite.tuning.STORED_STEP_COLUMNS`) with ``attrs``
+    ``sim_s``, the seconds it took here (reported, never part of a key). The caller scores
+    it (:func:`day_scores`), so that a worker never loads the PMV model."""
     start, theta, n_steps = task
     t0 = time.perf_counter()
     building, model = _context(start.run)
     table, _ = simulate_day(building, model, start, theta, n_steps)
+    out = tuning._stored_steps(table, True)
+    out.attrs["sim_s"] = time.perf_counter() - t0
+    return out
+
+
+def candidate_scores(table: pd.DataFrame, start: DayStart) -> dict[str, float]:
+    """The scores of a candidate's day (:func:`candidate_day`): :func:`day_scores`, the
+    MPC's fallbacks and the worker's ``sim_s``."""
     out = day_scores(table, start.run, start.z_c)
     out["mpc_fallbacks"] = int((~table["success"].astype(bool)).sum())
-    out["sim_s"] = time.perf_counter() - t0
+    out["sim_s"] = float(table.attrs.get("sim_s", math.nan))
     return out
 
 
@@ -394,20 +403,22 @@ def run_clairvoyant(
     *,
     cache_dir: Any = None,
     backend: str | None = None,
+    n_workers: int | None = None,
     progress: bool = True,
 ) -> list[RunResult]:
     """The results of ``configs``: loaded from the run store, or computed and stored.
 
     The runs not in the store advance together, day by day: each occupied day, every run's
     candidate controllers are simulated from its own state in one call of
-    :func:`cpbo_lite.dispatch.map_as_completed` (``backend``: its backend), then each run
+    :func:`cpbo_lite.dispatch.map_as_completed` (``backend``, ``n_workers``: its backend and
+    workers; ``n_workers=1`` runs them in this process), then each run
     applies its choice in this process. Raises :class:`ClairvoyantUnavailable` when the
     building cannot save its state as bytes.
     """
     configs = list(configs)
     todo = [c for c in configs if not runstore.is_cached(c, cache_dir)]
     if todo:
-        _compute(todo, cache_dir, backend, progress)
+        _compute(todo, cache_dir, backend, n_workers, progress)
     out = []
     for c in configs:
         res = runstore.load_run(c, cache_dir)
@@ -418,7 +429,7 @@ def run_clairvoyant(
 
 
 def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
-             progress: bool) -> None:  # fmt: skip
+             n_workers: int | None, progress: bool) -> None:  # fmt: skip
     from tqdm import tqdm
 
     t_wall = time.perf_counter()
@@ -461,9 +472,11 @@ def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
                 owners.append((ch, thetas, groups, idx))
             t0 = time.perf_counter()
             results: list[dict[str, float] | None] = [None] * len(tasks)
-            for i, res in dispatch.map_as_completed(candidate_day, tasks, backend=backend,
-                                                    desc=f"day {day} candidates"):  # fmt: skip
-                results[i] = res
+            for i, table in dispatch.map_as_completed(
+                candidate_day, tasks, backend=backend, n_workers=n_workers,
+                desc=f"day {day} candidates", progress=False,
+            ):  # fmt: skip
+                results[i] = candidate_scores(table, tasks[i][0])
             search_s = time.perf_counter() - t0
             searches: dict[int, pd.DataFrame] = {}
             for ch, thetas, groups, idx in owners:

@@ -71,7 +71,7 @@ def test_shown_path():
 
 
 def test_source_notebooks_tag_their_plumbing_and_have_no_outputs():
-    for name in pipeline.NOTEBOOKS:
+    for name in (*pipeline.NOTEBOOKS, pipeline.STUDY_NOTEBOOK):
         nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
         code = [c for c in nb.cells if c.cell_type == "code"]
         assert all(not c.outputs and c.execution_count is None for c in code), name

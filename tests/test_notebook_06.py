@@ -1,0 +1,71 @@
+"""The study notebook (06) runs headless in quick mode on a local Dask cluster
+(``CPBO_DASK=local``), as ``make study-quick`` runs it, and records sane numbers.
+
+Needs the FMU, the weather file and the quick run's ARX model (notebook 01, run first by the
+session's quick pipeline).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from conftest import run_quick_notebooks
+
+from cpbo_lite import config, pipeline, study
+from cpbo_lite.numbers import read_numbers
+
+pytestmark = pytest.mark.slow  # a few minutes on 2 cores
+
+
+@pytest.fixture(scope="module")
+def numbers(weather_file):
+    run_quick_notebooks("01")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CPBO_DASK", "local")  # the kernel inherits it: every sweep on Dask
+        pipeline.run_notebook(pipeline.STUDY_NOTEBOOK, quick=True)
+    return read_numbers(quick=True)["study"]
+
+
+def test_figures_written(numbers):
+    for stem in ("fig7_clairvoyant", "fig8_robustness"):
+        for ext in ("pdf", "png"):
+            p = config.figures_dir(quick=True) / f"{stem}.{ext}"
+            assert p.is_file() and p.stat().st_size > 5_000, p
+
+
+def test_clairvoyant_numbers_are_sane(numbers):
+    size, sizes = config.run_sizes(True), study.QUICK
+    assert numbers["clairvoyant_skipped"] is None
+    cost = numbers["search_cost"]
+    assert 1 < cost["candidates_per_day_mean"] < size.grid_size**2
+    assert cost["days_searched"] >= 1 and cost["candidate_day_core_s"] > 0
+    for occ in ("energy", "comfort"):
+        c = numbers["captured"][occ]
+        assert c["clairvoyant_loss"] < c["baseline_loss"]
+        for m in study.TUNERS:
+            s = c[m]
+            assert s["n"] == sizes.n_seeds and -5 < s["mean"] < 5
+            assert s["ci_lo"] <= s["mean"] <= s["ci_hi"]
+    for label, r in numbers["regret"].items():
+        assert r["mean"] >= 0, label  # the best of a search is never below the tuner's own
+        # the replayed run is the stored run (same thetas, same days)
+        assert r["max_abs_j_vs_stored"] < 1e-6 * abs(numbers["captured"]["comfort"]["baseline_loss"])
+
+
+def test_robustness_numbers_are_sane(numbers):
+    sizes = study.QUICK
+    for key, n in (("seeds_paper", sizes.paper_seeds), ("seeds_all", sizes.n_seeds)):
+        for occ in ("energy", "comfort"):
+            h = numbers[key][occ]
+            assert h["n_seeds"] == n
+            for m in study.TUNERS:
+                assert math.isfinite(h[m]["mean"]) and 0 <= h[m]["worse_than_baseline"] <= n
+    assert len(numbers["noise"]) == 2 * len(sizes.noise_factors)
+    assert all(r["noise_scale"] > 0 for r in numbers["noise"])
+    assert numbers["noise_spread_J"]["energy"] > 0 and numbers["noise_spread_J"]["comfort"] > 0
+    assert len(numbers["settings"]) == 1 + len(study.VARIED_SETTINGS) * len(sizes.setting_factors)
+    assert [v["key"] for v in numbers["findings"]] == list(study.FINDINGS)
+    assert all(v["holds"] in (True, False) for v in numbers["findings"])
+    assert numbers["wall_s"]["total"] > 0
+    assert numbers["fmu"]["sha256"]
