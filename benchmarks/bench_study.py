@@ -46,11 +46,12 @@ def main() -> None:
     ap.add_argument("--candidates", type=int, default=12, help="candidate controllers timed")
     ap.add_argument("--days", type=int, default=5, help="days of the timed tuning run")
     ap.add_argument("--cores", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--arx", default=config.FULL.arx_model, help="ARX model file")
     args = ap.parse_args()
     sizes = study.FULL
     full = config.run_sizes(False)
     run = tuning.RunConfig(method="cpbo", occupant="energy", seed=0, n_days=full.n_days,
-                           arx_path=full.arx_model, pbo=PBOSettings(grid_size=full.grid_size))  # fmt: skip
+                           arx_path=args.arx, pbo=PBOSettings(grid_size=full.grid_size))  # fmt: skip
 
     with tempfile.TemporaryDirectory(prefix="cpbo_study_bench_") as cache:
         # 1. candidate days from one saved state

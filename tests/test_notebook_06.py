@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import math
 
+import nbformat
 import pytest
 from conftest import run_quick_notebooks
 
-from cpbo_lite import config, pipeline, study
+from cpbo_lite import config, executed, pipeline, study
 from cpbo_lite.numbers import read_numbers
 
 pytestmark = pytest.mark.slow  # a few minutes on 2 cores
@@ -25,6 +26,11 @@ def numbers(weather_file):
         mp.setenv("CPBO_DASK", "local")  # the kernel inherits it: every sweep on Dask
         pipeline.run_notebook(pipeline.STUDY_NOTEBOOK, quick=True)
     return read_numbers(quick=True)["study"]
+
+
+def test_executed_notebook_is_clean(numbers):
+    path = config.executed_dir(True) / f"{pipeline.STUDY_NOTEBOOK}.ipynb"
+    assert executed.problems(nbformat.read(path, as_version=4), pipeline.STUDY_NOTEBOOK) == []
 
 
 def test_figures_written(numbers):
