@@ -121,27 +121,26 @@ def simulation_payload(run: tuning.RunConfig) -> dict[str, Any]:
 # the protocol's two questions (the occupied rule lives in cpbo_lite.inputs)
 # --------------------------------------------------------------------------------------
 def occupied_day(day: int, run: tuning.RunConfig) -> bool:
-    """Whether the occupant is present on ``day`` (answers, and the tuner proposes)."""
-    del run
-    return bool(inputs.daytime_mask(day * config.DAY_S + config.STEP_S *
-                                    np.arange(1, config.STEPS_PER_DAY + 1)).any())  # fmt: skip
+    """Whether the occupant is present on ``day`` under the run's protocol (answers, and
+    the tuner proposes): :func:`cpbo_lite.inputs.occupied_day`."""
+    return bool(inputs.occupied_day(day, run.protocol))
 
 
 def scored_steps(occupant: str, day: int, run: tuning.RunConfig) -> int:
     """The first steps of ``day`` that decide J_t: all 96 for the energy occupant (the day's
     cost); for the comfort occupant up to the last step whose end sample falls in the
-    occupied hours (the discomfort is taken there only)."""
+    occupied hours (:func:`cpbo_lite.inputs.occupied_mask`; the discomfort is taken there
+    only)."""
     if occupant == "energy":
         return config.STEPS_PER_DAY
-    t = day * config.DAY_S + config.STEP_S * np.arange(1, config.STEPS_PER_DAY + 1)
-    occ = np.flatnonzero(inputs.daytime_mask(t))
+    occ = np.flatnonzero(inputs.occupied_mask(inputs.day_sample_times_s(day), run.protocol))
     return int(occ[-1]) + 1 if occ.size else config.STEPS_PER_DAY
 
 
 def day_scores(table: pd.DataFrame, run: tuning.RunConfig, z_c: float) -> dict[str, float]:
     """The day's metrics (:func:`cpbo_lite.tuning.day_metrics`) and both occupants' J_t; a
     table shorter than the day has no cost (NaN)."""
-    m = tuning.day_metrics(table, run.pmv, t_env_c=z_c)
+    m = tuning.day_metrics(table, run.pmv, t_env_c=z_c, protocol=run.protocol)
     if len(table) < config.STEPS_PER_DAY:
         m["cost_eur"] = m["energy_kwh"] = math.nan
     for kind in OCCUPANT_KINDS:
@@ -342,8 +341,10 @@ class _Chain:
                                           config.STEPS_PER_DAY)  # fmt: skip
         m = day_scores(table, self.cfg.run, start.z_c)
         occ = self.cfg.occupant
-        row: dict[str, Any] = {"day": start.day, "z_c": start.z_c, "occupied": occupied,
-                               "theta1": theta[0], "theta2": theta[1], **m}  # fmt: skip
+        # an unoccupied day records no theta, as a tuning run does (the MPC keeps the last)
+        shown = theta if occupied else (math.nan, math.nan)
+        row: dict[str, Any] = {"day": start.day, "z_c": start.z_c, **m, "occupied": occupied,
+                               "theta1": shown[0], "theta2": shown[1]}  # fmt: skip
         row["J"] = m[f"J_{occ}"] if occupied else math.nan
         row.update(J_best=math.nan, J_search=math.nan, regret=math.nan, n_candidates=0,
                    search_core_s=0.0, search_wall_s=search_s,
@@ -366,6 +367,7 @@ class _Chain:
 
     def result(self, wall_s: float) -> RunResult:
         days = pd.DataFrame(self.rows)
+        days.insert(0, "protocol", self.cfg.run.protocol)
         days.insert(0, "occupant", self.cfg.occupant)
         days.insert(0, "method", "replay" if self.cfg.replay else "clairvoyant")
         search = pd.concat(self.search, ignore_index=True) if self.search else pd.DataFrame()

@@ -134,8 +134,11 @@ def setting_variants(base: PBOSettings, factors: Sequence[float]) -> dict[str, P
 
 def utility_spread(baseline_days: pd.DataFrame, occupant: str) -> float:
     """The day-to-day spread of J: the standard deviation (ddof 1) of the baseline's daily
-    loss -J_t over the days :func:`cpbo_lite.analysis.loss_matrix` scores."""
-    loss = analysis.loss_matrix(baseline_days, occupant).iloc[:, 0].dropna()
+    loss -J_t over the days the occupant answers on (column ``occupied``, when there)."""
+    rows = baseline_days
+    if "occupied" in rows.columns:
+        rows = rows[rows["occupied"].astype(bool)]
+    loss = rows[analysis.LOSS_COLUMN[occupant]].dropna()
     if len(loss) < 2:
         raise ValueError("need at least two scored baseline days for the spread of J")
     return float(loss.std(ddof=1))

@@ -18,7 +18,6 @@ from standin_building import standin_arx
 from cpbo_lite import clairvoyant as cv
 from cpbo_lite import config, runstore, tuning
 from cpbo_lite.arx import save_model
-from cpbo_lite.building import ensure_fmu
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
 
@@ -87,13 +86,9 @@ def test_config_key_and_checks():
 # on our FMU
 # --------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def fmu_run(weather_file):
-    ensure_fmu()
-    model = config.resolve(config.FULL.arx_model)
-    if not model.is_file():
-        pytest.skip(f"{model} missing: run notebook 01 (make reproduce)")
+def fmu_run(emulator_arx):
     return tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=2,
-                            pbo=PBOSettings(grid_size=4))  # fmt: skip
+                            arx_path=str(emulator_arx), pbo=PBOSettings(grid_size=4))  # fmt: skip
 
 
 def test_one_group_one_trajectory_two_groups_two(fmu_run, tmp_path):
@@ -146,3 +141,15 @@ def test_a_building_that_cannot_save_its_state_is_refused_by_name(tmp_path):
                            arx_path=str(arx))  # fmt: skip
     with pytest.raises(cv.ClairvoyantUnavailable, match="cannot save and restore its state"):
         cv.run_clairvoyant([cv.ClairvoyantConfig(run=run, occupant="energy")], cache_dir=tmp_path)
+
+
+def test_unoccupied_days_keep_the_last_theta_and_are_not_searched(fmu_run, tmp_path):
+    run = dataclasses.replace(fmu_run, start_day=46, n_days=3)  # Friday, Saturday, Sunday
+    assert [cv.occupied_day(d, run) for d in (46, 47, 48)] == [True, False, False]
+    cfg = cv.ClairvoyantConfig(run=run, occupant="energy")
+    (res,) = cv.run_clairvoyant([cfg], cache_dir=tmp_path, n_workers=1, progress=False)
+    d = res.days.set_index("day")
+    assert d.loc[46, "n_candidates"] > 1 and np.isfinite(d.loc[46, "J"])
+    assert (d.loc[[47, 48], "n_candidates"] == 0).all() and d.loc[[47, 48], "J"].isna().all()
+    assert d.loc[[47, 48], "theta1"].isna().all() and set(res.mapping["day"]) == {46}
+    assert (d["cost_eur"] > 0).all()  # the building runs, and is paid for, every day
