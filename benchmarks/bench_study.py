@@ -7,7 +7,8 @@ Measured in this run, on a fresh temporary cache:
    day simulated from the same saved state in this process (core-seconds per candidate day),
    and the same candidates through ``cpbo_lite.dispatch`` (wall per day, so the per-day cost
    of starting the workers is in it);
-2. a tuning run of ``--days`` days in this process (core-seconds per closed-loop day).
+2. tuning runs of 1 and ``--days`` days in this process (the marginal closed-loop day, and
+   the run's fixed cost), and the tuner's proposals over a whole run, timed directly.
 
 The full study's cost is then: the clairvoyant and regret runs' occupied days x distinct
 controllers x (1) / cores + their per-day dispatch overhead, plus the tuning runs the study
@@ -16,7 +17,7 @@ target, and the ratio dispatch / in-process of the candidates (the parallel spee
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_study.py              # defaults: 12 candidates, 5 days
+    .venv/bin/python benchmarks/bench_study.py              # defaults: 12 candidates, 6 days
     .venv/bin/python benchmarks/bench_study.py --candidates 24 --days 5
 """
 
@@ -31,7 +32,7 @@ import time
 import numpy as np
 
 from cpbo_lite import clairvoyant, config, dispatch, study, tuning
-from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.pbo import PBOSettings, PreferenceTuner
 
 TARGET_S = 45 * 60.0
 
@@ -44,7 +45,7 @@ def occupied_days(run: tuning.RunConfig) -> int:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--candidates", type=int, default=12, help="candidate controllers timed")
-    ap.add_argument("--days", type=int, default=5, help="days of the timed tuning run")
+    ap.add_argument("--days", type=int, default=6, help="days of the longer timed tuning run")
     ap.add_argument("--cores", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--arx", default=config.FULL.arx_model, help="ARX model file")
     args = ap.parse_args()
@@ -73,12 +74,30 @@ def main() -> None:
             dispatched_s = time.perf_counter() - t0
         finally:
             chain.close()
-        # 2. a short tuning run
-        short = dataclasses.replace(run, n_days=args.days, seed=10_000)
-        tuning.run(short, cache_dir=cache)  # the warm-up state is stored by this one
-        t0 = time.perf_counter()
-        tuning.simulate(dataclasses.replace(short, seed=10_001), warm_up_store=cache)
-        run_day_s = (time.perf_counter() - t0) / args.days
+        # 2. tuning runs of 1 and --days days: the marginal closed-loop day without the
+        # tuner, and the run's fixed cost (opening the FMU, loading the warm-up)
+        short = dataclasses.replace(run, n_days=1, seed=10_000)
+        tuning.run(short, cache_dir=cache)  # stores the warm-up state the next ones load
+        walls, proposes = [], []
+        for n, seed in ((1, 10_001), (args.days, 10_002)):
+            t0 = time.perf_counter()
+            res = tuning.simulate(dataclasses.replace(run, n_days=n, seed=seed),
+                                  warm_up_store=cache)  # fmt: skip
+            walls.append(time.perf_counter() - t0)
+            proposes.append(float(res.days["propose_s"].sum()))
+        day_s = (walls[1] - proposes[1] - walls[0] + proposes[0]) / max(args.days - 1, 1)
+        fixed_s = walls[0] - proposes[0] - day_s
+    # the tuner's cost over a whole run: its proposals on the occupied days, timed directly
+    tuner = PreferenceTuner(run.pbo, contextual=True, seed=0)
+    rng = np.random.default_rng(0)
+    n_prop = occupied_days(run)
+    t0 = time.perf_counter()
+    for t in range(n_prop):
+        tuner.propose(float(rng.uniform(-5.0, 10.0)))
+        if t:
+            tuner.observe(int(rng.random() < 0.5))
+    tuner_s = time.perf_counter() - t0
+    run_s = fixed_s + full.n_days * day_s + tuner_s
 
     occ_days = occupied_days(run)
     chains = 2 + (len(sizes.regret_occupants) * 2 if sizes.regret_seed is not None else 0)
@@ -89,15 +108,17 @@ def main() -> None:
         + len(sizes.noise_factors) * 2 * 2 * sizes.noise_seeds
         + len(study.VARIED_SETTINGS) * len(sizes.setting_factors) * 2 * sizes.setting_seeds
     )
-    runs_s = n_new * full.n_days * run_day_s / args.cores
+    runs_s = n_new * run_s / args.cores
     total = clair_s + runs_s
     print(f"distinct controllers per occupied day: {n_groups} (of {len(chain.grid)} grid points)")
     print(f"candidate day in process: {serial_s:.3f} core-s; {len(tasks)} through dispatch: "
           f"{dispatched_s:.1f} s wall (speed-up {len(tasks) * serial_s / dispatched_s:.2f}x on "
           f"{args.cores} cores, per-call overhead {per_day_overhead:.1f} s)")
-    print(f"tuning run: {run_day_s:.3f} core-s per closed-loop day")
+    print(f"tuning run of {full.n_days} days: {run_s:.1f} core-s = fixed {fixed_s:.1f} s + "
+          f"{full.n_days} x {day_s:.3f} s per closed-loop day + the tuner's {n_prop} "
+          f"proposals {tuner_s:.1f} s")
     print(f"full study: {chains} clairvoyant/regret runs x {occ_days} occupied days x {n_groups} "
-          f"candidates -> {clair_s / 60:.1f} min; {n_new} new tuning runs x {full.n_days} days "
+          f"candidates -> {clair_s / 60:.1f} min; {n_new} new tuning runs "
           f"-> {runs_s / 60:.1f} min")
     print(f"full study estimate: {total / 60:.1f} min on {args.cores} cores "
           f"(target {TARGET_S / 60:.0f} min; ratio {total / TARGET_S:.2f})")

@@ -26,7 +26,7 @@ SMALL_ARGS: dict[str, list[str]] = {
     "bench_fmu.py": [],
     "bench_mpc.py": ["--days", "1", "--rebuild-steps", "3", "--repeat", "1", "--arx", "{arx}"],
     "bench_pbo.py": ["--n-ref", "3", "--n-ipopt", "3", "--repeats", "1"],
-    "bench_study.py": ["--candidates", "2", "--days", "1", "--arx", "{arx}"],
+    "bench_study.py": ["--candidates", "2", "--days", "2", "--arx", "{arx}"],
     "bench_sweep.py": ["--days", "1", "--seeds", "1", "--grid", "4", "--workers", "1",
                        "--arx", "{arx}"],  # fmt: skip
 }
