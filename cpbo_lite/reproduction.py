@@ -413,11 +413,13 @@ def _study_lines(numbers: dict[str, Any]) -> list[str]:
             lines.append(f"| {occ} occupant, {n} seeds: contextual - static | "
                          f"{_ci(h['cpbo_minus_pbo'], ' pp')} |")  # fmt: skip
     for r in st.get("noise") or []:
-        lines.append(f"| {r['occupant']} occupant, noise {r['noise_factor']:g} x spread of J: "
+        noise = f"noise {r['noise_factor']:g} x spread of J" if r["noise_factor"] else "noiseless"
+        lines.append(f"| {r['occupant']} occupant, {noise}, {r['n_seeds']} seeds: "
                      f"contextual - static | {r['cpbo_minus_pbo_mean']:.3g} pp "
                      f"[{r['cpbo_minus_pbo_ci_lo']:.3g}, {r['cpbo_minus_pbo_ci_hi']:.3g}] |")
     for r in st.get("settings") or []:
-        lines.append(f"| comfort occupant, {r['setting']}: contextual - static | "
+        lines.append(f"| comfort occupant, {r['setting']}, {r['n_seeds']} seeds: contextual - "
+                     "static | "
                      f"{r['cpbo_minus_pbo_mean']:.3g} pp [{r['cpbo_minus_pbo_ci_lo']:.3g}, "
                      f"{r['cpbo_minus_pbo_ci_hi']:.3g}] |")  # fmt: skip
     word = {True: "survives", False: "does not survive", None: "not evaluated"}

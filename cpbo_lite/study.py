@@ -298,7 +298,8 @@ def findings(numbers: Mapping[str, Any]) -> list[dict[str, Any]]:
     Rules: a tuner beats another (or the baseline) when the interval of the mean paired
     difference lies above zero; "about the same" when that interval lies within
     +-:data:`CLOSE_PP` points; "several" is at least :data:`SEVERAL` seeds; a ranking holds
-    under noise or across settings when it holds in every variant studied.
+    under noise or across settings when it holds in every variant studied (the noiseless
+    row of the noise table, ``noise_factor`` 0, is the reference, not a variant).
     """
     out = []
 
@@ -343,7 +344,8 @@ def findings(numbers: Mapping[str, Any]) -> list[dict[str, Any]]:
             add(key, None, "not recorded")
     for key, part, name in (("comfort_ranking_under_noise", "noise", "noise_factor"),
                             ("comfort_ranking_across_settings", "settings", "setting")):  # fmt: skip
-        rows = [r for r in numbers.get(part, []) if r.get("occupant", "comfort") == "comfort"]
+        rows = [r for r in numbers.get(part, []) if r.get("occupant", "comfort") == "comfort"
+                and r.get("noise_factor", 1.0) != 0]  # noise 0: the noiseless reference
         if not rows:
             add(key, None, "not recorded")
             continue

@@ -67,8 +67,8 @@ def test_robustness_numbers_are_sane(numbers):
             assert h["n_seeds"] == n
             for m in study.TUNERS:
                 assert math.isfinite(h[m]["mean"]) and 0 <= h[m]["worse_than_baseline"] <= n
-    assert len(numbers["noise"]) == 2 * len(sizes.noise_factors)
-    assert all(r["noise_scale"] > 0 for r in numbers["noise"])
+    assert len(numbers["noise"]) == 2 * (1 + len(sizes.noise_factors))
+    assert sum(r["noise_scale"] > 0 for r in numbers["noise"]) == 2 * len(sizes.noise_factors)
     assert numbers["noise_spread_J"]["energy"] > 0 and numbers["noise_spread_J"]["comfort"] > 0
     assert len(numbers["settings"]) == 1 + len(study.VARIED_SETTINGS) * len(sizes.setting_factors)
     assert [v["key"] for v in numbers["findings"]] == list(study.FINDINGS)

@@ -129,6 +129,15 @@ def test_findings_that_fail():
     }
 
 
+def test_the_noiseless_reference_row_is_not_a_noise_variant():
+    n = _numbers(15.0, 0.2, 10.0, 5.0, 3, (1.0, 0.5), (2.0, 0.1))
+    n["noise"].insert(0, {"occupant": "comfort", "noise_factor": 0.0, "cpbo_minus_pbo_mean": -1,
+                          "cpbo_minus_pbo_ci_lo": -2.0})  # fmt: skip
+    assert _verdicts(n)["comfort_ranking_under_noise"] is True
+    n["noise"][1]["cpbo_minus_pbo_ci_lo"] = -0.1
+    assert _verdicts(n)["comfort_ranking_under_noise"] is False
+
+
 def test_findings_without_numbers_are_not_evaluated():
     verdicts = study.findings({})
     assert {v["holds"] for v in verdicts} == {None}
