@@ -279,7 +279,7 @@ class _Chain:
         self.building = tuning.make_building(run)
         if not getattr(self.building, "can_serialize_state", False):
             name = getattr(getattr(self.building, "path", None), "name", run.building)
-            self.building.close() if hasattr(self.building, "close") else None
+            self.close()
             raise ClairvoyantUnavailable(
                 f"{name} cannot save and restore its state as bytes (FMI canGetAndSetFMUstate "
                 "and canSerializeFMUstate): the clairvoyant tuner simulates each day from the "
