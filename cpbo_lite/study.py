@@ -96,12 +96,12 @@ class StudySizes:
 
 
 #: The full study: 32 seeds, two noise scales and two multipliers of each tuner setting with
-#: eight seeds, the regret traces of seed 0 for the comfort occupant (sized to this 2-core
+#: eight seeds, the regret traces of seed 0 for both occupants (sized to this 2-core
 #: machine's budget, see benchmarks/bench_study.py).
 FULL: StudySizes = StudySizes(
     quick=False, n_seeds=32, paper_seeds=config.N_SEEDS, noise_factors=(0.25, 1.0),
     noise_seeds=8, setting_factors=(0.5, 2.0), setting_seeds=8, regret_seed=0,
-    regret_occupants=("comfort",),
+    regret_occupants=("energy", "comfort"),
 )  # fmt: skip
 #: The CI-sized study: the quick runs' days and grid, three seeds, one noise scale and one
 #: multiplier with two seeds.
