@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 
 import numpy as np
 import pandas as pd
@@ -16,8 +15,7 @@ import pytest
 from standin_building import standin_arx
 
 from cpbo_lite import analysis, config, inputs, mpc, runstore, tuning
-from cpbo_lite.arx import load_model, save_model
-from cpbo_lite.building import building_record, ensure_fmu
+from cpbo_lite.arx import save_model
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings, cheapest_daytime_price
 from cpbo_lite.pbo import PBOSettings
@@ -401,26 +399,11 @@ def test_an_iteration_limited_run_is_deterministic_and_cached(arx_file, tmp_path
 
 
 # --- the saved warm-up on the FMU -----------------------------------------------------------
-@pytest.fixture(scope="module")
-def fmu(weather_file):
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
-    return ensure_fmu()
-
-
-@pytest.fixture(scope="module")
-def fmu_arx(fmu, tmp_path_factory):
-    """The committed ARX model (fitted on our emulator), recorded as fitted on the FMU built
-    here: a tuned run refuses a model that does not record the FMU it runs on, and the
-    committed file may record none or another build."""
-    model = load_model(config.resolve(config.FULL.arx_model))
-    recorded = dataclasses.replace(model, fitted_on=building_record(fmu_path=fmu))
-    return save_model(recorded, tmp_path_factory.mktemp("arx_fmu") / "arx.json")
-
-
-def test_a_saved_warm_up_gives_the_same_runs(fmu, fmu_arx, tmp_path, monkeypatch):
+def test_a_saved_warm_up_gives_the_same_runs(emulator_fmu, emulator_arx, tmp_path, monkeypatch):
     """The warm-up's end state is computed once and reused by later runs (tuned or baseline)
     on the same building and days; every run is identical with it, without it, and after
     its file was damaged (then it is recomputed)."""
+    fmu, fmu_arx = emulator_fmu, emulator_arx  # our emulator, the ARX model recorded on it
     c = tuning.RunConfig(method="cpbo", occupant="comfort", seed=0, n_days=1,
                          warmup_start_day=39, fmu_path=str(fmu), arx_path=str(fmu_arx),
                          pbo=PBOSettings(grid_size=4), mapping_points=3)  # fmt: skip
