@@ -801,7 +801,7 @@ class Building:
     @property
     def can_save_state(self) -> bool:
         """Whether the FMU saves and restores its state (``canGetAndSetFMUstate``)."""
-        return bool(self.model_description.coSimulation.canGetAndSetFMUstate)
+        return self.info.can_save_state
 
     def get_state(self) -> BuildingState:
         """Save the FMU state (``canGetAndSetFMUstate``), the time and the history length."""
@@ -832,8 +832,7 @@ class Building:
     @property
     def can_serialize_state(self) -> bool:
         """Whether the FMU can save its state as bytes (``canSerializeFMUstate``)."""
-        cs = self.model_description.coSimulation
-        return bool(cs.canGetAndSetFMUstate and cs.canSerializeFMUstate)
+        return self.info.can_serialize_state
 
     def serialize_state(self) -> bytes:
         """The FMU's current state as bytes (FMI 2.0 state serialisation), for

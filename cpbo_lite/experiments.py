@@ -310,8 +310,13 @@ def run_closed_loop(
         )
     d = config.STEPS_PER_DAY
     t0 = start_day * config.DAY_S
-    building.reset(warmup_start_day * config.DAY_S)
-    warm = run_steps(building, warmup_start_day * config.DAY_S, (start_day - warmup_start_day) * d)
+
+    def warm_up() -> pd.DataFrame:
+        building.reset(warmup_start_day * config.DAY_S)
+        return run_steps(building, warmup_start_day * config.DAY_S,
+                         (start_day - warmup_start_day) * d)  # fmt: skip
+
+    warm = warm_up()
     ys, us = arx_history(warm, model.n)
     can_save = bool(getattr(building, "can_save_state", True))
     state = building.get_state() if can_save else None
@@ -327,14 +332,10 @@ def run_closed_loop(
     )
     if state is not None:
         building.set_state(state)
-    else:
-        building.reset(warmup_start_day * config.DAY_S)
-        again = run_steps(building, warmup_start_day * config.DAY_S,
-                          (start_day - warmup_start_day) * d)  # fmt: skip
-        if not again.equals(warm):
-            raise RuntimeError(
-                "the FMU cannot save its state and its warm-up replayed from a reset ended "
-                "elsewhere than the first time: the MPC week's baseline needs a repeatable FMU"
-            )
+    elif not warm_up().equals(warm):
+        raise RuntimeError(
+            "the FMU cannot save its state and its warm-up replayed from a reset ended "
+            "elsewhere than the first time: the MPC week's baseline needs a repeatable FMU"
+        )
     base = run_steps(building, t0, days * d, y_now_c=ys[-1])
     return ClosedLoopResult(mpc=mpc_steps, baseline=base, controller=ctrl, theta=theta)
