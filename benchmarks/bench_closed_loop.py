@@ -8,7 +8,8 @@ sweep does (:func:`cpbo_lite.tuning.run`), with timers wrapped around the parts 
 Printed:
 
 * the median closed-loop day [ms] (a day = from one day's proposal to the next: 96 MPC steps
-  on the FMU, the day's metrics and the tuner's update), target <= 60 ms;
+  on the FMU, the day's metrics and the tuner's update) of the same run repeated without
+  the timers, target <= 60 ms;
 * the time of every part per day and its share of the run (the breakdown of the profile
   that motivated this benchmark); the timers add about 1 us per wrapped call;
 * as the reference measured in the same run, the floor of a day without any glue: 96 bare
@@ -157,18 +158,48 @@ def instrumented_run(
     return days, starts, cpu, captured
 
 
+def plain_days_s(cfg: tuning.RunConfig, cache: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and CPU time [s] of each tuning day of ``cfg`` run again without the timers (only
+    the day's start is marked, at its proposal): the days as a sweep runs them."""
+    starts: list[float] = []
+    cpu: list[float] = []
+    propose, best = PreferenceTuner.propose, PreferenceTuner.best
+
+    def mark_day(self, z):
+        starts.append(time.perf_counter())
+        cpu.append(time.process_time())
+        return propose(self, z)
+
+    ended: list[bool] = []
+
+    def mark_end(self, z):
+        if starts and not ended:  # the days are over: the learned mapping is next
+            ended.append(True)
+            starts.append(time.perf_counter())
+            cpu.append(time.process_time())
+        return best(self, z)
+
+    PreferenceTuner.propose, PreferenceTuner.best = mark_day, mark_end
+    try:
+        tuning.run(cfg, cache_dir=cache, force=True)
+    finally:
+        PreferenceTuner.propose, PreferenceTuner.best = propose, best
+    return np.diff(starts), np.diff(cpu)
+
+
 def bare_highs_us(captured: dict[str, list[np.ndarray]], horizon: int, model) -> np.ndarray:
     """Per-solve wall time [us] of bare highspy on the captured LPs: cost, bounds, run and
     the solution, on one warm-started model built as the MPC builds it."""
     mpc = EconomicMPC(model)
     h = mpc._h  # the same LP, passed once
     cols = np.arange(horizon, dtype=np.int32)
-    rows = np.arange(2 * horizon, dtype=np.int32)
+    n_rows = h.getNumRow()
+    rows = np.arange(n_rows, dtype=np.int32)
     out = []
     for c, lo, up in zip(captured["cost"], captured["row_lo"], captured["row_up"], strict=True):
         t0 = time.perf_counter()
         h.changeColsCost(horizon, cols, c)
-        h.changeRowsBounds(2 * horizon, rows, lo, up)
+        h.changeRowsBounds(n_rows, rows, lo, up)
         h.run()
         h.getSolution()
         out.append(time.perf_counter() - t0)
@@ -225,6 +256,7 @@ def main() -> None:
           f"{time.perf_counter() - t0:.2f} s, once")
     with tempfile.TemporaryDirectory(prefix="bench_cl_") as tmp:
         T, starts, cpu_days, captured = instrumented_run(cfg, Path(tmp))
+        plain_wall, plain_cpu = plain_days_s(cfg, Path(tmp))
         model = load_model(cfg.resolved("arx_path"))
         building = tuning.make_building(cfg)
         t0 = time.perf_counter()
@@ -256,14 +288,16 @@ def main() -> None:
     print(f"{'part':<60}{'share':>7}{'ms/day':>9}")
     for name, v in parts.items():
         print(f"{name:<60}{100 * v / day_total:>6.0f}%{1e3 * v / D:>9.1f}")
-    med = 1e3 * float(np.median(days_s))
-    print(f"{'total':<60}{'':>7}{1e3 * day_total / D:>9.1f}")
-    cpu = 1e3 * float(np.median(cpu_days))
-    print(f"closed-loop day: median {med:.1f} ms wall over {D} days ({steps} MPC steps); "
+    print(f"{'total (with the timers)':<60}{'':>7}{1e3 * day_total / D:>9.1f}")
+    timed_med = 1e3 * float(np.median(days_s))
+    med = 1e3 * float(np.median(plain_wall))
+    cpu = 1e3 * float(np.median(plain_cpu))
+    print(f"closed-loop day: median {med:.1f} ms wall over {len(plain_wall)} days ({steps} MPC "
+          f"steps), the run repeated without the timers (with them: {timed_med:.1f} ms); "
           f"target <= {TARGET_DAY_MS:.0f} ms: {'met' if med <= TARGET_DAY_MS else 'MISSED'}")
-    print(f"  (median CPU time of this process per day: {cpu:.1f} ms; a wall time well above it "
-          f"means the cores were shared: load average now "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+    print(f"  (median CPU time of this process per day: {cpu:.1f} ms, with the timers "
+          f"{1e3 * float(np.median(cpu_days)):.1f} ms; a wall time well above it means the cores "
+          f"were shared: load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
     hs = bare_highs_us(captured, cfg.mpc_settings().horizon, model)
     fm = bare_fmu_us(min(steps, 20 * config.STEPS_PER_DAY), cfg.start_day * config.DAY_S)

@@ -12,6 +12,8 @@ then replayed in this process by:
 * ``bare highspy``: the same LPs (the costs and row bounds ``production`` gave HiGHS) on
   one warm-started model of the same LP with nothing but ``changeColsCost``,
   ``changeRowsBounds``, ``run`` and ``getSolution``: the floor of any wrapper;
+* ``bare, 2 rows``: bare highspy on the same problems with one row per temperature bound
+  and one slack per step, the LP the MPC's ranged rows (two slacks, one row a step) replace;
 * ``highs_rebuild``: a new EconomicMPC (matrices and HiGHS model) for every problem;
 * ``cvxpy_param``: the condensed LP as a cvxpy problem with parameters (DPP), built once;
 * ``cvxpy_rebuild``: the LP formulated from scratch in cvxpy every step (the ARX as equality
@@ -35,6 +37,7 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import cvxpy as cp  # noqa: E402
+import highspy  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +45,13 @@ sys.path.insert(0, str(ROOT))
 
 from cpbo_lite import config, tuning  # noqa: E402
 from cpbo_lite.arx import ARXModel, load_model, prediction_matrices  # noqa: E402
-from cpbo_lite.mpc import EconomicMPC, MPCSettings, horizon_inputs, lower_bounds  # noqa: E402
+from cpbo_lite.mpc import (  # noqa: E402
+    EconomicMPC,
+    MPCSettings,
+    _quiet_highs,
+    horizon_inputs,
+    lower_bounds,
+)
 from cpbo_lite.pbo import PBOSettings  # noqa: E402
 
 TARGET_US = 350.0
@@ -89,12 +98,53 @@ def bare_highspy(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tu
     h = EconomicMPC(model, settings)._h  # the same LP, passed once, nothing else used
     N = settings.horizon
     cols = np.arange(N, dtype=np.int32)
-    rows = np.arange(2 * N, dtype=np.int32)
+    n_rows = h.getNumRow()
+    rows = np.arange(n_rows, dtype=np.int32)
     times, costs = [], []
     for c, lo, up in lps:
         t0 = time.perf_counter()
         h.changeColsCost(N, cols, c)
-        h.changeRowsBounds(2 * N, rows, lo, up)
+        h.changeRowsBounds(n_rows, rows, lo, up)
+        h.run()
+        h.getSolution()
+        times.append(time.perf_counter() - t0)
+        costs.append(h.getObjectiveValue())
+    return np.array(times), np.array(costs)
+
+
+def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tuple:
+    """Per-call times [s] and optimal costs of bare highspy on the same problems written with
+    one row per bound (``y - eps <= 26``, ``y + eps >= L``, one slack eps per step): the form
+    the MPC's ranged rows replace, as the reference of that choice."""
+    N = settings.horizon
+    G = EconomicMPC(model, settings).G
+    eye, inf = np.eye(N), highspy.kHighsInf
+    A = np.vstack([np.hstack([G, -eye]), np.hstack([G, eye])])
+    A[np.abs(A) < 1e-14] = 0.0
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = 2 * N, 2 * N
+    lp.col_cost_ = np.concatenate([np.zeros(N), np.full(N, settings.slack_weight)])
+    lp.col_lower_ = np.zeros(2 * N)
+    lp.col_upper_ = np.concatenate([np.ones(N), np.full(N, inf)])
+    lp.row_lower_, lp.row_upper_ = np.full(2 * N, -inf), np.full(2 * N, inf)
+    csc = [np.flatnonzero(A[:, j]) for j in range(2 * N)]
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.cumsum([0] + [len(nz) for nz in csc]).astype(np.int32)
+    lp.a_matrix_.index_ = np.concatenate(csc).astype(np.int32)
+    lp.a_matrix_.value_ = np.concatenate([A[nz, j] for j, nz in enumerate(csc)])
+    h = _quiet_highs()
+    h.setOptionValue("presolve", "off")
+    h.passModel(lp)
+    cols = np.arange(N, dtype=np.int32)
+    rows = np.arange(2 * N, dtype=np.int32)
+    row_lo, row_up = np.full(2 * N, -inf), np.full(2 * N, inf)
+    times, costs = [], []
+    for c, lo, up in lps:
+        t0 = time.perf_counter()
+        row_up[:N] = up  # y_free + G u - eps <= 26
+        row_lo[N:] = lo  # y_free + G u + eps >= L
+        h.changeColsCost(N, cols, c)
+        h.changeRowsBounds(2 * N, rows, row_lo, row_up)
         h.run()
         h.getSolution()
         times.append(time.perf_counter() - t0)
@@ -182,8 +232,10 @@ def main() -> None:
     prod = EconomicMPC(model, settings)
     prod_runs = [timed(lambda c: prod.solve(*c).cost, cases) for _ in range(args.repeat)]
     bare_runs = [bare_highspy(model, lps, settings) for _ in range(args.repeat)]
+    two_runs = [bare_two_rows(model, lps, settings) for _ in range(args.repeat)]
     results["production"] = (np.concatenate([t for t, _ in prod_runs]), prod_runs[0][1])
     results["bare highspy"] = (np.concatenate([t for t, _ in bare_runs]), bare_runs[0][1])
+    results["bare, 2 rows"] = (np.concatenate([t for t, _ in two_runs]), two_runs[0][1])
     results["highs_rebuild"] = timed(lambda c: EconomicMPC(model, settings).solve(*c).cost, slow)
     par = CvxpyParam(model, settings)
     par.solve(cases[0])  # the first call compiles the DPP problem; not a per-step cost
@@ -209,6 +261,9 @@ def main() -> None:
           f"{'met' if 1e6 * med_prod <= TARGET_US else 'MISSED'}), {med_prod / bare:.2f}x bare "
           f"highspy on the same LPs; {ratio:.0f}x faster than cvxpy_rebuild (target >= 10x: "
           f"{'met' if ratio >= 10.0 else 'MISSED'})")
+    two = np.median(results["bare, 2 rows"][0])
+    print(f"the MPC's LP (one ranged row a step) solves in {bare / two:.2f}x the time of the "
+          f"same problems with one row per bound, bare highspy both")
 
 
 if __name__ == "__main__":

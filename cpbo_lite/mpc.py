@@ -18,11 +18,18 @@ the cost uses ``p_k u_k`` as the paper writes it (valve position times price, no
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
 lower-triangular valve-response matrix (:func:`cpbo_lite.arx.prediction_matrices`) and the
 free response ``y_free`` one matrix product of the measured history and the forecast
-(:class:`cpbo_lite.arx.FreeResponseMap`, built once). The LP in
-(u, eps) then has a *constant* constraint matrix ``[[G, -I], [G, I]]``; each step only the row
-bounds (``26 - y_free``, ``L - y_free``) and the costs (``p``) change. The HiGHS model is
-passed once and re-solved from the previous optimal basis (dual simplex warm start); this was
-the fastest robust option we measured (``benchmarks/bench_mpc.py``).
+(:class:`cpbo_lite.arx.FreeResponseMap`, built once). Both temperature bounds of a step then
+share one ranged row: with eps_k = e+_k + e-_k (e+, e- >= 0, each weighted 1000),
+
+    L_k - y_free_k  <=  (G u)_k + e+_k - e-_k  <=  26 - y_free_k,
+
+an LP equivalent to the paper's (at an optimum at most one of e+_k, e-_k is positive and their
+sum is the violation max(0, L_k - y_k, y_k - 26)) with half its rows and nonzeros. Its
+constraint matrix ``[G, I, -I]`` is *constant*; each step only the row bounds and the costs
+(``p``) change. The HiGHS model is passed once and re-solved from the previous optimal basis
+(dual simplex warm start); this was the fastest robust option we measured
+(``benchmarks/bench_mpc.py``: the ranged rows take a quarter off each solve against one row per
+bound).
 
 Forecast units: ``TDryBul`` in kelvin (BOPTEST's), converted to degC for the ARX; ``HGloHor``
 in W/m2; ``PriceDistrictHeatingPower`` in EUR/kWh. Zone temperatures are in degC.
@@ -66,6 +73,8 @@ from .inputs import daytime_mask, heating_price, occupied_mask
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
 KELVIN_COLUMNS: tuple[str, ...] = ("TDryBul",)
+#: The lowest value [K] a kelvin column may hold: below it the values look like degC.
+KELVIN_MIN: float = 150.0
 
 
 def _quiet_highs() -> highspy.Highs:
@@ -164,6 +173,10 @@ class MPCSettings:
             raise ValueError(f"control_input must be a model input's name, got "
                              f"{self.control_input!r}")  # fmt: skip
         object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
+        if self.theta_bounds[1][1] > self.upper_c:
+            raise ValueError(f"theta_bounds: theta2 (daytime lower bound) may reach "
+                             f"{self.theta_bounds[1][1]} degC, above upper_c = {self.upper_c} "
+                             f"degC: a lower bound above the upper bound cannot be met")  # fmt: skip
         check_protocol(self.protocol, "MPCSettings.protocol")
 
 
@@ -186,7 +199,7 @@ def _check_number(
                          f"got {value!r}")  # fmt: skip
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class MPCResult:
     """One MPC solve.
 
@@ -315,7 +328,7 @@ def _horizon_columns(
         if not np.isfinite(v).all():
             raise ValueError(f"forecast contains NaN/inf (in {name!r})")
         if name in KELVIN_COLUMNS:
-            if v.min() < 150.0:
+            if v.min() < KELVIN_MIN:
                 raise ValueError(
                     f"forecast[{name!r}] must be in kelvin (BOPTEST units); got values down to "
                     f"{v.min():.2f}, which look like degC"
@@ -357,8 +370,7 @@ class EconomicMPC:
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         self._h.passModel(self._lp())
         self._cols = np.arange(N, dtype=np.int32)
-        self._rows = np.arange(2 * N, dtype=np.int32)
-        self._inf = highspy.kHighsInf
+        self._rows = np.arange(N, dtype=np.int32)
         # the free response as one product M @ z, z laid out in a buffer reused every solve
         self._free = free_response_map(model, N, s.control_input)
         parts = self._free.slices()
@@ -366,9 +378,11 @@ class EconomicMPC:
         self._z[parts["one"]] = 1.0
         self._z_y, self._z_u = parts["y"], parts["u"]
         self._z_in = {name: parts[name] for name in self._free.exo_names}
-        # row bounds: y_free + G u - eps <= upper and y_free + G u + eps >= lower
-        self._row_lo = np.full(2 * N, -self._inf)
-        self._row_up = np.full(2 * N, self._inf)
+        # the ranged rows' bounds: lower - y_free <= G u + e+ - e- <= upper - y_free
+        self._row_lo = np.empty(N)
+        self._row_up = np.empty(N)
+        # the exogenous inputs: (forecast column, slice of z, given in kelvin) in model order
+        self._exo = [(name, parts[name], name in KELVIN_COLUMNS) for name in self._free.exo_names]
         self._upper = np.full(N, s.upper_c)
         self._upper.setflags(write=False)
         self._t_ahead = s.step_s * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
@@ -398,19 +412,22 @@ class EconomicMPC:
         return self._theta
 
     def _lp(self) -> highspy.HighsLp:
+        """The LP in (u, e+, e-): costs (p, 1000, 1000), 0 <= u <= 1, e+, e- >= 0, and the
+        constant matrix [G, I, -I] (the module's docstring); row bounds are set per solve."""
         N, G = self._N, self.G
-        A = np.vstack([np.hstack([G, -np.eye(N)]), np.hstack([G, np.eye(N)])])
+        A = np.hstack([G, np.eye(N), -np.eye(N)])
         A[np.abs(A) < 1e-14] = 0.0
+        inf = highspy.kHighsInf
         lp = highspy.HighsLp()
-        lp.num_col_ = 2 * N
-        lp.num_row_ = 2 * N
-        lp.col_cost_ = np.concatenate([np.zeros(N), np.full(N, self.settings.slack_weight)])
-        lp.col_lower_ = np.zeros(2 * N)
-        lp.col_upper_ = np.concatenate([np.ones(N), np.full(N, highspy.kHighsInf)])
-        lp.row_lower_ = np.full(2 * N, -highspy.kHighsInf)
-        lp.row_upper_ = np.full(2 * N, highspy.kHighsInf)
+        lp.num_col_ = 3 * N
+        lp.num_row_ = N
+        lp.col_cost_ = np.concatenate([np.zeros(N), np.full(2 * N, self.settings.slack_weight)])
+        lp.col_lower_ = np.zeros(3 * N)
+        lp.col_upper_ = np.concatenate([np.ones(N), np.full(2 * N, inf)])
+        lp.row_lower_ = np.full(N, -inf)
+        lp.row_upper_ = np.full(N, inf)
         start, index, value = [0], [], []
-        for j in range(2 * N):
+        for j in range(3 * N):
             nz = np.flatnonzero(A[:, j])
             index.extend(nz.tolist())
             value.extend(A[nz, j].tolist())
@@ -420,6 +437,33 @@ class EconomicMPC:
         lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         return lp
+
+    def _fill_forecast(self, forecast: Mapping[str, Any]) -> np.ndarray | None:
+        """Write the forecast's exogenous inputs over steps 0..N-1 into ``z`` (model units)
+        and return the prices p_0..p_N [EUR/kWh]: the checks of :func:`horizon_inputs` made
+        at once on the whole buffer. None when any check fails, ``z`` then partly written
+        (:meth:`solve` asks the checking reader which, to raise its error)."""
+        N, z = self._N, self._z
+        try:
+            for name, part, kelvin in self._exo:
+                v = np.asarray(forecast[name], float)
+                if v.ndim != 1 or v.shape[0] < N:
+                    return None
+                if kelvin:
+                    if not v[:N].min() >= KELVIN_MIN:
+                        return None
+                    np.subtract(v[:N], T0_K, out=z[part])
+                else:
+                    z[part] = v[:N]
+            price = np.asarray(forecast[PRICE_COLUMN], float)
+        except (KeyError, TypeError, ValueError):
+            return None
+        if price.ndim != 1 or price.shape[0] < N:
+            return None
+        price = price[: N + 1]
+        if not (np.isfinite(z).all() and np.isfinite(price).all()):
+            return None
+        return price
 
     def solve(
         self,
@@ -450,7 +494,6 @@ class EconomicMPC:
         if theta is not self._theta:  # (the controller's theta is checked once, when set)
             theta = self.check_theta(theta)
         t1, t2 = theta
-        cols, price = _horizon_columns(self.model, forecast, s)
         yh = np.asarray(y_hist, float).ravel()
         uh = np.asarray(u_hist, float)
         if yh.shape[0] < n:
@@ -463,18 +506,21 @@ class EconomicMPC:
         z = self._z
         z[self._z_y] = yh[-n:]
         z[self._z_u] = uh[uh.shape[0] - (n - 1) :].ravel()
-        if not np.isfinite(z[: self._z_u.stop]).all():
-            raise ValueError("y_hist or u_hist contains NaN/inf")
-        for name, v in cols:
-            z[self._z_in[name]] = v
+        price = self._fill_forecast(forecast)
+        if price is None:  # a check failed: say which, as the checking reader does
+            if not np.isfinite(z[: self._z_u.stop]).all():
+                raise ValueError("y_hist or u_hist contains NaN/inf")
+            cols, price = _horizon_columns(self.model, forecast, s)
+            for name, v in cols:
+                z[self._z_in[name]] = v
         y_free = self._free.matrix @ z
         p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
         lo = _lower_bound_rule(self._occupied_ahead(time_s), p_next, t1, t2, s)
         h = self._h
         h.changeColsCost(N, self._cols, price[:N])
-        np.subtract(lo, y_free, out=self._row_lo[N:])
-        np.subtract(s.upper_c, y_free, out=self._row_up[:N])
-        h.changeRowsBounds(2 * N, self._rows, self._row_lo, self._row_up)
+        np.subtract(lo, y_free, out=self._row_lo)
+        np.subtract(s.upper_c, y_free, out=self._row_up)
+        h.changeRowsBounds(N, self._rows, self._row_lo, self._row_up)
         stopped_by, iterations = "", -1
         try:
             if math.isfinite(s.time_limit_s):
@@ -486,13 +532,16 @@ class EconomicMPC:
             ok = model_status == highspy.HighsModelStatus.kOptimal
             status = "optimal" if ok else h.modelStatusToString(model_status).lower()
             stopped_by = _STOPPED_BY.get(model_status, "")
-            iterations = int(h.getInfo().simplex_iteration_count)
+            info_status, count = h.getInfoValue("simplex_iteration_count")
+            iterations = int(count) if info_status == highspy.HighsStatus.kOk else -1
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         if ok:
-            x = np.asarray(h.getSolution().col_value, float)
-            u = np.clip(x[:N], 0.0, 1.0)
-            eps = np.maximum(x[N:], 0.0)
+            x = np.array(h.getSolution().col_value, float)
+            u = x[:N]
+            np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)  # HiGHS's bounds hold to 1e-7
+            np.maximum(x[N:], 0.0, out=x[N:])
+            eps = x[N : 2 * N] + x[2 * N :]  # the violation: at most one of e+, e- is > 0
             y = y_free + self.G @ u
             cost = float(h.getObjectiveValue())
         else:

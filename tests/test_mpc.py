@@ -116,6 +116,26 @@ def test_optimal_cost_matches_independent_formulation(model):
     assert 10 <= n_zero_slack <= 49
 
 
+def test_slack_is_the_violation_of_the_bounds(model):
+    """The MPC's ranged rows carry two slacks a step (one per direction); their sum is the
+    paper's eps: the violation of whichever bound is violated, max(0, L - y, y - 26)."""
+    mpc = EconomicMPC(model)
+    rng = np.random.default_rng(77)
+    n_violated = 0
+    for _ in range(40):
+        res = mpc.solve(*random_case(rng))
+        violation = np.maximum(0.0, np.maximum(res.lower - res.y, res.y - res.upper))
+        np.testing.assert_allclose(res.slack, violation, atol=1e-7)
+        n_violated += res.slack.max() > 1e-6
+    assert n_violated >= 5  # the sample exercises the slacks
+
+
+def test_theta2_above_the_upper_bound_is_refused():
+    with pytest.raises(ValueError, match=r"theta_bounds: theta2 .* may reach 27.0 degC, above "
+                                         r"upper_c = 26.0"):  # fmt: skip
+        MPCSettings(theta_bounds=((0.09, 0.1), (20.0, 27.0)))
+
+
 def test_persistent_model_equals_fresh_model(model):
     """Warm-started re-solves give the same optimum as a newly built LP."""
     mpc = EconomicMPC(model)
