@@ -134,6 +134,7 @@ def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> t
     lp.a_matrix_.value_ = np.concatenate([A[nz, j] for j, nz in enumerate(csc)])
     h = _quiet_highs()
     h.setOptionValue("presolve", "off")
+    h.setOptionValue("threads", 1)  # as the MPC's model
     h.passModel(lp)
     cols = np.arange(N, dtype=np.int32)
     rows = np.arange(2 * N, dtype=np.int32)

@@ -368,6 +368,11 @@ class EconomicMPC:
         if not math.isfinite(s.time_limit_s):
             self._h.setOptionValue("time_limit", highspy.kHighsInf)
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
+        # one thread: the dual simplex of an LP is serial either way, and with HiGHS's default
+        # thread count every run() asks the system about its cores again (a third of a solve's
+        # fixed cost; benchmarks/bench_mpc.py)
+        self._one_thread = True
+        self._h.setOptionValue("threads", 1)
         self._h.passModel(self._lp())
         self._cols = np.arange(N, dtype=np.int32)
         self._rows = np.arange(N, dtype=np.int32)
@@ -437,6 +442,21 @@ class EconomicMPC:
         lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         return lp
+
+    def _run(self) -> None:
+        """HiGHS's ``run()`` on one thread, else on the threads HiGHS already runs with.
+
+        HiGHS keeps one pool of threads per process, started by the first solve of any of its
+        models: when another model of this process started it with more threads, HiGHS
+        refuses a one-thread solve, and the solve (the same, the dual simplex being serial)
+        is made with the pool's threads, from then on.
+        """
+        h = self._h
+        if h.run() == highspy.HighsStatus.kError and self._one_thread:
+            if h.getModelStatus() == highspy.HighsModelStatus.kNotset:  # refused, not run
+                self._one_thread = False
+                h.setOptionValue("threads", 0)
+                h.run()
 
     def _fill_forecast(self, forecast: Mapping[str, Any]) -> np.ndarray | None:
         """Write the forecast's exogenous inputs over steps 0..N-1 into ``z`` (model units)
@@ -527,7 +547,7 @@ class EconomicMPC:
                 # HiGHS's time limit counts the object's whole run time, not one solve: move
                 # it forward so that every solve gets time_limit_s of its own
                 h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
-            h.run()
+            self._run()
             model_status = h.getModelStatus()
             ok = model_status == highspy.HighsModelStatus.kOptimal
             status = "optimal" if ok else h.modelStatusToString(model_status).lower()

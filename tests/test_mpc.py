@@ -136,6 +136,52 @@ def test_theta2_above_the_upper_bound_is_refused():
         MPCSettings(theta_bounds=((0.09, 0.1), (20.0, 27.0)))
 
 
+_SOLVES_IN_A_FRESH_PROCESS = """
+import json, sys
+import highspy
+import numpy as np
+sys.path.insert(0, {tests!r})
+from standin_building import standin_arx
+from test_mpc import random_case
+if {other_first!r}:  # another HiGHS model of the process starts HiGHS's threads first
+    h = highspy.Highs()
+    h.setOptionValue("output_flag", False)
+    lp = highspy.HighsLp()
+    lp.num_col_, lp.num_row_ = 1, 0
+    lp.col_cost_, lp.col_lower_, lp.col_upper_ = np.ones(1), np.zeros(1), np.ones(1)
+    h.passModel(lp)
+    assert h.run() == highspy.HighsStatus.kOk
+from cpbo_lite.mpc import EconomicMPC
+mpc = EconomicMPC(standin_arx())
+rng = np.random.default_rng(3)
+res = [mpc.solve(*random_case(rng)) for _ in range(12)]
+print(json.dumps([[r.status, r.cost, r.u.tolist()] for r in res]))
+"""
+
+
+@pytest.mark.parametrize("other_first", [False, True])
+def test_solves_whichever_model_started_highs_threads(other_first):
+    """The MPC solves on one thread; HiGHS refuses that when another model of the process
+    already started its threads with more, and the MPC then solves with them: the same
+    optimal solves either way (each case in a fresh process: HiGHS's threads are global)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def solves(first: bool) -> list:
+        code = _SOLVES_IN_A_FRESH_PROCESS.format(tests=str(Path(__file__).parent),
+                                                 other_first=first)  # fmt: skip
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True)  # fmt: skip
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    got = solves(other_first)
+    assert {r[0] for r in got} == {"optimal"}
+    if other_first:
+        assert got == solves(False)
+
+
 def test_persistent_model_equals_fresh_model(model):
     """Warm-started re-solves give the same optimum as a newly built LP."""
     mpc = EconomicMPC(model)
