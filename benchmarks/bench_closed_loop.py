@@ -44,10 +44,12 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench_mpc import bare_highspy  # noqa: E402 (this folder: the same replay)
+
 from cpbo_lite import config, engine, runstore, tuning  # noqa: E402
 from cpbo_lite.arx import load_model  # noqa: E402
 from cpbo_lite.building import Building  # noqa: E402
-from cpbo_lite.mpc import EconomicMPC, MPCController  # noqa: E402
+from cpbo_lite.mpc import MPCController, MPCSettings  # noqa: E402
 from cpbo_lite.occupants import ppd_percent  # noqa: E402
 from cpbo_lite.pbo import PBOSettings, PreferenceTuner  # noqa: E402
 
@@ -187,23 +189,13 @@ def plain_days_s(cfg: tuning.RunConfig, cache: Path) -> tuple[np.ndarray, np.nda
     return np.diff(starts), np.diff(cpu)
 
 
-def bare_highs_us(captured: dict[str, list[np.ndarray]], horizon: int, model) -> np.ndarray:
-    """Per-solve wall time [us] of bare highspy on the captured LPs: cost, bounds, run and
-    the solution, on one warm-started model built as the MPC builds it."""
-    mpc = EconomicMPC(model)
-    h = mpc._h  # the same LP, passed once
-    cols = np.arange(horizon, dtype=np.int32)
-    n_rows = h.getNumRow()
-    rows = np.arange(n_rows, dtype=np.int32)
-    out = []
-    for c, lo, up in zip(captured["cost"], captured["row_lo"], captured["row_up"], strict=True):
-        t0 = time.perf_counter()
-        h.changeColsCost(horizon, cols, c)
-        h.changeRowsBounds(n_rows, rows, lo, up)
-        h.run()
-        h.getSolution()
-        out.append(time.perf_counter() - t0)
-    return 1e6 * np.array(out)
+def bare_highs_us(captured: dict[str, list[np.ndarray]], settings: MPCSettings, model) -> np.ndarray:
+    """Per-solve wall time [us] of bare highspy on the captured LPs (cost, bounds, run and
+    the solution, on one warm-started model built as the MPC builds it): the replay of
+    ``bench_mpc.py``."""
+    lps = list(zip(captured["cost"], captured["row_lo"], captured["row_up"], strict=True))
+    times, _ = bare_highspy(model, lps, settings)
+    return 1e6 * times
 
 
 def bare_fmu_us(n_steps: int, start_s: float) -> np.ndarray:
@@ -299,7 +291,7 @@ def main() -> None:
           f"{1e3 * float(np.median(cpu_days)):.1f} ms; a wall time well above it means the cores "
           f"were shared: load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
-    hs = bare_highs_us(captured, cfg.mpc_settings().horizon, model)
+    hs = bare_highs_us(captured, cfg.mpc_settings(), model)
     fm = bare_fmu_us(min(steps, 20 * config.STEPS_PER_DAY), cfg.start_day * config.DAY_S)
     pbo_day = 1e3 * T["pbo"] / D
     floor = config.STEPS_PER_DAY * (np.median(hs) + np.median(fm)) / 1e3 + pbo_day
