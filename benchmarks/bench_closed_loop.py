@@ -7,15 +7,16 @@ notebook 01, our FMU) is simulated and stored in a temporary results folder, exa
 sweep does (:func:`cpbo_lite.tuning.run`), with timers wrapped around the parts of a day.
 Printed:
 
-* the median closed-loop day [ms] (a day = from one day's proposal to the next: 96 MPC steps
-  on the FMU, the day's metrics and the tuner's update) of the same run repeated without
-  the timers, target <= 60 ms;
-* the time of every part per day and its share of the run (the breakdown of the profile
-  that motivated this benchmark); the timers add about 1 us per wrapped call;
-* as the reference measured in the same run, the floor of a day without any glue: 96 bare
-  FMU steps (fmpy calls only) + 96 bare HiGHS re-solves (cost, bounds, run, solution) of
-  the LPs this run solved, replayed on one warm-started model + the day's median proposal,
-  and the ratio of the measured day to it.
+* the median closed-loop day [ms] of the same run repeated without the timers, target
+  <= 60 ms. A day is a calendar day from the first proposal on: 96 MPC steps on the FMU, the
+  day's metrics and, on an occupied day, the tuner's proposal and update; the weekends'
+  days have no proposal, so the median is an occupied day's;
+* the time of every part per calendar day and its share of the run (the breakdown of the
+  profile that motivated this benchmark); the timers add about 1 us per wrapped call;
+* as the reference measured in the same run, the floor of an occupied day without any glue:
+  96 bare FMU steps (fmpy calls only) + 96 bare HiGHS re-solves (cost, bounds, run,
+  solution) of the LPs this run solved, replayed on one warm-started model + the tuner's
+  mean time per occupied day, and the ratio of the median day to it.
 
 The warm-up (baseline control before the first tuning day), storing the run and the first
 PPD of the process (which imports pythermalcomfort) are reported on their own lines and not
@@ -49,6 +50,7 @@ from bench_mpc import bare_highspy  # noqa: E402 (this folder: the same replay)
 from cpbo_lite import config, engine, runstore, tuning  # noqa: E402
 from cpbo_lite.arx import load_model  # noqa: E402
 from cpbo_lite.building import Building  # noqa: E402
+from cpbo_lite.inputs import occupied_day  # noqa: E402
 from cpbo_lite.mpc import MPCController, MPCSettings  # noqa: E402
 from cpbo_lite.occupants import ppd_percent  # noqa: E402
 from cpbo_lite.pbo import PBOSettings, PreferenceTuner  # noqa: E402
@@ -56,7 +58,7 @@ from cpbo_lite.pbo import PBOSettings, PreferenceTuner  # noqa: E402
 TARGET_DAY_MS = 60.0
 #: highspy calls of a solve other than run() (wrapped on the class, timed together).
 HIGHSPY_CALLS = ("changeColsCost", "changeRowsBounds", "setOptionValue", "getRunTime",
-                 "getModelStatus", "getSolution", "getObjectiveValue")  # fmt: skip
+                 "getModelStatus", "getInfoValue", "getSolution", "getObjectiveValue")  # fmt: skip
 
 
 class Timers:
@@ -89,33 +91,57 @@ class Timers:
         self._saved.clear()
 
 
+class DayMarks:
+    """The calendar days of a run's tuning: day 1 starts at the first proposal (the warm-up
+    is over) and every day ends when its metrics are computed (:func:`tuning.day_metrics`,
+    once per calendar day, occupied or not), so that a run of ``n_days`` gives ``n_days``
+    days of 96 steps each (weekends too, whose days have no proposal). Installed on top of
+    any timers, whose totals are snapshotted at each mark."""
+
+    def __init__(self, timers: Timers | None = None) -> None:
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self.parts: list[dict[str, float]] = []
+        self._timers = timers
+        self._saved: list[tuple[object, str, object]] = []
+
+    def _mark(self) -> None:
+        self.wall.append(time.perf_counter())
+        self.cpu.append(time.process_time())
+        if self._timers is not None:
+            self.parts.append(dict(self._timers.total))
+
+    def install(self) -> None:
+        propose, metrics = PreferenceTuner.propose, tuning.day_metrics
+
+        def first_propose(tuner, z):
+            if not self.wall:
+                self._mark()
+            return propose(tuner, z)
+
+        def day_metrics(*args, **kwargs):
+            out = metrics(*args, **kwargs)
+            if self.wall:  # (not the warm-up's)
+                self._mark()
+            return out
+
+        self._saved = [(PreferenceTuner, "propose", propose), (tuning, "day_metrics", metrics)]
+        PreferenceTuner.propose, tuning.day_metrics = first_propose, day_metrics
+
+    def remove(self) -> None:
+        for owner, name, fn in self._saved:
+            setattr(owner, name, fn)
+        self._saved.clear()
+
+
 def instrumented_run(
     cfg: tuning.RunConfig, cache: Path
-) -> tuple[dict[str, float], list[float], list[float], dict[str, list[np.ndarray]]]:
+) -> tuple[dict[str, float], DayMarks, dict[str, list[np.ndarray]]]:
     """Run ``cfg`` through :func:`tuning.run` with timers; returns the time of each part
-    over the tuning days [s] (and of the warm-up and the storing), the start times of the
-    days and the end of the last [perf_counter s], this process's CPU time per day [s], and
-    the LPs HiGHS was given."""
+    over the tuning days [s] (and of the warm-up and the storing), the days' marks and the
+    LPs HiGHS was given."""
     t = Timers()
     captured: dict[str, list[np.ndarray]] = {"cost": [], "row_lo": [], "row_up": []}
-    marks: dict[str, object] = {"starts": [], "cpu": []}
-    propose, best = PreferenceTuner.propose, PreferenceTuner.best
-
-    def mark_day(self, z):
-        if not marks["starts"]:  # the warm-up is over: count the parts from here on
-            marks["before_days"] = dict(t.total)
-        marks["starts"].append(time.perf_counter())
-        marks["cpu"].append(time.process_time())
-        return propose(self, z)
-
-    def mark_end(self, z):
-        if "end" not in marks:  # the days are over: the run's learned mapping is next
-            marks["end"] = time.perf_counter()
-            marks["cpu_end"] = time.process_time()
-            marks["after_days"] = dict(t.total)
-        return best(self, z)
-
-    PreferenceTuner.propose, PreferenceTuner.best = mark_day, mark_end
     t.wrap(highspy.Highs, "run", "highs_run")
     for name in HIGHSPY_CALLS:
         t.wrap(highspy.Highs, name, "highspy_calls")
@@ -130,6 +156,8 @@ def instrumented_run(
     t.wrap(PreferenceTuner, "observe", "pbo")
     t.wrap(tuning, "day_metrics", "metrics")
     t.wrap(runstore, "write_run", "store")
+    marks = DayMarks(t)
+    marks.install()  # on top of the timers: a day's mark comes after its metrics' timer
     # capture the LPs as HiGHS receives them (copies: the MPC reuses its buffers; the
     # copying, ~1 us a solve, counts as the MPC's Python side)
     change_cost, change_bounds = highspy.Highs.changeColsCost, highspy.Highs.changeRowsBounds
@@ -148,45 +176,26 @@ def instrumented_run(
     try:
         tuning.run(cfg, cache_dir=cache, force=True)
     finally:
+        marks.remove()
         t.restore()  # (also drops the capturing wrappers, which sit on the timed ones)
-        PreferenceTuner.propose, PreferenceTuner.best = propose, best
     t.total["wall"] = time.perf_counter() - t0
-    before, after = marks["before_days"], marks["after_days"]
+    before, after = marks.parts[0], marks.parts[-1]
     days = {k: after.get(k, 0.0) - before.get(k, 0.0) for k in after}
     days["store"] = t.total["store"]
     days["warm_up"] = t.total["warm_up"]
-    starts = [*marks["starts"], marks["end"]]
-    cpu = list(np.diff([*marks["cpu"], marks["cpu_end"]]))
-    return days, starts, cpu, captured
+    return days, marks, captured
 
 
-def plain_days_s(cfg: tuning.RunConfig, cache: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Wall and CPU time [s] of each tuning day of ``cfg`` run again without the timers (only
-    the day's start is marked, at its proposal): the days as a sweep runs them."""
-    starts: list[float] = []
-    cpu: list[float] = []
-    propose, best = PreferenceTuner.propose, PreferenceTuner.best
-
-    def mark_day(self, z):
-        starts.append(time.perf_counter())
-        cpu.append(time.process_time())
-        return propose(self, z)
-
-    ended: list[bool] = []
-
-    def mark_end(self, z):
-        if starts and not ended:  # the days are over: the learned mapping is next
-            ended.append(True)
-            starts.append(time.perf_counter())
-            cpu.append(time.process_time())
-        return best(self, z)
-
-    PreferenceTuner.propose, PreferenceTuner.best = mark_day, mark_end
+def plain_days(cfg: tuning.RunConfig, cache: Path) -> DayMarks:
+    """The days of ``cfg`` run again without the timers (only the days are marked): the
+    days as a sweep runs them."""
+    marks = DayMarks()
+    marks.install()
     try:
         tuning.run(cfg, cache_dir=cache, force=True)
     finally:
-        PreferenceTuner.propose, PreferenceTuner.best = propose, best
-    return np.diff(starts), np.diff(cpu)
+        marks.remove()
+    return marks
 
 
 def bare_highs_us(captured: dict[str, list[np.ndarray]], settings: MPCSettings, model) -> np.ndarray:
@@ -247,15 +256,15 @@ def main() -> None:
     print(f"first PPD of the process (imports pythermalcomfort): "
           f"{time.perf_counter() - t0:.2f} s, once")
     with tempfile.TemporaryDirectory(prefix="bench_cl_") as tmp:
-        T, starts, cpu_days, captured = instrumented_run(cfg, Path(tmp))
-        plain_wall, plain_cpu = plain_days_s(cfg, Path(tmp))
+        T, timed_marks, captured = instrumented_run(cfg, Path(tmp))
+        plain = plain_days(cfg, Path(tmp))
         model = load_model(cfg.resolved("arx_path"))
         building = tuning.make_building(cfg)
         t0 = time.perf_counter()
         tuning._warm_up(building, cfg, model.n, tmp)  # the saved end state, as later runs
         reused_s = time.perf_counter() - t0
         building.close()
-    days_s = np.diff(np.array(starts))
+    days_s = np.diff(timed_marks.wall)
     D = len(days_s)
     steps = D * config.STEPS_PER_DAY
     day_total = float(days_s.sum())
@@ -282,22 +291,26 @@ def main() -> None:
         print(f"{name:<60}{100 * v / day_total:>6.0f}%{1e3 * v / D:>9.1f}")
     print(f"{'total (with the timers)':<60}{'':>7}{1e3 * day_total / D:>9.1f}")
     timed_med = 1e3 * float(np.median(days_s))
+    plain_wall = np.diff(plain.wall)
     med = 1e3 * float(np.median(plain_wall))
-    cpu = 1e3 * float(np.median(plain_cpu))
-    print(f"closed-loop day: median {med:.1f} ms wall over {len(plain_wall)} days ({steps} MPC "
-          f"steps), the run repeated without the timers (with them: {timed_med:.1f} ms); "
-          f"target <= {TARGET_DAY_MS:.0f} ms: {'met' if med <= TARGET_DAY_MS else 'MISSED'}")
+    cpu = 1e3 * float(np.median(np.diff(plain.cpu)))
+    print(f"closed-loop day: median {med:.1f} ms wall over {len(plain_wall)} calendar days "
+          f"({steps} MPC steps), the run repeated without the timers (with them: "
+          f"{timed_med:.1f} ms); target <= {TARGET_DAY_MS:.0f} ms: "
+          f"{'met' if med <= TARGET_DAY_MS else 'MISSED'}")
     print(f"  (median CPU time of this process per day: {cpu:.1f} ms, with the timers "
-          f"{1e3 * float(np.median(cpu_days)):.1f} ms; a wall time well above it means the cores "
-          f"were shared: load average now {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+          f"{1e3 * float(np.median(np.diff(timed_marks.cpu))):.1f} ms; a wall time well above it "
+          f"means the cores were shared: load average now "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
     hs = bare_highs_us(captured, cfg.mpc_settings(), model)
     fm = bare_fmu_us(min(steps, 20 * config.STEPS_PER_DAY), cfg.start_day * config.DAY_S)
-    pbo_day = 1e3 * T["pbo"] / D
+    n_occupied = sum(occupied_day(cfg.start_day + d, cfg.protocol) for d in range(D))
+    pbo_day = 1e3 * T["pbo"] / max(n_occupied, 1)
     floor = config.STEPS_PER_DAY * (np.median(hs) + np.median(fm)) / 1e3 + pbo_day
     print(f"reference (same run): bare HiGHS {np.median(hs):.0f} us/solve on the {hs.size} "
-          f"captured LPs, bare FMU {np.median(fm):.0f} us/step, PBO {pbo_day:.1f} ms/day: "
-          f"floor {floor:.1f} ms/day; measured day / floor = {med / floor:.2f}")
+          f"captured LPs, bare FMU {np.median(fm):.0f} us/step, PBO {pbo_day:.1f} ms per "
+          f"occupied day: floor {floor:.1f} ms/day; measured day / floor = {med / floor:.2f}")
 
 
 if __name__ == "__main__":

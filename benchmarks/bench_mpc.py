@@ -108,8 +108,16 @@ def bare_highspy(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tu
         h.run()
         h.getSolution()
         times.append(time.perf_counter() - t0)
+        _check_optimal(h, "bare highspy")
         costs.append(h.getObjectiveValue())
     return np.array(times), np.array(costs)
+
+
+def _check_optimal(h: highspy.Highs, path: str) -> None:
+    """A RuntimeError unless ``h``'s last run was optimal: a refused or failed run would time
+    nothing and pass for a fast floor."""
+    if h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
+        raise RuntimeError(f"{path}: a replayed LP was not solved ({h.getModelStatus()})")
 
 
 def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tuple:
@@ -149,6 +157,7 @@ def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> t
         h.run()
         h.getSolution()
         times.append(time.perf_counter() - t0)
+        _check_optimal(h, "bare, 2 rows")
         costs.append(h.getObjectiveValue())
     return np.array(times), np.array(costs)
 

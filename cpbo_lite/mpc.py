@@ -369,8 +369,8 @@ class EconomicMPC:
             self._h.setOptionValue("time_limit", highspy.kHighsInf)
         self._h.setOptionValue("presolve", "off")  # tiny dense LP: presolve only costs time
         # one thread: the dual simplex of an LP is serial either way, and with HiGHS's default
-        # thread count every run() asks the system about its cores again (a third of a solve's
-        # fixed cost; benchmarks/bench_mpc.py)
+        # thread count every run() asks the system about its cores again (about a tenth of a
+        # solve, measured in paired processes on the LPs of benchmarks/bench_mpc.py; see _run)
         self._one_thread = True
         self._h.setOptionValue("threads", 1)
         self._h.passModel(self._lp())
@@ -443,20 +443,29 @@ class EconomicMPC:
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         return lp
 
-    def _run(self) -> None:
-        """HiGHS's ``run()`` on one thread, else on the threads HiGHS already runs with.
+    def _run(self) -> Any:
+        """HiGHS's ``run()`` on one thread, else on the threads HiGHS already runs with;
+        returns the status of the run that was made.
 
         HiGHS keeps one pool of threads per process, started by the first solve of any of its
-        models: when another model of this process started it with more threads, HiGHS
+        models. When another model of this process started it with more threads, HiGHS
         refuses a one-thread solve, and the solve (the same, the dual simplex being serial)
-        is made with the pool's threads, from then on.
+        is made with the pool's threads, from then on. The other way round, when this MPC
+        solves first, the process's pool has one thread: a later model of the process that
+        asks HiGHS for more threads explicitly is refused by HiGHS (models with HiGHS's
+        default thread count run, serially).
+
+        A refused run leaves the model status unchanged, so it is told by ``kNotset``, which
+        the cost and bound changes of :meth:`solve` set before every run.
         """
         h = self._h
-        if h.run() == highspy.HighsStatus.kError and self._one_thread:
-            if h.getModelStatus() == highspy.HighsModelStatus.kNotset:  # refused, not run
-                self._one_thread = False
-                h.setOptionValue("threads", 0)
-                h.run()
+        status = h.run()
+        if (status == highspy.HighsStatus.kError and self._one_thread
+                and h.getModelStatus() == highspy.HighsModelStatus.kNotset):  # fmt: skip
+            self._one_thread = False
+            h.setOptionValue("threads", 0)
+            status = h.run()
+        return status
 
     def _fill_forecast(self, forecast: Mapping[str, Any]) -> np.ndarray | None:
         """Write the forecast's exogenous inputs over steps 0..N-1 into ``z`` (model units)
@@ -547,9 +556,10 @@ class EconomicMPC:
                 # HiGHS's time limit counts the object's whole run time, not one solve: move
                 # it forward so that every solve gets time_limit_s of its own
                 h.setOptionValue("time_limit", h.getRunTime() + float(s.time_limit_s))
-            self._run()
+            run_status = self._run()
             model_status = h.getModelStatus()
-            ok = model_status == highspy.HighsModelStatus.kOptimal
+            ok = (model_status == highspy.HighsModelStatus.kOptimal
+                  and run_status != highspy.HighsStatus.kError)  # fmt: skip
             status = "optimal" if ok else h.modelStatusToString(model_status).lower()
             stopped_by = _STOPPED_BY.get(model_status, "")
             info_status, count = h.getInfoValue("simplex_iteration_count")

@@ -162,6 +162,8 @@ class RunConfig:
                 f"pbo.theta_bounds {self.pbo.theta_bounds}: a run's Theta is set once, in "
                 "pbo.theta_bounds, and handed to the MPC"
             )
+        if not self.is_baseline:
+            self.mpc_settings()  # the MPC's own checks (e.g. Theta within its bounds), now
 
     @property
     def is_baseline(self) -> bool:

@@ -134,6 +134,12 @@ def test_theta2_above_the_upper_bound_is_refused():
     with pytest.raises(ValueError, match=r"theta_bounds: theta2 .* may reach 27.0 degC, above "
                                          r"upper_c = 26.0"):  # fmt: skip
         MPCSettings(theta_bounds=((0.09, 0.1), (20.0, 27.0)))
+    # a tuning run with such a tuner is refused when configured, not in its sweep's worker
+    from cpbo_lite.pbo import PBOSettings
+    from cpbo_lite.tuning import RunConfig
+
+    with pytest.raises(ValueError, match=r"theta2 .* may reach 27.0 degC"):
+        RunConfig(method="cpbo", pbo=PBOSettings(theta_bounds=((0.09, 0.1), (20.0, 27.0))))
 
 
 _SOLVES_IN_A_FRESH_PROCESS = """
@@ -146,6 +152,7 @@ from test_mpc import random_case
 if {other_first!r}:  # another HiGHS model of the process starts HiGHS's threads first
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
+    h.setOptionValue("threads", 2)
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = 1, 0
     lp.col_cost_, lp.col_lower_, lp.col_upper_ = np.ones(1), np.zeros(1), np.ones(1)
@@ -155,7 +162,8 @@ from cpbo_lite.mpc import EconomicMPC
 mpc = EconomicMPC(standin_arx())
 rng = np.random.default_rng(3)
 res = [mpc.solve(*random_case(rng)) for _ in range(12)]
-print(json.dumps([[r.status, r.cost, r.u.tolist()] for r in res]))
+print(json.dumps({{"one_thread": mpc._one_thread,
+                  "solves": [[r.status, r.cost, r.u.tolist()] for r in res]}}))
 """
 
 
@@ -177,9 +185,10 @@ def test_solves_whichever_model_started_highs_threads(other_first):
         return json.loads(out.stdout.strip().splitlines()[-1])
 
     got = solves(other_first)
-    assert {r[0] for r in got} == {"optimal"}
+    assert {r[0] for r in got["solves"]} == {"optimal"}
+    assert got["one_thread"] is not other_first  # the fallback ran exactly when needed
     if other_first:
-        assert got == solves(False)
+        assert got["solves"] == solves(False)["solves"]
 
 
 def test_persistent_model_equals_fresh_model(model):
