@@ -96,19 +96,25 @@ def lp_data(model: ARXModel, cases: list[tuple], settings: MPCSettings) -> list[
 def bare_highspy(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> tuple:
     """Per-call times [s] and optimal costs of bare highspy on the captured LPs."""
     h = EconomicMPC(model, settings)._h  # the same LP, passed once, nothing else used
-    N = settings.horizon
-    cols = np.arange(N, dtype=np.int32)
+    return _replay(h, settings.horizon, lps, "bare highspy")
+
+
+def _replay(h: highspy.Highs, n_costs: int, lps: list[tuple], path: str) -> tuple:
+    """Per-call times [s] and optimal costs of ``h`` re-solving ``lps`` (the first
+    ``n_costs`` column costs and all the row bounds of each) from the previous basis: cost,
+    bounds, run and the solution, nothing else."""
+    cols = np.arange(n_costs, dtype=np.int32)
     n_rows = h.getNumRow()
     rows = np.arange(n_rows, dtype=np.int32)
     times, costs = [], []
     for c, lo, up in lps:
         t0 = time.perf_counter()
-        h.changeColsCost(N, cols, c)
+        h.changeColsCost(n_costs, cols, c)
         h.changeRowsBounds(n_rows, rows, lo, up)
         h.run()
         h.getSolution()
         times.append(time.perf_counter() - t0)
-        _check_optimal(h, "bare highspy")
+        _check_optimal(h, path)
         costs.append(h.getObjectiveValue())
     return np.array(times), np.array(costs)
 
@@ -144,22 +150,13 @@ def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> t
     h.setOptionValue("presolve", "off")
     h.setOptionValue("threads", 1)  # as the MPC's model
     h.passModel(lp)
-    cols = np.arange(N, dtype=np.int32)
-    rows = np.arange(2 * N, dtype=np.int32)
-    row_lo, row_up = np.full(2 * N, -inf), np.full(2 * N, inf)
-    times, costs = [], []
+    two_row = []  # the same bounds on two rows a step, written before the timing
     for c, lo, up in lps:
-        t0 = time.perf_counter()
+        row_lo, row_up = np.full(2 * N, -inf), np.full(2 * N, inf)
         row_up[:N] = up  # y_free + G u - eps <= 26
         row_lo[N:] = lo  # y_free + G u + eps >= L
-        h.changeColsCost(N, cols, c)
-        h.changeRowsBounds(2 * N, rows, row_lo, row_up)
-        h.run()
-        h.getSolution()
-        times.append(time.perf_counter() - t0)
-        _check_optimal(h, "bare, 2 rows")
-        costs.append(h.getObjectiveValue())
-    return np.array(times), np.array(costs)
+        two_row.append((c, row_lo, row_up))
+    return _replay(h, N, two_row, "bare, 2 rows")
 
 
 def cvxpy_rebuild_solve(model: ARXModel, case: tuple, settings: MPCSettings) -> float:
