@@ -386,8 +386,6 @@ class EconomicMPC:
         # the ranged rows' bounds: lower - y_free <= G u + e+ - e- <= upper - y_free
         self._row_lo = np.empty(N)
         self._row_up = np.empty(N)
-        # the exogenous inputs: (forecast column, slice of z, given in kelvin) in model order
-        self._exo = [(name, parts[name], name in KELVIN_COLUMNS) for name in self._free.exo_names]
         self._upper = np.full(N, s.upper_c)
         self._upper.setflags(write=False)
         self._t_ahead = s.step_s * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
@@ -467,33 +465,6 @@ class EconomicMPC:
             status = h.run()
         return status
 
-    def _fill_forecast(self, forecast: Mapping[str, Any]) -> np.ndarray | None:
-        """Write the forecast's exogenous inputs over steps 0..N-1 into ``z`` (model units)
-        and return the prices p_0..p_N [EUR/kWh]: the checks of :func:`horizon_inputs` made
-        at once on the whole buffer. None when any check fails, ``z`` then partly written
-        (:meth:`solve` asks the checking reader which, to raise its error)."""
-        N, z = self._N, self._z
-        try:
-            for name, part, kelvin in self._exo:
-                v = np.asarray(forecast[name], float)
-                if v.ndim != 1 or v.shape[0] < N:
-                    return None
-                if kelvin:
-                    if not v[:N].min() >= KELVIN_MIN:
-                        return None
-                    np.subtract(v[:N], T0_K, out=z[part])
-                else:
-                    z[part] = v[:N]
-            price = np.asarray(forecast[PRICE_COLUMN], float)
-        except (KeyError, TypeError, ValueError):
-            return None
-        if price.ndim != 1 or price.shape[0] < N:
-            return None
-        price = price[: N + 1]
-        if not (np.isfinite(z).all() and np.isfinite(price).all()):
-            return None
-        return price
-
     def solve(
         self,
         y_hist: Any,
@@ -523,6 +494,7 @@ class EconomicMPC:
         if theta is not self._theta:  # (the controller's theta is checked once, when set)
             theta = self.check_theta(theta)
         t1, t2 = theta
+        cols, price = _horizon_columns(self.model, forecast, s)
         yh = np.asarray(y_hist, float).ravel()
         uh = np.asarray(u_hist, float)
         if yh.shape[0] < n:
@@ -535,13 +507,10 @@ class EconomicMPC:
         z = self._z
         z[self._z_y] = yh[-n:]
         z[self._z_u] = uh[uh.shape[0] - (n - 1) :].ravel()
-        price = self._fill_forecast(forecast)
-        if price is None:  # a check failed: say which, as the checking reader does
-            if not np.isfinite(z[: self._z_u.stop]).all():
-                raise ValueError("y_hist or u_hist contains NaN/inf")
-            cols, price = _horizon_columns(self.model, forecast, s)
-            for name, v in cols:
-                z[self._z_in[name]] = v
+        if not np.isfinite(z[: self._z_u.stop]).all():
+            raise ValueError("y_hist or u_hist contains NaN/inf")
+        for name, v in cols:
+            z[self._z_in[name]] = v
         y_free = self._free.matrix @ z
         p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
         lo = _lower_bound_rule(self._occupied_ahead(time_s), p_next, t1, t2, s)
@@ -567,11 +536,10 @@ class EconomicMPC:
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         if ok:
-            x = np.array(h.getSolution().col_value, float)
-            u = x[:N]
-            np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)  # HiGHS's bounds hold to 1e-7
-            np.maximum(x[N:], 0.0, out=x[N:])
-            eps = x[N : 2 * N] + x[2 * N :]  # the violation: at most one of e+, e- is > 0
+            x = np.asarray(h.getSolution().col_value, float)
+            u = np.clip(x[:N], 0.0, 1.0)
+            # the violation: at most one of e+, e- is > 0
+            eps = np.maximum(x[N : 2 * N], 0.0) + np.maximum(x[2 * N :], 0.0)
             y = y_free + self.G @ u
             cost = float(h.getObjectiveValue())
         else:
