@@ -51,6 +51,7 @@ from cpbo_lite.mpc import (  # noqa: E402
     _quiet_highs,
     horizon_inputs,
     lower_bounds,
+    set_matrix,
 )
 from cpbo_lite.pbo import PBOSettings  # noqa: E402
 
@@ -133,19 +134,13 @@ def bare_two_rows(model: ARXModel, lps: list[tuple], settings: MPCSettings) -> t
     N = settings.horizon
     G = EconomicMPC(model, settings).G
     eye, inf = np.eye(N), highspy.kHighsInf
-    A = np.vstack([np.hstack([G, -eye]), np.hstack([G, eye])])
-    A[np.abs(A) < 1e-14] = 0.0
     lp = highspy.HighsLp()
     lp.num_col_, lp.num_row_ = 2 * N, 2 * N
     lp.col_cost_ = np.concatenate([np.zeros(N), np.full(N, settings.slack_weight)])
     lp.col_lower_ = np.zeros(2 * N)
     lp.col_upper_ = np.concatenate([np.ones(N), np.full(N, inf)])
     lp.row_lower_, lp.row_upper_ = np.full(2 * N, -inf), np.full(2 * N, inf)
-    csc = [np.flatnonzero(A[:, j]) for j in range(2 * N)]
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.cumsum([0] + [len(nz) for nz in csc]).astype(np.int32)
-    lp.a_matrix_.index_ = np.concatenate(csc).astype(np.int32)
-    lp.a_matrix_.value_ = np.concatenate([A[nz, j] for j, nz in enumerate(csc)])
+    set_matrix(lp, np.vstack([np.hstack([G, -eye]), np.hstack([G, eye])]))
     h = _quiet_highs()
     h.setOptionValue("presolve", "off")
     h.setOptionValue("threads", 1)  # as the MPC's model

@@ -346,6 +346,22 @@ def _horizon_columns(
     return cols, price
 
 
+def set_matrix(lp: highspy.HighsLp, A: np.ndarray) -> None:
+    """Give ``lp`` the dense constraint matrix ``A`` column-wise, entries below 1e-14 in
+    magnitude dropped (the round-off of the valve response, not coefficients)."""
+    A = np.where(np.abs(A) < 1e-14, 0.0, A)
+    start, index, value = [0], [], []
+    for j in range(A.shape[1]):
+        nz = np.flatnonzero(A[:, j])
+        index.extend(nz.tolist())
+        value.extend(A[nz, j].tolist())
+        start.append(len(index))
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.asarray(start, dtype=np.int32)
+    lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
+    lp.a_matrix_.value_ = np.asarray(value, dtype=float)
+
+
 class EconomicMPC:
     """The paper's economic MPC as a persistent HiGHS LP.
 
@@ -418,8 +434,6 @@ class EconomicMPC:
         """The LP in (u, e+, e-): costs (p, 1000, 1000), 0 <= u <= 1, e+, e- >= 0, and the
         constant matrix [G, I, -I] (the module's docstring); row bounds are set per solve."""
         N, G = self._N, self.G
-        A = np.hstack([G, np.eye(N), -np.eye(N)])
-        A[np.abs(A) < 1e-14] = 0.0
         inf = highspy.kHighsInf
         lp = highspy.HighsLp()
         lp.num_col_ = 3 * N
@@ -429,16 +443,7 @@ class EconomicMPC:
         lp.col_upper_ = np.concatenate([np.ones(N), np.full(2 * N, inf)])
         lp.row_lower_ = np.full(N, -inf)
         lp.row_upper_ = np.full(N, inf)
-        start, index, value = [0], [], []
-        for j in range(3 * N):
-            nz = np.flatnonzero(A[:, j])
-            index.extend(nz.tolist())
-            value.extend(A[nz, j].tolist())
-            start.append(len(index))
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = np.asarray(start, dtype=np.int32)
-        lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
-        lp.a_matrix_.value_ = np.asarray(value, dtype=float)
+        set_matrix(lp, np.hstack([G, np.eye(N), -np.eye(N)]))
         return lp
 
     def _run(self) -> Any:
