@@ -75,18 +75,27 @@ def test_mle_norm_bound_active_for_consistent_preferences() -> None:
     assert np.all(np.sign(np.diff(J)) == 2 * q - 1)
 
 
-def test_mle_norm_bound_inactive_for_contradicting_preferences() -> None:
-    # day 1 beats day 0 and day 2 (= day 0's point) beats day 1: a contradiction. The
-    # likelihood peaks at J_0 = J_1 = J_2, log-likelihood 2 log(1/2), inside the ball; the
-    # jitter lets the repeated point differ by O(B sqrt(jitter)), hence the 1e-2 band
+def test_mle_of_contradicting_preferences_is_the_flat_utility() -> None:
+    # day 1 beats day 0 and day 2 (= day 0's point) beats day 1: a contradiction. Without
+    # jitter the likelihood peaks at J_0 = J_1 = J_2, log-likelihood 2 log(1/2). The jitter
+    # (1e-6) lets the repeated point's two values differ: raising J_2 - J_0 raises the
+    # likelihood and costs norm (J_2 - J_0)^2 / (2 jitter), so the maximiser may sit on the
+    # ball ||J||_H = B with |J_2 - J_0| <= B sqrt(2 jitter) ~ 4e-3. Whether the bound is
+    # active there is decided by round-off (it was on one machine and not on another), so
+    # the test asserts what holds either way: the flat optimum to that O(B sqrt(jitter))
+    # scale, a norm within the ball to the solver's 1e-8 relative tolerance, and the
+    # cvxpy reference's log-likelihood (CLARABEL's tolerances ~1e-8, hence 1e-6).
     X = np.array([[0.2], [0.8], [0.2]])
     K = kernel_matrix(X, X, (0.3,))
     q = np.array([1.0, 1.0])
-    J, ll = mle(K, q, 3.0)
-    assert ll == pytest.approx(2 * np.log(0.5), abs=1e-2)
-    assert ll == pytest.approx(mle_reference(K, q, 3.0)[1], abs=1e-6)
-    L = np.linalg.cholesky(K + 1e-6 * np.eye(3))
-    assert np.linalg.norm(np.linalg.solve(L, J)) < 3.0
+    B, jitter = 3.0, 1e-6
+    J, ll = mle(K, q, B)
+    spread = B * np.sqrt(2 * jitter)
+    assert ll == pytest.approx(2 * np.log(0.5), abs=spread)
+    assert ll == pytest.approx(mle_reference(K, q, B)[1], abs=1e-6)
+    assert np.ptp(J) <= 2 * spread
+    L = np.linalg.cholesky(K + jitter * np.eye(3))
+    assert np.linalg.norm(np.linalg.solve(L, J)) <= B * (1 + 1e-8)
 
 
 def test_optimistic_improvement_limits() -> None:
