@@ -57,7 +57,7 @@ import pandas as pd
 
 from . import config, dispatch, engine, files, runstore
 from .arx import load_model
-from .building import BuildingLike, building_record, open_building
+from .building import BuildingLike, building_record, open_building, record_label
 from .inputs import occupied_day, occupied_mask
 from .mpc import MPCController, MPCSettings
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
@@ -906,6 +906,130 @@ def sweep_configs(
             for s in seeds:
                 cfgs.append(RunConfig(method=m, occupant=occ, seed=int(s), **common))
     return cfgs
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep's configurations and runs, as a notebook reads and records them
+    (:func:`sweep`, :func:`notebook_sweeps`).
+
+    Attributes
+    ----------
+    configs : the configurations, in the order given (e.g. :func:`sweep_configs`').
+    runs : their results, in the same order.
+    computed : distinct runs the sweep computed; the others were loaded from the cache.
+    wall_s : the sweep's wall time [s].
+    """
+
+    configs: list[RunConfig]
+    runs: list[RunResult]
+    computed: int
+    wall_s: float
+
+    @property
+    def protocol(self) -> str:
+        """The protocol of the first run (a notebook's sweep has one)."""
+        return self.configs[0].protocol
+
+    @property
+    def tuned(self) -> list[RunConfig]:
+        """The tuned runs' configurations."""
+        return [c for c in self.configs if not c.is_baseline]
+
+    @property
+    def pbo(self) -> PBOSettings:
+        """The tuner's settings of the first tuned run."""
+        return self.tuned[0].pbo
+
+    @property
+    def n_seeds(self) -> int:
+        """Distinct seeds of the tuned runs."""
+        return len({c.seed for c in self.tuned})
+
+    @property
+    def n_days(self) -> int:
+        """Tuning days T of the first run."""
+        return self.configs[0].n_days
+
+    @functools.cached_property
+    def days(self) -> pd.DataFrame:
+        """All runs' days (:func:`days_table`)."""
+        return days_table(self.runs)
+
+    @functools.cached_property
+    def mapping(self) -> pd.DataFrame:
+        """All tuned runs' learned theta*(z) (:func:`mapping_table`)."""
+        return mapping_table(self.runs)
+
+    def run(self, method: str, seed: int) -> RunResult:
+        """The first run of ``method`` with ``seed``."""
+        return next(r for r in self.runs if r.config.method == method and r.config.seed == seed)
+
+    def record(self) -> dict[str, Any]:
+        """What a notebook records of its sweep: ``runs_computed`` and ``fmu`` (the
+        building every run simulated, :meth:`RunConfig.building_record`)."""
+        return {"runs_computed": self.computed, "fmu": self.configs[0].building_record()}
+
+
+def sweep(configs: Sequence[RunConfig], *, n_workers: int = 2) -> Sweep:
+    """:func:`run_sweep` over ``configs``, counting the runs it computes and timing it."""
+    configs = list(configs)
+    computed = len(pending(configs))
+    t0 = time.perf_counter()
+    runs = run_sweep(configs, n_workers=n_workers)
+    return Sweep(configs, runs, computed, time.perf_counter() - t0)
+
+
+def notebook_sweeps(
+    occupants: Sequence[str],
+    *,
+    quick: bool,
+    n_seeds: int | None = None,
+    n_days: int | None = None,
+    grid_size: int | None = None,
+    arx_path: str | None = None,
+    building: str = "fmu",
+    protocols: Sequence[str] | None = None,
+    pbo: PBOSettings | None = None,
+    n_workers: int = 2,
+) -> dict[str, Sweep]:
+    """The sweep of notebooks 03-06: one baseline and every tuner x ``occupants`` x seed
+    (:func:`sweep_configs`), one :func:`sweep` per protocol, each printed as it finishes.
+
+    Parameters
+    ----------
+    occupants : the occupant types of the tuned runs.
+    quick : the run's size (:func:`cpbo_lite.config.run_sizes`) gives what is None below.
+    n_seeds, n_days, grid_size, arx_path : seeds per tuner and occupant, tuning days T,
+        grid points per theta axis (unless ``pbo`` is given), notebook 01's ARX model file.
+    building : "fmu" or ``"module:callable"`` of a stand-in (:class:`RunConfig`).
+    protocols : the protocols, one sweep each; None: :data:`cpbo_lite.config.PROTOCOLS`.
+    pbo : the tuner's settings; None: the defaults on a ``grid_size`` grid.
+    n_workers : worker processes (:func:`run_sweep`).
+
+    Returns
+    -------
+    The sweep of each protocol, in the order of ``protocols``.
+    """
+    size = config.run_sizes(quick)
+    n_seeds = size.n_seeds if n_seeds is None else n_seeds
+    n_days = size.n_days if n_days is None else n_days
+    if pbo is None:
+        pbo = PBOSettings(grid_size=size.grid_size if grid_size is None else grid_size)
+    arx_path = size.arx_model if arx_path is None else arx_path
+    protocols = tuple(config.PROTOCOLS if protocols is None else protocols)
+    print(f"{'quick' if quick else 'full'} run: {n_seeds} seeds, {n_days} days from day "
+          f"{size.tuning_start_day}, {pbo.grid_size}x{pbo.grid_size} grid, ARX model {arx_path}, "
+          f"protocols {protocols}")  # fmt: skip
+    out = {}
+    for p in protocols:
+        out[p] = s = sweep(sweep_configs(seeds=range(n_seeds), occupants=occupants, n_days=n_days,
+                                         arx_path=arx_path, building=building, protocol=p, pbo=pbo),
+                           n_workers=n_workers)  # fmt: skip
+        print(f"{p}: {len(unique_configs(s.configs))} runs: {s.computed} computed, the rest "
+              f"loaded from the cache, in {s.wall_s:.1f} s")
+    print("building:", record_label(s.configs[0].building_record()))
+    return out
 
 
 def days_table(results: Iterable[RunResult]) -> pd.DataFrame:

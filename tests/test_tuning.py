@@ -534,3 +534,24 @@ def test_week_threshold_bites_in_the_occupied_hours_only():
     np.testing.assert_array_equal(above[day == 43], (hour[day == 43] >= 7) & (hour[day == 43] < 19))
     th, above = analysis.week_threshold(steps, 0.09, "everyday")
     assert above[day == 47].sum() == 48  # every day's 12 occupied hours
+
+
+def test_notebook_sweeps_run_each_protocol_once_and_then_load_it(arx_file, tmp_path, monkeypatch):
+    monkeypatch.setenv(config.ENV_RESULTS_DIR, str(tmp_path))
+    kw = dict(quick=True, n_seeds=1, n_days=1, grid_size=4, arx_path=str(arx_file),
+              building=STANDIN, n_workers=1)  # fmt: skip
+    sweeps = tuning.notebook_sweeps(("energy",), **kw)
+    assert list(sweeps) == list(config.PROTOCOLS)
+    for p, s in sweeps.items():
+        assert s.protocol == p and s.computed == 3 and s.wall_s > 0  # the baseline and 2 tuners
+        assert (s.n_seeds, s.n_days, s.pbo.grid_size) == (1, 1, 4)
+        assert [c.label() for c in s.configs] == [r.config.label() for r in s.runs]
+        assert s.run("cpbo", 0) is s.runs[-1]
+        assert set(s.days["method"]) == set(tuning.METHODS) and set(s.mapping["method"]) == {"pbo", "cpbo"}
+        assert s.record() == {"runs_computed": 3, "fmu": {"stand_in": STANDIN}}
+    again = tuning.notebook_sweeps(("energy",), protocols=("everyday",), **kw)["everyday"]
+    assert again.computed == 0
+    pd.testing.assert_frame_equal(again.days, sweeps["everyday"].days)
+    pbo = PBOSettings(grid_size=3)  # a tuner's settings of its own replace the grid size
+    assert tuning.notebook_sweeps(("energy",), pbo=pbo, protocols=("occupied",), **kw)[
+        "occupied"].pbo == pbo  # fmt: skip
