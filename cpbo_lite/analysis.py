@@ -546,3 +546,21 @@ def online_week_numbers(week: pd.DataFrame, *, seed: int, start_day: int, protoc
         out[f"effective_lower_d{d}_c"] = float(r["effective_lower_c"])
         out[f"occupied_d{d}"] = int(bool(r["occupied"]))
     return out
+
+
+def active_line(
+    mapping: pd.DataFrame, z_range: tuple[float, float], cheapest_eur_per_kwh: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 6's fitted line: the least-squares line through the points :func:`active_slope`
+    fits over ``z_range`` (where theta2* acts, at the grid contexts of
+    :func:`context_window`), evaluated at the range's two ends.
+
+    Returns
+    -------
+    (z at the ends of ``z_range`` [C], theta2* on the line there [C]); defined where
+    :func:`active_slope` gives a slope.
+    """
+    m = active_mapping(mapping, cheapest_eur_per_kwh)
+    act = m[context_window(m["z"], z_range) & m["active"]]
+    z = np.asarray(z_range, dtype=float)
+    return z, np.polyval(np.polyfit(act["z"], act["theta2"], 1), z)

@@ -44,6 +44,8 @@ def test_a_narrow_range_uses_the_grid_contexts_bracketing_it(z_range, bracket) -
     # the slope over the points where theta2 acts takes the same window
     active = _mapping(-0.2).assign(theta1=config.THETA1_BOUNDS_EUR_PER_KWH[1])
     assert analysis.active_slope(active, z_range) == (pytest.approx(-0.2), "")
+    z, line = analysis.active_line(active, z_range)  # Fig. 6's line through the same points
+    assert np.diff(line)[0] == pytest.approx(-0.2 * np.diff(z)[0], abs=1e-12)
     assert analysis.active_share(active, z_range) == 1.0
 
 

@@ -29,16 +29,12 @@ def numbers(weather_file):
 
 
 def quick_runs(occupants, protocol=config.DEFAULT_PROTOCOL):
-    cfgs = tuning.sweep_configs(
-        seeds=range(SIZE.n_seeds),
-        occupants=occupants,
-        n_days=SIZE.n_days,
-        arx_path=SIZE.arx_model,
-        protocol=protocol,
-        pbo=PBOSettings(grid_size=SIZE.grid_size),
-    )
-    assert not tuning.pending(cfgs), "the notebooks should have cached every quick run"
-    return tuning.run_sweep(cfgs, n_workers=1, progress=False)
+    """The runs of the notebooks' quick sweep, through the notebooks' own helper."""
+    sweep = tuning.notebook_sweeps(occupants, quick=True, protocols=(protocol,), n_workers=1)[protocol]
+    assert sweep.computed == 0, "the notebooks should have cached every quick run"
+    assert (sweep.n_seeds, sweep.n_days, sweep.pbo) == (SIZE.n_seeds, SIZE.n_days,
+                                                        PBOSettings(grid_size=SIZE.grid_size))
+    return sweep.runs
 
 
 def quick_results(occupants, protocol=config.DEFAULT_PROTOCOL):
@@ -65,6 +61,7 @@ def test_figures_written(numbers):
 def test_energy_numbers_are_those_of_the_cached_runs(numbers, protocol):
     e = section(numbers, "energy_occupant", protocol)
     days = quick_results(("energy",), protocol)
+    assert e["grid_size"] == SIZE.grid_size and e["sweep_wall_s"] > 0
     imp = analysis.improvement_table(days, "energy")
     for m in ("pbo", "cpbo"):
         v = imp.loc[imp["method"] == m, "improvement_pct"]
@@ -167,6 +164,8 @@ def test_mapping_numbers_and_nothing_recomputed(numbers, protocol):
         if math.isfinite(slope):  # fitted over the active points only
             act = inside[inside["theta1"] >= p_min]
             assert m[f"theta2_slope_{occ}"] == pytest.approx(np.polyfit(act["z"], act["theta2"], 1)[0])
+            z, line = analysis.active_line(g, seen, p_min)  # Fig. 6's line has that slope
+            assert tuple(z) == seen and np.diff(line)[0] / np.diff(z)[0] == pytest.approx(slope)
         else:  # recorded as missing, with the reason
             assert m[f"theta2_slope_{occ}"] is None and "a slope needs 2" in why
             assert m[f"theta2_slope_{occ}_note"] == why
