@@ -31,9 +31,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import analysis, config, tuning
+from . import analysis, clairvoyant, config, runstore, tuning
 from .occupants import OCCUPANT_KINDS
 from .pbo import PBOSettings
+from .runstore import RunResult
 
 #: The tuned methods the study compares.
 TUNERS: tuple[str, ...] = tuning.TUNED_METHODS
@@ -372,3 +373,71 @@ def variant_row(
         for k in ("mean", "ci_lo", "ci_hi"):
             row[f"{m}_{k}"] = h[m][k]
     return row
+
+
+# --------------------------------------------------------------------------------------
+# the clairvoyant tuner's runs
+# --------------------------------------------------------------------------------------
+def clairvoyant_configs(
+    configs: Sequence[tuning.RunConfig], sizes: StudySizes
+) -> list[clairvoyant.ClairvoyantConfig]:
+    """One clairvoyant run per occupant (on the days, building, ARX model, MPC and grid of
+    the sweep's first tuned run), then the replays of the tuned runs of
+    ``sizes.regret_seed`` for ``sizes.regret_occupants`` (none without a regret seed)."""
+    base = next(c for c in configs if not c.is_baseline)
+    out = [clairvoyant.ClairvoyantConfig(run=dataclasses.replace(base, occupant=o), occupant=o)
+           for o in OCCUPANT_KINDS]  # fmt: skip
+    if sizes.regret_seed is None:
+        return out
+    return out + [clairvoyant.ClairvoyantConfig(run=c, occupant=c.occupant, replay=True)
+                  for c in configs if not c.is_baseline and c.seed == sizes.regret_seed
+                  and c.occupant in sizes.regret_occupants]  # fmt: skip
+
+
+def search_cost(results: Sequence[RunResult]) -> dict[str, float]:
+    """What the clairvoyant runs' searches cost, over the days they searched ({} when none
+    did): ``candidates_per_day_mean`` (distinct controllers simulated per run and day),
+    ``candidate_day_core_s`` (worker core time per candidate day [s]),
+    ``search_wall_s_per_day`` (wall time per day for all runs' searches [s]) and
+    ``days_searched``."""
+    search = pd.concat([r.days for r in results], ignore_index=True) if results else None
+    searched = search[search["n_candidates"] > 0] if search is not None else []
+    if not len(searched):
+        return {}
+    return {"candidates_per_day_mean": float(searched["n_candidates"].mean()),
+            "candidate_day_core_s": float(searched["search_core_s"].sum()
+                                          / searched["n_candidates"].sum()),
+            "search_wall_s_per_day": float(searched.drop_duplicates("day")["search_wall_s"].mean()),
+            "days_searched": int(searched["day"].nunique())}  # fmt: skip
+
+
+def regret_numbers(replays: Sequence[RunResult]) -> dict[str, dict[str, float]]:
+    """Per replayed tuner run (keyed by its label, e.g. ``cpbo-comfort-s0``): the mean and
+    the sum of its instantaneous regret r_t over the days searched, and
+    ``max_abs_j_vs_stored``, the largest |J_t| difference between the replay and the stored
+    run (0 up to round-off: the replay is the run)."""
+    out = {}
+    for r in replays:
+        d, searched = r.days, r.days["n_candidates"] > 0
+        out[r.config.run.label()] = {
+            "mean": float(d.loc[searched, "regret"].mean()),
+            "sum": float(d.loc[searched, "regret"].sum()),
+            "max_abs_j_vs_stored": float((d["J"] - d["J_stored"]).abs().max()),
+        }
+    return out
+
+
+def variant_days(
+    baseline_days: pd.DataFrame,
+    variants: Mapping[Any, Sequence[tuning.RunConfig]],
+    runs: Sequence[RunResult],
+) -> dict[Any, pd.DataFrame]:
+    """Per variant (e.g. a noise scale or a tuner setting), the baseline's days followed by
+    those of the ``runs`` whose key is one of the variant's configurations' (for
+    :func:`variant_row`)."""
+    out = {}
+    for name, cs in variants.items():
+        keys = {runstore.run_key(c) for c in cs}
+        out[name] = pd.concat([baseline_days] + [r.days for r in runs if r.key in keys],
+                              ignore_index=True)  # fmt: skip
+    return out

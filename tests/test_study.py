@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpbo_lite import study
+from cpbo_lite import runstore, study, tuning
 from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.runstore import RunResult
 
 SIZES = dataclasses.replace(study.QUICK, n_boot=4000)
 
@@ -161,3 +162,36 @@ def test_utility_spread_and_sizes():
     with pytest.raises(ValueError, match="noise_factors"):
         dataclasses.replace(study.FULL, noise_factors=(0.0,))
     assert study.study_sizes(True) is study.QUICK and study.study_sizes(False).n_seeds == 32
+
+
+def _result(config, **days) -> RunResult:
+    """A finished run of ``config`` whose days are ``days`` (columns)."""
+    frame = pd.DataFrame(days)
+    return RunResult(config, runstore.run_key(config), frame, pd.DataFrame(), pd.DataFrame(), {})
+
+
+def test_clairvoyant_configs_and_what_their_runs_record():
+    cfgs = tuning.sweep_configs(seeds=range(2), building="standin_building:StandInBuilding")
+    sizes = dataclasses.replace(SIZES, regret_seed=1, regret_occupants=("comfort",))
+    ccfgs = study.clairvoyant_configs(cfgs, sizes)
+    assert [(c.occupant, c.replay, c.run.label()) for c in ccfgs] == [
+        ("energy", False, "pbo-energy-s0"), ("comfort", False, "pbo-comfort-s0"),
+        ("comfort", True, "pbo-comfort-s1"), ("comfort", True, "cpbo-comfort-s1")]  # fmt: skip
+    assert len(study.clairvoyant_configs(cfgs, dataclasses.replace(sizes, regret_seed=None))) == 2
+    # day 43 was not searched (unoccupied): left out of the regret and of the search cost
+    r = _result(ccfgs[2], day=[42, 43, 44], n_candidates=[4, 0, 2], regret=[1.0, np.nan, 3.0],
+                search_core_s=[2.0, 0.0, 1.0], search_wall_s=[5.0, 0.1, 7.0],
+                J=[-1.0, -2.0, -3.0], J_stored=[-1.0, -2.5, -3.0])  # fmt: skip
+    assert study.regret_numbers([r]) == {"pbo-comfort-s1": {"mean": 2.0, "sum": 4.0,
+                                                            "max_abs_j_vs_stored": 0.5}}  # fmt: skip
+    assert study.search_cost([r, r]) == {"candidates_per_day_mean": 3.0, "candidate_day_core_s": 0.5,
+                                         "search_wall_s_per_day": 6.0, "days_searched": 2}  # fmt: skip
+    assert study.search_cost([]) == {}
+
+
+def test_variant_days_take_each_variants_runs_by_key():
+    base = tuning.RunConfig(method="pbo", building="standin_building:StandInBuilding")
+    a, b = (dataclasses.replace(base, noise_scale=s) for s in (0.0, 1.0))
+    runs = [_result(c, day=[42], seed=[s]) for c, s in ((b, 1), (a, 0))]
+    out = study.variant_days(pd.DataFrame({"day": [42], "seed": [-9]}), {"a": [a], "b": [b]}, runs)
+    assert {k: d["seed"].tolist() for k, d in out.items()} == {"a": [-9, 0], "b": [-9, 1]}
