@@ -53,6 +53,9 @@ def test_clairvoyant_numbers_are_sane(numbers):
             s = c[m]
             assert s["n"] == sizes.n_seeds and -5 < s["mean"] < 5
             assert s["ci_lo"] <= s["mean"] <= s["ci_hi"]
+    # one replay per tuner and regret occupant, keyed by its run's label
+    assert set(numbers["regret"]) == {f"{m}-{o}-s{sizes.regret_seed}" for m in study.TUNERS
+                                      for o in sizes.regret_occupants}  # fmt: skip
     for label, r in numbers["regret"].items():
         assert r["mean"] >= 0, label  # the best of a search is never below the tuner's own
         # the replayed run is the stored run (same thetas, same days)
