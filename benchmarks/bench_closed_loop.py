@@ -50,10 +50,10 @@ from bench_mpc import bare_highspy  # noqa: E402 (this folder: the same replay)
 from cpbo_lite import config, engine, runstore, tuning  # noqa: E402
 from cpbo_lite.arx import load_model  # noqa: E402
 from cpbo_lite.building import Building  # noqa: E402
-from cpbo_lite.inputs import occupied_day  # noqa: E402
 from cpbo_lite.mpc import MPCController, MPCSettings  # noqa: E402
 from cpbo_lite.occupants import ppd_percent  # noqa: E402
 from cpbo_lite.pbo import PBOSettings, PreferenceTuner  # noqa: E402
+from cpbo_lite.schedule import occupied_day  # noqa: E402
 
 TARGET_DAY_MS = 60.0
 #: highspy calls of a solve other than run() (wrapped on the class, timed together).
@@ -303,7 +303,7 @@ def main() -> None:
           f"means the cores were shared: load average now "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
-    hs = bare_highs_us(captured, cfg.mpc_settings(), model)
+    hs = bare_highs_us(captured, cfg.mpc, model)
     fm = bare_fmu_us(min(steps, 20 * config.STEPS_PER_DAY), cfg.start_day * config.DAY_S)
     n_occupied = sum(occupied_day(cfg.start_day + d, cfg.protocol) for d in range(D))
     pbo_day = 1e3 * T["pbo"] / max(n_occupied, 1)

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from cpbo_lite import clairvoyant, config, dispatch, study, tuning
+from cpbo_lite import clairvoyant, config, dispatch, schedule, study, tuning
 from cpbo_lite.pbo import PBOSettings, PreferenceTuner
 
 TARGET_S = 45 * 60.0
@@ -39,7 +39,7 @@ TARGET_S = 45 * 60.0
 
 def occupied_days(run: tuning.RunConfig) -> int:
     """The occupied days of a run's tuning period."""
-    return sum(clairvoyant.occupied_day(run.start_day + d, run) for d in range(run.n_days))
+    return sum(schedule.occupied_day(run.start_day + d, run.protocol) for d in range(run.n_days))
 
 
 def main() -> None:

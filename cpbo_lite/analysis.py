@@ -24,10 +24,16 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .config import HIGH_PRICE_LOWER_BOUND_C, THETA2_BOUNDS_C
-from .inputs import occupied_day, occupied_mask, weekday_mask
-from .mpc import cheapest_daytime_price
+from .config import THETA2_BOUNDS_C
 from .occupants import ADAPTIVE_OFFSET_C
+from .schedule import (
+    cheapest_daytime_price,
+    effective_daytime_lower_c,
+    high_price_mask,
+    occupied_day,
+    theta2_acts,
+    weekday_mask,
+)
 
 #: The per-day loss each occupant type minimises (-J): column of the per-day frame.
 LOSS_COLUMN: dict[str, str] = {"energy": "cost_eur", "comfort": "discomfort"}
@@ -255,37 +261,15 @@ def spread(table: pd.DataFrame) -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------------------
-# where theta2 acts (Fig. 6, Fig. 3b)
+# where theta2 acts (Fig. 6, Fig. 3b): cpbo_lite.schedule.theta2_acts
 # --------------------------------------------------------------------------------------
-def theta2_acts(theta1: Any, cheapest_eur_per_kwh: float | None = None) -> np.ndarray:
-    """Whether theta2 enters any daytime bound at price threshold(s) ``theta1`` [EUR/kWh]:
-    theta1 at least the cheapest daytime price (:func:`cpbo_lite.mpc.cheapest_daytime_price`;
-    below it every daytime bound is the high-price 20 C and theta2 is unidentified). NaN
-    (no theta) is False."""
-    p = cheapest_daytime_price() if cheapest_eur_per_kwh is None else float(cheapest_eur_per_kwh)
-    t1 = np.asarray(theta1, dtype=float)
-    return np.isfinite(t1) & (t1 >= p)
-
-
-def effective_daytime_lower_c(
-    theta1: Any, theta2: Any, cheapest_eur_per_kwh: float | None = None
-) -> np.ndarray:
-    """The daytime lower bound theta acts with [C]: theta2 where it acts
-    (:func:`theta2_acts`), else the high-price bound 20 C; NaN where theta is NaN (a day
-    without a proposal). Where theta2 acts it holds in the daytime hours whose price is at
-    or below theta1, 20 C in the others."""
-    t1, t2 = np.asarray(theta1, dtype=float), np.asarray(theta2, dtype=float)
-    out = np.where(theta2_acts(t1, cheapest_eur_per_kwh), t2, HIGH_PRICE_LOWER_BOUND_C)
-    return np.where(np.isfinite(t1) & np.isfinite(t2), out, np.nan)
-
-
 def active_mapping(
     mapping: pd.DataFrame, cheapest_eur_per_kwh: float | None = None
 ) -> pd.DataFrame:
     """``mapping`` (columns ``z``, ``theta1``, ``theta2``, ...) with ``active`` (theta2* acts:
     theta1* at least the cheapest daytime price), ``effective_lower_c``
-    (:func:`effective_daytime_lower_c`) and ``theta2_active`` (theta2* where it acts, NaN
-    where it is inert)."""
+    (:func:`cpbo_lite.schedule.effective_daytime_lower_c`) and ``theta2_active`` (theta2*
+    where it acts, NaN where it is inert)."""
     m = mapping.copy()
     m["active"] = theta2_acts(m["theta1"], cheapest_eur_per_kwh)
     m["effective_lower_c"] = effective_daytime_lower_c(m["theta1"], m["theta2"],
@@ -300,7 +284,7 @@ def active_slope(
     cheapest_eur_per_kwh: float | None = None,
 ) -> tuple[float, str]:
     """(slope d theta2*/dz [C per C], reason) fitted through the mapping points where theta2*
-    acts (:func:`theta2_acts`), every seed pooled, at the grid contexts of
+    acts (:func:`cpbo_lite.schedule.theta2_acts`), every seed pooled, at the grid contexts of
     :func:`context_window` over ``z_range`` (None: all). NaN with the reason when fewer than two active points or no
     spread in z; the reason is "" when the slope is defined."""
     m = active_mapping(mapping, cheapest_eur_per_kwh)
@@ -355,7 +339,7 @@ def _protocol(days: pd.DataFrame) -> str:
 
 def calendar_days(days: pd.DataFrame, kind: str) -> pd.DataFrame:
     """The rows of ``days`` on weekdays (``kind="weekdays"``, Monday-Friday) or weekends
-    (``"weekends"``), whatever the protocol (:func:`cpbo_lite.inputs.weekday_mask`)."""
+    (``"weekends"``), whatever the protocol (:func:`cpbo_lite.schedule.weekday_mask`)."""
     if kind not in ("weekdays", "weekends"):
         raise ValueError(f"kind must be 'weekdays' or 'weekends', got {kind!r}")
     wd = weekday_mask(days["day"].to_numpy(float) * config.DAY_S)
@@ -504,7 +488,7 @@ def week_threshold(
     -------
     (theta1 in force during each step, NaN on days it has no effect; whether the step's
     price is above it in the occupied hours, where the lower bound is then 20 C instead of
-    theta2).
+    theta2: :func:`cpbo_lite.schedule.high_price_mask`).
     """
     t = steps["time_s"].to_numpy(float)
     day = (t // config.DAY_S).astype(int)
@@ -513,15 +497,14 @@ def week_threshold(
     else:
         th = np.full(t.shape, float(theta1))
     th = np.where(occupied_day(day, protocol), th, np.nan)
-    price = steps["price"].to_numpy(float)
-    above = np.isfinite(th) & (price > np.nan_to_num(th, nan=np.inf))
-    return th, above & occupied_mask(t, protocol)
+    return th, high_price_mask(t, steps["price"].to_numpy(float), th, protocol)
 
 
 def online_week(run_days: pd.DataFrame, start_day: int, n_days: int) -> pd.DataFrame:
     """Fig. 3b's days: one tuned run's rows from ``start_day`` for ``n_days`` days (those the
     run has), with theta, the day's cost, the answer q_t (NaN: none), ``occupied`` and the
-    effective daytime lower bound (:func:`effective_daytime_lower_c`), indexed by day."""
+    effective daytime lower bound (:func:`cpbo_lite.schedule.effective_daytime_lower_c`),
+    indexed by day."""
     if run_days["seed"].nunique() != 1 or run_days["method"].nunique() != 1:
         raise ValueError("online_week takes the rows of one run")
     sel = run_days[run_days["day"].between(start_day, start_day + n_days - 1)]

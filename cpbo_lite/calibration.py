@@ -16,7 +16,7 @@ import pandas as pd
 
 from . import config, reproduction
 from .building import Building, check_fmu, ensure_fmu
-from .inputs import occupied_mask
+from .schedule import occupied_mask
 
 DAY_S = config.DAY_S
 

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config
-from .inputs import daytime_mask, heating_price, price_shape_mapped
-from .mpc import cheapest_daytime_price
+from .inputs import heating_price, price_shape_mapped
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
 from .pbo import PBOSettings
+from .schedule import cheapest_daytime_price, daytime_mask
 
 
 @dataclass(frozen=True)

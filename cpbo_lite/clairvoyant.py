@@ -11,11 +11,11 @@ keep the last theta, as the tuners do. The day's search is spread over workers b
 :func:`cpbo_lite.dispatch.map_as_completed` (a task per candidate controller).
 
 Distinct controllers: the MPC depends on theta only through its lower bounds
-(:func:`cpbo_lite.mpc.lower_bound_c`) at the sample times its solves look at over the day and
-its horizon. Two theta with the same bounds at all of those times are one controller and give
-the same trajectory (:func:`distinct_controllers` groups the grid by them; e.g. every theta1
-below the cheapest daytime price, where theta2 never applies, and every theta with
-theta2 = 20 C, are one controller). Each group is simulated once, from its first theta in
+(:func:`cpbo_lite.schedule.lower_bound_c`) at the sample times its solves look at over the
+day and its horizon. Two theta with the same bounds at all of those times are one controller
+and give the same trajectory (:func:`distinct_controllers` groups the grid by them; e.g.
+every theta1 below the cheapest daytime price, where theta2 never applies, and every theta
+with theta2 = 20 C, are one controller). Each group is simulated once, from its first theta in
 grid order.
 
 The clairvoyant is greedy (the best day given today's state, not the best sequence of days),
@@ -42,13 +42,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import config, dispatch, engine, inputs, runstore, tuning
+from . import config, dispatch, engine, runstore, tuning
 from .arx import ARXModel, load_model
 from .building import building_record, open_building
-from .mpc import ControllerMemory, MPCController, MPCSettings, lower_bound_c
+from .mpc import ControllerMemory, MPCSettings
 from .occupants import OCCUPANT_KINDS, utility
 from .pbo import PreferenceTuner
 from .runstore import RunResult
+from .schedule import day_sample_times_s, lower_bound_c, occupied_day, occupied_mask
 
 
 class ClairvoyantUnavailable(RuntimeError):
@@ -118,22 +119,16 @@ def simulation_payload(run: tuning.RunConfig) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------
-# the protocol's two questions (the occupied rule lives in cpbo_lite.inputs)
+# the steps that decide a day's answer (the occupied rule lives in cpbo_lite.schedule)
 # --------------------------------------------------------------------------------------
-def occupied_day(day: int, run: tuning.RunConfig) -> bool:
-    """Whether the occupant is present on ``day`` under the run's protocol (answers, and
-    the tuner proposes): :func:`cpbo_lite.inputs.occupied_day`."""
-    return bool(inputs.occupied_day(day, run.protocol))
-
-
 def scored_steps(occupant: str, day: int, run: tuning.RunConfig) -> int:
     """The first steps of ``day`` that decide J_t: all 96 for the energy occupant (the day's
     cost); for the comfort occupant up to the last step whose end sample falls in the
-    occupied hours (:func:`cpbo_lite.inputs.occupied_mask`; the discomfort is taken there
+    occupied hours (:func:`cpbo_lite.schedule.occupied_mask`; the discomfort is taken there
     only)."""
     if occupant == "energy":
         return config.STEPS_PER_DAY
-    occ = np.flatnonzero(inputs.occupied_mask(inputs.day_sample_times_s(day), run.protocol))
+    occ = np.flatnonzero(occupied_mask(day_sample_times_s(day), run.protocol))
     return int(occ[-1]) + 1 if occ.size else config.STEPS_PER_DAY
 
 
@@ -165,15 +160,21 @@ def bound_times_s(
 
 
 def distinct_controllers(
-    thetas: np.ndarray, times_s: np.ndarray, price: np.ndarray, settings: MPCSettings
+    thetas: np.ndarray,
+    times_s: np.ndarray,
+    price: np.ndarray,
+    protocol: str,
+    settings: MPCSettings,
 ) -> list[np.ndarray]:
-    """Group ``thetas`` (k, 2) by the lower bounds they give at ``times_s`` (prices
-    ``price`` [EUR/kWh] there, :func:`cpbo_lite.mpc.lower_bound_c`): theta with equal
-    bounds are one controller. Returns the groups as index arrays into ``thetas``, each in
-    grid order, ordered by their first member."""
+    """Group ``thetas`` (k, 2) by the lower bounds they give at ``times_s`` under
+    ``protocol`` (prices ``price`` [EUR/kWh] there, the settings' bounds,
+    :func:`cpbo_lite.schedule.lower_bound_c`): theta with equal bounds are one controller.
+    Returns the groups as index arrays into ``thetas``, each in grid order, ordered by their
+    first member."""
     groups: dict[bytes, list[int]] = {}
     for i, th in enumerate(np.asarray(thetas, float)):
-        sig = lower_bound_c(times_s, price, th, settings).tobytes()
+        sig = lower_bound_c(times_s, price, th, protocol, high_c=settings.high_price_lower_c,
+                            night_c=settings.night_lower_c).tobytes()  # fmt: skip
         groups.setdefault(sig, []).append(i)
     return [np.array(g) for g in groups.values()]
 
@@ -232,7 +233,7 @@ def simulate_day(
     controller's memory after observing the last step (the next day's start)."""
     t_day = start.day * config.DAY_S
     building.deserialize_state(start.state, t_day)
-    ctrl = MPCController(model, tuple(float(v) for v in theta), start.run.mpc_settings())
+    ctrl = start.run.controller(model, theta)
     ctrl.restore(start.memory)
     table = engine.run_steps(building, t_day, n_steps, engine.mpc_policy(ctrl),
                              y_now_c=float(start.memory.y[-1]), controller="mpc")  # fmt: skip
@@ -289,9 +290,8 @@ class _Chain:
                                 fitted_on=building_record(run.building, self.building))  # fmt: skip
         ys, us = tuning._warm_up(self.building, run, self.model.n,
                                  runstore.results_dir(cache_dir))  # fmt: skip
-        settings = run.mpc_settings()
-        centre = tuple(float(np.mean(b)) for b in settings.theta_bounds)
-        ctrl = MPCController(self.model, centre, settings)
+        centre = tuple(float(np.mean(b)) for b in run.pbo.theta_bounds)
+        ctrl = run.controller(self.model, centre)
         ctrl.initialise(ys, us)
         self.memory = ctrl.memory()
         self.theta: tuple[float, float] = centre  # until the first occupied day
@@ -323,7 +323,7 @@ class _Chain:
     def candidates(self, start: DayStart) -> tuple[np.ndarray, list[np.ndarray]]:
         """The day's candidate thetas (one per distinct controller, plus a replayed theta
         off the grid) and the grid's groups."""
-        settings = self.cfg.run.mpc_settings()
+        settings = self.cfg.run.mpc
         times = bound_times_s(start.day, settings)
         n_fc = config.STEPS_PER_DAY + settings.horizon
         price = np.asarray(self.reader(n_fc, start.day * config.DAY_S)[_PRICE], float)[1:]
@@ -331,7 +331,7 @@ class _Chain:
         applied = self.schedule.get(start.day)
         if applied is not None:
             thetas = np.vstack([thetas, applied])
-        groups = distinct_controllers(thetas, times, price, settings)
+        groups = distinct_controllers(thetas, times, price, self.cfg.run.protocol, settings)
         return thetas, groups
 
     def advance(self, start: DayStart, theta: tuple[float, float], occupied: bool,
@@ -447,7 +447,7 @@ def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
                 if ch.cfg.run.start_day <= day < ch.cfg.run.start_day + ch.cfg.run.n_days
             ]
             starts = {id(ch): ch.start(day) for ch in live}
-            occupied = {id(ch): occupied_day(day, ch.cfg.run) for ch in live}
+            occupied = {id(ch): occupied_day(day, ch.cfg.run.protocol) for ch in live}
             # runs in the same state (e.g. both clairvoyants while they choose alike) share
             # their candidates' simulations, over the longer of their scored spans
             plans: list[tuple[_Chain, np.ndarray, list[np.ndarray], str]] = []

@@ -33,9 +33,9 @@ T0_K: float = 273.15
 ENERGY_SAMPLE_S: float = 30.0
 
 # --- Tuning parameter space Theta (paper, Sec. 4.2) -------------------------------------
-# The paper's Theta. A tuner may be given other bounds (``PBOSettings.theta_bounds``); a run
-# then hands the same bounds to its MPC (``MPCSettings.theta_bounds``), and both check theta
-# with :func:`check_theta`.
+# The paper's Theta. A run may be given other bounds: its tuner's ``PBOSettings.theta_bounds``
+# is the run's one Theta, which the run hands to its MPC (:class:`cpbo_lite.mpc.EconomicMPC`'s
+# ``theta_bounds``); both check theta with :func:`check_theta`.
 THETA1_BOUNDS_EUR_PER_KWH: tuple[float, float] = (0.0889, 0.1019)  # price threshold
 THETA2_BOUNDS_C: tuple[float, float] = (20.0, 26.0)  # daytime lower temperature bound
 ThetaBounds = tuple[tuple[float, float], tuple[float, float]]
@@ -91,8 +91,8 @@ SLACK_WEIGHT: float = 1000.0  # weight of the soft-constraint slack
 UPPER_BOUND_C: float = 26.0  # y <= 26 + eps, always
 NIGHT_LOWER_BOUND_C: float = 15.0  # y >= 15 - eps at night
 HIGH_PRICE_LOWER_BOUND_C: float = 20.0  # daytime lower bound when p > theta1
-DAYTIME_START_H: float = 7.0  # daytime 07:00-19:00 (the occupied hours of a day)
-DAYTIME_END_H: float = 19.0
+DAYTIME_START_H: float = 7.0  # daytime 07:00-19:00 (the occupied hours of a day;
+DAYTIME_END_H: float = 19.0  # cpbo_lite.schedule)
 
 # --- Protocol: on which days the occupant is present ------------------------------------
 # The paper scores "daytime hours when the occupant is present" and applies theta's bounds
@@ -103,8 +103,9 @@ DAYTIME_END_H: float = 19.0
 #       occupied days only, comparing each with the previous occupied day (Monday with
 #       Friday), and the tuner proposes for occupied days only.
 #   "everyday": daytime 07:00-19:00 on every day, weekends included (the former protocol).
-# The building runs and costs count on every calendar day under both. The one rule that
-# reads it is :func:`cpbo_lite.inputs.occupied_mask`.
+# The building runs and costs count on every calendar day under both. A run holds it once
+# (``RunConfig.protocol``) and hands it to its MPC; the one rule that reads it is
+# :func:`cpbo_lite.schedule.occupied_mask`.
 PROTOCOLS: tuple[str, ...] = ("occupied", "everyday")
 DEFAULT_PROTOCOL: str = "occupied"
 
@@ -203,11 +204,6 @@ def run_sizes(quick: bool) -> RunSizes:
     """:data:`QUICK` or :data:`FULL`."""
     return QUICK if quick else FULL
 
-
-# --- BOPTEST comfort bounds (for its thermal-discomfort KPI; emulator facts) ------------
-BOPTEST_LOWER_OCCUPIED_C: float = 21.0  # weekdays 07:00-19:00
-BOPTEST_LOWER_UNOCCUPIED_C: float = 15.0
-BOPTEST_UPPER_C: float = 26.0
 
 # --- Weather (emulator facts) -----------------------------------------------------------
 WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"

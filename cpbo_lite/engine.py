@@ -46,8 +46,9 @@ import pandas as pd
 from . import config
 from .building import BuildingLike, Forecast
 from .excitation import ExcitationSettings, RandomBangBang
-from .mpc import MPCController, MPCSettings, lower_bound_c
+from .mpc import MPCController, MPCSettings
 from .occupants import energy_cost_eur
+from .schedule import bounds_ahead, check_rule_theta, occupied_mask
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
 #: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
@@ -313,16 +314,21 @@ def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
 
 
 def sample_bounds(
-    steps: pd.DataFrame, theta: Sequence[float], settings: MPCSettings | None = None
+    steps: pd.DataFrame,
+    theta: Sequence[float],
+    protocol: str = config.DEFAULT_PROTOCOL,
+    settings: MPCSettings | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table: the
-    bounds the MPC put on each step's outcome y_next_c (:func:`cpbo_lite.mpc.lower_bound_c`
-    at t_{k+1} with the next step's price; the last step holds its own)."""
+    bounds an MPC with ``theta``, ``protocol`` and ``settings`` put on each step's outcome
+    y_next_c (:func:`cpbo_lite.schedule.bounds_ahead` at t_{k+1} with the next step's price;
+    the last step holds its own)."""
     s = settings or MPCSettings()
+    t1, t2 = check_rule_theta(theta)
     t_end = steps["time_s"].to_numpy(float) + s.step_s
     price = steps["price"].to_numpy(float)
-    p_next = np.append(price[1:], price[-1:]) if price.size else price
-    lower = lower_bound_c(t_end, p_next, theta, s)
+    lower = bounds_ahead(occupied_mask(t_end, protocol), price, t1, t2, s.high_price_lower_c,
+                         s.night_lower_c)  # fmt: skip
     return t_end, lower, np.full_like(lower, s.upper_c)
 
 

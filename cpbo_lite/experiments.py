@@ -264,7 +264,8 @@ class ClosedLoopResult:
         """Cost, violation and solver statistics of both runs."""
         out: dict[str, float] = {}
         for name, steps in (("mpc", self.mpc), ("baseline", self.baseline)):
-            _, lo, up = sample_bounds(steps, self.theta, self.controller.settings)
+            ctrl = self.controller
+            _, lo, up = sample_bounds(steps, self.theta, ctrl.protocol, ctrl.settings)
             out[f"{name}_cost_eur"] = total_cost_eur(steps)
             out[f"{name}_violation_kh"] = violation_kh(steps["y_next_c"], lo, up)
             out[f"{name}_energy_kwh"] = total_energy_kwh(steps)
@@ -287,6 +288,7 @@ def run_closed_loop(
     days: int = config.FIG3_DAYS,
     warmup_start_day: int = config.WARMUP_START_DAY,
     settings: MPCSettings | None = None,
+    protocol: str = config.DEFAULT_PROTOCOL,
 ) -> ClosedLoopResult:
     """Warm up under the baseline, then run the MPC and (from the saved state) the baseline.
 
@@ -300,9 +302,12 @@ def run_closed_loop(
     theta : (theta1 [EUR/kWh], theta2 [degC]), fixed over the run.
     start_day, days : the closed-loop span [day of year, days] (config: 43, 7).
     warmup_start_day : baseline from this day to ``start_day`` (config: 28).
+    settings : the MPC's settings (default: the paper's).
+    protocol : the days with occupied hours, where theta's bounds apply (default: weekdays).
     """
     settings = settings or MPCSettings()
-    theta = config.check_theta(theta, settings.theta_bounds)
+    theta = config.check_theta(theta)
+    config.check_protocol(protocol)
     if not 0 <= warmup_start_day < start_day or days < 1:
         raise ValueError(
             f"need 0 <= warmup_start_day < start_day and days >= 1, got "
@@ -320,7 +325,7 @@ def run_closed_loop(
     ys, us = arx_history(warm, model.n)
     can_save = bool(getattr(building, "can_save_state", True))
     state = building.get_state() if can_save else None
-    ctrl = MPCController(model, theta, settings)
+    ctrl = MPCController(model, theta, settings, protocol)
     ctrl.initialise(ys, us)
     mpc_steps = run_steps(
         building,

@@ -8,12 +8,14 @@ Problem, for the N = 64 steps of 900 s ahead of the current time t_0::
           y(k+1) >= L_k - eps_k
           0 <= u_k <= 1,  eps_k >= 0
 
-with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s``: theta2 in the
-occupied hours (the paper's "daytime"; 07-19 h on weekdays under the default protocol, every
-day under the "everyday" one, :func:`cpbo_lite.inputs.occupied_mask`) when the price
-``p_{k+1} <= theta1``, 20 C in them when ``p_{k+1} > theta1``, and 15 C (the paper's night
-bound, BOPTEST's unoccupied one) at all other times. ``p_k`` is the heating price [EUR/kWh] over step k and
-the cost uses ``p_k u_k`` as the paper writes it (valve position times price, not energy).
+with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s`` given by the schedule's
+rule (:func:`cpbo_lite.schedule.bounds_ahead`): theta2 in the occupied hours (the paper's
+"daytime"; 07-19 h on weekdays under the default protocol, every day under the "everyday"
+one) when the price ``p_{k+1} <= theta1``, 20 C in them when ``p_{k+1} > theta1``, and 15 C
+(the paper's night bound, BOPTEST's unoccupied one) at all other times. The MPC is given its
+protocol and Theta (the theta it accepts) by its caller: a tuning run hands it its own.
+``p_k`` is the heating price [EUR/kWh] over step k and the cost uses ``p_k u_k`` as the paper
+writes it (valve position times price, not energy).
 
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
 lower-triangular valve-response matrix (:func:`cpbo_lite.arx.prediction_matrices`) and the
@@ -50,9 +52,6 @@ import numpy as np
 
 from .arx import ARXModel, free_response_map, valve_response_matrix
 from .config import (
-    DAY_S,
-    DAYTIME_END_H,
-    DAYTIME_START_H,
     DEFAULT_PROTOCOL,
     HIGH_PRICE_LOWER_BOUND_C,
     MPC_HORIZON,
@@ -68,7 +67,7 @@ from .config import (
     check_theta,
     check_theta_bounds,
 )
-from .inputs import daytime_mask, heating_price, occupied_mask
+from .schedule import bounds_ahead, check_rule_theta, occupied_mask
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
@@ -111,10 +110,6 @@ class MPCSettings:
     night_lower_c : lower bound outside the occupied hours [degC] (paper: 15 at night;
         BOPTEST's unoccupied bound).
     high_price_lower_c : daytime lower bound when the price exceeds theta1 [degC] (paper: 20).
-    day_start_h, day_end_h : daytime is ``day_start_h <= hour < day_end_h`` (config: 07-19 h;
-        :func:`cpbo_lite.inputs.daytime_mask`).
-    protocol : on which days daytime is occupied, "occupied" (weekdays; default) or
-        "everyday" (:data:`cpbo_lite.config.PROTOCOLS`); a tuning run gives it its own.
     control_input : the model input the MPC manipulates (the radiator valve).
     iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
         stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
@@ -128,8 +123,9 @@ class MPCSettings:
         solve and a different run). A solve it stops depends on the machine's load, not on
         the configuration (``MPCResult.stopped_by == "time"``), so a tuning run with such a
         solve is returned with a warning and never cached.
-    theta_bounds : Theta, the theta the MPC accepts (config: the paper's); a tuning run
-        gives it its tuner's bounds.
+
+    The occupied hours are the schedule's (:mod:`cpbo_lite.schedule`); the protocol and Theta
+    are given to :class:`EconomicMPC` by its caller.
     """
 
     horizon: int = MPC_HORIZON
@@ -138,13 +134,9 @@ class MPCSettings:
     upper_c: float = UPPER_BOUND_C
     night_lower_c: float = NIGHT_LOWER_BOUND_C
     high_price_lower_c: float = HIGH_PRICE_LOWER_BOUND_C
-    day_start_h: float = DAYTIME_START_H
-    day_end_h: float = DAYTIME_END_H
     control_input: str = "oveValRad_u"
     iteration_limit: int = 10_000
     time_limit_s: float = 60.0
-    theta_bounds: ThetaBounds = THETA_BOUNDS
-    protocol: str = DEFAULT_PROTOCOL
 
     def __post_init__(self) -> None:
         for name in ("horizon", "iteration_limit"):
@@ -160,24 +152,25 @@ class MPCSettings:
             if getattr(self, name) > self.upper_c:
                 raise ValueError(f"{name} = {getattr(self, name)} degC must not exceed upper_c "
                                  f"= {self.upper_c} degC")  # fmt: skip
-        _check_number("day_start_h", self.day_start_h, 0.0, 24.0, "h")
-        _check_number("day_end_h", self.day_end_h, 0.0, 24.0, "h")
-        if not self.day_start_h < self.day_end_h:
-            raise ValueError(
-                f"need 0 <= day_start_h < day_end_h <= 24, got {self.day_start_h}, {self.day_end_h}"
-            )
         if not (isinstance(self.time_limit_s, int | float) and self.time_limit_s > 0):
             raise ValueError(f"time_limit_s must be > 0 s (inf: no limit), got "
                              f"{self.time_limit_s!r}")  # fmt: skip
         if not (isinstance(self.control_input, str) and self.control_input):
             raise ValueError(f"control_input must be a model input's name, got "
                              f"{self.control_input!r}")  # fmt: skip
-        object.__setattr__(self, "theta_bounds", check_theta_bounds(self.theta_bounds))
-        if self.theta_bounds[1][1] > self.upper_c:
-            raise ValueError(f"theta_bounds: theta2 (daytime lower bound) may reach "
-                             f"{self.theta_bounds[1][1]} degC, above upper_c = {self.upper_c} "
-                             f"degC: a lower bound above the upper bound cannot be met")  # fmt: skip
-        check_protocol(self.protocol, "MPCSettings.protocol")
+
+
+def mpc_theta_bounds(bounds: Any, settings: MPCSettings | None = None) -> ThetaBounds:
+    """Theta as the MPC accepts it (:func:`cpbo_lite.config.check_theta_bounds`), else a
+    ValueError naming ``theta_bounds``; refused too when theta2 may rise above the upper
+    bound ``settings.upper_c`` (a lower bound above the upper bound cannot be met)."""
+    s = settings or MPCSettings()
+    b = check_theta_bounds(bounds)
+    if b[1][1] > s.upper_c:
+        raise ValueError(f"theta_bounds: theta2 (daytime lower bound) may reach {b[1][1]} degC, "
+                         f"above upper_c = {s.upper_c} degC: a lower bound above the upper "
+                         "bound cannot be met")  # fmt: skip
+    return b
 
 
 #: The range [degC] an MPC temperature bound must lie in (a zone's bounds, not a typo: NaN,
@@ -233,48 +226,16 @@ class MPCResult:
     iterations: int = -1
 
 
-def lower_bound_c(
-    times_s: Any, price: Any, theta: Sequence[float], settings: MPCSettings | None = None
-) -> np.ndarray:
-    """The paper's rule: the lower temperature bound [degC] that applies at ``times_s``.
-
-    In the occupied hours (:func:`cpbo_lite.inputs.occupied_mask` with the settings' hours,
-    07-19 h, and protocol) theta2 when the price is at or below theta1, 20 C when it is
-    above; 15 C at all other times (nights, and weekends under the default protocol). This
-    is the one copy of the rule: the MPC's constraints (:func:`lower_bounds`), the bounds
-    drawn in Fig. 3 and the violation counts all use it.
-
-    Parameters
-    ----------
-    times_s : sample times [s of the year] at which the bound holds.
-    price : the price [EUR/kWh] that decides each bound: for the bound on y(k+1) at
-        t_{k+1}, the price p_{k+1} of the step that starts there (same shape as times_s).
-    theta : (theta1 [EUR/kWh], theta2 [degC]), checked against ``settings.theta_bounds``.
-    settings : bounds, daytime hours and protocol (default: the paper's, occupied weekdays).
-    """
-    s = settings or MPCSettings()
-    t1, t2 = check_theta(theta, s.theta_bounds)
-    day = occupied_mask(times_s, s.protocol, s.day_start_h, s.day_end_h)
-    return _lower_bound_rule(day, np.asarray(price, float), t1, t2, s)
-
-
-def _lower_bound_rule(
-    occupied: np.ndarray, price: np.ndarray, theta1: float, theta2: float, s: MPCSettings
-) -> np.ndarray:
-    """The rule of :func:`lower_bound_c` on an occupied-hours mask, theta already checked."""
-    return np.where(
-        occupied, np.where(price <= theta1, theta2, s.high_price_lower_c), s.night_lower_c
-    )
-
-
 def lower_bounds(
     time_s: float,
     price: Any,
     theta: Sequence[float],
     settings: MPCSettings | None = None,
+    protocol: str = DEFAULT_PROTOCOL,
 ) -> np.ndarray:
-    """The paper's lower bounds L_k on y(k+1), k = 0..N-1 [degC] (:func:`lower_bound_c` at
-    t_{k+1} = t_0 + (k+1) step).
+    """The paper's lower bounds L_k on y(k+1), k = 0..N-1 [degC], at
+    t_{k+1} = t_0 + (k+1) step (:func:`cpbo_lite.schedule.bounds_ahead` with the settings'
+    bounds and the occupied hours of ``protocol``), as :meth:`EconomicMPC.solve` sets them.
 
     Parameters
     ----------
@@ -282,15 +243,17 @@ def lower_bounds(
     price : prices p_0..p_{N-1} [EUR/kWh] (length N), or p_0..p_N (length N+1). ``p_{k+1}``
         decides ``L_k``; with length N the last bound uses ``p_{N-1}`` (the price held).
     theta : (theta1 [EUR/kWh], theta2 [degC]).
+    settings : horizon, step and bounds (default: the paper's).
+    protocol : the days with occupied hours (default: weekdays).
     """
     s = settings or MPCSettings()
     p = np.asarray(price, float)
     N = s.horizon
     if p.ndim != 1 or p.shape[0] < N:
         raise ValueError(f"price must have at least horizon={N} entries, got shape {p.shape}")
-    p_next = p[1 : N + 1] if p.shape[0] >= N + 1 else np.append(p[1:N], p[N - 1])
-    t_next = time_s + s.step_s * np.arange(1, N + 1)
-    return lower_bound_c(t_next, p_next, theta, s)
+    t1, t2 = check_rule_theta(theta)
+    occupied = occupied_mask(time_s + s.step_s * np.arange(1, N + 1), protocol)
+    return bounds_ahead(occupied, p, t1, t2, s.high_price_lower_c, s.night_lower_c)
 
 
 def horizon_inputs(
@@ -369,12 +332,25 @@ class EconomicMPC:
     ----------
     model : the identified ARX model (degC, valve, degC, W/m2).
     settings : horizon, bounds, weights; defaults to the paper's.
+    protocol : the days with occupied hours, where theta's bounds apply
+        (:data:`cpbo_lite.config.PROTOCOLS`; default: weekdays).
+    theta_bounds : Theta, the theta the MPC accepts (default: the paper's;
+        :func:`mpc_theta_bounds`).
     """
 
-    def __init__(self, model: ARXModel, settings: MPCSettings | None = None):
+    def __init__(
+        self,
+        model: ARXModel,
+        settings: MPCSettings | None = None,
+        *,
+        protocol: str = DEFAULT_PROTOCOL,
+        theta_bounds: ThetaBounds = THETA_BOUNDS,
+    ):
         self.model = model
         self.settings = settings or MPCSettings()
         s = self.settings
+        self.protocol = check_protocol(protocol)
+        self.theta_bounds = mpc_theta_bounds(theta_bounds, s)
         model.input_index(s.control_input)  # raises when the model has no such input
         N = s.horizon
         self.G = valve_response_matrix(model, N, s.control_input)
@@ -409,25 +385,25 @@ class EconomicMPC:
         self._theta: tuple[float, float] | None = None
 
     def _occupied_ahead(self, time_s: float) -> np.ndarray:
-        """:func:`cpbo_lite.inputs.occupied_mask` (the settings' protocol and hours) at
+        """:func:`cpbo_lite.schedule.occupied_mask` (the MPC's protocol) at
         t_{k+1} = ``time_s`` + (k+1) step, k = 0..N-1. At whole seconds the mask depends on
         the time of the week only (the arithmetic is exact; day 0 is a Monday), so it is
         kept per time of the week; other times compute it afresh."""
         s = self.settings
         if time_s != int(time_s) or s.step_s != int(s.step_s):
-            return occupied_mask(time_s + self._t_ahead, s.protocol, s.day_start_h, s.day_end_h)
+            return occupied_mask(time_s + self._t_ahead, self.protocol)
         phase = time_s % WEEK_S
         mask = self._day_masks.get(phase)
         if mask is None:
-            mask = occupied_mask(phase + self._t_ahead, s.protocol, s.day_start_h, s.day_end_h)
+            mask = occupied_mask(phase + self._t_ahead, self.protocol)
             mask.setflags(write=False)
             self._day_masks[phase] = mask
         return mask
 
     def check_theta(self, theta: Sequence[float]) -> tuple[float, float]:
-        """theta as checked against the settings' Theta (:func:`cpbo_lite.config.check_theta`);
+        """theta as checked against the MPC's Theta (:func:`cpbo_lite.config.check_theta`);
         :meth:`solve` trusts the very tuple returned by the last call without a new check."""
-        self._theta = check_theta(theta, self.settings.theta_bounds)
+        self._theta = check_theta(theta, self.theta_bounds)
         return self._theta
 
     def _lp(self) -> highspy.HighsLp:
@@ -517,8 +493,8 @@ class EconomicMPC:
         for name, v in cols:
             z[self._z_in[name]] = v
         y_free = self._free.matrix @ z
-        p_next = price[1 : N + 1] if price.shape[0] >= N + 1 else np.append(price[1:N], price[N - 1])
-        lo = _lower_bound_rule(self._occupied_ahead(time_s), p_next, t1, t2, s)
+        lo = bounds_ahead(self._occupied_ahead(time_s), price, t1, t2, s.high_price_lower_c,
+                          s.night_lower_c)  # fmt: skip
         h = self._h
         h.changeColsCost(N, self._cols, price[:N])
         np.subtract(lo, y_free, out=self._row_lo)
@@ -609,17 +585,22 @@ class MPCController:
     model : ARX model.
     theta : (theta1 [EUR/kWh], theta2 [degC]); may be changed between steps (``set_theta``).
     settings : MPC settings.
+    protocol, theta_bounds : the MPC's protocol and Theta (:class:`EconomicMPC`).
     """
 
     model: ARXModel
     theta: tuple[float, float]
     settings: MPCSettings = field(default_factory=MPCSettings)
+    protocol: str = DEFAULT_PROTOCOL
+    theta_bounds: ThetaBounds = THETA_BOUNDS
     mpc: EconomicMPC = field(init=False)
     records: list[StepRecord] = field(init=False, default_factory=list)
     fallbacks: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
-        self.mpc = EconomicMPC(self.model, self.settings)
+        self.mpc = EconomicMPC(self.model, self.settings, protocol=self.protocol,
+                               theta_bounds=self.theta_bounds)  # fmt: skip
+        self.theta_bounds = self.mpc.theta_bounds
         self.theta = self.mpc.check_theta(self.theta)
         n, nu = self.model.n, self.model.n_inputs
         # the ARX history as fixed-size arrays, oldest first: n outputs (last = now) and the
@@ -630,7 +611,7 @@ class MPCController:
         self._plan_age = 0
 
     def set_theta(self, theta: Sequence[float]) -> None:
-        """Change theta (checked against ``settings.theta_bounds``, once)."""
+        """Change theta (checked against the MPC's Theta, once)."""
         self.theta = self.mpc.check_theta(theta)
 
     def initialise(self, y_hist: Any, u_hist: Any) -> None:
@@ -742,15 +723,3 @@ class ControllerMemory:
     u: np.ndarray
     plan: np.ndarray | None
     plan_age: int
-
-
-def cheapest_daytime_price(settings: MPCSettings | None = None) -> float:
-    """The lowest price p_{k+1} [EUR/kWh] that decides a daytime bound L_k in a day.
-
-    Below it θ1 never admits θ2: every daytime bound is the high-price 20 °C, so θ2 has no
-    effect on the controller. Uses the project's daily price profile
-    (:func:`cpbo_lite.inputs.heating_price`) at the sample times t_{k+1} in daytime.
-    """
-    s = settings or MPCSettings()
-    t = np.arange(0.0, DAY_S, s.step_s)
-    return float(heating_price(t)[daytime_mask(t, s.day_start_h, s.day_end_h)].min())

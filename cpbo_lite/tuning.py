@@ -8,7 +8,7 @@ a warm-up under the FMU's own (baseline) controller from ``warmup_start_day``. T
 Each calendar day t:
 
 1. the context z_t = the day's mean outdoor temperature [C] from the forecast of its 96 steps;
-2. on an occupied day (:func:`cpbo_lite.inputs.occupied_day`) the tuner proposes
+2. on an occupied day (:func:`cpbo_lite.schedule.occupied_day`) the tuner proposes
    theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t (Algorithm 1; the first occupied day uses
    the tuner's first theta). An unoccupied day gets no proposal and records theta as NaN:
    its MPC has no theta-dependent bound that day (15 C throughout) and keeps the last
@@ -41,7 +41,6 @@ with identical results.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import tempfile
@@ -56,13 +55,13 @@ import numpy as np
 import pandas as pd
 
 from . import config, dispatch, engine, files, runstore
-from .arx import load_model
+from .arx import ARXModel, load_model
 from .building import BuildingLike, building_record, open_building
-from .inputs import occupied_day, occupied_mask
-from .mpc import MPCController, MPCSettings
+from .mpc import MPCController, MPCSettings, mpc_theta_bounds
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
+from .schedule import occupied_day, occupied_mask
 
 METHODS: tuple[str, ...] = ("baseline", "pbo", "cpbo")
 TUNED_METHODS: tuple[str, ...] = ("pbo", "cpbo")
@@ -86,13 +85,11 @@ class RunConfig:
     protocol : when the occupant is present, "occupied" (weekdays 07-19 h; default) or
         "everyday" (:data:`cpbo_lite.config.PROTOCOLS`): the days the occupant answers and
         the tuner proposes for, the hours the comfort occupant scores and the MPC applies
-        theta in. Handed to the MPC (:meth:`mpc_settings`), so ``mpc.protocol`` must be left
-        at the default or equal this.
-    pbo : settings of the preferential BO tuner; its ``theta_bounds`` are the run's Theta and
-        its ``context_bounds`` the range the day's context is clipped to.
-    mpc : settings of the economic MPC (None = defaults); the run gives the MPC the tuner's
-        Theta (:meth:`mpc_settings`), so its own ``theta_bounds`` must be left at the paper's
-        or equal the tuner's.
+        theta in (the run's MPC is given it, :meth:`controller`).
+    pbo : settings of the preferential BO tuner; its ``theta_bounds`` are the run's one Theta
+        (which the run's MPC is given too, :meth:`controller`) and its ``context_bounds``
+        the range the day's context is clipped to.
+    mpc : settings of the economic MPC (default: the paper's).
     pmv : PMV inputs of the comfort occupant (recorded for every run).
     noise_scale : Bradley-Terry noise scale of the answers (0 = the paper's noiseless occupant).
     mapping_points : number of contexts over the tuner's ``context_bounds`` at which the
@@ -114,7 +111,7 @@ class RunConfig:
     warmup_start_day: int = config.WARMUP_START_DAY
     protocol: str = config.DEFAULT_PROTOCOL
     pbo: PBOSettings = field(default_factory=PBOSettings)
-    mpc: MPCSettings | None = None
+    mpc: MPCSettings = field(default_factory=MPCSettings)
     pmv: PMVSettings = field(default_factory=PMVSettings)
     noise_scale: float = 0.0
     mapping_points: int = 41
@@ -146,24 +143,8 @@ class RunConfig:
         if not isinstance(self.mapping_points, int | np.integer) or self.mapping_points < 2:
             raise ValueError(f"mapping_points must be an integer >= 2, got {self.mapping_points}")
         config.check_protocol(self.protocol, "RunConfig.protocol")
-        if self.mpc is not None and self.mpc.protocol not in (
-            config.DEFAULT_PROTOCOL, self.protocol
-        ):
-            raise ValueError(
-                f"mpc.protocol {self.mpc.protocol!r} differs from the run's protocol "
-                f"{self.protocol!r}: a run's protocol is set once, in RunConfig.protocol, and "
-                "handed to the MPC"
-            )
-        if self.mpc is not None and self.mpc.theta_bounds not in (
-            config.THETA_BOUNDS, self.pbo.theta_bounds
-        ):
-            raise ValueError(
-                f"mpc.theta_bounds {self.mpc.theta_bounds} differ from the tuner's "
-                f"pbo.theta_bounds {self.pbo.theta_bounds}: a run's Theta is set once, in "
-                "pbo.theta_bounds, and handed to the MPC"
-            )
-        if not self.is_baseline:
-            self.mpc_settings()  # the MPC's own checks (e.g. Theta within its bounds), now
+        if not self.is_baseline:  # the MPC's check of Theta (e.g. theta2 within its bounds)
+            mpc_theta_bounds(self.pbo.theta_bounds, self.mpc)
 
     @property
     def is_baseline(self) -> bool:
@@ -184,12 +165,12 @@ class RunConfig:
         fmu = self.resolved("fmu_path") if self.building == "fmu" else None
         return building_record(self.building, fmu_path=fmu)
 
-    def mpc_settings(self) -> MPCSettings:
-        """The economic MPC's settings of this run: ``mpc`` (or the defaults) with the tuner's
-        Theta, so that the MPC accepts every theta the tuner proposes, and the run's
-        protocol."""
-        return dataclasses.replace(self.mpc or MPCSettings(), theta_bounds=self.pbo.theta_bounds,
-                                   protocol=self.protocol)  # fmt: skip
+    def controller(self, model: ARXModel, theta: Sequence[float]) -> MPCController:
+        """The run's economic MPC on ``model``, starting with ``theta``: the settings ``mpc``,
+        the run's protocol and the tuner's Theta (so that it accepts every theta the tuner
+        proposes)."""
+        return MPCController(model, tuple(float(v) for v in theta), self.mpc, self.protocol,
+                             self.pbo.theta_bounds)  # fmt: skip
 
     def label(self) -> str:
         """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline`` (with
@@ -257,7 +238,7 @@ def day_metrics(
     The cost is the integral of the steps' mean power ``q_mean_w`` times the price during
     each step (:func:`cpbo_lite.engine.total_cost_eur`). The discomfort is taken over the
     zone temperatures ``y_next_c`` [C], sampled at the ends of the steps t_{k+1}, in the
-    occupied hours of ``protocol`` (:func:`cpbo_lite.inputs.occupied_mask` at those sample
+    occupied hours of ``protocol`` (:func:`cpbo_lite.schedule.occupied_mask` at those sample
     times); a day without occupied hours has no discomfort (NaN) and ``occupied`` False.
     ``t_env_c`` is the day's mean outdoor temperature T_env [C]; the loop passes the context
     z_t, which the paper defines as that same quantity (Sec. 4.2), so that the occupant's
@@ -481,10 +462,9 @@ def _simulate(
         model = load_model(cfg.resolved("arx_path"), fitted_on=record)
         tuner = make_tuner(cfg)
         ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
-        settings = cfg.mpc_settings()
         # the first day's theta replaces this centre of Theta before the first solve
-        centre = tuple(float(np.mean(b)) for b in settings.theta_bounds)
-        ctrl = MPCController(model, centre, settings)
+        centre = tuple(float(np.mean(b)) for b in cfg.pbo.theta_bounds)
+        ctrl = cfg.controller(model, centre)
         ctrl.initialise(ys, us)
         policy = engine.mpc_policy(ctrl)
     else:

@@ -20,6 +20,7 @@ from cpbo_lite import config, runstore, tuning
 from cpbo_lite.arx import save_model
 from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.schedule import occupied_day
 
 SETTINGS = MPCSettings()
 
@@ -31,7 +32,7 @@ def test_theta1_below_the_cheapest_daytime_price_is_one_controller():
     t1 = [0.0889, 0.090, 0.094, 0.095, 0.097, 0.100, 0.1019]
     t2 = [20.0, 22.0, 24.0]
     thetas = np.array([(a, b) for a in t1 for b in t2])
-    groups = cv.distinct_controllers(thetas, times, price, SETTINGS)
+    groups = cv.distinct_controllers(thetas, times, price, "occupied", SETTINGS)
     sets = [{tuple(thetas[i]) for i in g} for g in groups]
     # below 0.095 (the cheapest daytime price) theta2 never applies; theta2 = 20 C equals the
     # high-price bound: all of these are the one controller of 20 C all day
@@ -50,10 +51,11 @@ def test_grouping_sees_the_horizon_beyond_the_day():
     times = 42 * config.DAY_S + config.STEP_S * np.arange(1, 96 + SETTINGS.horizon)
     price = np.where(times >= 43 * config.DAY_S, 0.092, 0.100)
     thetas = np.array([(0.093, 24.0), (0.095, 24.0), (0.0889, 24.0)])
-    groups = cv.distinct_controllers(thetas, times, price, SETTINGS)
+    groups = cv.distinct_controllers(thetas, times, price, "occupied", SETTINGS)
     assert [list(g) for g in groups] == [[0, 1], [2]]
     short = times[times < 43 * config.DAY_S]
-    assert len(cv.distinct_controllers(thetas, short, price[: len(short)], SETTINGS)) == 1
+    short_groups = cv.distinct_controllers(thetas, short, price[: len(short)], "occupied", SETTINGS)
+    assert len(short_groups) == 1
 
 
 def test_scored_steps_end_with_the_last_occupied_sample():
@@ -145,7 +147,7 @@ def test_a_building_that_cannot_save_its_state_is_refused_by_name(tmp_path):
 
 def test_unoccupied_days_keep_the_last_theta_and_are_not_searched(fmu_run, tmp_path):
     run = dataclasses.replace(fmu_run, start_day=46, n_days=3)  # Friday, Saturday, Sunday
-    assert [cv.occupied_day(d, run) for d in (46, 47, 48)] == [True, False, False]
+    assert [occupied_day(d, run.protocol) for d in (46, 47, 48)] == [True, False, False]
     cfg = cv.ClairvoyantConfig(run=run, occupant="energy")
     (res,) = cv.run_clairvoyant([cfg], cache_dir=tmp_path, n_workers=1, progress=False)
     d = res.days.set_index("day")

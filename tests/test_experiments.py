@@ -22,7 +22,7 @@ from cpbo_lite.engine import (
 )
 from cpbo_lite.excitation import ExcitationSettings
 from cpbo_lite.experiments import SysIdSettings, run_closed_loop, run_identification
-from cpbo_lite.mpc import MPCSettings, lower_bound_c
+from cpbo_lite.mpc import MPCSettings
 
 SHORT = SysIdSettings(
     warmup_start_day=33,
@@ -108,24 +108,27 @@ def test_cost_and_violation_integrals():
         violation_kh([1.0], [1.0, 2.0], [3.0])
 
 
-def test_active_lower_bound_rule():
-    # day 40 is a Saturday: theta's daytime bounds act there under the every-day protocol only;
-    # day 42 is a Monday, where both protocols apply them
-    everyday = MPCSettings(protocol="everyday")
-    for day_no, settings, weekday in ((40, everyday, False), (42, everyday, True),
-                                      (42, None, True), (40, None, False)):  # fmt: skip
-        day = day_no * DAY_S
-        t = np.array([day + 3 * 3600, day + 8 * 3600, day + 8 * 3600, day + 19 * 3600])
-        p = np.array([0.2, 0.09, 0.101, 0.09])
-        lo = lower_bound_c(t, p, (0.1, 23.0), settings)
-        occupied = settings is everyday or weekday
-        np.testing.assert_array_equal(lo, [15.0, 23.0, 20.0, 15.0] if occupied else [15.0] * 4)
-        steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600],
-                              "price": [0.09, 0.095]})  # fmt: skip
-        t_end, lo, up = sample_bounds(steps, (0.1, 23.0), settings)
-        np.testing.assert_array_equal(t_end, [day + 7 * 3600, day + 7.25 * 3600])
-        np.testing.assert_array_equal(lo, [23.0, 23.0] if occupied else [15.0, 15.0])
-        np.testing.assert_array_equal(up, [26.0, 26.0])
+def test_sample_bounds_of_a_step_table():
+    """The bounds on each step's outcome y_next_c, at its end t_{k+1} with the next step's
+    price (the last step holds its own), under the protocol and with the settings' bounds
+    (the rule itself: test_schedule.py)."""
+    cases = ((40, "everyday", True), (42, "everyday", True), (42, "occupied", True),
+             (40, "occupied", False))
+    for day_no, protocol, occupied in cases:
+        day = day_no * DAY_S  # day 40 is a Saturday, 42 a Monday
+        steps = pd.DataFrame({"time_s": [day + 6.75 * 3600, day + 7 * 3600, day + 7.25 * 3600],
+                              "price": [0.2, 0.09, 0.101]})  # fmt: skip
+        t_end, lo, up = sample_bounds(steps, (0.1, 23.0), protocol)
+        np.testing.assert_array_equal(t_end, day + np.array([7.0, 7.25, 7.5]) * 3600)
+        np.testing.assert_array_equal(lo, [23.0, 20.0, 20.0] if occupied else [15.0] * 3)
+        np.testing.assert_array_equal(up, [26.0] * 3)
+    s = MPCSettings(high_price_lower_c=21.0, night_lower_c=16.0, upper_c=25.0)
+    _, lo, up = sample_bounds(steps, (0.1, 23.0), "occupied", s)
+    np.testing.assert_array_equal(lo, [16.0] * 3)
+    _, lo, up = sample_bounds(steps, (0.1, 23.0), "everyday", s)
+    np.testing.assert_array_equal(lo, [23.0, 21.0, 21.0])
+    np.testing.assert_array_equal(up, [25.0] * 3)
+    assert sample_bounds(steps.iloc[:0], (0.1, 23.0))[1].size == 0
 
 
 def test_history_and_settings_errors(sysid):

@@ -23,8 +23,8 @@ from cpbo_lite import config, pipeline
 from cpbo_lite.building import Building, FMUError, check_fmu, ensure_fmu
 from cpbo_lite.emulator import build
 from cpbo_lite.emulator import variables as V
-from cpbo_lite.inputs import daytime_mask, heating_price
-from cpbo_lite.mpc import cheapest_daytime_price
+from cpbo_lite.inputs import heating_price
+from cpbo_lite.schedule import cheapest_daytime_price, daytime_mask
 
 DAY = config.DAY_S
 ROOT = config.repo_root()

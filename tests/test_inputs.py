@@ -295,39 +295,6 @@ def test_bad_occupancy_files_are_named_in_the_error(tmp_path) -> None:
     pd.testing.assert_frame_equal(a, inputs.read_occupancy(shared_occupancy()))
 
 
-def test_daytime_and_comfort_bounds() -> None:
-    t = np.array([6.99, 7.0, 12.0, 18.99, 19.0]) * 3600.0
-    np.testing.assert_array_equal(inputs.daytime_mask(t), [False, True, True, True, False])
-    lo, hi = inputs.boptest_comfort_bounds(t + 5 * config.DAY_S)  # Saturday
-    np.testing.assert_array_equal(lo, 15.0)
-    lo, hi = inputs.boptest_comfort_bounds(t)  # Monday
-    np.testing.assert_array_equal(lo, [15, 21, 21, 21, 15])
-    np.testing.assert_array_equal(hi, 26.0)
-
-
-def test_occupied_mask_weekdays_edges_and_protocols() -> None:
-    h = np.array([0.0, 6.99, 7.0, 12.0, 18.99, 19.0, 23.99]) * 3600.0
-    inside = [False, False, True, True, True, False, False]  # 07:00 in, 19:00 out
-    for day in range(14):  # two weeks from Monday day 0
-        weekday = day % 7 < 5
-        got = inputs.occupied_mask(day * config.DAY_S + h)
-        np.testing.assert_array_equal(got, np.array(inside) & weekday)
-        np.testing.assert_array_equal(inputs.occupied_mask(day * config.DAY_S + h, "everyday"),
-                                      inside)  # fmt: skip
-        assert inputs.occupied_day(day) == weekday and inputs.occupied_day(day, "everyday")
-    np.testing.assert_array_equal(inputs.occupied_day(np.arange(42, 49)),
-                                  [True] * 5 + [False] * 2)  # fmt: skip
-    # Friday 19:00 to Monday 07:00 is one unoccupied stretch
-    t = np.arange(46 * config.DAY_S + 19 * 3600, 49 * config.DAY_S + 7 * 3600, 900.0)
-    assert not inputs.occupied_mask(t).any()
-    assert inputs.occupied_mask(49 * config.DAY_S + 7 * 3600.0)
-    # the day's sample times are the ends of its 96 steps
-    ts = inputs.day_sample_times_s(43)
-    assert ts[0] == 43 * config.DAY_S + 900 and ts[-1] == 44 * config.DAY_S and ts.size == 96
-    with pytest.raises(ValueError, match="protocol"):
-        inputs.occupied_mask(0.0, "sometimes")
-
-
 def test_fmu_resources_are_written_byte_identically(weather_file, occupancy_file,
                                                    tmp_path) -> None:  # fmt: skip
     a = inputs.write_fmu_resources(tmp_path / "a", weather_file, occupancy_file)

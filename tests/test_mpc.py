@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 from standin_building import StandInBuilding, baseline_history, standin_arx
 
+from cpbo_lite import schedule
 from cpbo_lite.config import DAY_S, STEP_S, T0_K, THETA_BOUNDS, check_theta
-from cpbo_lite.inputs import daytime_mask, heating_price
+from cpbo_lite.inputs import heating_price
 from cpbo_lite.mpc import (
     EconomicMPC,
     MPCController,
     MPCSettings,
-    cheapest_daytime_price,
     lower_bounds,
+    mpc_theta_bounds,
 )
 
 N = 64
@@ -73,7 +74,7 @@ def independent_lp(model, y_hist, u_hist, forecast, theta, time_s, *, zero_slack
         sl = slice(n - 1 - j, n - 1 - j + N)  # times k - j for k = 0 .. N-1
         rhs = rhs + a[j] * y_all[sl] + B[0, j] * valve[sl]
         rhs = rhs + B[1, j] * tout_all[sl] + B[2, j] * ghi_all[sl]
-    # the bound rule itself is the package's one copy, checked by hand values below
+    # the bound rule itself is the schedule's one copy, checked by hand in test_schedule.py
     lower = lower_bounds(time_s, price, (t1, t2), MPCSettings())
     cons = [y == rhs, u >= 0, u <= 1, y <= 26 + eps, y >= lower - eps]
     if zero_slack:
@@ -130,10 +131,15 @@ def test_slack_is_the_violation_of_the_bounds(model):
     assert n_violated >= 5  # the sample exercises the slacks
 
 
-def test_theta2_above_the_upper_bound_is_refused():
+def test_theta2_above_the_upper_bound_is_refused(model):
+    bad = ((0.09, 0.1), (20.0, 27.0))
     with pytest.raises(ValueError, match=r"theta_bounds: theta2 .* may reach 27.0 degC, above "
                                          r"upper_c = 26.0"):  # fmt: skip
-        MPCSettings(theta_bounds=((0.09, 0.1), (20.0, 27.0)))
+        EconomicMPC(model, theta_bounds=bad)
+    with pytest.raises(ValueError, match=r"may reach 25.0 degC, above upper_c = 24.0"):
+        mpc_theta_bounds(((0.09, 0.1), (20.0, 25.0)), MPCSettings(upper_c=24.0))
+    with pytest.raises(ValueError, match=r"theta_bounds\[1\] \(theta2\) must be finite"):
+        MPCController(model, (0.095, 22.0), theta_bounds=((0.09, 0.1), (22.0, 21.0)))
     # a tuning run with such a tuner is refused when configured, not in its sweep's worker
     from cpbo_lite.pbo import PBOSettings
     from cpbo_lite.tuning import RunConfig
@@ -221,40 +227,30 @@ def test_prediction_is_the_arx_model(model):
     assert res.u0 == res.u[0] and res.solve_time_s > 0
 
 
-def test_lower_bounds_follow_the_paper():
-    s = MPCSettings(horizon=4)
-    theta = (0.095, 23.0)
-    # t0 = 06:15 on day 43, a Tuesday: the bounds apply to y at 06:30, 06:45, 07:00, 07:15
-    t0 = 43 * DAY_S + 6.25 * 3600
-    price = np.array([0.09, 0.09, 0.09, 0.10, 0.09])  # p_0..p_4
-    lo = lower_bounds(t0, price, theta, s)
-    # 06:30, 06:45 night -> 15; 07:00 day, p_3 = 0.10 > theta1 -> 20; 07:15 day, p_4 <= -> 23
-    np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 23.0])
-    # with only N prices the last bound holds p_{N-1}
-    lo = lower_bounds(t0, price[:4], theta, s)
-    np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 20.0])
-    # 19:00 is night again
-    lo = lower_bounds(43 * DAY_S + 18.5 * 3600, np.full(5, 0.09), theta, s)
-    np.testing.assert_array_equal(lo, [23.0, 15.0, 15.0, 15.0])
-
-
-def test_weekend_bounds_follow_the_protocol():
-    """Under the default protocol a weekend is unoccupied: 15 C all day whatever theta and
-    the price; the former every-day protocol applies theta's daytime bounds on it too."""
-    theta = (0.095, 23.0)
-    price = np.array([0.09, 0.09, 0.09, 0.10, 0.09])
-    for day in (47, 48):  # Saturday and Sunday (day 0 is a Monday)
-        t0 = day * DAY_S + 6.25 * 3600
-        lo = lower_bounds(t0, price, theta, MPCSettings(horizon=4))
-        np.testing.assert_array_equal(lo, [15.0, 15.0, 15.0, 15.0])
-        lo = lower_bounds(t0, price, theta, MPCSettings(horizon=4, protocol="everyday"))
-        np.testing.assert_array_equal(lo, [15.0, 15.0, 20.0, 23.0])
-    # a horizon from Sunday 23:00 into Monday 07:00: the Monday's occupied hours get theta2
-    s = MPCSettings(horizon=33)
-    lo = lower_bounds(48 * DAY_S + 23 * 3600, np.full(34, 0.09), theta, s)
-    assert np.all(lo[:31] == 15.0) and np.all(lo[31:] == 23.0)  # 07:00 = step 32 of 33
+def test_the_constraints_are_the_schedules_bounds_under_the_mpcs_protocol(model):
+    """The bounds a solve sets are the schedule's rule at t_{k+1} with p_{k+1}
+    (:func:`lower_bounds`), under the protocol the MPC was given, at every time of the week
+    (the occupied mask kept per time of the week) and at a time off the whole second."""
+    rng = np.random.default_rng(9)
+    for protocol in ("occupied", "everyday"):
+        mpc = EconomicMPC(model, protocol=protocol)
+        assert mpc.protocol == protocol
+        for t0 in (46 * DAY_S + 6 * 3600, 47 * DAY_S + 6 * 3600, 48 * DAY_S + 23 * 3600,
+                   43 * DAY_S + 18.5 * 3600 + 0.5):  # fmt: skip
+            for _ in range(2):  # the second solve at this time of the week reads the cache
+                y_hist, u_hist, fc, theta, _ = random_case(rng)
+                res = mpc.solve(y_hist, u_hist, fc, theta, t0)
+                price = fc["PriceDistrictHeatingPower"]
+                np.testing.assert_array_equal(
+                    res.lower, lower_bounds(t0, price, theta, protocol=protocol))
+                occ = schedule.occupied_mask(t0 + STEP_S * np.arange(1, N + 1), protocol)
+                np.testing.assert_array_equal(
+                    res.lower, schedule.bounds_ahead(occ, np.asarray(price), *theta))
+                t0 += 7 * DAY_S
     with pytest.raises(ValueError, match="protocol"):
-        MPCSettings(protocol="weekdays")
+        EconomicMPC(model, protocol="weekdays")
+    with pytest.raises(ValueError, match="price must have at least horizon=64"):
+        lower_bounds(0.0, np.full(10, 0.09), (0.095, 22.0))
 
 
 def test_theta_and_forecast_errors(model):
@@ -329,7 +325,7 @@ def test_controller_closed_loop_on_stand_in(model):
     q20 = b20.history["reaQHea_y"].sum()
     q24 = b24.history["reaQHea_y"].sum()
     assert q24 > q20 * 1.05  # a warmer daytime floor needs more heat
-    day = daytime_mask(43 * DAY_S + STEP_S * np.arange(96))
+    day = schedule.daytime_mask(43 * DAY_S + STEP_S * np.arange(96))
     assert y24[day].mean() > y20[day].mean() + 0.5
 
 
@@ -399,19 +395,6 @@ def test_iteration_limit_is_per_solve_and_deterministic(model):
         MPCSettings(iteration_limit=0)
 
 
-def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
-    """Below cheapest_daytime_price() no daytime bound is theta2; at it, some are."""
-    p_min = cheapest_daytime_price()
-    t0 = 43 * DAY_S
-    price = heating_price(t0 + STEP_S * np.arange(97))  # p_0 .. p_96, one day and one step
-    settings = MPCSettings(horizon=96)
-    below = lower_bounds(t0, price, (p_min - 1e-6, 24.0), settings)
-    at = lower_bounds(t0, price, (p_min, 24.0), settings)
-    assert not np.any(below == 24.0) and np.any(at == 24.0)
-    # the DK1 profile's cheapest daytime hour (13 h) mapped onto Theta_1
-    assert p_min == pytest.approx(0.0982, abs=1e-4)
-
-
 @pytest.mark.parametrize(
     "field, value, pattern",
     [
@@ -422,7 +405,6 @@ def test_theta2_acts_only_from_the_cheapest_daytime_price_on():
         ("slack_weight", 0.0, r"slack_weight must be a finite number > 0.0"),
         ("night_lower_c", 27.0, r"night_lower_c = 27.0 degC must not exceed upper_c"),
         ("step_s", float("nan"), r"step_s must be a finite number > 0.0 s"),
-        ("day_end_h", float("nan"), r"day_end_h must be a finite number \[0.0, 24.0\] h"),
         ("iteration_limit", 0, r"iteration_limit must be an integer >= 1"),
         ("iteration_limit", 2.5, r"iteration_limit must be an integer >= 1"),
         ("time_limit_s", float("nan"), r"time_limit_s must be > 0 s"),

@@ -14,9 +14,9 @@ from conftest import run_quick_notebooks
 
 from cpbo_lite import analysis, config, tuning
 from cpbo_lite.config import figures_dir
-from cpbo_lite.mpc import cheapest_daytime_price
 from cpbo_lite.numbers import section_name
 from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.schedule import cheapest_daytime_price
 
 pytestmark = pytest.mark.slow  # the quick pipeline: a few minutes for 03-05 on 2 cores
 

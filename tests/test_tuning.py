@@ -1,4 +1,4 @@
-"""The daily tuning loop: caching and resume, determinism, keys, bad inputs, analysis.
+"""The daily tuning loop: caching and resume, determinism, keys, bad inputs.
 
 Most tests drive the loop on the small linear stand-in building of ``standin_building.py``
 (fast, deterministic); the real FMU is exercised by the notebooks' quick runs.
@@ -14,11 +14,12 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, config, inputs, mpc, runstore, tuning
-from cpbo_lite.arx import save_model
+from cpbo_lite import analysis, config, runstore, tuning
+from cpbo_lite.arx import load_model, save_model
 from cpbo_lite.config import DAY_S, STEP_S
-from cpbo_lite.mpc import MPCSettings, cheapest_daytime_price
+from cpbo_lite.mpc import MPCSettings
 from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.schedule import cheapest_daytime_price
 
 STANDIN = "standin_building:StandInBuilding"
 #: columns that hold wall-clock times, which legitimately differ between identical runs
@@ -115,21 +116,9 @@ def test_occupied_protocol_skips_the_weekend_and_compares_monday_with_friday(arx
     assert len(analysis.loss_matrix(both[both["method"] == "cpbo"], "energy")) == 4
 
 
-def test_the_every_day_protocol_is_the_former_rule_and_weekdays_agree(arx_file):
-    """The every-day protocol is the former behaviour: theta's bounds in daytime on every
-    day (the rule written out here with the daytime mask alone, weekends included). Monday
-    to Wednesday, whose MPC horizons never reach a weekend, the two protocols give the same
-    run: they differ on weekends only."""
-    t = 40 * DAY_S + STEP_S * np.arange(1, 7 * 96 + 1)  # Saturday to Friday
-    p = inputs.heating_price(t)
-    theta = (0.0995, 23.0)
-    former = np.where(inputs.daytime_mask(t), np.where(p <= theta[0], theta[1], 20.0), 15.0)
-    np.testing.assert_array_equal(
-        mpc.lower_bound_c(t, p, theta, MPCSettings(protocol="everyday")), former)
-    weekday = inputs.weekday_mask(t)
-    np.testing.assert_array_equal(mpc.lower_bound_c(t, p, theta), np.where(weekday, former, 15.0))
-    # the samples are the steps' ends t_{k+1}: Sunday's last one is Monday 00:00
-    assert weekday.sum() == 5 * 96 and not weekday[: 2 * 96 - 1].any()
+def test_the_protocols_give_the_same_run_on_weekdays(arx_file):
+    """Monday to Wednesday, whose MPC horizons never reach a weekend, the two protocols give
+    the same run: they differ on weekends only (the rule: test_schedule.py)."""
     runs = {pr: tuning.simulate(cfg(arx_file, n_days=3, protocol=pr)) for pr in config.PROTOCOLS}
     a, b = runs["occupied"], runs["everyday"]
     drop = [*TIMING, "protocol"]
@@ -140,16 +129,17 @@ def test_the_every_day_protocol_is_the_former_rule_and_weekdays_agree(arx_file):
 
 
 def test_protocol_is_one_setting_of_the_run(arx_file):
+    """The run holds its protocol once and hands it to its MPC."""
     c = cfg(arx_file, protocol="everyday")
-    assert c.mpc_settings().protocol == "everyday" and c.label().endswith("-everyday")
-    assert cfg(arx_file).mpc_settings().protocol == "occupied"
+    model = load_model(arx_file)
+    assert c.controller(model, (0.095, 22.0)).mpc.protocol == "everyday"
+    assert c.label().endswith("-everyday")
+    assert cfg(arx_file).controller(model, (0.095, 22.0)).mpc.protocol == "occupied"
     assert runstore.run_key(c) != runstore.run_key(cfg(arx_file))
     b = [cfg(arx_file, method="baseline", protocol=p) for p in ("occupied", "everyday")]
     assert runstore.run_key(b[0]) != runstore.run_key(b[1])  # scored on other hours
-    with pytest.raises(ValueError, match="protocol"):
+    with pytest.raises(ValueError, match="RunConfig.protocol must be one of"):
         cfg(arx_file, protocol="weekends")
-    with pytest.raises(ValueError, match="protocol is set once"):
-        cfg(arx_file, protocol="occupied", mpc=MPCSettings(protocol="everyday"))
 
 
 def test_same_seed_same_results_and_seeds_differ(arx_file):
@@ -265,12 +255,12 @@ def test_a_tuner_with_other_bounds_runs_its_own_theta(arx_file):
     another Theta is not rejected by a second, fixed check."""
     other = ((0.0889, 0.1019), (17.0, 19.0))  # every theta2 below the paper's 20 C
     c = cfg(arx_file, n_days=2, pbo=PBOSettings(grid_size=4, theta_bounds=other))
-    assert c.mpc_settings().theta_bounds == other
+    assert c.controller(load_model(arx_file), (0.09, 18.0)).mpc.theta_bounds == other
     d = tuning.simulate(c).days
     assert d["theta2"].between(17.0, 19.0).all() and (d["mpc_solves"] == 96).all()
-    with pytest.raises(ValueError, match="Theta is set once"):
-        cfg(arx_file, pbo=PBOSettings(theta_bounds=other),
-            mpc=MPCSettings(theta_bounds=((0.09, 0.1), (18.0, 19.0))))  # fmt: skip
+    # the MPC's check of Theta, when the run is configured (not in its sweep's worker)
+    with pytest.raises(ValueError, match=r"theta2 .* may reach 26.0 degC, above upper_c = 24.0"):
+        cfg(arx_file, mpc=MPCSettings(upper_c=24.0))
 
 
 def test_baseline_run_serves_both_occupants(arx_file):
@@ -279,87 +269,6 @@ def test_baseline_run_serves_both_occupants(arx_file):
     assert (d["occupant"] == "both").all() and d["J"].isna().all()
     assert (d["cost_eur"] > 0).all() and (d["discomfort"] > 0).all()
     assert res.mapping.empty and (d["mpc_solves"] == 0).all()
-
-
-# --- analysis -----------------------------------------------------------------------------
-def _days(method, losses_by_seed, col):
-    rows = []
-    for seed, losses in losses_by_seed.items():
-        for i, v in enumerate(losses):
-            rows.append({"method": method, "seed": seed, "day": 42 + i, col: v})
-    return pd.DataFrame(rows)
-
-
-def test_cumulative_running_average_and_improvement_hand_computed():
-    d = _days("pbo", {0: [3.0, 1.0, 2.0], 1: [1.0, 1.0, 1.0]}, "cost_eur")
-    cum = analysis.cumulative_loss(d, "energy")
-    np.testing.assert_allclose(cum[0], [3, 4, 6])
-    np.testing.assert_allclose(analysis.running_average_loss(d, "energy")[0], [3, 2, 2])
-    tot = analysis.total_loss(d, "energy")
-    np.testing.assert_allclose(tot.to_numpy(), [6.0, 3.0])
-    imp = analysis.relative_improvement_pct(8.0, tot)
-    np.testing.assert_allclose(imp, [25.0, 62.5])  # 100 (8 - 6) / 8, 100 (8 - 3) / 8
-    summ = analysis.summarize_improvement(imp)
-    assert summ["median"] == pytest.approx(43.75) and summ["min"] == 25.0
-    with pytest.raises(ValueError, match="baseline_total"):
-        analysis.relative_improvement_pct(0.0, tot)
-    with pytest.raises(ValueError, match="occupant"):
-        analysis.cumulative_loss(d, "money")
-    ragged = d.iloc[:-1]
-    with pytest.raises(ValueError, match="different days"):
-        analysis.loss_matrix(ragged, "energy")
-
-
-def test_fitted_slope():
-    z = np.linspace(-5, 8, 14)
-    assert analysis.fitted_slope(z, 20.0 + 0.5 * z) == pytest.approx(0.5)
-    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0 * z, 23 + 0 * z]})
-    assert analysis.mapping_slope(m) == pytest.approx(0.0, abs=1e-12)
-    with pytest.raises(ValueError, match="spread"):
-        analysis.fitted_slope(np.ones(3), np.arange(3.0))
-
-
-def test_improvement_table_against_the_single_baseline():
-    base = _days("baseline", {-1: [10.0, 10.0]}, "discomfort").assign(occupant="both")
-    pbo = _days("pbo", {0: [12.0, 10.0], 1: [5.0, 5.0]}, "discomfort").assign(occupant="comfort")
-    cpbo = _days("cpbo", {0: [8.0, 8.0]}, "discomfort").assign(occupant="comfort")
-    energy = _days("cpbo", {0: [1.0, 1.0]}, "discomfort").assign(occupant="energy")
-    tab = analysis.improvement_table(pd.concat([base, pbo, cpbo, energy]), "comfort")
-    assert list(tab["method"]) == ["pbo", "pbo", "cpbo"]
-    # -R_T^sum: baseline 20; pbo 22 and 10 -> -10 % and +50 %; cpbo 16 -> +20 %
-    np.testing.assert_allclose(tab["improvement_pct"], [-10.0, 50.0, 20.0])
-    with pytest.raises(ValueError, match="no runs"):
-        analysis.improvement_table(pd.concat([pbo, cpbo]), "comfort")
-
-
-
-def test_context_theta2_recipes_hand_computed():
-    # two seeds of contextual PBO over 4 days; theta2 vs the target clip(z + 20, [20, 26])
-    days = pd.DataFrame({
-        "method": ["cpbo"] * 8, "occupant": ["comfort"] * 8, "seed": [0] * 4 + [1] * 4,
-        "day": [42, 43, 44, 45] * 2, "z_c": [-1.0, 2.0, 3.0, 7.5] * 2,
-        "theta2": [22.0, 21.0, 24.0, 26.0, 20.0, 23.0, 22.0, 27.0],
-    })  # fmt: skip
-    assert analysis.contexts_seen(days) == (-1.0, 7.5)
-    np.testing.assert_array_equal(analysis.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
-    # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
-    assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
-    z = np.linspace(-10, 10, 5)
-    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})
-    m.loc[m["z"] == 10.0, "theta2"] = 0.0  # outside the range seen: must not count
-    assert analysis.slope_over_contexts(m, (-5.0, 5.0)) == pytest.approx(0.5)
-    imp = pd.DataFrame({"method": ["pbo", "pbo", "cpbo"], "improvement_pct": [-1.0, 2.0, 0.0]})
-    assert analysis.seeds_worse_than_baseline(imp) == {"pbo": 1, "cpbo": 0}
-    with pytest.raises(ValueError, match="no runs"):
-        analysis.contexts_seen(days, "pbo")
-
-
-def test_spread_over_seeds():
-    tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
-    s = analysis.spread(tab).iloc[0]
-    assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
-    assert s["median"] == 3.0 and analysis.SPREAD_CENTRE == "median"
-    assert analysis.SPREAD_BAND == ("q25", "q75")
 
 
 def test_a_run_whose_result_depended_on_the_clock_is_not_cached(arx_file, tmp_path):
@@ -437,14 +346,84 @@ def test_a_saved_warm_up_gives_the_same_runs(emulator_fmu, emulator_arx, tmp_pat
     assert len([p for p in tmp_path.iterdir() if p.name.startswith("warmup-")]) == 1
 
 
+# --- analysis -----------------------------------------------------------------------------
+def _days(method, losses_by_seed, col):
+    rows = []
+    for seed, losses in losses_by_seed.items():
+        for i, v in enumerate(losses):
+            rows.append({"method": method, "seed": seed, "day": 42 + i, col: v})
+    return pd.DataFrame(rows)
 
-def test_theta2_acts_from_the_cheapest_daytime_price_on():
-    p = cheapest_daytime_price()
-    t1 = np.array([0.0889, p - 1e-9, p, 0.1019, np.nan])
-    np.testing.assert_array_equal(analysis.theta2_acts(t1), [False, False, True, True, False])
-    eff = analysis.effective_daytime_lower_c(t1, np.array([24.0, 25.0, 23.0, 21.0, 22.0]))
-    np.testing.assert_array_equal(eff[:4], [20.0, 20.0, 23.0, 21.0])
-    assert np.isnan(eff[4])  # no theta, no bound
+
+def test_cumulative_running_average_and_improvement_hand_computed():
+    d = _days("pbo", {0: [3.0, 1.0, 2.0], 1: [1.0, 1.0, 1.0]}, "cost_eur")
+    cum = analysis.cumulative_loss(d, "energy")
+    np.testing.assert_allclose(cum[0], [3, 4, 6])
+    np.testing.assert_allclose(analysis.running_average_loss(d, "energy")[0], [3, 2, 2])
+    tot = analysis.total_loss(d, "energy")
+    np.testing.assert_allclose(tot.to_numpy(), [6.0, 3.0])
+    imp = analysis.relative_improvement_pct(8.0, tot)
+    np.testing.assert_allclose(imp, [25.0, 62.5])  # 100 (8 - 6) / 8, 100 (8 - 3) / 8
+    summ = analysis.summarize_improvement(imp)
+    assert summ["median"] == pytest.approx(43.75) and summ["min"] == 25.0
+    with pytest.raises(ValueError, match="baseline_total"):
+        analysis.relative_improvement_pct(0.0, tot)
+    with pytest.raises(ValueError, match="occupant"):
+        analysis.cumulative_loss(d, "money")
+    ragged = d.iloc[:-1]
+    with pytest.raises(ValueError, match="different days"):
+        analysis.loss_matrix(ragged, "energy")
+
+
+def test_fitted_slope():
+    z = np.linspace(-5, 8, 14)
+    assert analysis.fitted_slope(z, 20.0 + 0.5 * z) == pytest.approx(0.5)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0 * z, 23 + 0 * z]})
+    assert analysis.mapping_slope(m) == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="spread"):
+        analysis.fitted_slope(np.ones(3), np.arange(3.0))
+
+
+def test_improvement_table_against_the_single_baseline():
+    base = _days("baseline", {-1: [10.0, 10.0]}, "discomfort").assign(occupant="both")
+    pbo = _days("pbo", {0: [12.0, 10.0], 1: [5.0, 5.0]}, "discomfort").assign(occupant="comfort")
+    cpbo = _days("cpbo", {0: [8.0, 8.0]}, "discomfort").assign(occupant="comfort")
+    energy = _days("cpbo", {0: [1.0, 1.0]}, "discomfort").assign(occupant="energy")
+    tab = analysis.improvement_table(pd.concat([base, pbo, cpbo, energy]), "comfort")
+    assert list(tab["method"]) == ["pbo", "pbo", "cpbo"]
+    # -R_T^sum: baseline 20; pbo 22 and 10 -> -10 % and +50 %; cpbo 16 -> +20 %
+    np.testing.assert_allclose(tab["improvement_pct"], [-10.0, 50.0, 20.0])
+    with pytest.raises(ValueError, match="no runs"):
+        analysis.improvement_table(pd.concat([pbo, cpbo]), "comfort")
+
+
+def test_context_theta2_recipes_hand_computed():
+    # two seeds of contextual PBO over 4 days; theta2 vs the target clip(z + 20, [20, 26])
+    days = pd.DataFrame({
+        "method": ["cpbo"] * 8, "occupant": ["comfort"] * 8, "seed": [0] * 4 + [1] * 4,
+        "day": [42, 43, 44, 45] * 2, "z_c": [-1.0, 2.0, 3.0, 7.5] * 2,
+        "theta2": [22.0, 21.0, 24.0, 26.0, 20.0, 23.0, 22.0, 27.0],
+    })  # fmt: skip
+    assert analysis.contexts_seen(days) == (-1.0, 7.5)
+    np.testing.assert_array_equal(analysis.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
+    # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
+    assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
+    z = np.linspace(-10, 10, 5)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})
+    m.loc[m["z"] == 10.0, "theta2"] = 0.0  # outside the range seen: must not count
+    assert analysis.slope_over_contexts(m, (-5.0, 5.0)) == pytest.approx(0.5)
+    imp = pd.DataFrame({"method": ["pbo", "pbo", "cpbo"], "improvement_pct": [-1.0, 2.0, 0.0]})
+    assert analysis.seeds_worse_than_baseline(imp) == {"pbo": 1, "cpbo": 0}
+    with pytest.raises(ValueError, match="no runs"):
+        analysis.contexts_seen(days, "pbo")
+
+
+def test_spread_over_seeds():
+    tab = pd.DataFrame([[1.0, 2.0, 3.0, 4.0, 5.0]], columns=range(5))
+    s = analysis.spread(tab).iloc[0]
+    assert (s["mean"], s["min"], s["max"], s["q25"], s["q75"]) == (3.0, 1.0, 5.0, 2.0, 4.0)
+    assert s["median"] == 3.0 and analysis.SPREAD_CENTRE == "median"
+    assert analysis.SPREAD_BAND == ("q25", "q75")
 
 
 def test_slopes_and_shares_use_the_active_points_only():

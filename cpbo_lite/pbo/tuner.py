@@ -66,8 +66,8 @@ class PBOSettings:
     #: First parameter theta_0 (EUR/kWh, deg C); None draws it uniformly from Theta with the
     #: tuner's seed (the paper: "different random initializations", Sec. 5.2).
     theta0: tuple[float, float] | None = None
-    #: Theta, (theta1 EUR/kWh, theta2 deg C) bounds (paper, Sec. 4.2). A run hands the same
-    #: bounds to its MPC (:meth:`cpbo_lite.tuning.RunConfig.mpc_settings`).
+    #: Theta, (theta1 EUR/kWh, theta2 deg C) bounds (paper, Sec. 4.2): a run's one Theta,
+    #: which the run hands to its MPC too (:meth:`cpbo_lite.tuning.RunConfig.controller`).
     theta_bounds: ThetaBounds = THETA_BOUNDS
     #: Context range, daily mean outdoor temperature in deg C (paper, Sec. 4.2).
     context_bounds: tuple[float, float] = CONTEXT_BOUNDS_C
