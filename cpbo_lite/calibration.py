@@ -4,19 +4,24 @@ BOPTEST's reference trajectories (``../shared/reference/``) were computed under 
 controller with Copenhagen weather, starting from 20 C everywhere on day 28. We run ours the
 same way and compare zone temperature, district-heating power and monthly energy. The bands
 our numbers must fall in, and BOPTEST's monthly energies, are in the one table of targets,
-:mod:`cpbo_lite.reproduction` (section ``calibration``).
+:mod:`cpbo_lite.report` (section ``calibration``). Notebook 01 records the section
+(:func:`calibrate`) and draws the figure (:func:`plot_calibration`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from . import config, reproduction
-from .building import Building, check_fmu, ensure_fmu
+from . import config, report
+from .building import Building, FMUInfo, check_fmu, ensure_fmu, record_label
 from .inputs import occupied_mask
+
+if TYPE_CHECKING:  # the figure's type; matplotlib is imported by the function that draws
+    from matplotlib.figure import Figure
 
 DAY_S = config.DAY_S
 
@@ -97,7 +102,7 @@ def calibration_report(
     *, fmu_path: str | Path | None = None, parameters: dict[str, float] | None = None
 ) -> dict[str, float]:
     """Metrics of our baseline against BOPTEST's (held to the bands of
-    :mod:`cpbo_lite.reproduction`).
+    :mod:`cpbo_lite.report`).
 
     Two runs: days 28-37 from 20 C at day 28 (as the reference), and days 0-90 from 20 C at
     day 0 for the February and March energy.
@@ -121,26 +126,55 @@ def calibration_report(
         rep[f"max_q_{d0}_{d1}_kw_boptest"] = float(b.max() / 1e3)
     rep["feb_mwh"] = monthly_energy_mwh(yr, *FEB_DAYS)
     rep["mar_mwh"] = monthly_energy_mwh(yr, *MAR_DAYS)
-    rep["feb_mwh_boptest"] = reproduction.BOPTEST_FEB_MWH
-    rep["mar_mwh_boptest"] = reproduction.BOPTEST_MAR_MWH
+    rep["feb_mwh_boptest"] = report.BOPTEST_FEB_MWH
+    rep["mar_mwh_boptest"] = report.BOPTEST_MAR_MWH
     return rep
 
 
 def check_report(rep: dict[str, float]) -> list[str]:
-    """The calibration bands of :mod:`cpbo_lite.reproduction` that ``rep`` misses (empty when
+    """The calibration bands of :mod:`cpbo_lite.report` that ``rep`` misses (empty when
     all hold)."""
-    return reproduction.check({"calibration": rep}, quick=False, sections=("calibration",))
+    return report.check({"calibration": rep}, quick=False, sections=("calibration",))
+
+
+def skip_reason(fmu: FMUInfo) -> str | None:
+    """Why the calibration is skipped on ``fmu``, or None when it runs: it calibrates our
+    emulator against BOPTEST's reference trajectories (``../shared/reference/``), so it needs
+    those, and it says nothing of another FMU."""
+    if not fmu.ours:
+        return (f"{fmu.label()} is not this project's emulator; the calibration compares our "
+                "emulator with BOPTEST's reference trajectories (its parameters were fitted to "
+                "them), which says nothing of another FMU")  # fmt: skip
+    try:
+        reference()
+    except FileNotFoundError as e:
+        return str(e)
+    return None
+
+
+def calibrate(record: dict[str, Any]) -> dict[str, Any]:
+    """The ``calibration`` section of ``numbers.json`` for the building of ``record`` (a
+    :func:`cpbo_lite.building.building_record`): :func:`calibration_report` and the record
+    on our emulator; else ``{"skipped": why, "fmu": record}`` (:func:`skip_reason`; a
+    stand-in building is not our emulator either)."""
+    if not record.get("sha256"):
+        return {"skipped": f"{record_label(record)} is not this project's emulator", "fmu": record}
+    fmu = check_fmu(config.resolve(record["path"]))
+    why = skip_reason(fmu)
+    if why is not None:
+        return {"skipped": why, "fmu": record}
+    return {**calibration_report(fmu_path=fmu.path), "fmu": record}
 
 
 def plot_calibration(
-    *, fmu_path: str | Path | None = None, report: dict[str, float] | None = None,
-    quick: bool = False,
-) -> list[Path]:
-    """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37."""
+    *, fmu_path: str | Path | None = None, report: dict[str, float] | None = None
+) -> Figure:
+    """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37
+    (saved by its caller, :func:`cpbo_lite.plotting.save_figure`)."""
     # imported here: the metrics above are computed without matplotlib
     import matplotlib.pyplot as plt
 
-    from .plotting import COLORS, save_figure
+    from .plotting import COLORS
 
     ref = reference()
     ours = run_baseline(28, 9, fmu_path=fmu_path)
@@ -167,9 +201,7 @@ def plot_calibration(
         f"Mar {rep['mar_mwh']:.1f} vs {rep['mar_mwh_boptest']:.1f} MWh",
         transform=ax[1].transAxes, va="top", fontsize=8,
     )  # fmt: skip
-    paths = save_figure(fig, "calibration", quick=quick)
-    plt.close(fig)
-    return paths
+    return fig
 
 
 def main() -> int:
@@ -182,8 +214,14 @@ def main() -> int:
         print(f"{k:34s} {v:10.3f}")
     misses = check_report(rep)
     print("all calibration targets met" if not misses else "MISSED: " + "; ".join(misses))
-    for p in plot_calibration(fmu_path=fmu, report=rep):
+    import matplotlib.pyplot as plt
+
+    from .plotting import save_figure
+
+    fig = plot_calibration(fmu_path=fmu, report=rep)
+    for p in save_figure(fig, "calibration"):
         print(f"wrote {p}")
+    plt.close(fig)
     return 0 if not misses else 1
 
 

@@ -22,6 +22,7 @@ from .inputs import daytime_mask, heating_price, price_shape_mapped
 from .mpc import cheapest_daytime_price
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
 from .pbo import PBOSettings
+from .tuning import RunConfig
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,7 @@ def other_choices() -> list[Choice]:
     p_day_max = float(heating_price(t)[daytime_mask(t)].max())
     lo1, hi1 = config.THETA1_BOUNDS_EUR_PER_KWH
     pmv = PMVSettings()
-    noise = {f.name: f.default for f in dataclasses.fields(_run_config())}["noise_scale"]
+    noise = {f.name: f.default for f in dataclasses.fields(RunConfig)}["noise_scale"]
     return [
         Choice("price", "heating price p",
                "a 'highly dynamic' price read from BOPTEST; Θ1 = [0.0889, 0.1019] EUR/kWh "
@@ -155,12 +156,6 @@ def other_choices() -> list[Choice]:
                "the MPC's forecasts are the weather file too; a forecast error would be a "
                "second, unstated disturbance"),
     ]
-
-
-def _run_config() -> type:
-    from .tuning import RunConfig
-
-    return RunConfig
 
 
 def markdown(choices: list[Choice], keys: tuple[str, ...] | None = None) -> str:

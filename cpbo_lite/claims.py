@@ -1,9 +1,10 @@
-"""The paper's claims (Sections 4-5), each with a criterion computed from ``numbers.json``.
+"""The paper's claims (Sections 4-5) judged from ``numbers.json``.
 
 Every quantitative statement and every qualitative finding of the paper's simulation setup
-and results is one :class:`Claim`: what the paper says, the criterion that decides it from
-the recorded numbers, the tolerance of a number and why that tolerance, and the notebook that
-records the numbers. :func:`evaluate` is the one function that applies the criteria; the
+and results is one claim of the table of targets (:data:`cpbo_lite.report.CLAIMS`: what the
+paper says, the criterion in words, the tolerance of a number and why, the notebook that
+records the numbers, its figure and kind); :data:`CRITERIA` computes each criterion from the
+recorded numbers. :func:`evaluate` is the one function that applies the criteria; the
 notebooks' generated sentences (:func:`notebook_markdown`), the README's results table
 (:func:`readme_block`) and ``figures/REPRODUCTION.md``
 (:func:`cpbo_lite.reproduction.write_markdown`) all read its verdicts.
@@ -13,7 +14,7 @@ A verdict is one of :data:`HOLDS`, :data:`FAILS` (with the measured reason),
 claimed number itself, so that no improvement at all would hold too) or
 :data:`NOT_EVALUATED` (a number it needs is not recorded, or was recorded as undefined). A
 claim's verdict is reported, not asserted: CI holds numbers to the bands of
-:mod:`cpbo_lite.reproduction`, not claims to "holds". Tolerances are fixed by the reasons
+:mod:`cpbo_lite.report`, not claims to "holds". Tolerances are fixed by the reasons
 given with them, read from the run where the reason names a measured quantity (a seed
 spread, our FMU's calibration error), and never chosen to make a claim hold.
 
@@ -27,12 +28,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from .config import PROTOCOLS as PROTOCOL_NAMES
 from .numbers import section_name
-from .reproduction import paper_value
+from .report import (
+    CLAIMS,
+    KINDS,
+    PAPER_CONTEXT_RANGE_C,
+    PAPER_DAYS,
+    PAPER_SEEDS,
+    SEVERAL,
+    SLOPE_FRACTION,
+    TWINNED_SECTIONS,
+    Claim,
+    paper_value,
+)
 
 HOLDS = "holds"
 FAILS = "does not hold"
@@ -51,14 +63,6 @@ PROTOCOL_TEXT: dict[str, str] = {
 }
 #: Short names of the protocols, for table heads and sentences.
 PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
-#: Sections that exist once per protocol.
-TWINNED_SECTIONS: tuple[str, ...] = ("energy_occupant", "comfort_occupant", "context_mapping")
-
-#: Fraction of the comfort occupant's target slope that separates "rises with z" from "nearly
-#: constant" (claims ``theta2_rises_comfort`` and ``theta2_flat_energy``).
-SLOPE_FRACTION: float = 0.25
-#: "Several" runs: at least this many seeds.
-SEVERAL: int = 2
 
 
 class Missing(LookupError):
@@ -122,19 +126,6 @@ class Reader:
 #: A criterion: reads numbers, returns (holds: True, False or None for undecided, what was
 #: measured in words).
 Criterion = Callable[[Reader], tuple[bool | None, str]]
-
-
-@dataclass(frozen=True, kw_only=True)
-class Claim:
-    """One claim of the paper and how it is decided."""
-
-    key: str  #: short name
-    where: str  #: where the paper says it
-    paper: str  #: what the paper says
-    criterion: str  #: the criterion, in words
-    tolerance: str  #: the tolerance of a number and why ("none: ..." for orderings, counts)
-    notebook: str  #: the notebook that records the numbers
-    decide: Criterion = field(repr=False)
 
 
 @dataclass(frozen=True)
@@ -356,149 +347,43 @@ def _day45(r: Reader) -> tuple[bool, str]:
 
 def _context_range(r: Reader) -> tuple[bool, str]:
     lo, hi = (float(v) for v in r.raw("context_mapping", "z_seen_c"))
-    return -10.0 <= lo and hi <= 10.0, f"z from {lo:.1f} to {hi:.1f} °C over the tuning days"
+    z_lo, z_hi = PAPER_CONTEXT_RANGE_C
+    return z_lo <= lo and hi <= z_hi, f"z from {lo:.1f} to {hi:.1f} °C over the tuning days"
 
 
 def _paper_size(r: Reader) -> tuple[bool, str]:
     sizes = {s: (r.get(s, "n_seeds"), r.get(s, "n_days")) for s in ("energy_occupant",
                                                                     "comfort_occupant")}
-    ok = all(n == 8 and d == 60 for n, d in sizes.values())
+    ok = all(n == PAPER_SEEDS and d == PAPER_DAYS for n, d in sizes.values())
     return ok, "; ".join(f"{s.split('_')[0]}: {n:g} seeds × {d:g} days"
                          for s, (n, d) in sizes.items())  # fmt: skip
 
 
-_SEED_WHY = ("the seed spread (max − min over the seeds) of the same number: a claim about "
-             "the best of a handful of runs moves by about that much when the seeds change")
-_ORDER = "none: an ordering of two recorded numbers"
-
-CLAIMS: tuple[Claim, ...] = (
-    Claim(key="arx_train_mae", where="Sec. 4.1.1, Fig. 2", notebook="01_system_identification",
-          paper="The ARX model's open-loop MAE on the training data is 0.21 °C.",
-          criterion="|ours − 0.21 °C| ≤ tolerance",
-          tolerance="our FMU's zone-temperature RMSE against BOPTEST's own FMU (calibration, "
-                    "baseline control, days 29-37): one model fed the same inputs errs on the "
-                    "two buildings by amounts that differ by at most the buildings' mean "
-                    "distance, which the RMSE bounds",
-          decide=_arx_mae("mae_train_c")),
-    Claim(key="arx_test_mae", where="Sec. 4.1.1, Fig. 2", notebook="01_system_identification",
-          paper="Its open-loop MAE over two weeks of test data under the baseline controller "
-                "is 0.30 °C.",
-          criterion="|ours − 0.30 °C| ≤ tolerance",
-          tolerance="as for the training error: our FMU's calibration RMSE",
-          decide=_arx_mae("mae_test_c")),
-    Claim(key="mpc_cheaper", where="Sec. 4.1.2, Fig. 3 (caption)", notebook="02_mpc_validation",
-          paper="The economic MPC at a lower bound of 20 °C heats the week from day 43 for "
-                "less than the baseline controller.",
-          criterion="cost saving of the week > 0",
-          tolerance="none: the paper gives no number, the sign is the claim",
-          decide=_mpc_cheaper),
-    Claim(key="mpc_constraints", where="Sec. 4.1.2", notebook="02_mpc_validation",
-          paper="Soft bounds with weight 1000 strongly discourage violations: the MPC keeps "
-                "the temperature within its bounds.",
-          criterion="no failed solve, and the violations' time-mean over the week ≤ tolerance",
-          tolerance="the ARX's one-step prediction error on the test data: the MPC re-plans "
-                    "every 900 s, so the realised temperature misses a bound it plans to hold "
-                    "by about that error; more than that is not model mismatch",
-          decide=_mpc_constraints),
-    Claim(key="tuners_below_baseline", where="Sec. 5.1, Fig. 4", notebook="03_energy_occupant",
-          paper="The baseline has the highest cumulative cost; both PBO and contextual PBO "
-                "achieve the lowest.",
-          criterion="every seed of both tuners ends the run with a lower cumulative cost than "
-                    "the baseline",
-          tolerance="none: a sign on every seed (the recorded numbers are the run's end, not "
-                    "every day of it)",
-          decide=_below_baseline),
-    Claim(key="energy_up_to_18_6", where="Sec. 5.1, Fig. 4", notebook="03_energy_occupant",
-          paper="Both tuners reduce the cost by up to 18.6 % against the baseline.",
-          criterion="for each tuner, |best seed's reduction − 18.6 %| ≤ tolerance",
-          tolerance=_SEED_WHY, decide=_up_to_18_6),
-    Claim(key="energy_tuners_close", where="Sec. 5.1, Fig. 4", notebook="03_energy_occupant",
-          paper="The performance of static and contextual PBO is close.",
-          criterion="|mean reduction of static − of contextual PBO| ≤ tolerance",
-          tolerance="the smaller of the two tuners' seed spreads: a difference within it is "
-                    "within what reseeding one tuner moves",
-          decide=_close),
-    Claim(key="energy_lowest_threshold", where="Sec. 5.1", notebook="03_energy_occupant",
-          paper="The optimal strategy is always the lowest price threshold with a small "
-                "lower bound.",
-          criterion="both tuners' last-week mean θ1 lies below the cheapest daytime price, so "
-                    "every daytime price exceeds θ1 and the bound is 20 °C whatever θ2: the "
-                    "controller of the lowest threshold with the smallest bound",
-          tolerance="none: a comparison with a property of the price profile",
-          decide=_lowest_threshold),
-    Claim(key="running_average_decreases", where="Sec. 5.1, Fig. 4",
-          notebook="03_energy_occupant",
-          paper="All methods' running-average cost decreases over time (winter to spring).",
-          criterion="the running average decreases for the baseline, static and contextual "
-                    "PBO (the package's test of a decreasing trend, recorded as 0/1)",
-          tolerance="none: a recorded yes/no", decide=_running_average),
-    Claim(key="comfort_up_to_23", where="Abstract, Sec. 5.2, Fig. 5",
-          notebook="04_comfort_occupant",
-          paper="Contextual PBO improves the comfort occupant's utility by up to 23 % over "
-                "the baseline.",
-          criterion="|best seed's improvement − 23 %| ≤ tolerance",
-          tolerance=_SEED_WHY, decide=_up_to_23),
-    Claim(key="cpbo_beats_baseline", where="Abstract, Secs. 1, 6",
-          notebook="04_comfort_occupant",
-          paper="Contextual PBO outperforms the baseline controller.",
-          criterion="mean over seeds: contextual PBO's cumulative loss below the baseline's "
-                    "for both occupants",
-          tolerance="none: a sign", decide=_beats_baseline),
-    Claim(key="pbo_worse_in_several", where="Sec. 5.2, Fig. 5", notebook="04_comfort_occupant",
-          paper="Static PBO has a higher cost than the baseline in several simulations.",
-          criterion=f"static PBO worse than the baseline in at least {SEVERAL} seeds",
-          tolerance="none: a count ('several' read as at least two)", decide=_pbo_worse),
-    Claim(key="pbo_more_variable", where="Sec. 5.2, Fig. 5", notebook="04_comfort_occupant",
-          paper="Static PBO averages over the contexts, which results in high variability.",
-          criterion="static PBO's seed spread of the improvement exceeds contextual PBO's",
-          tolerance=_ORDER, decide=_pbo_variable),
-    Claim(key="cpbo_beats_pbo", where="Sec. 1, Sec. 5.2, Fig. 5", notebook="04_comfort_occupant",
-          paper="Contextual PBO outperforms its static counterpart.",
-          criterion="contextual PBO's median improvement over the seeds exceeds static PBO's "
-                    "(comfort occupant; for the energy occupant the paper calls them close)",
-          tolerance=_ORDER, decide=_beats_pbo),
-    Claim(key="theta2_flat_energy", where="Sec. 5.2, Fig. 6",
-          notebook="05_context_theta_mapping",
-          paper="For the energy occupant θ2* does not depend on z (a nearly constant line).",
-          criterion="|dθ2*/dz over the contexts seen| ≤ threshold",
-          tolerance=f"threshold = {SLOPE_FRACTION:g} × the slope of the comfort occupant's "
-                    "target z + 20 °C clipped to Θ over the same contexts: one threshold "
-                    "separates 'rises' from 'nearly constant', a line rising less than a "
-                    "quarter as fast as the target it is contrasted with",
-          decide=_flat_energy),
-    Claim(key="theta2_rises_comfort", where="Sec. 5.2, Fig. 6",
-          notebook="05_context_theta_mapping",
-          paper="For the comfort occupant θ2* increases with the outdoor temperature.",
-          criterion="dθ2*/dz over the contexts seen ≥ threshold",
-          tolerance="the same threshold as for the energy occupant",
-          decide=_rises_comfort),
-    Claim(key="day45_example", where="Sec. 5.1, Fig. 3 (text)", notebook="03_energy_occupant",
-          paper="At the end of day 45 the occupant prefers today (q45 = 1), day 45 being "
-                "cheaper than day 44, which cost more because the tuner explored a higher "
-                "lower bound.",
-          criterion="in the recorded week of online tuning: q45 = 1, cost45 < cost44, and the "
-                    "daytime lower bound that acts is higher on day 44 than on day 45",
-          tolerance="none: comparisons within one recorded run (seed stated)",
-          decide=_day45),
-    Claim(key="context_range", where="Sec. 4.2", notebook="05_context_theta_mapping",
-          paper="The context z varies within [−10 °C, 10 °C].",
-          criterion="every tuning day's z lies in [−10, 10] °C",
-          tolerance="none: an interval check", decide=_context_range),
-    Claim(key="eight_runs_two_months", where="Secs. 5.1-5.2",
-          notebook="03_energy_occupant, 04_comfort_occupant",
-          paper="Each method is simulated eight times over two months.",
-          criterion="8 seeds × 60 days for both occupants",
-          tolerance="none: the run's size (a quick run does not hold it)",
-          decide=_paper_size),
-)  # fmt: skip
-
-
-def claim(key: str) -> Claim:
-    """The claim named ``key`` (a KeyError listing the names when there is none)."""
-    for c in CLAIMS:
-        if c.key == key:
-            return c
-    raise KeyError(f"no claim {key!r}; the claims are {[c.key for c in CLAIMS]}")
+#: The criterion of each claim of :data:`cpbo_lite.report.CLAIMS`, by its key.
+CRITERIA: dict[str, Criterion] = {
+    "arx_train_mae": _arx_mae("mae_train_c"),
+    "arx_test_mae": _arx_mae("mae_test_c"),
+    "mpc_cheaper": _mpc_cheaper,
+    "mpc_constraints": _mpc_constraints,
+    "tuners_below_baseline": _below_baseline,
+    "energy_up_to_18_6": _up_to_18_6,
+    "energy_tuners_close": _close,
+    "energy_lowest_threshold": _lowest_threshold,
+    "running_average_decreases": _running_average,
+    "comfort_up_to_23": _up_to_23,
+    "cpbo_beats_baseline": _beats_baseline,
+    "pbo_worse_in_several": _pbo_worse,
+    "pbo_more_variable": _pbo_variable,
+    "cpbo_beats_pbo": _beats_pbo,
+    "theta2_flat_energy": _flat_energy,
+    "theta2_rises_comfort": _rises_comfort,
+    "day45_example": _day45,
+    "context_range": _context_range,
+    "eight_runs_two_months": _paper_size,
+}
+if set(CRITERIA) != {c.key for c in CLAIMS}:
+    raise KeyError("cpbo_lite.claims.CRITERIA and cpbo_lite.report.CLAIMS name different claims: "
+                   f"{sorted(set(CRITERIA) ^ {c.key for c in CLAIMS})}")
 
 
 def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdict]:
@@ -515,7 +400,7 @@ def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdic
     for c in CLAIMS:
         r = Reader(numbers, protocol)
         try:
-            ok, measured = c.decide(r)
+            ok, measured = CRITERIA[c.key](r)
             verdict = UNDECIDED if ok is None else HOLDS if ok else FAILS
         except Missing as e:
             verdict, measured = NOT_EVALUATED, f"{e}"
@@ -560,11 +445,11 @@ def markdown_table(numbers: dict[str, Any], *, full: bool = True,
         e = every[c.key]
         e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
         if full:
-            rows.append(f"| `{c.key}` ({c.where}) | {_cell(c.paper)} | {_cell(c.criterion)} | "
+            rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {_cell(c.statement)} | {_cell(c.criterion)} | "
                         f"{_cell(c.tolerance)} | {_cell(v.measured)} | {_verdict_text(v)} | "
                         f"{_cell(e_text)} |")
         else:
-            rows.append(f"| {_cell(c.paper)} ({c.where}) | {_cell(v.measured)} | "
+            rows.append(f"| {_cell(c.statement)} ({c.where}) | {_cell(v.measured)} | "
                         f"{_verdict_text(v)} | {_cell(e_text)} |")
     return "\n".join(head + rows)
 
@@ -577,7 +462,9 @@ def summary_sentence(numbers: dict[str, Any], protocol: str = "occupied") -> str
     """One sentence: how many claims hold, which do not and why (measured)."""
     vs = evaluate(numbers, protocol)
     n = counts(vs)
-    text = (f"Of the paper's {len(vs)} claims, {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
+    kinds = ", ".join(f"{k} {kind}{'' if k == 1 else 's'}" for kind in KINDS
+                      if (k := sum(v.claim.kind == kind for v in vs)))  # fmt: skip
+    text = (f"Of the paper's {len(vs)} claims ({kinds}), {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
             f"on our building under the {PROTOCOL_LABEL[protocol]} protocol, {n[FAILS]} "
             f"{_verb(n[FAILS], 'does', 'do')} not, {n[UNDECIDED]} "
             f"{_verb(n[UNDECIDED], 'is', 'are')} undecided (the seeds spread more than the "
@@ -607,7 +494,7 @@ def notebook_markdown(numbers: dict[str, Any], notebook: str) -> str:
         if v.claim.key not in mine:
             continue
         e = every[v.claim.key]
-        line = (f"* *{v.claim.paper}* — {v.verdict}: {v.measured}. Criterion: "
+        line = (f"* *{v.claim.statement}* — {v.verdict}: {v.measured}. Criterion: "
                 f"{v.claim.criterion}; tolerance: {v.claim.tolerance}.")
         if e.verdict != SAME:
             line += f" Every-day protocol: {e.verdict}" + (f" ({e.measured})." if e.measured

@@ -10,8 +10,9 @@ a run would do, running nothing else.
 
 The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or stale); it is
 checked before anything runs, and an FMU that cannot be used stops the run with one line
-saying which FMU and what is wrong. The calibration step compares our emulator with BOPTEST's
-reference trajectories: on another FMU it is skipped, and said so.
+saying which FMU and what is wrong. Every figure is made by a notebook (Fig. 1 by notebook 00,
+the calibration of our emulator against BOPTEST's reference trajectories by notebook 01,
+which skips it on another FMU and says so).
 ``--dask local`` (or a Dask scheduler's address) runs the sweeps of notebooks 03-05 on Dask
 (it sets ``$CPBO_DASK`` for the notebook kernels, :mod:`cpbo_lite.dispatch`).
 ``--report`` only rewrites ``REPRODUCTION.md`` (and, for a full run, the README's results
@@ -29,36 +30,30 @@ import time
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from . import choices, claims, config, executed, reproduction
+import papermill as pm
+
+from . import calibration, choices, claims, config, executed, report, reproduction, site
+from .building import FMUInfo, check_fmu, ensure_fmu
 from .config import figures_dir, fmu_path, repo_root
+from .dispatch import DispatchError, check_reachable
+from .inputs import (
+    OccupancyFileError,
+    WeatherFileError,
+    resolve_occupancy_path,
+    resolve_weather_path,
+    sha256_of,
+    weather_info,
+)
 from .numbers import read_numbers, record_numbers
-from .plotting import save_figure
-
-if TYPE_CHECKING:
-    from .building import FMUInfo
+from .report import NOTEBOOKS, STUDY_NOTEBOOK
+from .site import SiteError
 
 #: Packages whose versions are recorded with every run.
 RECORDED_PACKAGES: tuple[str, ...] = (
     "numpy", "scipy", "pandas", "matplotlib", "cvxpy", "highspy", "clarabel", "casadi", "fmpy",
     "pythermalcomfort", "papermill",
 )  # fmt: skip
-
-#: The pipeline's notebooks, in order.
-NOTEBOOKS: tuple[str, ...] = (
-    "00_contextual_pbo",
-    "01_system_identification",
-    "02_mpc_validation",
-    "03_energy_occupant",
-    "04_comfort_occupant",
-    "05_context_theta_mapping",
-)
-
-#: The artifact's own study beyond the paper (clairvoyant tuner, robustness): not part of the
-#: default run; ``--study`` (``make study``) runs it, after the pipeline's notebook 01.
-STUDY_NOTEBOOK: str = "06_study"
-
 
 @dataclass(frozen=True, kw_only=True)
 class NotebookRun:
@@ -108,8 +103,6 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
     ------
     PipelineError with the notebook, the failing cell's number and the error.
     """
-    import papermill as pm
-
     root = root or repo_root()
     src = root / "notebooks" / f"{name}.ipynb"
     out_dir = config.executed_dir(quick, root)
@@ -135,8 +128,6 @@ def prepare_fmu() -> FMUInfo:
     ------
     FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong.
     """
-    from .building import check_fmu, ensure_fmu
-
     named = config.fmu_named()
     path = fmu_path() if named else ensure_fmu()
     return check_fmu(path, named_by=config.ENV_FMU if named else None, instantiate=True)
@@ -144,15 +135,6 @@ def prepare_fmu() -> FMUInfo:
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
-    from .inputs import (
-        OccupancyFileError,
-        WeatherFileError,
-        resolve_occupancy_path,
-        resolve_weather_path,
-        sha256_of,
-        weather_info,
-    )
-
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
@@ -216,8 +198,8 @@ def write_reports(root: Path, *, quick: bool) -> list[str]:
     if not quick and out.resolve() == (root / "figures").resolve():
         write_readme(numbers, root / "README.md")
     skipped = {s for s, d in numbers.items() if isinstance(d, dict) and d.get("skipped")}
-    sections = tuple(sorted({b.section for b in reproduction.BANDS} - skipped))
-    return reproduction.check(numbers, quick=quick, sections=sections)
+    sections = tuple(sorted({b.section for b in report.BANDS} - skipped))
+    return report.check(numbers, quick=quick, sections=sections)
 
 
 def readme_blocks(numbers: dict) -> list[tuple[str, str, str]]:
@@ -246,52 +228,11 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     return write_reports(root, quick=quick)
 
 
-def calibration_skip_reason(fmu: FMUInfo | None = None) -> str | None:
-    """Why the calibration step would be skipped on ``fmu`` (default: the run's FMU), or
-    None when it runs: it calibrates our emulator against BOPTEST's reference trajectories
-    (``../shared/reference/``), so it needs those, and it says nothing of another FMU."""
-    from . import calibration
-
-    fmu = fmu or prepare_fmu()
-    if not fmu.ours:
-        return (f"{fmu.label()} is not this project's emulator; the calibration compares our "
-                "emulator with BOPTEST's reference trajectories (its parameters were fitted to "
-                "them), which says nothing of another FMU")  # fmt: skip
-    try:
-        calibration.reference()
-    except FileNotFoundError as e:
-        return str(e)
-    return None
-
-
-def calibrate(*, quick: bool, fmu: FMUInfo | None = None) -> dict | None:
-    """Our FMU against BOPTEST's reference trajectories: numbers (with the FMU's record) and
-    the ``calibration`` figure, on ``fmu`` (default: the run's) when it is our emulator.
-
-    Skipped, with a message saying why (:func:`calibration_skip_reason`), on another FMU or
-    without ``../shared/reference/``; the section then records why, and None is returned.
-    """
-    from . import calibration
-
-    fmu = fmu or prepare_fmu()
-    why = calibration_skip_reason(fmu)
-    if why is not None:
-        print(f"[pipeline] calibration skipped: {why}", flush=True)
-        record_numbers("calibration", {"skipped": why, "fmu": fmu.record()}, quick=quick)
-        return None
-    rep = calibration.calibration_report(fmu_path=fmu.path)
-    calibration.plot_calibration(fmu_path=fmu.path, report=rep, quick=quick)
-    record_numbers("calibration", {**rep, "fmu": fmu.record()}, quick=quick)
-    print(f"[pipeline] calibration of {fmu.label()}: zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K",
-          flush=True)  # fmt: skip
-    return rep
-
-
 def run(
     *, quick: bool = False, only: list[str] | None = None, check: bool = False
 ) -> list[NotebookRun]:
-    """Check the FMU, draw Fig. 1, calibrate, run the selected notebooks in order (printing
-    each one's wall time), record the run's metadata, write ``REPRODUCTION.md`` and build the site (``build/site/``
+    """Check the FMU, run the selected notebooks in order (printing each one's wall time),
+    record the run's metadata, write ``REPRODUCTION.md`` and build the site (``build/site/``
     or ``build/site-quick/``, see ``cpbo_lite.site``); prints the whole wall time. With
     ``check`` only the FMU is checked and what the run would do is printed."""
     t_start = time.perf_counter()
@@ -303,18 +244,14 @@ def run(
     fmu = prepare_fmu()
     print(f"[pipeline] FMU: {fmu.label()}", flush=True)
     if check:
-        why = calibration_skip_reason(fmu)
+        why = calibration.skip_reason(fmu)
         print(f"[pipeline] calibration: {'skipped, ' + why if why else 'runs'}", flush=True)
         for line in fmu.capabilities():
             print(f"[pipeline] {line}", flush=True)
         print(f"[pipeline] notebooks: {', '.join(names)} ({'quick' if quick else 'full'})",
               flush=True)  # fmt: skip
         return []
-    from .diagram import draw_problem_setting
-
     runs: list[NotebookRun] = []
-    save_figure(draw_problem_setting(), "fig1_problem_setting", quick=quick)
-    calibrate(quick=quick, fmu=fmu)
     for name in names:
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
@@ -331,12 +268,10 @@ def run(
     problems = finish(root, quick=quick, seconds=timing)
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
-    from . import site
-
     index = site.build(quick=quick)
     print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
-    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall (Fig. 1, calibration, "
-          f"{len(runs)} notebooks and the site)", flush=True)
+    print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall ({len(runs)} "
+          "notebooks and the site)", flush=True)
     return runs
 
 
@@ -356,8 +291,6 @@ def run_study(*, quick: bool = False) -> NotebookRun:
     print(f"[pipeline] {STUDY_NOTEBOOK}: {r.seconds:.1f} s", flush=True)
     for msg in write_reports(root, quick=quick):
         print(f"[pipeline] outside its band: {msg}", flush=True)
-    from . import site
-
     index = site.build(quick=quick)
     print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
     print(f"[pipeline] study done in {time.perf_counter() - t_start:.1f} s wall", flush=True)
@@ -382,8 +315,6 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"run only the study beyond the paper (notebooks/{STUDY_NOTEBOOK}."
                          "ipynb; needs notebook 01's ARX model)")  # fmt: skip
     args = ap.parse_args(argv)
-    from .dispatch import DispatchError, check_reachable
-    from .site import SiteError
 
     try:
         # where the sweeps run, checked (and a scheduler reached) before any work

@@ -3,8 +3,9 @@
 Full runs go to ``build/site/``, quick runs to ``build/site-quick/``; without ``--quick`` or
 ``--full`` the site is built for the run whose executed notebooks are newest. A site holds:
 
-* ``index.html``: the run's figures, each with a caption and a link to the notebook that
-  makes it, the reproduction table (``REPRODUCTION.md``) and the list of notebooks;
+* ``index.html``: the run's figures, each with its caption and a link to the notebook that
+  makes it (the table of figures, :data:`cpbo_lite.report.FIGURES`), the reproduction table
+  (``REPRODUCTION.md``) and the list of notebooks;
 * one page per executed notebook, rendered by nbconvert's HTML exporter with the template in
   ``cpbo_lite/site_template/`` (JupyterLab's, plus navigation), without the cells tagged as
   plumbing (``executed.HIDE_CELL_TAGS``, ``executed.HIDE_INPUT_TAGS``) and without prompts;
@@ -22,6 +23,7 @@ import html
 import json
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -31,36 +33,8 @@ import nbformat
 
 from . import config, executed
 from .config import figures_dir
-
-#: Captions of the figures a run makes, in the index's order, and the notebook that makes
-#: each (None: the pipeline itself). Figures found but not listed are shown last.
-FIGURES: tuple[tuple[str, str, str | None], ...] = (
-    ("fig1_problem_setting", "Fig. 1. The problem setting: each day the occupant compares "
-     "today with yesterday, and the tuner sets tomorrow's MPC parameters.", None),
-    ("fig2_system_id", "Fig. 2. Zone temperature, measured and predicted open loop by the "
-     "ARX(10) model, on the training and the test data.", "01_system_identification"),
-    ("fig3_closed_loop_week", "Fig. 3a. The economic MPC against the building's baseline "
-     "controller over one week at a fixed lower bound of 20 °C (the paper's caption).",
-     "02_mpc_validation"),
-    ("fig3b_online_week", "Fig. 3b. A week of online tuning: contextual PBO for the "
-     "energy-focused occupant, θ chosen daily, with each day's cost and answer (the paper's "
-     "Sec. 5.1).", "03_energy_occupant"),
-    ("fig4_energy_occupant", "Fig. 4. Energy-focused occupant: cumulative and running-average "
-     "cost of the baseline, PBO and contextual PBO.", "03_energy_occupant"),
-    ("fig5_comfort_boxplot", "Fig. 5. Comfort-focused occupant: improvement over the baseline, "
-     "per seed.", "04_comfort_occupant"),
-    ("fig6_context_theta2", "Fig. 6. What contextual PBO learned: the best daytime lower bound "
-     "θ2* against the context z.", "05_context_theta_mapping"),
-    ("toy_mle", "Toy problem: the true utility and the maximum-likelihood model after eight "
-     "days.", "00_contextual_pbo"),
-    ("toy_confidence", "Toy problem: the confidence set and the optimistic improvement at "
-     "today's context.", "00_contextual_pbo"),
-    ("toy_regret", "Toy problem: Algorithm 1, contextual against static PBO, and their "
-     "cumulative regret.", "00_contextual_pbo"),
-    ("toy_settings", "Toy problem: what B, β and the lengthscale do.", "00_contextual_pbo"),
-    ("calibration", "Our building FMU against BOPTEST's reference trajectories "
-     "(calibration).", None),
-)  # fmt: skip
+from .numbers import numbers_path, read_numbers
+from .report import FIGURES, NOTEBOOKS, STUDY_NOTEBOOK
 
 _TEMPLATE_DIR = Path(__file__).with_name("site_template")
 #: MathJax 3, installed by npm from ``site_template/mathjax/package-lock.json`` (pinned with
@@ -82,27 +56,18 @@ class Page:
     title: str
 
 
-def executed_dir(quick: bool) -> Path:
-    """Where the pipeline writes the executed notebooks of a full or quick run."""
-    return config.executed_dir(quick)
-
-
-def site_dir(quick: bool) -> Path:
-    """Where the site of a full (``build/site``) or quick (``build/site-quick``) run goes."""
-    return config.site_dir(quick)
-
-
 def last_run_is_quick() -> bool:
     """Whether the newest executed notebooks are the quick run's."""
     newest = {}
     for quick in (False, True):
-        files = list(executed_dir(quick).glob("*.ipynb"))
+        files = list(config.executed_dir(quick).glob("*.ipynb"))
         if files:
             newest[quick] = max(f.stat().st_mtime for f in files)
     if not newest:
         raise SiteError(
-            f"no executed notebooks in {executed.shown_path(executed_dir(False))} or "
-            f"{executed.shown_path(executed_dir(True))}: run make reproduce or make quick first"
+            f"no executed notebooks in {executed.shown_path(config.executed_dir(False))} or "
+            f"{executed.shown_path(config.executed_dir(True))}: run make reproduce or make "
+            "quick first"
         )
     return max(newest, key=newest.get)
 
@@ -149,8 +114,8 @@ def _fmu_phrase(numbers: dict) -> str:
 def _index_notebook(pages: list[Page], figures: list[Path], quick: bool, run: str,
                     reproduction: str | None, fmu: str) -> nbformat.NotebookNode:  # fmt: skip
     by_href = {p.href.removesuffix(".html"): p for p in pages}
-    known = {stem: (caption, nb) for stem, caption, nb in FIGURES}
-    order = {stem: i for i, (stem, _, _) in enumerate(FIGURES)}
+    known = {f.stem: f for f in FIGURES}
+    order = {f.stem: i for i, f in enumerate(FIGURES)}
     md = [
         "# cpbo-lite: personalized building climate control with contextual preferential BO\n\n"
         "The reproducible artifact of *Personalized Building Climate Control with Contextual "
@@ -174,9 +139,10 @@ def _index_notebook(pages: list[Page], figures: list[Path], quick: bool, run: st
               "the notebook that makes it shows it with the notebook's text.")  # fmt: skip
     items = []
     for f in figs:
-        caption, nb = known.get(f.stem, (f.stem, None))
+        entry = known.get(f.stem)  # a figure the table does not know: its stem, no link
+        caption, nb = (entry.caption, entry.notebook) if entry else (f.stem, None)
         link = (f' Made in <a href="{by_href[nb].href}">{html.escape(by_href[nb].label)}</a>.'
-                if nb in by_href else " Made by the pipeline itself.")  # fmt: skip
+                if nb in by_href else "")  # fmt: skip
         src = f"figures/{html.escape(f.name)}"
         items.append(f'<figure><a href="{src}"><img src="{src}" alt="{html.escape(caption)}">'
                      f"</a><figcaption>{html.escape(caption)}{link}</figcaption></figure>")  # fmt: skip
@@ -197,13 +163,10 @@ def build(quick: bool | None = None, out: Path | None = None) -> Path:
     Returns the path of ``index.html``. Raises :class:`SiteError` when the run has no
     executed notebooks or one cannot be read.
     """
-    from . import pipeline
-    from .numbers import numbers_path, read_numbers
-
     if quick is None:
         quick = last_run_is_quick()
-    src = executed_dir(quick)
-    names = [n for n in (*pipeline.NOTEBOOKS, pipeline.STUDY_NOTEBOOK)
+    src = config.executed_dir(quick)
+    names = [n for n in (*NOTEBOOKS, STUDY_NOTEBOOK)
              if (src / f"{n}.ipynb").is_file()]
     if not names:
         raise SiteError(f"no executed notebooks in {executed.shown_path(src)}: run "
@@ -228,7 +191,7 @@ def build(quick: bool | None = None, out: Path | None = None) -> Path:
     footer = (f"cpbo-lite · {run} · generated by python -m cpbo_lite.site from "
               f"{executed.shown_path(src)}")  # fmt: skip
 
-    out = Path(out) if out is not None else site_dir(quick)
+    out = Path(out) if out is not None else config.site_dir(quick)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
@@ -272,8 +235,6 @@ def mathjax_script() -> Path:
 
     Raises :class:`SiteError` when npm is not there or the install fails.
     """
-    import subprocess
-
     npm_dir = config.build_dir() / "npm"
     script = npm_dir / MATHJAX_FILE
     spec = _TEMPLATE_DIR / "mathjax"

@@ -17,7 +17,8 @@ Definitions (J_t the occupant's utility of day t, -R_T^sum = the sum of the occu
 
 The sizes of a full and a quick study are :data:`FULL` and :data:`QUICK`
 (:func:`study_sizes`); the paper's findings are judged from the recorded numbers by
-:func:`findings`.
+:func:`findings` (the findings and what "several" and "about the same" mean are in the
+table of targets, :mod:`cpbo_lite.report`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import pandas as pd
 from . import analysis, config, tuning
 from .occupants import OCCUPANT_KINDS
 from .pbo import PBOSettings
+from .report import CLOSE_PP, FINDINGS, SEVERAL
 
 #: The tuned methods the study compares.
 TUNERS: tuple[str, ...] = tuning.TUNED_METHODS
@@ -268,38 +270,19 @@ def captured(days: pd.DataFrame, occupant: str, sizes: StudySizes) -> dict[str, 
 # --------------------------------------------------------------------------------------
 # which of the paper's findings survive
 # --------------------------------------------------------------------------------------
-#: The paper's findings the study checks: key -> statement.
-FINDINGS: dict[str, str] = {
-    "energy_both_beat_baseline": "energy occupant: both tuners cost less than the baseline",
-    "energy_tuners_close": "energy occupant: static and contextual PBO perform about the same",
-    "comfort_cpbo_beats_baseline": "comfort occupant: contextual PBO improves on the baseline",
-    "comfort_pbo_sometimes_worse": "comfort occupant: static PBO is worse than the baseline "
-    "in several runs",
-    "comfort_cpbo_beats_pbo": "comfort occupant: contextual PBO beats static PBO",
-    "comfort_ranking_under_noise": "the ranking contextual > static (comfort) holds with "
-    "noisy answers",
-    "comfort_ranking_across_settings": "the ranking contextual > static (comfort) holds "
-    "across tuner settings",
-}
-
-#: "About the same": the interval of the paired difference within this many percentage
-#: points of zero.
-CLOSE_PP: float = 2.0
-#: "Several runs": at least this many seeds.
-SEVERAL: int = 2
-
-
 def findings(numbers: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Judge :data:`FINDINGS` from a study's numbers (the ``study`` section's layout:
-    ``seeds_all`` = :func:`headline` per occupant over all seeds, ``noise`` and ``settings``
-    = lists of rows with ``cpbo_minus_pbo_ci_lo``). Each finding: ``key``, ``statement``,
-    ``holds`` (True/False; None when its numbers are missing) and ``evidence``.
+    """Judge the findings of :data:`cpbo_lite.report.FINDINGS` from a study's numbers (the
+    ``study`` section's layout: ``seeds_all`` = :func:`headline` per occupant over all seeds,
+    ``noise`` and ``settings`` = lists of rows with ``cpbo_minus_pbo_ci_lo``). Each finding:
+    ``key``, ``statement``, ``holds`` (True/False; None when its numbers are missing) and
+    ``evidence``.
 
     Rules: a tuner beats another (or the baseline) when the interval of the mean paired
     difference lies above zero; "about the same" when that interval lies within
-    +-:data:`CLOSE_PP` points; "several" is at least :data:`SEVERAL` seeds; a ranking holds
-    under noise or across settings when it holds in every variant studied (the noiseless
-    row of the noise table, ``noise_factor`` 0, is the reference, not a variant).
+    +-:data:`cpbo_lite.report.CLOSE_PP` points; "several" is at least
+    :data:`cpbo_lite.report.SEVERAL` seeds; a ranking holds under noise or across settings
+    when it holds in every variant studied (the noiseless row of the noise table,
+    ``noise_factor`` 0, is the reference, not a variant).
     """
     out = []
 

@@ -121,26 +121,25 @@ _QUICK_FINISH: dict[str, object] = {}
 
 
 def finish_quick_run() -> list[str]:
-    """The quick run as ``make quick`` ends it (once per session): the notebooks, Fig. 1, the
-    calibration (when ../shared is there), run metadata and REPRODUCTION.md. Returns the
+    """The quick run as ``make quick`` ends it (once per session): the notebooks (notebook 01
+    calibrates when ../shared is there), run metadata and REPRODUCTION.md. Returns the
     numbers outside their bands."""
     from cpbo_lite import pipeline
-    from cpbo_lite.diagram import draw_problem_setting
-    from cpbo_lite.plotting import save_figure
 
     if not _QUICK_FINISH:
         run_quick_notebooks(pipeline.NOTEBOOKS[-1])
-        save_figure(draw_problem_setting(), "fig1_problem_setting", quick=True)
-        _QUICK_FINISH["calibration"] = pipeline.calibrate(quick=True)
         _QUICK_FINISH["problems"] = pipeline.finish(config.repo_root(), quick=True, seconds={})
     return _QUICK_FINISH["problems"]  # type: ignore[return-value]
 
 
 def quick_run_calibration() -> dict | None:
-    """The calibration report of the session's quick run (:func:`finish_quick_run`), None when
-    the calibration was skipped."""
+    """The calibration section of the session's quick run (:func:`finish_quick_run`), None
+    when the calibration was skipped."""
+    from cpbo_lite.numbers import read_numbers
+
     finish_quick_run()
-    return _QUICK_FINISH["calibration"]  # type: ignore[return-value]
+    section = read_numbers(quick=True)["calibration"]
+    return None if "skipped" in section else section
 
 
 @pytest.fixture(scope="session")

@@ -1,8 +1,9 @@
 """Calibration of our FMU against BOPTEST's own trajectories (the calibration bands of
-``cpbo_lite.reproduction``)."""
+``cpbo_lite.report``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
 
@@ -10,7 +11,8 @@ import pytest
 from conftest import shared_path
 
 from cpbo_lite import calibration
-from cpbo_lite.building import ensure_fmu
+from cpbo_lite.building import check_fmu, ensure_fmu
+from cpbo_lite.plotting import save_figure
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +42,18 @@ def test_check_report_flags_a_miss(report: dict[str, float]) -> None:
 @pytest.mark.shared
 def test_calibration_figure(report: dict[str, float], tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
-    paths = calibration.plot_calibration(fmu_path=ensure_fmu(), report=report)
+    paths = save_figure(calibration.plot_calibration(fmu_path=ensure_fmu(), report=report),
+                        "calibration")
     assert sorted(p.name for p in paths) == ["calibration.pdf", "calibration.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_calibration_is_skipped_on_another_building(weather_file: Path) -> None:
+    """Notebook 01 records the calibration of our emulator only: a stand-in or another FMU
+    gives a section saying why it was skipped."""
+    stand_in = {"stand_in": "standin_building:StandInBuilding"}
+    assert calibration.calibrate(stand_in) == {
+        "skipped": "the stand-in standin_building:StandInBuilding is not this project's emulator",
+        "fmu": stand_in}  # fmt: skip
+    other = dataclasses.replace(check_fmu(ensure_fmu()), ours=False)
+    assert "is not this project's emulator" in calibration.skip_reason(other)

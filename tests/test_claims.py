@@ -4,15 +4,11 @@ it reads moves; missing numbers read "not evaluated"; the reports read the one e
 from __future__ import annotations
 
 import copy
-import dataclasses
 from collections.abc import Callable
 
 import pytest
 
-from cpbo_lite import choices, claims, pipeline, reproduction
-from cpbo_lite.config import figures_dir, repo_root
-from cpbo_lite.numbers import read_numbers
-from cpbo_lite.pbo import PBOSettings
+from cpbo_lite import claims, report, reproduction
 
 
 def holding() -> dict:
@@ -113,7 +109,7 @@ FAILING: dict[str, list[Callable[[dict], None]]] = {
 
 
 def test_every_claim_has_a_failing_case():
-    assert set(FAILING) == {c.key for c in claims.CLAIMS}
+    assert set(FAILING) == {c.key for c in report.CLAIMS} == set(claims.CRITERIA)
 
 
 def test_every_claim_holds_on_the_synthetic_run():
@@ -175,7 +171,7 @@ def test_a_section_of_the_other_protocol_is_not_read_as_this_one():
 
 def test_the_every_day_protocol_reads_the_twins():
     n = holding()
-    for s in claims.TWINNED_SECTIONS:
+    for s in report.TWINNED_SECTIONS:
         twin = copy.deepcopy(n[s])
         twin["protocol"] = "everyday"
         n[s + "_everyday"] = twin
@@ -221,41 +217,6 @@ def test_replace_block_needs_both_markers_once():
         "a\n<b>\nnew\n</b>\nc\n")
     with pytest.raises(ValueError, match="README.md must hold the markers"):
         claims.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")
-
-
-def test_readme_and_report_are_generated_from_the_committed_numbers():
-    """The README's generated blocks and figures/REPRODUCTION.md are what the pipeline
-    writes from the committed numbers.json (``python -m cpbo_lite.pipeline --report``)."""
-    numbers = read_numbers(quick=False)
-    readme = (repo_root() / "README.md").read_text(encoding="utf-8")
-    for block, begin, end in pipeline.readme_blocks(numbers):
-        assert begin + readme.split(begin, 1)[1].split(end, 1)[0] + end == block, (
-            "README.md is stale: run python -m cpbo_lite.pipeline --report")
-    committed = (figures_dir(False) / "REPRODUCTION.md").read_text(encoding="utf-8")
-    expected = reproduction.write_markdown(numbers, repo_root() / "build" / "REPRODUCTION.md")
-    assert committed == expected.read_text(encoding="utf-8"), (
-        "figures/REPRODUCTION.md is stale: run python -m cpbo_lite.pipeline --report")
-
-
-def test_the_tuner_table_lists_every_setting_from_the_dataclass():
-    rows = choices.tuner_choices(PBOSettings(grid_size=8, beta_growth="constant", beta0=2.0))
-    fields = {f.name for f in dataclasses.fields(PBOSettings)} - {"beta_growth"}
-    assert {r.key for r in rows} == fields
-    ours = {r.key: r.ours for r in rows}
-    assert ours["grid_size"].startswith("8 × 8") and ours["beta0"] == "β = 2, constant"
-    assert "√(t + 1)" in {r.key: r.ours for r in choices.tuner_choices()}["beta0"]
-    with pytest.raises(KeyError, match="no choice"):
-        choices.markdown(rows, keys=("nothing",))
-
-
-def test_the_constant_beta_variant_keeps_the_mean_width():
-    s = PBOSettings()
-    v = choices.constant_beta_variant(s, 60)
-    assert v.beta_growth == "constant" and v.beta(0) == v.beta(58) == pytest.approx(
-        sum(s.beta(t) for t in range(59)) / 59)
-    assert s.beta(3) == pytest.approx(0.5 * 2.0)
-    with pytest.raises(ValueError, match="beta_growth"):
-        PBOSettings(beta_growth="linear")
 
 
 #: Cases the run cannot decide: the seeds spread at least as wide as the claimed number, so

@@ -11,7 +11,7 @@ from cpbo_lite import config, toy
 
 def test_notebook_00_quick_numbers_are_the_toy_comparison():
     nums = quick_notebook_section("00", "toy_regret", "contextual_pbo_toy")
-    for fig in ("toy_mle", "toy_confidence", "toy_settings"):
+    for fig in ("fig1_problem_setting", "toy_mle", "toy_confidence", "toy_settings"):
         quick_notebook_section("00", fig, "contextual_pbo_toy")
     assert nums["cumulative_regret_cpbo"] < nums["cumulative_regret_pbo"]
     s = nums["settings"]

@@ -9,7 +9,7 @@ import pytest
 from conftest import full_run_section, quick_notebook_section
 from standin_building import StandInBuilding
 
-from cpbo_lite import config, reproduction
+from cpbo_lite import config, report
 from cpbo_lite.arx import ARXSettings
 from cpbo_lite.engine import arx_data
 from cpbo_lite.excitation import ExcitationSettings
@@ -46,14 +46,14 @@ def test_notebook_01_quick(weather_file):
 
 
 def test_full_run_numbers_meet_targets():
-    """The committed full-run numbers meet their targets (the bands of the reproduction
-    table) and record the paper's values from that table."""
+    """The committed full-run numbers meet their targets (the bands of the table of targets)
+    and record the paper's values from that table."""
     nums = full_run_section("system_identification")
     assert nums["settings"]["quick"] is False
     for key in ("mae_train_c", "mae_test_c"):
-        lo, hi = reproduction.band("system_identification", key).full
+        lo, hi = report.band("system_identification", key).full
         assert lo <= nums[key] <= hi
-        assert nums[f"paper_{key}"] == reproduction.paper_value("system_identification", key)
+        assert nums[f"paper_{key}"] == report.paper_value("system_identification", key)
 
 
 def test_error_sources_split_the_one_step_error_by_the_valve():

@@ -13,7 +13,7 @@ import nbformat
 import pytest
 from conftest import run_quick_notebooks
 
-from cpbo_lite import config, executed, pipeline, study
+from cpbo_lite import config, executed, pipeline, report, study
 from cpbo_lite.numbers import read_numbers
 
 pytestmark = pytest.mark.slow  # a few minutes on 2 cores
@@ -71,7 +71,7 @@ def test_robustness_numbers_are_sane(numbers):
     assert sum(r["noise_scale"] > 0 for r in numbers["noise"]) == 2 * len(sizes.noise_factors)
     assert numbers["noise_spread_J"]["energy"] > 0 and numbers["noise_spread_J"]["comfort"] > 0
     assert len(numbers["settings"]) == 1 + len(study.VARIED_SETTINGS) * len(sizes.setting_factors)
-    assert [v["key"] for v in numbers["findings"]] == list(study.FINDINGS)
+    assert [v["key"] for v in numbers["findings"]] == list(report.FINDINGS)
     assert all(v["holds"] in (True, False) for v in numbers["findings"])
     assert numbers["wall_s"]["total"] > 0
     assert numbers["fmu"]["sha256"]

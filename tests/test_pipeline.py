@@ -1,18 +1,19 @@
-"""The pipeline's numbers against their bands (``cpbo_lite.reproduction.BANDS``).
+"""The pipeline (cpbo_lite.pipeline): the quick run's numbers against their bands
+(``cpbo_lite.report.BANDS``; the committed full run's are checked by tests/test_report.py),
+its command line, the reports it writes, and the refusals before any work.
 
-The quick run is the session's quick pipeline (notebooks 00 -> 05, CI-sized); the full run is
-the committed ``figures/numbers.json`` of the last ``make reproduce``. A number outside its
-band fails with the number, its band and the notebook that made it.
+The quick run is the session's quick pipeline (notebooks 00 -> 05, CI-sized). A number outside
+its band fails with the number, its band and the notebook that made it.
 """
 
 from __future__ import annotations
 
 import pytest
 from conftest import finish_quick_run, quick_run_calibration
+from test_report import all_in_band
 
-from cpbo_lite import pipeline, reproduction
+from cpbo_lite import pipeline
 from cpbo_lite.config import figures_dir
-from cpbo_lite.numbers import read_numbers
 
 
 @pytest.mark.slow
@@ -24,22 +25,10 @@ def test_quick_pipeline_numbers_hold_their_bands(weather_file, shared_dir):
     assert (figures_dir(quick=True) / "REPRODUCTION.md").is_file()
 
 
-def test_committed_full_run_numbers_hold_their_bands():
-    numbers = read_numbers(quick=False)
-    assert numbers, "figures/numbers.json of the last full run is missing: run make reproduce"
-    assert numbers["run"]["quick"] is False
-    problems = reproduction.check(numbers, quick=False)
-    assert problems == [], "\n".join(problems)
-
-
 @pytest.fixture()
 def no_work(monkeypatch):
-    """Records every step of the pipeline that would do work (draw, calibrate, notebooks)."""
-    from cpbo_lite import diagram
-
+    """Records every step of the pipeline that would do work (its notebooks)."""
     calls: list[str] = []
-    monkeypatch.setattr(diagram, "draw_problem_setting", lambda: calls.append("fig1"))
-    monkeypatch.setattr(pipeline, "calibrate", lambda **k: calls.append("calibrate"))
     monkeypatch.setattr(pipeline, "run_notebook", lambda *a, **k: calls.append("notebook"))
     return calls
 
@@ -70,3 +59,62 @@ def test_a_broken_notebook_is_named_before_any_work(no_work, tmp_path, monkeypat
     assert pipeline.main(["--quick", "--only", "03"]) == 1
     assert f"notebook {nb} is not valid JSON" in capsys.readouterr().err
     assert no_work == []
+
+
+def test_only_selects_and_rejects_unknown_notebooks() -> None:
+    assert pipeline.select(["03"]) == ["03_energy_occupant"]
+    assert pipeline.select(None) == list(pipeline.NOTEBOOKS)
+    with pytest.raises(ValueError, match="--only.*'07'.*choose from"):
+        pipeline.select(["07"])
+
+
+def test_a_failing_notebook_is_named_with_its_cell_and_error(tmp_path) -> None:
+    """The pipeline stops at the first failing notebook and says which cell raised what."""
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell("QUICK = False")
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params, nbformat.v4.new_code_cell("x = 1"),
+                nbformat.v4.new_code_cell("raise ValueError('theta2 outside [20, 26]')")]  # fmt: skip
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    (tmp_path / "notebooks").mkdir()
+    nbformat.write(nb, tmp_path / "notebooks" / "99_broken.ipynb")
+    with pytest.raises(pipeline.PipelineError) as e:
+        pipeline.run_notebook("99_broken", quick=True, root=tmp_path)
+    msg = str(e.value)
+    assert "99_broken" in msg and "ValueError" in msg and "theta2 outside [20, 26]" in msg
+    assert "cell 4" in msg  # the injected-parameters cell shifts the count by one
+    assert (tmp_path / "build" / "notebooks-quick" / "99_broken.ipynb").is_file()
+
+
+def test_a_skipped_calibration_is_not_held_to_its_bands(tmp_path, monkeypatch) -> None:
+    """On another FMU the calibration (our emulator's) is skipped: the pipeline's check leaves
+    its bands out, and holds every other section to its own."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    values = all_in_band(False)
+    values["calibration"] = {"skipped": "not our emulator"}
+    for section, v in values.items():
+        nums.record_numbers(section, v)
+    assert pipeline.finish(repo_root(), quick=False, seconds={}) == []
+    nums.record_numbers("calibration", {})
+    assert any("calibration." in p for p in pipeline.finish(repo_root(), quick=False, seconds={}))
+
+
+def test_reports_from_another_figures_folder_leave_the_readme_alone(tmp_path, monkeypatch) -> None:
+    """The README's results table shows the committed full run: numbers recorded under another
+    figures folder (a test's, a user's) rewrite that folder's REPRODUCTION.md only."""
+    from cpbo_lite import numbers as nums
+    from cpbo_lite.config import ENV_FIGURES_DIR, repo_root
+
+    readme = repo_root() / "README.md"
+    before = readme.read_bytes()
+    monkeypatch.setenv(ENV_FIGURES_DIR, str(tmp_path))
+    for section, v in all_in_band(False).items():
+        nums.record_numbers(section, v)
+    pipeline.write_reports(repo_root(), quick=False)
+    assert (tmp_path / "REPRODUCTION.md").is_file()
+    assert readme.read_bytes() == before

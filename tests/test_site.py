@@ -22,7 +22,7 @@ from urllib.parse import unquote, urlsplit
 import pytest
 from conftest import finish_quick_run
 
-from cpbo_lite import config, executed, site
+from cpbo_lite import config, executed, report, site
 
 pytestmark = pytest.mark.slow
 
@@ -113,7 +113,7 @@ def test_quick_site_in_chromium(quick_site, browser):
     meta = json.loads((quick_site / "site.json").read_text())
     pages = [p["href"] for p in meta["pages"]]
     # every figure the run's notebooks make is on the index
-    made = {stem for stem, _, nb in site.FIGURES if nb and f"{nb}.html" in pages}
+    made = {f.stem for f in report.FIGURES if f"{f.notebook}.html" in pages}
     assert made <= {Path(f).stem for f in meta["figures"]}, made
     SHOTS.mkdir(parents=True, exist_ok=True)
     root = str(config.repo_root())

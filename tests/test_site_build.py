@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import nbformat
 import pytest
 
-from cpbo_lite import site
+from cpbo_lite import config, site
 
 
 @pytest.fixture
@@ -19,8 +19,8 @@ def fake_run(tmp_path, monkeypatch):
     """A quick run with two executed notebooks and one figure, in tmp_path."""
     ex, out, figs = tmp_path / "executed", tmp_path / "site", tmp_path / "figures"
     ex.mkdir()
-    monkeypatch.setattr(site, "executed_dir", lambda quick: ex)
-    monkeypatch.setattr(site, "site_dir", lambda quick: out)
+    monkeypatch.setattr(config, "executed_dir", lambda quick: ex)
+    monkeypatch.setattr(config, "site_dir", lambda quick: out)
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(figs))
     mathjax = tmp_path / "tex-svg-full.js"
     mathjax.write_text("/* stand-in */")

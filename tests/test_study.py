@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpbo_lite import study
+from cpbo_lite import report, study
 from cpbo_lite.pbo import PBOSettings
 
 SIZES = dataclasses.replace(study.QUICK, n_boot=4000)
@@ -113,7 +113,7 @@ def _verdicts(numbers):
 
 def test_findings_that_hold():
     v = _verdicts(_numbers(15.0, 0.2, 10.0, 5.0, 3, (1.0, 0.5), (2.0, 0.1)))
-    assert v == dict.fromkeys(study.FINDINGS, True)
+    assert v == dict.fromkeys(report.FINDINGS, True)
 
 
 def test_findings_that_fail():
