@@ -101,14 +101,6 @@ FIGURES: tuple[Figure, ...] = (
 )  # fmt: skip
 
 
-def figure(stem: str) -> Figure:
-    """The figure ``stem`` (a KeyError naming it when the table has none)."""
-    for f in FIGURES:
-        if f.stem == stem:
-            return f
-    raise KeyError(f"no figure {stem!r} in cpbo_lite.report.FIGURES")
-
-
 # --- sections ------------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
 class Section:
@@ -540,14 +532,6 @@ CLAIMS: tuple[Claim, ...] = (
           criterion=f"{PAPER_SEEDS} seeds × {PAPER_DAYS} days for both occupants",
           tolerance="none: the run's size (a quick run does not hold it)"),
 )  # fmt: skip
-
-
-def claim(key: str) -> Claim:
-    """The claim named ``key`` (a KeyError listing the names when there is none)."""
-    for c in CLAIMS:
-        if c.key == key:
-            return c
-    raise KeyError(f"no claim {key!r}; the claims are {[c.key for c in CLAIMS]}")
 
 
 # --- the study's findings ------------------------------------------------------------------

@@ -110,11 +110,11 @@ def test_the_paper_values_in_the_texts_come_from_the_table() -> None:
         "eight_runs_two_months": f"{report.PAPER_SEEDS} seeds × {report.PAPER_DAYS} days",
         "pbo_worse_in_several": f"at least {report.SEVERAL} seeds",
     }
+    claims = {c.key: c for c in report.CLAIMS}
     for key, text in rendered.items():
-        c = report.claim(key)
-        assert text in c.criterion, (key, c.criterion)
+        assert text in claims[key].criterion, (key, claims[key].criterion)
     for key in ("arx_train_mae", "arx_test_mae", "energy_up_to_18_6", "comfort_up_to_23"):
-        assert rendered[key] in report.claim(key).statement
+        assert rendered[key] in claims[key].statement
     assert f"paper {report.PAPER_ARX_MAE_TEST_C:.2f}" in report.band(
         "system_identification", "mae_test_c").why
     # (0.30 °C is also the training error's band, "<= 0.30 °C": the paper's test MAE is
