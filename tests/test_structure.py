@@ -1,5 +1,6 @@
-"""The package's structure: one owner for the environment, no matplotlib in the computing
-modules, and a README that lists every module."""
+"""The package's structure: imports that form no cycle, computing modules that load no
+plotting, comfort model or Dask, one owner for the environment, and a README that lists every
+module."""
 
 from __future__ import annotations
 
@@ -27,20 +28,79 @@ def package_modules() -> list[str]:
     return out
 
 
-def test_computing_modules_do_not_import_matplotlib() -> None:
-    """Each worker process of a sweep imports the tuning loop; matplotlib is not its business
-    (and would cost every worker its import). A fresh interpreter imports every computing
-    module (if one of them imported matplotlib, it would be in ``sys.modules``)."""
-    computing = [m for m in package_modules() if m not in PLOTTING_MODULES]
-    assert "cpbo_lite.tuning" in computing and "cpbo_lite.engine" in computing
-    code = (
-        "import importlib, json, sys\n"
-        f"for m in {computing!r}:\n"
-        "    importlib.import_module(m)\n"
-        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib')))\n"
-    )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert json.loads(r.stdout) == []
+def package_imports() -> dict[str, set[str]]:
+    """For each module, the package modules it imports, at its top or inside a function
+    (read from its syntax tree, so that an import hidden in a function counts too)."""
+    mods = set(package_modules())
+    graph: dict[str, set[str]] = {}
+    for p in sorted(PACKAGE.rglob("*.py")):
+        name = package_modules()[sorted(PACKAGE.rglob("*.py")).index(p)]
+        pkg = name if p.name == "__init__.py" else name.rpartition(".")[0]
+        found: set[str] = set()
+        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                    base = ".".join([*parts, base] if base else parts)
+                found |= {base} | {f"{base}.{a.name}" for a in node.names}
+        graph[name] = {m for m in found if m in mods and m != name}
+    return graph
+
+
+def test_no_import_cycles_in_the_package() -> None:
+    """A module that needs another's import inside a function to load at all is a cycle in
+    disguise: the graph of every import, wherever it is written, has none."""
+    graph = package_imports()
+    assert graph["cpbo_lite.tuning"] >= {"cpbo_lite.engine", "cpbo_lite.mpc"}  # the graph is read
+    state: dict[str, int] = {}
+    cycles: list[list[str]] = []
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                cycles.append([*path[path.index(n):], n] if n in path else [m, n])
+            elif n not in state:
+                visit(n, [*path, n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert cycles == [], "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
+
+
+#: Dask is loaded only when a sweep runs on it (``cpbo_lite.dispatch``).
+HEAVY: tuple[str, ...] = ("matplotlib", "pythermalcomfort", "numba", "dask", "distributed")
+
+
+_PROBE = """
+import importlib, json, sys
+for m in {modules!r}:
+    importlib.import_module(m)
+loaded = sorted({{m.split(".")[0] for m in sys.modules}} & set({heavy!r}))
+from cpbo_lite.occupants import ppd_percent
+ppd = float(ppd_percent(22.0))
+after = sorted({{m.split(".")[0] for m in sys.modules}} & set({heavy!r}))
+print(json.dumps({{"loaded": loaded, "ppd": ppd, "after_ppd": after}}))
+"""
+
+
+def test_computing_modules_do_not_import_plotting_or_the_comfort_model() -> None:
+    mods = [m for m in package_modules() if m not in PLOTTING_MODULES]
+    assert {"cpbo_lite.tuning", "cpbo_lite.engine", "cpbo_lite.pbo.tuner"} <= set(mods)
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE.format(modules=mods, heavy=HEAVY)],
+        capture_output=True, text=True, check=True, cwd=config.repo_root(),
+    )  # fmt: skip
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["loaded"] == [], f"importing {mods} loaded {res['loaded']}"
+    # the first PPD loads the comfort model, and it works
+    assert "pythermalcomfort" in res["after_ppd"]
+    assert 5.0 <= res["ppd"] < 10.0
 
 
 def _environment_reads(path: Path) -> list[tuple[int, str]]:
