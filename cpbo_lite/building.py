@@ -492,7 +492,7 @@ def ensure_fmu(path: str | Path | None = None) -> Path:
     """
     from .emulator import build  # the build tools, only when an FMU may need building
 
-    p = Path(path) if path is not None else build.fmu_path()
+    p = Path(path) if path is not None else config.emulator_fmu_path()
     if p.is_file() and not build.sources_changed(p):
         return p
     return build.build_fmu(p)

@@ -397,13 +397,6 @@ def weather_at(weather: pd.DataFrame, times_s: np.ndarray, column: str) -> np.nd
     return np.interp(t, weather.index.to_numpy(), weather[column].to_numpy())
 
 
-def daily_mean(weather: pd.DataFrame, column: str = "TDryBul", *, step_s: int = 900) -> pd.Series:
-    """Daily means of a weather column (from linear interpolation at ``step_s``), by day."""
-    t = np.arange(0, config.YEAR_S, step_s, dtype=float)
-    v = weather_at(weather, t, column)
-    return pd.Series(v.reshape(365, -1).mean(axis=1), index=pd.RangeIndex(365, name="day"))
-
-
 # --------------------------------------------------------------------------------------
 # price
 # --------------------------------------------------------------------------------------

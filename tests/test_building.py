@@ -23,7 +23,6 @@ from cpbo_lite.building import (
     ensure_fmu,
     open_building,
 )
-from cpbo_lite.emulator import build
 from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
 from cpbo_lite.excitation import ExcitationSettings
 
@@ -178,7 +177,7 @@ def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, 
     with open_building("fmu") as b:
         assert Path(b.path) == other
     # our emulator is still built where it always is, never over the user's FMU
-    assert build.fmu_path() == config.emulator_fmu_path() == fmu
+    assert config.emulator_fmu_path() == fmu
     assert ensure_fmu() == fmu and other.read_bytes() == before
     # a relative CPBO_FMU is relative to the repository root, not the working directory
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")

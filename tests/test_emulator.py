@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from emulator_harness import build_harness
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
@@ -217,10 +218,10 @@ def test_bad_calls_are_fmi_errors(raw) -> None:
 
 
 def test_a_week_under_address_sanitizer_runs_clean(fmu: Path, tmp_path: Path) -> None:
-    """The C harness (harness.c) drives the FMI functions for a week under ASan + UBSan: bad
+    """The C harness (tests/emulator_harness.c) drives the FMI functions for a week under ASan + UBSan: bad
     inputs, state save/serialise/restore, reset; any memory error or leak fails the run."""
     try:
-        exe = build.build_harness(tmp_path / "asan")
+        exe = build_harness(tmp_path / "asan")
     except RuntimeError as e:
         pytest.skip(f"cannot build with -fsanitize=address here: {e}")
     res_dir = tmp_path / "x"

@@ -5,7 +5,7 @@ failed test with its exit status rather than a dead pytest. A resource CSV is ei
 exactly as the original (any line ending, a byte-order mark, blank lines, no final newline:
 bit-identical results) or refused by ``fmi2Instantiate`` with a logged message naming the
 file, the line and the column. A corrupted serialized state is refused with ``fmi2Error``.
-The sanitizer harness (``harness.c``) fuzzes both under AddressSanitizer and UBSan.
+The sanitizer harness (``tests/emulator_harness.c``) fuzzes both under AddressSanitizer and UBSan.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from emulator_harness import build_harness
 from fmpy import extract
 
 from cpbo_lite.building import ensure_fmu
@@ -296,10 +297,8 @@ SANITIZER_REPORT = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime 
 
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from cpbo_lite.emulator import build
-
     try:
-        return build.build_harness(tmp_path_factory.mktemp("asan"))
+        return build_harness(tmp_path_factory.mktemp("asan"))
     except RuntimeError as e:
         pytest.skip(f"cannot build with -fsanitize=address here: {e}")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import nbformat
 import pytest
 from conftest import run_quick_notebooks
+from notebook_checks import problems
 
 from cpbo_lite import executed, pipeline
 from cpbo_lite.config import repo_root
@@ -28,11 +29,11 @@ def test_clean_drops_stderr_and_relativises_papermill_paths():
                       nbformat.v4.new_output("stream", name="stdout", text="kept\n"))]  # fmt: skip
     nb.metadata["papermill"] = {"input_path": str(ROOT / "notebooks" / "00_x.ipynb"),
                                 "output_path": str(ROOT / "build" / "00_x.ipynb")}  # fmt: skip
-    assert len(executed.problems(nb)) == 3  # the stderr output and the two paths
+    assert len(problems(nb)) == 3  # the stderr output and the two paths
     executed.clean(nb)
     assert [o.text for o in nb.cells[0].outputs] == ["kept\n"]
     assert nb.metadata["papermill"]["input_path"] == "notebooks/00_x.ipynb"
-    assert executed.problems(nb) == []
+    assert problems(nb) == []
 
 
 @pytest.mark.parametrize(
@@ -54,7 +55,7 @@ def test_clean_drops_stderr_and_relativises_papermill_paths():
 def test_problems_are_found(output, finding):
     nb = nbformat.v4.new_notebook()
     nb.cells = [_cell(output)]
-    found = executed.problems(nb, "nb")
+    found = problems(nb, "nb")
     assert any(finding in f for f in found), found
 
 
@@ -62,7 +63,7 @@ def test_units_are_not_paths():
     nb = nbformat.v4.new_notebook()
     out = nbformat.v4.new_output("stream", name="stdout", text="0.09 EUR/kWh, 1.1 K/h, 3 /day\n")
     nb.cells = [_cell(out)]
-    assert executed.problems(nb) == []
+    assert problems(nb) == []
 
 
 def test_shown_path():
@@ -91,5 +92,5 @@ def test_quick_executed_notebooks_are_clean(weather_file):
     for name in pipeline.NOTEBOOKS:
         path = ROOT / "build" / "notebooks-quick" / f"{name}.ipynb"
         nb = nbformat.read(path, as_version=4)
-        assert executed.problems(nb, name) == []
+        assert problems(nb, name) == []
         assert nb.metadata["papermill"]["input_path"] == f"notebooks/{name}.ipynb"

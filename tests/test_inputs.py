@@ -31,9 +31,12 @@ def test_copenhagen_parses_to_a_full_hourly_year(weather: pd.DataFrame) -> None:
 
 
 def test_daily_mean_dry_bulb_matches_the_facts(weather: pd.DataFrame) -> None:
-    # emulator facts: daily means over days 35-95 range -5.5 C to 8.5 C, mean 2.1 C;
-    # the 0.1 K band covers the rounding of the facts' numbers.
-    daily = inputs.daily_mean(weather).loc[35:95] - config.T0_K
+    # emulator facts: daily means over days 35-95 range -5.5 C to 8.5 C, mean 2.1 C (of the
+    # dry-bulb temperature interpolated every 900 s); the 0.1 K band covers the rounding of
+    # the facts' numbers.
+    t = np.arange(0, config.YEAR_S, 900, dtype=float)
+    by_day = inputs.weather_at(weather, t, "TDryBul").reshape(365, -1).mean(axis=1)
+    daily = by_day[35:96] - config.T0_K
     assert daily.mean() == pytest.approx(2.1, abs=0.1)
     assert daily.min() == pytest.approx(-5.5, abs=0.1)
     assert daily.max() == pytest.approx(8.5, abs=0.1)

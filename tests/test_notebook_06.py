@@ -12,8 +12,9 @@ import math
 import nbformat
 import pytest
 from conftest import run_quick_notebooks
+from notebook_checks import problems
 
-from cpbo_lite import config, executed, pipeline, study
+from cpbo_lite import config, pipeline, study
 from cpbo_lite.numbers import read_numbers
 
 pytestmark = pytest.mark.slow  # a few minutes on 2 cores
@@ -30,7 +31,7 @@ def numbers(weather_file):
 
 def test_executed_notebook_is_clean(numbers):
     path = config.executed_dir(True) / f"{pipeline.STUDY_NOTEBOOK}.ipynb"
-    assert executed.problems(nbformat.read(path, as_version=4), pipeline.STUDY_NOTEBOOK) == []
+    assert problems(nbformat.read(path, as_version=4), pipeline.STUDY_NOTEBOOK) == []
 
 
 def test_figures_written(numbers):

@@ -21,8 +21,9 @@ from urllib.parse import unquote, urlsplit
 
 import pytest
 from conftest import finish_quick_run
+from notebook_checks import ABSOLUTE_PATH
 
-from cpbo_lite import config, executed, site
+from cpbo_lite import config, site
 
 pytestmark = pytest.mark.slow
 
@@ -133,7 +134,7 @@ def test_quick_site_in_chromium(quick_site, browser):
                 bad.append(f"image not loaded or of zero size: {img}")
         if "Traceback (most recent call last)" in state["text"] or state["stderr"]:
             bad.append("a traceback or stderr output is shown")
-        m = executed.ABSOLUTE_PATH.search(state["outputs"])
+        m = ABSOLUTE_PATH.search(state["outputs"])
         if root in state["text"] or m:
             bad.append(f"an absolute path is shown: {m.group(0) if m else root}")
         if "$$" in state["text"] or "\\begin{" in state["text"]:

@@ -31,8 +31,6 @@ GENERATION_TOOL: str = "cpbo_lite.emulator.build"
 HERE: Path = Path(__file__).resolve().parent
 C_SOURCES: tuple[str, ...] = ("tables.c", "physics.c", "fmi2.c")
 C_HEADERS: tuple[str, ...] = ("tables.h", "physics.h", "state.h")
-#: A C program that drives the FMU's functions directly, for runs under AddressSanitizer.
-HARNESS: str = "harness.c"
 CFLAGS: tuple[str, ...] = (
     "-O2", "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-fPIC", "-shared", "-Wall", "-Wextra",
     "-fvisibility=default",
@@ -62,12 +60,6 @@ _UNITS: dict[str, tuple[dict[str, int], float]] = {
     "deg": ({"rad": 1}, 0.017453292519943295),
     "ppm": ({}, 1e-6),
 }
-
-
-def fmu_path() -> Path:
-    """Where the FMU is built: ``data/fmu/singlezone_commercial_hydronic.fmu``
-    (:func:`cpbo_lite.config.emulator_fmu_path`; never the FMU a user names in ``CPBO_FMU``)."""
-    return config.emulator_fmu_path()
 
 
 def fmi_headers() -> Path:
@@ -287,7 +279,8 @@ def build_fmu(
     weather_path: str | Path | None = None,
     occupancy_path: str | Path | None = None,
 ) -> Path:
-    """Build the FMU at ``out`` (default :func:`fmu_path`) unless it is up to date.
+    """Build the FMU at ``out`` (default :func:`cpbo_lite.config.emulator_fmu_path`, never the
+    FMU a user names in ``CPBO_FMU``) unless it is up to date.
 
     Returns the FMU path. The weather and BOPTEST's occupancy series are found as
     :func:`cpbo_lite.inputs.resolve_weather_path` and
@@ -297,7 +290,7 @@ def build_fmu(
     """
     from .. import inputs
 
-    out = Path(out) if out is not None else fmu_path()
+    out = Path(out) if out is not None else config.emulator_fmu_path()
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cpbo_fmu_") as tmpd:
         tmp = Path(tmpd)
@@ -343,21 +336,6 @@ def sources_changed(out: str | Path) -> bool:
     return _stamp(Path(out))[1] != source_digest()
 
 
-def build_harness(dest: str | Path, *, sanitize: bool = True) -> Path:
-    """Compile ``harness.c`` with the model sources into an executable in ``dest``.
-
-    With ``sanitize`` it is built under AddressSanitizer and UndefinedBehaviorSanitizer
-    (``-fsanitize=address,undefined``, ``-O1 -g``). Run it as ``harness RESOURCES_DIR DAYS``.
-    """
-    dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    (dest / "variables.h").write_text(variables_header(guid_from_digest(source_digest())))
-    flags = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-             "-fno-sanitize-recover=all") if sanitize else ()  # fmt: skip
-    return compile_library(dest / "harness", dest, shared=False, extra_flags=flags,
-                           sources=(HERE / HARNESS,))  # fmt: skip
-
-
 def main(argv: list[str] | None = None) -> int:
     """Command line: build the FMU if a source or input changed."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -365,7 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="FMU path (default data/fmu/...)")
     args = ap.parse_args(argv)
     before = None
-    out = Path(args.out) if args.out else fmu_path()
+    out = Path(args.out) if args.out else config.emulator_fmu_path()
     if stamp_path(out).is_file():
         before = stamp_path(out).read_text()
     path = build_fmu(out, force=args.force)
