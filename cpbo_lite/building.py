@@ -8,10 +8,11 @@ uses our emulator's extras (its energy meter ``reaEHea_y``) when an FMU has them
 requiring them. Opening an FMU checks it (:func:`check_fmu`); the FMU file is only ever read.
 This is the only module that talks FMI (through fmpy).
 
-Forecasts (:meth:`Building.forecast`) are served as BOPTEST serves them: weather points from
-the CSV files of the FMU's ``resources/`` folder, interpolated linearly; the irradiation of our
-emulator is read 1800 s late (a correction that belongs to our reading of the hourly weather
-file, see :data:`RADIATION_SHIFT_S`). The heating price is always the project's
+Forecasts (:meth:`Building.forecast`) are served as BOPTEST serves them
+(:class:`cpbo_lite.inputs.ForecastServer`): weather points from the CSV files of the FMU's
+``resources/`` folder, interpolated linearly; the irradiation of our emulator is read 1800 s
+late (a correction that belongs to our reading of the hourly weather file, see
+:data:`cpbo_lite.inputs.RADIATION_SHIFT_S`). The heating price is always the project's
 (:func:`cpbo_lite.inputs.heating_price`), whatever the FMU's resources say: BOPTEST prices this
 test case's district heating at a constant 0.0828 EUR/kWh, which would leave the paper's price
 threshold nothing to decide (``../shared/docs/emulator-facts.md``).
@@ -56,80 +57,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 
 from . import config
 from .emulator import build
-from .inputs import heating_price
-
-#: Hourly radiation sums of our weather file are centred on the half hour: our emulator (like
-#: the Modelica weather reader BOPTEST uses) reads them 1800 s later than the time stamp, and so
-#: does the forecast of our emulator. BOPTEST's resources hold the weather reader's output, so
-#: another FMU's irradiation is served as its resources have it.
-RADIATION_SHIFT_S: float = 1800.0
-#: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
-#: horizontal irradiation [W/m2], heating price [EUR/kWh].
-FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
-#: Steps past the end of the year that a building's precomputed forecast grid covers (a
-#: forecast may look beyond the year's last step; its prices and weather wrap as BOPTEST's).
-FORECAST_GRID_EXTRA_STEPS: int = 2 * config.STEPS_PER_DAY
-
-
-class Forecast(Mapping[str, np.ndarray]):
-    """A forecast window: read-only arrays by BOPTEST column name (:data:`FORECAST_COLUMNS`),
-    one entry per sample time ``time`` [s of the year], t_0 = now, t_0 + step, ...
-
-    This is the form the closed loop passes around (no DataFrame per step);
-    :meth:`to_frame` gives BOPTEST's table (indexed by ``time``) where a reader wants one.
-    As a mapping its keys are the columns; ``n_steps`` is the number of sample times.
-    """
-
-    __slots__ = ("_columns", "time")
-
-    def __init__(self, time: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
-        self.time = time
-        self._columns = dict(columns)
-
-    @classmethod
-    def from_frame(cls, frame: pd.DataFrame, time_s: float, step_s: float) -> Forecast:
-        """The arrays of a forecast table (a ``time`` column or index, else times from
-        ``time_s`` on at ``step_s``); a ValueError names the missing columns."""
-        missing = set(FORECAST_COLUMNS) - set(frame.columns)
-        if missing:
-            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
-        if "time" in frame.columns:
-            times = frame["time"].to_numpy(float)
-        elif frame.index.name == "time":
-            times = frame.index.to_numpy(float)
-        else:
-            times = time_s + step_s * np.arange(len(frame))
-        return cls(times, {c: frame[c].to_numpy(float) for c in FORECAST_COLUMNS})
-
-    @property
-    def n_steps(self) -> int:
-        """Number of sample times."""
-        return int(self.time.shape[0])
-
-    def head(self, n_steps: int) -> Forecast:
-        """The first ``n_steps`` sample times (views, no copy)."""
-        return Forecast(self.time[:n_steps], {k: v[:n_steps] for k, v in self._columns.items()})
-
-    def to_frame(self) -> pd.DataFrame:
-        """BOPTEST's forecast table: the columns by ``time`` [s]."""
-        return pd.DataFrame(
-            {c: np.array(v) for c, v in self._columns.items()},
-            index=pd.Index(np.array(self.time), name="time"),
-        )
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self._columns[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._columns)
-
-    def __len__(self) -> int:
-        return len(self._columns)
-
-    def __repr__(self) -> str:
-        t = self.time
-        span = f"{t[0]:.0f} .. {t[-1]:.0f} s" if t.size else "empty"
-        return f"Forecast({self.n_steps} steps, {span}, columns {list(self._columns)})"
+from .inputs import RADIATION_SHIFT_S, Forecast, ForecastServer
 
 
 @dataclass(frozen=True)
@@ -470,7 +398,7 @@ class BuildingLike(Protocol):
         ...
 
     def forecast(self, n_steps: int) -> pd.DataFrame:
-        """:data:`FORECAST_COLUMNS` at ``n_steps`` sample times from now on (a building may
+        """:data:`cpbo_lite.inputs.FORECAST_COLUMNS` at ``n_steps`` sample times from now on (a building may
         also offer ``forecast_arrays(n_steps) -> Forecast``, which the closed loop prefers)."""
         ...
 
@@ -588,9 +516,8 @@ class Building:
         self._in_hist: list[tuple[float, ...]] = []
         self._history_cache: pd.DataFrame | None = None
         self._states: list[Any] = self._inst.states  # freed with the instance
-        self._series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._energy_j = 0.0
-        self._grid: Forecast | None = None
+        self._forecasts: ForecastServer | None = None
 
     # ------------------------------------------------------------------------------------
     @classmethod
@@ -724,7 +651,8 @@ class Building:
         """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
         [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
         forecast: the weather from the FMU's resources, interpolated linearly (our emulator's
-        irradiation read :data:`RADIATION_SHIFT_S` late, as it simulates it), and the project's
+        irradiation read :data:`cpbo_lite.inputs.RADIATION_SHIFT_S` late, as it simulates it),
+        and the project's
         heating price (:func:`cpbo_lite.inputs.heating_price`; row k's price holds during
         step k, from t + k·step on).
 
@@ -733,69 +661,35 @@ class Building:
         return self.forecast_arrays(n_steps).to_frame()
 
     def forecast_arrays(self, n_steps: int) -> Forecast:
-        """The forecast of :meth:`forecast` as read-only arrays (:class:`Forecast`).
-
-        On the step grid (now a whole number of steps into the year, whole-second steps) the
-        window is a slice of a table computed once per building for every step of the year
-        (and :data:`FORECAST_GRID_EXTRA_STEPS` beyond); elsewhere it is computed afresh. Both
-        evaluate the same interpolation at the same times, so the values are identical.
-        """
+        """The forecast of :meth:`forecast` as read-only arrays (:class:`Forecast`), served by
+        :meth:`cpbo_lite.inputs.ForecastServer.window` from the FMU's resources."""
         self._check_ready()
-        if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
-            raise ValueError(f"n_steps must be an integer in [1, 10000], got {n_steps}")
-        step = self.step_s
-        i = int(self._time // step)
-        if step == int(step) and i * step == self._time and i >= 0:
-            grid = self._forecast_grid()
-            if i + n_steps <= grid.n_steps:
-                return Forecast(
-                    grid.time[i : i + n_steps],
-                    {c: grid[c][i : i + n_steps] for c in FORECAST_COLUMNS},
-                )
-        return self._forecast_at(self._time + step * np.arange(n_steps, dtype=float))
-
-    def _forecast_grid(self) -> Forecast:
-        """The forecast at every step t_i = i·step of the year (and a little beyond)."""
-        if self._grid is None:
-            n = int(config.YEAR_S // self.step_s) + FORECAST_GRID_EXTRA_STEPS + 1
-            self._grid = self._forecast_at(self.step_s * np.arange(n, dtype=float))
-        return self._grid
-
-    def _forecast_at(self, t: np.ndarray) -> Forecast:
-        """:data:`FORECAST_COLUMNS` at the sample times ``t`` [s], as read-only arrays."""
-        shift = RADIATION_SHIFT_S if self.info.ours else 0.0
-        cols = {
-            "TDryBul": np.interp(np.mod(t, config.YEAR_S), *self._point("TDryBul")),
-            "HGloHor": np.interp(np.mod(t + shift, config.YEAR_S), *self._point("HGloHor")),
-            "PriceDistrictHeatingPower": np.asarray(heating_price(t), dtype=float),
-        }
-        t = np.array(t, dtype=float)
-        for v in (t, *cols.values()):
-            v.setflags(write=False)
-        return Forecast(t, cols)
+        if self._forecasts is None:
+            shift = RADIATION_SHIFT_S if self.info.ours else 0.0
+            self._forecasts = ForecastServer({n: self._point(n) for n in FORECAST_POINTS},
+                                             self.step_s, radiation_shift_s=shift)  # fmt: skip
+        return self._forecasts.window(self._time, n_steps)
 
     def _point(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(times [s], values) of forecast point ``name`` from the FMU's resource file holding
         it (:attr:`FMUInfo.forecast_files`), checked: increasing times, finite values in the
         point's plausible range (:data:`FORECAST_RANGES`)."""
-        if name not in self._series:
-            file = self.info.forecast_files[name]
-            where = f"FMU {self.path}: forecast point {name} in {file}"
-            try:
-                df = pd.read_csv(self._dir / file, comment="#", usecols=["time", name])
-                t, v = df["time"].to_numpy(float), df[name].to_numpy(float)
-            except (OSError, ValueError) as e:
-                raise FMUError(f"{where} cannot be read ({_first_line(e)})") from e
-            lo, hi, unit = FORECAST_RANGES[name]
-            if len(t) < 2 or not (np.isfinite(t).all() and np.all(np.diff(t) > 0)):
-                raise FMUError(f"{where}: time must be finite and strictly increasing")
-            if not (np.isfinite(v).all() and ((v >= lo) & (v <= hi)).all()):
-                raise FMUError(
-                    f"{where}: values in [{np.nanmin(v):.4g}, {np.nanmax(v):.4g}] outside "
-                    f"[{lo:g}, {hi:g}] {unit} (BOPTEST's unit is {unit})"
-                )
-            self._series[name] = (t, v)
-        return self._series[name]
+        file = self.info.forecast_files[name]
+        where = f"FMU {self.path}: forecast point {name} in {file}"
+        try:
+            df = pd.read_csv(self._dir / file, comment="#", usecols=["time", name])
+            t, v = df["time"].to_numpy(float), df[name].to_numpy(float)
+        except (OSError, ValueError) as e:
+            raise FMUError(f"{where} cannot be read ({_first_line(e)})") from e
+        lo, hi, unit = FORECAST_RANGES[name]
+        if len(t) < 2 or not (np.isfinite(t).all() and np.all(np.diff(t) > 0)):
+            raise FMUError(f"{where}: time must be finite and strictly increasing")
+        if not (np.isfinite(v).all() and ((v >= lo) & (v <= hi)).all()):
+            raise FMUError(
+                f"{where}: values in [{np.nanmin(v):.4g}, {np.nanmax(v):.4g}] outside "
+                f"[{lo:g}, {hi:g}] {unit} (BOPTEST's unit is {unit})"
+            )
+        return t, v
 
     # ------------------------------------------------------------------------------------
     @property

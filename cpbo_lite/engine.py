@@ -44,14 +44,15 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .building import BuildingLike, Forecast
+from .building import BuildingLike
 from .excitation import ExcitationSettings, RandomBangBang
+from .inputs import Forecast
 from .mpc import MPCController, MPCSettings, lower_bound_c
 from .occupants import energy_cost_eur
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
 #: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
-#: (:class:`cpbo_lite.building.Forecast`) starts at ``time_s`` and has
+#: (:class:`cpbo_lite.inputs.Forecast`) starts at ``time_s`` and has
 #: ``policy.forecast_steps`` sample times (1 when unset); the extra columns are the same
 #: names at every step.
 Policy = Callable[[float, float, Forecast], tuple[float | None, dict[str, Any]]]

@@ -1,4 +1,5 @@
-"""Input data of the test case: weather, heating price, occupancy and internal gains.
+"""Input data of the test case: weather, heating price, occupancy and internal gains, and the
+forecasts served from them (:class:`ForecastServer`).
 
 Everything is indexed by ``time`` in seconds of the year (day 0 is Monday 00:00, as in
 BOPTEST's ``singlezone_commercial_hydronic``) and uses BOPTEST's column names and SI units.
@@ -19,6 +20,7 @@ import re
 import tempfile
 import urllib.request
 import warnings
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -391,12 +393,6 @@ def read_weather(path: str | Path | None = None) -> pd.DataFrame:
     return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)
 
 
-def weather_at(weather: pd.DataFrame, times_s: np.ndarray, column: str) -> np.ndarray:
-    """Linear interpolation of one weather column at ``times_s`` [s], periodic over the year."""
-    t = np.mod(np.asarray(times_s, dtype=float), config.YEAR_S)
-    return np.interp(t, weather.index.to_numpy(), weather[column].to_numpy())
-
-
 # --------------------------------------------------------------------------------------
 # price
 # --------------------------------------------------------------------------------------
@@ -423,6 +419,153 @@ def price_table(step_s: int = 3600, *, extra_days: int = 2) -> pd.DataFrame:
     return pd.DataFrame(
         {"PriceDistrictHeatingPower": heating_price(t)}, index=pd.Index(t, name="time")
     )
+
+
+# --------------------------------------------------------------------------------------
+# forecasts
+# --------------------------------------------------------------------------------------
+#: Hourly radiation sums of our weather file are centred on the half hour: our emulator (like
+#: the Modelica weather reader BOPTEST uses) reads them 1800 s later than the time stamp, and so
+#: does the forecast of our emulator. BOPTEST's resources hold the weather reader's output, so
+#: another FMU's irradiation is served as its resources have it.
+RADIATION_SHIFT_S: float = 1800.0
+#: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
+#: horizontal irradiation [W/m2], heating price [EUR/kWh].
+FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
+#: Steps past the end of the year that a precomputed forecast grid covers (a forecast may look
+#: beyond the year's last step; its prices and weather wrap as BOPTEST's).
+FORECAST_GRID_EXTRA_STEPS: int = 2 * config.STEPS_PER_DAY
+
+
+class Forecast(Mapping[str, np.ndarray]):
+    """A forecast window: read-only arrays by BOPTEST column name (:data:`FORECAST_COLUMNS`),
+    one entry per sample time ``time`` [s of the year], t_0 = now, t_0 + step, ...
+
+    This is the form the closed loop passes around (no DataFrame per step);
+    :meth:`to_frame` gives BOPTEST's table (indexed by ``time``) where a reader wants one.
+    As a mapping its keys are the columns; ``n_steps`` is the number of sample times.
+    """
+
+    __slots__ = ("_columns", "time")
+
+    def __init__(self, time: np.ndarray, columns: Mapping[str, np.ndarray]) -> None:
+        self.time = time
+        self._columns = dict(columns)
+
+    @classmethod
+    def from_frame(cls, frame: pd.DataFrame, time_s: float, step_s: float) -> Forecast:
+        """The arrays of a forecast table (a ``time`` column or index, else times from
+        ``time_s`` on at ``step_s``); a ValueError names the missing columns."""
+        missing = set(FORECAST_COLUMNS) - set(frame.columns)
+        if missing:
+            raise ValueError(f"the building's forecast lacks columns {sorted(missing)}")
+        if "time" in frame.columns:
+            times = frame["time"].to_numpy(float)
+        elif frame.index.name == "time":
+            times = frame.index.to_numpy(float)
+        else:
+            times = time_s + step_s * np.arange(len(frame))
+        return cls(times, {c: frame[c].to_numpy(float) for c in FORECAST_COLUMNS})
+
+    @property
+    def n_steps(self) -> int:
+        """Number of sample times."""
+        return int(self.time.shape[0])
+
+    def head(self, n_steps: int) -> Forecast:
+        """The first ``n_steps`` sample times (views, no copy)."""
+        return Forecast(self.time[:n_steps], {k: v[:n_steps] for k, v in self._columns.items()})
+
+    def to_frame(self) -> pd.DataFrame:
+        """BOPTEST's forecast table: the columns by ``time`` [s]."""
+        return pd.DataFrame(
+            {c: np.array(v) for c, v in self._columns.items()},
+            index=pd.Index(np.array(self.time), name="time"),
+        )
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._columns[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._columns)
+
+    def __len__(self) -> int:
+        return len(self._columns)
+
+    def __repr__(self) -> str:
+        t = self.time
+        span = f"{t[0]:.0f} .. {t[-1]:.0f} s" if t.size else "empty"
+        return f"Forecast({self.n_steps} steps, {span}, columns {list(self._columns)})"
+
+
+class ForecastServer:
+    """BOPTEST's forecast served from weather series: the outdoor temperature [K] and global
+    horizontal irradiation [W/m2] interpolated linearly (periodic over the year), and the
+    project's heating price (:func:`heating_price`, whatever a building's resources say: row
+    k's price holds during step k, from t + k·step on).
+
+    Parameters
+    ----------
+    points : (times [s], values) of ``TDryBul`` [K] and ``HGloHor`` [W/m2], e.g. the columns
+        of an FMU's resource files.
+    step_s : the step between sample times [s].
+    radiation_shift_s : the irradiation is read this much later than the time stamp [s]
+        (:data:`RADIATION_SHIFT_S` for our emulator, 0 for an FMU whose resources hold the
+        weather reader's output).
+    """
+
+    def __init__(
+        self,
+        points: Mapping[str, tuple[np.ndarray, np.ndarray]],
+        step_s: float,
+        *,
+        radiation_shift_s: float = 0.0,
+    ) -> None:
+        self.points = dict(points)
+        self.step_s = float(step_s)
+        self.radiation_shift_s = float(radiation_shift_s)
+        self._grid: Forecast | None = None
+
+    def window(self, time_s: float, n_steps: int) -> Forecast:
+        """The forecast at ``n_steps`` sample times from ``time_s`` [s] on (t, t + step, ...).
+
+        On the step grid (``time_s`` a whole number of steps into the year, whole-second steps)
+        the window is a slice of a table computed once for every step of the year (and
+        :data:`FORECAST_GRID_EXTRA_STEPS` beyond); elsewhere it is computed afresh. Both
+        evaluate the same interpolation at the same times, so the values are identical.
+        """
+        if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
+            raise ValueError(f"n_steps must be an integer in [1, 10000], got {n_steps}")
+        step = self.step_s
+        i = int(time_s // step)
+        if step == int(step) and i * step == time_s and i >= 0:
+            grid = self._forecast_grid()
+            if i + n_steps <= grid.n_steps:
+                return Forecast(
+                    grid.time[i : i + n_steps],
+                    {c: grid[c][i : i + n_steps] for c in FORECAST_COLUMNS},
+                )
+        return self.at(time_s + step * np.arange(n_steps, dtype=float))
+
+    def _forecast_grid(self) -> Forecast:
+        """The forecast at every step t_i = i·step of the year (and a little beyond)."""
+        if self._grid is None:
+            n = int(config.YEAR_S // self.step_s) + FORECAST_GRID_EXTRA_STEPS + 1
+            self._grid = self.at(self.step_s * np.arange(n, dtype=float))
+        return self._grid
+
+    def at(self, t: np.ndarray) -> Forecast:
+        """:data:`FORECAST_COLUMNS` at the sample times ``t`` [s], as read-only arrays."""
+        cols = {
+            "TDryBul": np.interp(np.mod(t, config.YEAR_S), *self.points["TDryBul"]),
+            "HGloHor": np.interp(np.mod(t + self.radiation_shift_s, config.YEAR_S),
+                                 *self.points["HGloHor"]),  # fmt: skip
+            "PriceDistrictHeatingPower": np.asarray(heating_price(t), dtype=float),
+        }
+        t = np.array(t, dtype=float)
+        for v in (t, *cols.values()):
+            v.setflags(write=False)
+        return Forecast(t, cols)
 
 
 # --------------------------------------------------------------------------------------

@@ -20,9 +20,10 @@ from boptest_contract import (
 )
 
 from cpbo_lite import config
-from cpbo_lite.building import FORECAST_COLUMNS, Building, ensure_fmu
+from cpbo_lite.building import Building, ensure_fmu
 from cpbo_lite.emulator import build
 from cpbo_lite.emulator import variables as V
+from cpbo_lite.inputs import FORECAST_COLUMNS
 
 DAY = config.DAY_S
 K0 = config.T0_K

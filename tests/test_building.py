@@ -16,7 +16,6 @@ import pytest
 
 from cpbo_lite import building, config, inputs
 from cpbo_lite.building import (
-    FORECAST_COLUMNS,
     Building,
     FMUError,
     check_fmu,
@@ -25,6 +24,7 @@ from cpbo_lite.building import (
 )
 from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
 from cpbo_lite.excitation import ExcitationSettings
+from cpbo_lite.inputs import FORECAST_COLUMNS
 
 DAY = config.DAY_S
 

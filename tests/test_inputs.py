@@ -35,7 +35,7 @@ def test_daily_mean_dry_bulb_matches_the_facts(weather: pd.DataFrame) -> None:
     # dry-bulb temperature interpolated every 900 s); the 0.1 K band covers the rounding of
     # the facts' numbers.
     t = np.arange(0, config.YEAR_S, 900, dtype=float)
-    by_day = inputs.weather_at(weather, t, "TDryBul").reshape(365, -1).mean(axis=1)
+    by_day = np.interp(t, weather.index, weather["TDryBul"]).reshape(365, -1).mean(axis=1)
     daily = by_day[35:96] - config.T0_K
     assert daily.mean() == pytest.approx(2.1, abs=0.1)
     assert daily.min() == pytest.approx(-5.5, abs=0.1)
