@@ -132,9 +132,8 @@ class FMUInfo:
         return {"path": shown, "sha256": self.sha256, "ours": self.ours}
 
     def label(self) -> str:
-        """``path (our emulator | another FMU, sha256 0123456789ab…)``, for messages."""
-        kind = "our emulator" if self.ours else "not our emulator"
-        return f"{self.path} ({kind}, sha256 {self.sha256[:12]}…)"
+        """This FMU for messages (:func:`record_label` of :meth:`record`)."""
+        return record_label(self.record())
 
     def capabilities(self) -> list[str]:
         """What the run will do with the optional parts of this FMU, one line each (for
@@ -465,7 +464,7 @@ class Building:
         self.path = Path(fmu_path) if fmu_path is not None else ensure_fmu()
         self.step_s = float(step_s)
         self.info = check_fmu(self.path)
-        self.model_description = md = self.info.model_description
+        md = self.info.model_description
         self._vars = {v.name: v for v in md.modelVariables}
 
         def overridable(n: str, v: Any) -> bool:
@@ -520,11 +519,6 @@ class Building:
         self._forecasts: ForecastServer | None = None
 
     # ------------------------------------------------------------------------------------
-    @classmethod
-    def default(cls, **kwargs: Any) -> Building:
-        """Our emulator FMU (built if missing), with ``kwargs`` passed to the constructor."""
-        return cls(ensure_fmu(), **kwargs)
-
     @property
     def time(self) -> float:
         """Current simulation time [s of the year] (NaN before :meth:`reset`)."""
@@ -907,7 +901,8 @@ def same_building(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
 
 
 def record_label(record: Mapping[str, Any]) -> str:
-    """A :func:`building_record` record for messages: ``FMU path (sha256 0123456789ab…)``."""
+    """A :func:`building_record` record for messages: ``FMU path (our emulator, sha256
+    0123456789ab…)``, without ``our emulator, `` for another FMU."""
     if record.get("sha256"):
         kind = "our emulator, " if record.get("ours") else ""
         return f"FMU {record.get('path', '?')} ({kind}sha256 {str(record['sha256'])[:12]}…)"

@@ -301,7 +301,7 @@ def run(
     for name in names:  # and a notebook that is not valid JSON
         check_notebook(root / "notebooks" / f"{name}.ipynb")
     fmu = prepare_fmu()
-    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    print(f"[pipeline] {fmu.label()}", flush=True)
     if check:
         why = calibration_skip_reason(fmu)
         print(f"[pipeline] calibration: {'skipped, ' + why if why else 'runs'}", flush=True)
@@ -350,7 +350,7 @@ def run_study(*, quick: bool = False) -> NotebookRun:
     read_numbers(quick)
     check_notebook(root / "notebooks" / f"{STUDY_NOTEBOOK}.ipynb")
     fmu = prepare_fmu()
-    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    print(f"[pipeline] {fmu.label()}", flush=True)
     print(f"[pipeline] {STUDY_NOTEBOOK} ({'quick' if quick else 'full'}) ...", flush=True)
     r = run_notebook(STUDY_NOTEBOOK, quick=quick, root=root)
     print(f"[pipeline] {STUDY_NOTEBOOK}: {r.seconds:.1f} s", flush=True)

@@ -29,6 +29,13 @@ INTERFACE_FILES: tuple[str, ...] = (
     "get_forecast_points.json",
 )
 
+#: Overrides of every input within BOPTEST's ranges, each different from the baseline's value.
+OVERRIDES: dict[str, float] = {
+    "oveValRad_u": 0.37, "oveTZonSet_u": 296.0, "oveTSupSetAir_u": 291.0,
+    "dh_oveTSupSetHea_u": 318.0, "ahu_oveFanSup_u": 0.6, "ahu_oveFanRet_u": 0.5,
+    "oveCO2ZonSet_u": 800.0, "ovePum_u": 40000.0, "oveValCoi_u": 0.2,
+}  # fmt: skip
+
 #: Plausible values of a forecast point by unit, to catch a wrong unit (degrees for radians,
 #: C for K, percent for a fraction). Points whose value grows without bound are exempt.
 PLAUSIBLE: dict[str, tuple[float, float]] = {

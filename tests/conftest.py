@@ -39,13 +39,16 @@ def shared_dir() -> Path:
     return SHARED
 
 
+def _named_or_shared(env: Path | None, rel: Path) -> Path:
+    """The file an environment variable names (``env``, when it is a file), else ``rel`` in
+    ``../shared`` (skipping the test when it is missing)."""
+    return env if env is not None and env.is_file() else shared_path(rel)
+
+
 @pytest.fixture(scope="session")
 def weather_file() -> Path:
     """The Copenhagen IWEC ``.mos`` weather file from ``../shared`` (or ``CPBO_WEATHER_FILE``)."""
-    env = config.weather_file_env()
-    if env is not None and env.is_file():
-        return env
-    return shared_path(WEATHER_REL)
+    return _named_or_shared(config.weather_file_env(), WEATHER_REL)
 
 
 @pytest.fixture(scope="session")
@@ -73,10 +76,7 @@ def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def occupancy_file() -> Path:
     """BOPTEST's occupancy series from ``../shared`` (or ``CPBO_OCCUPANCY_FILE``)."""
-    env = config.occupancy_file_env()
-    if env is not None and env.is_file():
-        return env
-    return shared_path(OCCUPANCY_REL)
+    return _named_or_shared(config.occupancy_file_env(), OCCUPANCY_REL)
 
 
 _QUICK_RUNS: dict[str, object] = {}

@@ -1,6 +1,7 @@
 """Our FMU against BOPTEST's interface: every name of the contract with BOPTEST's causality, type
-and unit (our additions may stay), the applied-signal outputs ``<name>_y``, the weather station,
-the forecast points in the resources; and the contract check itself, on injected faults."""
+and unit (our additions may stay; the stand-in for BOPTEST's wrapped.fmu has exactly these),
+the applied-signal outputs ``<name>_y``, the weather station, the forecast points in the
+resources; and the contract check itself, on injected faults."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from boptest_contract import (
+    OVERRIDES,
     forecast_point_problems,
     load_forecast_points,
     load_variables,
@@ -35,11 +37,23 @@ def fmu(weather_file: Path) -> Path:
     return ensure_fmu()
 
 
-def test_our_fmu_has_every_name_of_boptest_interface(fmu: Path, boptest_interface: Path) -> None:
+@pytest.fixture(params=["ours", "standin"])
+def which(request: pytest.FixtureRequest) -> tuple[str, Path]:
+    """Our emulator, or the stand-in for BOPTEST's wrapped.fmu (tests/standin_fmu/)."""
+    name = "fmu" if request.param == "ours" else "standin_fmu"
+    return request.param, request.getfixturevalue(name)
+
+
+def test_fmu_has_every_name_of_boptest_interface(which, boptest_interface: Path) -> None:
+    """Our emulator has every name of BOPTEST's interface (its additions may stay); the
+    stand-in has exactly BOPTEST's interface."""
+    kind, fmu = which
     expected = load_variables(boptest_interface)
     assert len(expected) == 18 + 9 + 38  # inputs and activations, their _y, measurements
-    problems = variable_mismatches(fmu, expected, extras_allowed=True)
-    assert not problems, "our FMU differs from BOPTEST's interface:\n" + "\n".join(problems)
+    problems = variable_mismatches(fmu, expected, extras_allowed=kind == "ours")
+    assert not problems, f"the FMU ({kind}) differs from BOPTEST's interface:\n" + "\n".join(
+        problems
+    )
 
 
 def test_contract_check_names_every_mismatch(boptest_interface: Path, tmp_path: Path) -> None:
@@ -69,19 +83,23 @@ def test_contract_check_names_every_mismatch(boptest_interface: Path, tmp_path: 
     assert len([p for p in problems if "not in BOPTEST" not in p]) == 4
 
 
-def test_our_resources_hold_forecast_points_in_boptest_units(
-    fmu: Path, boptest_interface: Path
-) -> None:
+def test_resources_hold_forecast_points_in_boptest_units(which, boptest_interface: Path) -> None:
     """Forecast points are columns of the resources' CSV files, each in one file, in BOPTEST's
-    units; those the pipeline reads are there. (Our resources carry the weather file's points,
-    the heating price and the occupancy; BOPTEST's FMU also has the electricity prices,
-    emissions, comfort bounds and the weather reader's derived points.)"""
+    units. The stand-in serves every point of BOPTEST's; ours those the pipeline reads and
+    the weather file's (our resources carry the weather file's points, the heating price and
+    the occupancy; BOPTEST's FMU also has the electricity prices, emissions, comfort bounds
+    and the weather reader's derived points)."""
+    kind, fmu = which
     points = load_forecast_points(boptest_interface)
-    problems, absent = forecast_point_problems(fmu, points, required=FORECAST_COLUMNS)
+    required = FORECAST_COLUMNS if kind == "ours" else points
+    problems, absent = forecast_point_problems(fmu, points, required=required)
     assert not problems, "\n".join(problems)
-    assert {"TDryBul", "HGloHor", "winDir", "HHorIR", "ceiHei", "Occupancy[1]"} <= (
-        set(points) - set(absent)
-    )
+    if kind == "standin":
+        assert absent == []
+    else:
+        assert {"TDryBul", "HGloHor", "winDir", "HHorIR", "ceiHei", "Occupancy[1]"} <= (
+            set(points) - set(absent)
+        )
 
 
 def _reset_curve_k(t_out_k: np.ndarray) -> np.ndarray:
@@ -120,16 +138,11 @@ def test_applied_signals_under_baseline_control(fmu: Path) -> None:
 
 
 def test_applied_signals_report_the_overrides(fmu: Path) -> None:
-    overrides = {
-        "oveValRad_u": 0.37, "oveTZonSet_u": 296.0, "oveTSupSetAir_u": 291.0,
-        "dh_oveTSupSetHea_u": 318.0, "ahu_oveFanSup_u": 0.6, "ahu_oveFanRet_u": 0.5,
-        "oveCO2ZonSet_u": 800.0, "ovePum_u": 40000.0, "oveValCoi_u": 0.2,
-    }  # fmt: skip
     with Building(fmu) as b:
         b.reset(36 * DAY)
         for _ in range(8):
-            out = b.step(overrides)
-    for u, value in overrides.items():
+            out = b.step(OVERRIDES)
+    for u, value in OVERRIDES.items():
         assert out[V.applied_name(u)] == pytest.approx(value, rel=1e-12), u
     assert out["reaValRad_y"] == pytest.approx(0.37, abs=1e-9)  # the actuator has arrived
     assert out["ahu_reaFloSupAir_y"] == pytest.approx(36.094 * 0.6 - 5.611)

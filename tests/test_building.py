@@ -161,7 +161,7 @@ def test_close_and_context_manager(fmu: Path) -> None:
 
 
 def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
-    with Building.default() as b:
+    with Building() as b:
         assert b.path == fmu
         assert "oveValRad_u" in b.inputs and "reaTZon_y" in b.outputs
 

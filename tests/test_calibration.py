@@ -37,6 +37,7 @@ def test_check_report_flags_a_miss(report: dict[str, float]) -> None:
     assert any("mean_q_35_37_kw" in m for m in calibration.check_report(bad))
 
 
+@pytest.mark.slow
 @pytest.mark.shared
 def test_calibration_figure(report: dict[str, float], tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))

@@ -217,6 +217,7 @@ def test_bad_calls_are_fmi_errors(raw) -> None:
     s.doStep(35 * DAY, 900.0)
 
 
+@pytest.mark.slow
 def test_a_week_under_address_sanitizer_runs_clean(fmu: Path, tmp_path: Path) -> None:
     """The C harness (tests/emulator_harness.c) drives the FMI functions for a week under ASan + UBSan: bad
     inputs, state save/serialise/restore, reset; any memory error or leak fails the run."""

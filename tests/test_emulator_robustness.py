@@ -315,6 +315,7 @@ def run_harness(exe: Path, *args: str, timeout: float = 300) -> str:
     return r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["lf_header_cr_rows", "cr", "mixed_endings", "bom_crlf_blank"])
 def test_line_ending_variants_run_clean_under_sanitizers(
     harness: Path, unzipped: Path, tmp_path: Path, kind: str
@@ -329,6 +330,7 @@ def test_line_ending_variants_run_clean_under_sanitizers(
     assert "1 days OK" in run_harness(harness, str(d / "resources"), "1")
 
 
+@pytest.mark.slow
 def test_fuzzed_resource_csvs_and_states_under_sanitizers(harness: Path, unzipped: Path) -> None:
     """Random mutations of the resource CSVs and of a serialized state (seeded; at least 300
     of each, more for up to 4 s), and 24 targeted corruptions of a state's fields behind a

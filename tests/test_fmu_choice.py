@@ -171,6 +171,7 @@ def test_an_unusable_fmu_gets_one_line_naming_it_and_what_is_wrong(
                                                      else [bad.name])  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_command_line_reports_a_bad_fmu_without_a_traceback(tmp_path: Path) -> None:
     bad = _write(tmp_path / "wrapped.fmu", b"not an FMU")
     env = {**os.environ, config.ENV_FMU: str(bad)}
@@ -189,6 +190,7 @@ def test_missing_variables_are_named_in_one_error(standin_fmu: Path, tmp_path: P
         check_fmu(bad)
 
 
+@pytest.mark.slow
 def test_the_pipeline_checks_a_users_fmu_and_only_reads_it(standin_copy: Path) -> None:
     """``CPBO_FMU`` at a copy of the stand-in: the pipeline checks it, says it is not ours and
     that the calibration (our emulator's) is skipped and why, and leaves the file as it was."""
@@ -197,7 +199,7 @@ def test_the_pipeline_checks_a_users_fmu_and_only_reads_it(standin_copy: Path) -
     res = subprocess.run([sys.executable, "-m", "cpbo_lite.pipeline", "--quick", "--check"],
                          capture_output=True, text=True, env=env)  # fmt: skip
     assert res.returncode == 0, res.stderr
-    assert f"FMU: {standin_copy} (not our emulator, sha256 {before[:12]}" in res.stdout
+    assert f"] FMU {standin_copy} (sha256 {before[:12]}" in res.stdout
     assert "calibration: skipped, " in res.stdout and "not this project's emulator" in res.stdout
     assert _sha256(standin_copy) == before
     assert sorted(p.name for p in standin_copy.parent.iterdir()) == ["wrapped.fmu"]

@@ -1,6 +1,7 @@
 """The stand-in for BOPTEST's wrapped.fmu (``tests/standin_fmu/``): a valid FMI 2.0
-co-simulation FMU with exactly BOPTEST's interface and BOPTEST's resources layout, whose crude
-physics responds sanely, and whose ``<name>_y`` outputs report the signals applied."""
+co-simulation FMU (its interface and resources against BOPTEST's are checked in
+``test_boptest_interface.py``), whose crude physics responds sanely, and whose ``<name>_y``
+outputs report the signals applied."""
 
 from __future__ import annotations
 
@@ -11,12 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from boptest_contract import (
-    forecast_point_problems,
-    load_forecast_points,
-    load_variables,
-    variable_mismatches,
-)
+from boptest_contract import OVERRIDES
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 from standin_fmu import INPUTS, MEASUREMENTS
@@ -28,12 +24,6 @@ from cpbo_lite.inputs import heating_price
 
 DAY = config.DAY_S
 K0 = config.T0_K
-#: Overrides within BOPTEST's ranges, different from the baseline's values.
-OVERRIDES = {
-    "oveValRad_u": 0.37, "oveTZonSet_u": 296.0, "oveTSupSetAir_u": 291.0,
-    "dh_oveTSupSetHea_u": 318.0, "ahu_oveFanSup_u": 0.6, "ahu_oveFanRet_u": 0.5,
-    "oveCO2ZonSet_u": 800.0, "ovePum_u": 40000.0, "oveValCoi_u": 0.2,
-}  # fmt: skip
 
 
 def _sha256(p: Path) -> str:
@@ -54,22 +44,6 @@ def test_standin_is_a_valid_fmi2_cosimulation_fmu(standin_fmu: Path) -> None:
     # nothing of our emulator's additions
     assert not {"reaValRad_y", "reaEHea_y", "reaTZonSet_y", "dbg_QLos_y"} & set(names)
     assert not [v for v in md.modelVariables if v.causality == "parameter"]
-
-
-def test_standin_has_exactly_boptest_interface(standin_fmu: Path, boptest_interface: Path) -> None:
-    problems = variable_mismatches(
-        standin_fmu, load_variables(boptest_interface), extras_allowed=False
-    )
-    assert not problems, "the stand-in differs from BOPTEST's interface:\n" + "\n".join(problems)
-
-
-def test_standin_resources_serve_every_forecast_point(
-    standin_fmu: Path, boptest_interface: Path
-) -> None:
-    points = load_forecast_points(boptest_interface)
-    problems, absent = forecast_point_problems(standin_fmu, points, required=points)
-    assert not problems, "\n".join(problems)
-    assert absent == []
 
 
 def _day(b: Building, overrides: dict[str, float] | None = None) -> pd.DataFrame:
