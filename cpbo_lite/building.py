@@ -397,8 +397,9 @@ class BuildingLike(Protocol):
         ...
 
     def forecast(self, n_steps: int) -> pd.DataFrame:
-        """:data:`cpbo_lite.inputs.FORECAST_COLUMNS` at ``n_steps`` sample times from now on (a building may
-        also offer ``forecast_arrays(n_steps) -> Forecast``, which the closed loop prefers)."""
+        """:data:`cpbo_lite.inputs.FORECAST_COLUMNS` at ``n_steps`` sample times from now on
+        (a building may also offer ``forecast_arrays(n_steps) -> Forecast``, which the closed
+        loop prefers)."""
         ...
 
     def get_state(self) -> Any:
@@ -417,12 +418,16 @@ def ensure_fmu(path: str | Path | None = None) -> Path:
     A changed weather file or schedule is picked up by ``make fmu`` (``python -m
     cpbo_lite.emulator.build``), which also checks the resources.
     """
-    from .emulator import build  # the build tools, only when an FMU may need building
-
     p = Path(path) if path is not None else config.emulator_fmu_path()
     if p.is_file() and not build.sources_changed(p):
         return p
     return build.build_fmu(p)
+
+
+def run_fmu() -> Path:
+    """The FMU the project's runs use (:func:`cpbo_lite.config.fmu_path`): the one ``CPBO_FMU``
+    names, only read; else our emulator, built when missing or stale (:func:`ensure_fmu`)."""
+    return config.fmu_path() if config.fmu_named() else ensure_fmu()
 
 
 @dataclass(frozen=True)
@@ -572,6 +577,11 @@ class Building:
             h = min(self.step_s, end - self._time)
             self._fmu.doStep(currentCommunicationPoint=self._time, communicationStepSize=h)
             self._time += h
+        return self._start_history()
+
+    def _start_history(self) -> dict[str, float]:
+        """Start the history (and the sampled heat energy) anew at the current time; the
+        outputs now."""
         values = self._read_values()
         self._t_hist, self._out_hist, self._in_hist = [self._time], [values], []
         self._history_cache = None
@@ -760,11 +770,7 @@ class Building:
         finally:
             self._fmu.freeFMUstate(st)
         self._time = float(time_s)
-        values = self._read_values()
-        self._t_hist, self._out_hist, self._in_hist = [self._time], [values], []
-        self._energy_j = 0.0
-        self._history_cache = None
-        return dict(zip(self.outputs, values, strict=True))
+        return self._start_history()
 
     # ------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -841,8 +847,7 @@ def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> Buil
     Parameters
     ----------
     spec : ``"fmu"`` opens a :class:`Building` on ``fmu_path``, by default the FMU the
-        project's runs use (:func:`cpbo_lite.config.fmu_path`: the one ``CPBO_FMU`` names,
-        only read, else our emulator, built when missing); ``"module:callable"`` calls a
+        project's runs use (:func:`run_fmu`); ``"module:callable"`` calls a
         factory of a stand-in with the same interface (tests use a small linear one).
     fmu_path : the FMU file for ``spec="fmu"`` (relative to the repository root unless
         absolute).
@@ -850,7 +855,7 @@ def open_building(spec: str = "fmu", fmu_path: str | Path | None = None) -> Buil
     if spec == "fmu":
         if fmu_path is not None:
             return Building(config.resolve(fmu_path))
-        return Building(config.fmu_path() if config.fmu_named() else ensure_fmu())
+        return Building(run_fmu())
     module, sep, attr = spec.partition(":")
     if not sep or not module or not attr:
         raise ValueError(f"building spec must be 'fmu' or 'module:callable', got {spec!r}")

@@ -135,11 +135,10 @@ def prepare_fmu() -> FMUInfo:
     ------
     FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong.
     """
-    from .building import check_fmu, ensure_fmu
+    from .building import check_fmu, run_fmu
 
-    named = config.fmu_named()
-    path = fmu_path() if named else ensure_fmu()
-    return check_fmu(path, named_by=config.ENV_FMU if named else None, instantiate=True)
+    named_by = config.ENV_FMU if config.fmu_named() else None
+    return check_fmu(run_fmu(), named_by=named_by, instantiate=True)
 
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
