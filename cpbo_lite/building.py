@@ -654,11 +654,9 @@ class Building:
     def forecast(self, n_steps: int) -> pd.DataFrame:
         """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
         [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
-        forecast: the weather from the FMU's resources, interpolated linearly (our emulator's
-        irradiation read :data:`cpbo_lite.inputs.RADIATION_SHIFT_S` late, as it simulates it),
-        and the project's
-        heating price (:func:`cpbo_lite.inputs.heating_price`; row k's price holds during
-        step k, from t + k·step on).
+        forecast, from the FMU's resources (:class:`cpbo_lite.inputs.ForecastServer`; our
+        emulator's irradiation read :data:`cpbo_lite.inputs.RADIATION_SHIFT_S` late, as it
+        simulates it).
 
         The table of :meth:`forecast_arrays`, which the closed loop reads instead.
         """

@@ -235,14 +235,11 @@ def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-@pytest.mark.parametrize(
-    ("start_s", "n"),
-    [(36 * DAY, 65), (36 * DAY + 450.0, 65), (config.YEAR_S - DAY, 400)],
-    ids=["on the step grid", "between grid points", "past the year's end"],
-)
-def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n: int) -> None:
-    """Whether served from the table computed once (on the grid) or computed afresh (off
-    it, or beyond the table), the forecast is exactly the resources' interpolation."""
+def test_forecast_arrays_equal_the_resource_tables(fmu: Path) -> None:
+    """The forecast is exactly the interpolation of the FMU's resources, irradiation read
+    1800 s late on our emulator, with the project's price (how windows are served on and off
+    the step grid is tested in test_inputs.py)."""
+    n, start_s = 65, 36 * DAY + 450.0
     with Building(fmu) as b:
         b.reset(start_s)
         fc = b.forecast_arrays(n)
@@ -251,9 +248,7 @@ def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n:
         ref = _reference_forecast(b, t)
         for c in FORECAST_COLUMNS:
             np.testing.assert_array_equal(fc[c], ref[c])
-            assert not fc[c].flags.writeable  # a slice of the shared table is read-only
         pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
-        assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
 
 
 def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:

@@ -455,3 +455,47 @@ def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
         meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
     assert meta["weather"] == {"path": str(other), "sha256": inputs.sha256_of(other),
                                "pinned": False}  # fmt: skip
+
+
+# --- forecasts ------------------------------------------------------------------------------
+def _server(shift_s: float = 0.0) -> inputs.ForecastServer:
+    """A server on hourly synthetic weather points over the year."""
+    t = np.arange(0.0, config.YEAR_S + 1, 3600.0)
+    points = {"TDryBul": (t, 273.15 + 10 * np.sin(t / 1e5)),
+              "HGloHor": (t, 400 + 300 * np.cos(t / 7e4))}  # fmt: skip
+    return inputs.ForecastServer(points, config.STEP_S, radiation_shift_s=shift_s)
+
+
+@pytest.mark.parametrize(
+    ("start_s", "n"),
+    [(36 * config.DAY_S, 65), (36 * config.DAY_S + 450.0, 65), (config.YEAR_S - config.DAY_S, 400)],
+    ids=["on the step grid", "between grid points", "past the year's end"],
+)
+def test_forecast_windows_are_the_interpolation_wherever_they_are_served_from(
+    start_s: float, n: int
+) -> None:
+    """Whether served from the table computed once (on the grid) or computed afresh (off it, or
+    beyond the table), a window is exactly the periodic interpolation of the points, with the
+    irradiation read ``radiation_shift_s`` late and the project's price; read-only."""
+    server = _server(1800.0)
+    fc = server.window(start_s, n)
+    t = start_s + 900.0 * np.arange(n)
+    np.testing.assert_array_equal(fc.time, t)
+    (tw, tdb), (_, ghi) = server.points["TDryBul"], server.points["HGloHor"]
+    np.testing.assert_array_equal(fc["TDryBul"], np.interp(np.mod(t, config.YEAR_S), tw, tdb))
+    np.testing.assert_array_equal(fc["HGloHor"],
+                                  np.interp(np.mod(t + 1800.0, config.YEAR_S), tw, ghi))  # fmt: skip
+    np.testing.assert_array_equal(fc["PriceDistrictHeatingPower"], inputs.heating_price(t))
+    for c in inputs.FORECAST_COLUMNS:
+        assert not fc[c].flags.writeable  # a slice of the shared table is read-only
+    assert fc.head(3).n_steps == 3 and list(fc) == list(inputs.FORECAST_COLUMNS)
+    back = inputs.Forecast.from_frame(fc.to_frame(), start_s, 900.0)
+    for c in inputs.FORECAST_COLUMNS:
+        np.testing.assert_array_equal(back[c], fc[c])
+    np.testing.assert_array_equal(back.time, fc.time)
+
+
+@pytest.mark.parametrize("n_steps", [0, 10_001, 2.0])
+def test_a_forecast_window_needs_a_whole_number_of_steps(n_steps) -> None:
+    with pytest.raises(ValueError, match="n_steps must be an integer"):
+        _server().window(36 * config.DAY_S, n_steps)
