@@ -34,7 +34,7 @@ from pathlib import Path
 import papermill as pm
 
 from . import calibration, choices, claims, config, executed, report, reproduction, site
-from .building import FMUInfo, check_fmu, ensure_fmu
+from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
 from .inputs import (
@@ -128,9 +128,8 @@ def prepare_fmu() -> FMUInfo:
     ------
     FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong.
     """
-    named = config.fmu_named()
-    path = fmu_path() if named else ensure_fmu()
-    return check_fmu(path, named_by=config.ENV_FMU if named else None, instantiate=True)
+    named_by = config.ENV_FMU if config.fmu_named() else None
+    return check_fmu(run_fmu(), named_by=named_by, instantiate=True)
 
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
@@ -242,7 +241,7 @@ def run(
     for name in names:  # and a notebook that is not valid JSON
         check_notebook(root / "notebooks" / f"{name}.ipynb")
     fmu = prepare_fmu()
-    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    print(f"[pipeline] {fmu.label()}", flush=True)
     if check:
         why = calibration.skip_reason(fmu)
         print(f"[pipeline] calibration: {'skipped, ' + why if why else 'runs'}", flush=True)
@@ -285,7 +284,7 @@ def run_study(*, quick: bool = False) -> NotebookRun:
     read_numbers(quick)
     check_notebook(root / "notebooks" / f"{STUDY_NOTEBOOK}.ipynb")
     fmu = prepare_fmu()
-    print(f"[pipeline] FMU: {fmu.label()}", flush=True)
+    print(f"[pipeline] {fmu.label()}", flush=True)
     print(f"[pipeline] {STUDY_NOTEBOOK} ({'quick' if quick else 'full'}) ...", flush=True)
     r = run_notebook(STUDY_NOTEBOOK, quick=quick, root=root)
     print(f"[pipeline] {STUDY_NOTEBOOK}: {r.seconds:.1f} s", flush=True)

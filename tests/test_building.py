@@ -16,16 +16,15 @@ import pytest
 
 from cpbo_lite import building, config, inputs
 from cpbo_lite.building import (
-    FORECAST_COLUMNS,
     Building,
     FMUError,
     check_fmu,
     ensure_fmu,
     open_building,
 )
-from cpbo_lite.emulator import build
 from cpbo_lite.engine import excitation_policy, run_steps, total_energy_kwh
 from cpbo_lite.excitation import ExcitationSettings
+from cpbo_lite.inputs import FORECAST_COLUMNS
 
 DAY = config.DAY_S
 
@@ -162,7 +161,7 @@ def test_close_and_context_manager(fmu: Path) -> None:
 
 
 def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
-    with Building.default() as b:
+    with Building() as b:
         assert b.path == fmu
         assert "oveValRad_u" in b.inputs and "reaTZon_y" in b.outputs
 
@@ -178,7 +177,7 @@ def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, 
     with open_building("fmu") as b:
         assert Path(b.path) == other
     # our emulator is still built where it always is, never over the user's FMU
-    assert build.fmu_path() == config.emulator_fmu_path() == fmu
+    assert config.emulator_fmu_path() == fmu
     assert ensure_fmu() == fmu and other.read_bytes() == before
     # a relative CPBO_FMU is relative to the repository root, not the working directory
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
@@ -236,14 +235,11 @@ def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-@pytest.mark.parametrize(
-    ("start_s", "n"),
-    [(36 * DAY, 65), (36 * DAY + 450.0, 65), (config.YEAR_S - DAY, 400)],
-    ids=["on the step grid", "between grid points", "past the year's end"],
-)
-def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n: int) -> None:
-    """Whether served from the table computed once (on the grid) or computed afresh (off
-    it, or beyond the table), the forecast is exactly the resources' interpolation."""
+def test_forecast_arrays_equal_the_resource_tables(fmu: Path) -> None:
+    """The forecast is exactly the interpolation of the FMU's resources, irradiation read
+    1800 s late on our emulator, with the project's price (how windows are served on and off
+    the step grid is tested in test_inputs.py)."""
+    n, start_s = 65, 36 * DAY + 450.0
     with Building(fmu) as b:
         b.reset(start_s)
         fc = b.forecast_arrays(n)
@@ -252,9 +248,7 @@ def test_forecast_arrays_equal_the_resource_tables(fmu: Path, start_s: float, n:
         ref = _reference_forecast(b, t)
         for c in FORECAST_COLUMNS:
             np.testing.assert_array_equal(fc[c], ref[c])
-            assert not fc[c].flags.writeable  # a slice of the shared table is read-only
         pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
-        assert fc.head(3).n_steps == 3 and list(fc) == list(FORECAST_COLUMNS)
 
 
 def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:

@@ -5,7 +5,7 @@ failed test with its exit status rather than a dead pytest. A resource CSV is ei
 exactly as the original (any line ending, a byte-order mark, blank lines, no final newline:
 bit-identical results) or refused by ``fmi2Instantiate`` with a logged message naming the
 file, the line and the column. A corrupted serialized state is refused with ``fmi2Error``.
-The sanitizer harness (``harness.c``) fuzzes both under AddressSanitizer and UBSan.
+The sanitizer harness (``tests/emulator_harness.c``) fuzzes both under AddressSanitizer and UBSan.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from emulator_harness import build_harness
 from fmpy import extract
 
 from cpbo_lite.building import ensure_fmu
@@ -296,10 +297,8 @@ SANITIZER_REPORT = ("ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "runtime 
 
 @pytest.fixture(scope="module")
 def harness(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from cpbo_lite.emulator import build
-
     try:
-        return build.build_harness(tmp_path_factory.mktemp("asan"))
+        return build_harness(tmp_path_factory.mktemp("asan"))
     except RuntimeError as e:
         pytest.skip(f"cannot build with -fsanitize=address here: {e}")
 
@@ -316,6 +315,7 @@ def run_harness(exe: Path, *args: str, timeout: float = 300) -> str:
     return r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["lf_header_cr_rows", "cr", "mixed_endings", "bom_crlf_blank"])
 def test_line_ending_variants_run_clean_under_sanitizers(
     harness: Path, unzipped: Path, tmp_path: Path, kind: str
@@ -330,6 +330,7 @@ def test_line_ending_variants_run_clean_under_sanitizers(
     assert "1 days OK" in run_harness(harness, str(d / "resources"), "1")
 
 
+@pytest.mark.slow
 def test_fuzzed_resource_csvs_and_states_under_sanitizers(harness: Path, unzipped: Path) -> None:
     """Random mutations of the resource CSVs and of a serialized state (seeded; at least 300
     of each, more for up to 4 s), and 24 targeted corruptions of a state's fields behind a
