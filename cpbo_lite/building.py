@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
 import importlib
 import io
 import math
@@ -56,6 +55,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 
 from . import config
 from .emulator import build
+from .files import file_sha256
 from .inputs import heating_price
 
 #: Hourly radiation sums of our weather file are centred on the half hour: our emulator (like
@@ -226,14 +226,6 @@ class FMUInfo:
         return [energy, state]
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _first_line(e: BaseException) -> str:
     text = str(e).strip() or type(e).__name__
     line = text.splitlines()[0].strip("[]'\" ")
@@ -298,7 +290,7 @@ def check_fmu(
             md = read_model_description(str(p))
         except Exception as e:  # fmpy's schema validation, a broken archive member
             raise fail(f"unreadable modelDescription.xml ({_first_line(e)})") from e
-        sha = _sha256(p)
+        sha = file_sha256(p)
     except (OSError, zipfile.BadZipFile, zipfile.LargeZipFile, RuntimeError) as e:
         raise fail(f"cannot be read ({_first_line(e)})") from e
     if md.coSimulation is None:

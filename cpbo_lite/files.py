@@ -13,6 +13,9 @@ notebooks recording their numbers), and any of them may be killed at any moment.
 
 Locks are ``flock`` locks on a lock file: the kernel releases them when their holder dies,
 so a killed writer never leaves a lock behind. Within one thread a lock is re-entrant.
+
+The project's one file hash is here too (:func:`file_sha256`): the cache keys, the inputs'
+pins and the FMU's record all call it.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import contextlib
 import ctypes
 import errno
 import fcntl
+import hashlib
 import os
 import re
 import secrets
@@ -31,6 +35,33 @@ from pathlib import Path
 
 #: Mode of the files the project writes for others to read (``rw-r--r--``).
 FILE_MODE: int = 0o644
+
+
+_SHA256_MEMO: dict[tuple[str, int, int], str] = {}
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes, memoised on its resolved path, modification time [ns]
+    and size (a file rewritten since is hashed again).
+
+    Raises
+    ------
+    IsADirectoryError when ``path`` is a folder; FileNotFoundError when it does not exist.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise IsADirectoryError(f"{p} is a folder, not a file")
+    if not p.is_file():
+        raise FileNotFoundError(f"{p} does not exist")
+    st = p.stat()
+    memo = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if memo not in _SHA256_MEMO:
+        h = hashlib.sha256()
+        with open(p, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+        _SHA256_MEMO[memo] = h.hexdigest()
+    return _SHA256_MEMO[memo]
 
 
 class LockBusyError(BlockingIOError):

@@ -13,7 +13,6 @@ same way (:func:`resolve_occupancy_path`: a path, ``CPBO_OCCUPANCY_FILE``,
 
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 import tempfile
@@ -25,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import config
+from .files import file_sha256
 
 #: Columns of the Modelica weather table (1-based column numbers of the ``.mos`` file) that we
 #: read, with their BOPTEST names. Source: the ``#C..`` header lines of the IWEC ``.mos`` file.
@@ -111,15 +111,6 @@ class OccupancyFileError(ValueError):
 # --------------------------------------------------------------------------------------
 # weather
 # --------------------------------------------------------------------------------------
-def sha256_of(path: str | Path) -> str:
-    """Hex sha256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _download_pinned(
     url: str, dest: Path, sha256: str, *, error: type[ValueError], what: str, env: str,
     timeout_s: float,
@@ -130,7 +121,7 @@ def _download_pinned(
     matches, so a failed or corrupted download leaves nothing in the cache; errors are
     ``error`` and say how to provide the file instead (``env``).
     """
-    if dest.exists() and sha256_of(dest) == sha256:
+    if dest.exists() and file_sha256(dest) == sha256:
         return dest
     dest.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=dest.parent, suffix=".part")
@@ -138,7 +129,7 @@ def _download_pinned(
         with os.fdopen(fd, "wb") as out, urllib.request.urlopen(url, timeout=timeout_s) as r:
             while chunk := r.read(1 << 20):
                 out.write(chunk)
-        got = sha256_of(tmp)
+        got = file_sha256(tmp)
         if got != sha256:
             raise error(
                 f"downloaded {what} from {url} has sha256 {got}, expected {sha256}; "
@@ -174,23 +165,10 @@ def download_weather(
                             env=config.ENV_WEATHER_FILE, timeout_s=timeout_s)  # fmt: skip
 
 
-_SHA_MEMO: dict[tuple[str, int, int], str] = {}
-
-
-def weather_sha256(path: str | Path) -> str:
-    """sha256 of a weather file (memoised on path, modification time and size)."""
-    p = Path(path)
-    st = p.stat()
-    memo = (str(p.resolve()), st.st_mtime_ns, st.st_size)
-    if memo not in _SHA_MEMO:
-        _SHA_MEMO[memo] = sha256_of(p)
-    return _SHA_MEMO[memo]
-
-
 def weather_info(path: str | Path) -> dict[str, object]:
     """What a run records of its weather file: path, sha256, and whether it is the pinned
     file (``config.WEATHER_SHA256``)."""
-    sha = weather_sha256(path)
+    sha = file_sha256(path)
     return {"path": str(path), "sha256": sha, "pinned": sha == config.WEATHER_SHA256}
 
 
@@ -202,7 +180,7 @@ def _given_file(p: Path, label: str) -> Path:
         raise WeatherFileError(f"{label} is a folder, not a weather file")
     if not p.is_file():
         raise WeatherFileError(f"{label} does not exist")
-    sha = weather_sha256(p)
+    sha = file_sha256(p)
     if sha != config.WEATHER_SHA256:
         warnings.warn(
             f"{label} has sha256 {sha}, not the pinned {config.WEATHER_SHA256} "
@@ -226,7 +204,7 @@ def resolve_weather_path(path: str | Path | None = None, *, download: bool = Tru
     if env is not None:
         return _given_file(env, f"{config.ENV_WEATHER_FILE}={env}")
     cached = config.weather_cache_dir() / config.WEATHER_FILE_NAME
-    if cached.is_file() and sha256_of(cached) == config.WEATHER_SHA256:
+    if cached.is_file() and file_sha256(cached) == config.WEATHER_SHA256:
         return cached
     if download:
         return download_weather(dest=cached)
@@ -471,7 +449,7 @@ def resolve_occupancy_path(path: str | Path | None = None, *, download: bool = T
             raise OccupancyFileError(f"{config.ENV_OCCUPANCY_FILE}={env} does not exist")
         return env
     cached = config.occupancy_cache_dir() / config.OCCUPANCY_FILE_NAME
-    if cached.is_file() and sha256_of(cached) == config.OCCUPANCY_SHA256:
+    if cached.is_file() and file_sha256(cached) == config.OCCUPANCY_SHA256:
         return cached
     if download:
         return download_occupancy(dest=cached)

@@ -144,12 +144,12 @@ def prepare_fmu() -> FMUInfo:
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
+    from .files import file_sha256
     from .inputs import (
         OccupancyFileError,
         WeatherFileError,
         resolve_occupancy_path,
         resolve_weather_path,
-        sha256_of,
         weather_info,
     )
 
@@ -180,7 +180,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         weather = None
     try:  # BOPTEST's occupancy series the FMU was built from
         occ_path = resolve_occupancy_path(download=False)
-        occ_sha = sha256_of(occ_path)
+        occ_sha = file_sha256(occ_path)
         occupancy = {"path": str(occ_path), "sha256": occ_sha,
                      "pinned": occ_sha == config.OCCUPANCY_SHA256}  # fmt: skip
     except OccupancyFileError:
@@ -196,7 +196,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "git_commit": commit + ("+dirty" if dirty else ""),
         "python": platform.python_version(),
         "packages": versions,
-        "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
+        "fmu_sha256": file_sha256(fmu) if fmu.exists() else None,
         "weather": weather,
         "occupancy": occupancy,
         "quick": quick,

@@ -4,7 +4,7 @@ A run is a pure function of its configuration, the files it reads and the code i
 so it is stored under a key that hashes all three: the sha256 of a canonical JSON *payload*
 that the configuration itself declares (``key_payload()``, e.g.
 :meth:`cpbo_lite.tuning.RunConfig.key_payload`): the settings the run depends on, the sha256
-of its input files (:func:`file_sha256`) and the sha256 of the source of every package module
+of its input files (:func:`cpbo_lite.files.file_sha256`) and the sha256 of the source of every package module
 a run can execute (:func:`code_sha256` over :func:`run_modules`). That module list is derived
 from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new or moved module
 still invalidates the runs that used the old code.
@@ -55,7 +55,6 @@ import numpy as np
 import pandas as pd
 
 from . import config, files
-from .inputs import sha256_of
 
 #: Bump when the loop's logic or the stored columns change: old cache entries then miss.
 CACHE_VERSION: int = 2
@@ -101,23 +100,6 @@ def canonical(value: Any) -> Any:
     if value is None or isinstance(value, bool | int | float | str):
         return value
     raise TypeError(f"cannot put {type(value).__name__} into a run key")
-
-
-_HASH_CACHE: dict[tuple[str, float, int], str] = {}
-
-
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file (memoised on path, mtime and size)."""
-    p = Path(path)
-    if p.is_dir():
-        raise IsADirectoryError(f"{p} is a folder, not a file")
-    if not p.is_file():
-        raise FileNotFoundError(f"{p} does not exist")
-    st = p.stat()
-    memo = (str(p.resolve()), st.st_mtime, st.st_size)
-    if memo not in _HASH_CACHE:
-        _HASH_CACHE[memo] = sha256_of(p)
-    return _HASH_CACHE[memo]
 
 
 def module_file(module: str) -> Path | None:
@@ -184,7 +166,7 @@ def code_sha256(modules: Sequence[str] | None = None) -> str:
         if path is None:
             raise ValueError(f"{m!r} is not a module of the {PACKAGE} package")
         h.update(m.encode())
-        h.update(file_sha256(path).encode())
+        h.update(files.file_sha256(path).encode())
     return h.hexdigest()
 
 

@@ -219,7 +219,7 @@ class RunConfig:
             "code_sha256": runstore.code_sha256(),
         }
         if self.building == "fmu":
-            payload["fmu_sha256"] = runstore.file_sha256(self.resolved("fmu_path"))
+            payload["fmu_sha256"] = files.file_sha256(self.resolved("fmu_path"))
         if not self.is_baseline:
             payload.update(
                 occupant=self.occupant,
@@ -228,7 +228,7 @@ class RunConfig:
                 mpc=runstore.canonical(self.mpc),
                 noise_scale=self.noise_scale,
                 mapping_points=self.mapping_points,
-                arx_sha256=runstore.file_sha256(self.resolved("arx_path")),
+                arx_sha256=files.file_sha256(self.resolved("arx_path")),
             )
         return payload
 
@@ -333,7 +333,7 @@ class WarmUpKey:
             "code_sha256": runstore.code_sha256(),
         }
         if cfg.building == "fmu":
-            payload["fmu_sha256"] = runstore.file_sha256(cfg.resolved("fmu_path"))
+            payload["fmu_sha256"] = files.file_sha256(cfg.resolved("fmu_path"))
         return cls(payload=payload, days=(cfg.warmup_start_day, cfg.start_day))
 
     def key_payload(self) -> dict[str, Any]:

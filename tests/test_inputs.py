@@ -15,6 +15,7 @@ import pytest
 from conftest import OCCUPANCY_REL, shared_path
 
 from cpbo_lite import config, inputs
+from cpbo_lite.files import file_sha256
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +137,7 @@ def test_download_verifies_checksum_and_caches(weather_file, local_server, tmp_p
     shutil.copy(weather_file, www / config.WEATHER_FILE_NAME)
     dest = tmp_path / "cache" / config.WEATHER_FILE_NAME
     got = inputs.download_weather(f"{url}/{config.WEATHER_FILE_NAME}", dest)
-    assert got == dest and inputs.sha256_of(dest) == config.WEATHER_SHA256
+    assert got == dest and file_sha256(dest) == config.WEATHER_SHA256
     # a matching file is kept: a dead URL is not even contacted
     assert inputs.download_weather(f"{url}/gone.mos", dest) == dest
 
@@ -240,7 +241,7 @@ def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
     other.write_bytes(src.read_bytes().replace(b"\n", b"\r\n", 1))  # same values, other bytes
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
     meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["occupancy"] == {"path": str(other), "sha256": inputs.sha256_of(other),
+    assert meta["occupancy"] == {"path": str(other), "sha256": file_sha256(other),
                                  "pinned": False}  # fmt: skip
     # none found (the FMU build would have failed first): recorded as not recorded
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(tmp_path / "gone.csv"))
@@ -259,8 +260,8 @@ def test_occupancy_download_is_pinned(local_server, tmp_path) -> None:
     with pytest.raises(inputs.OccupancyFileError, match="could not download.*CPBO_OCCUPANCY_FILE"):
         inputs.download_occupancy(f"{url}/missing.csv", dest)
     got = inputs.download_occupancy(f"{url}/{config.OCCUPANCY_FILE_NAME}", dest)
-    assert got == dest and inputs.sha256_of(dest) == config.OCCUPANCY_SHA256
-    assert inputs.sha256_of(src) == config.OCCUPANCY_SHA256  # the pin is the shared copy's
+    assert got == dest and file_sha256(dest) == config.OCCUPANCY_SHA256
+    assert file_sha256(src) == config.OCCUPANCY_SHA256  # the pin is the shared copy's
 
 
 def test_bad_occupancy_files_are_named_in_the_error(tmp_path) -> None:
@@ -450,5 +451,5 @@ def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
         assert len(inputs.read_weather()) == 8760  # used
     with pytest.warns(inputs.WeatherFileWarning):
         meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["weather"] == {"path": str(other), "sha256": inputs.sha256_of(other),
+    assert meta["weather"] == {"path": str(other), "sha256": file_sha256(other),
                                "pinned": False}  # fmt: skip

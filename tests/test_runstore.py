@@ -223,13 +223,6 @@ def test_locks_are_reentrant_in_a_thread_and_exclusive_across_threads(tmp_path: 
     assert runstore.is_cached(Toy(), tmp_path)
 
 
-def test_a_folder_is_not_a_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(IsADirectoryError, match="is a folder"):
-        runstore.file_sha256(tmp_path)
-    with pytest.raises(FileNotFoundError, match="does not exist"):
-        runstore.file_sha256(tmp_path / "nope")
-
-
 # --- saved states: the same store, the same guarantees -----------------------------------
 class _Key:
     """A minimal keyed configuration."""

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from standin_building import standin_arx
 
-from cpbo_lite import analysis, config, inputs, mpc, runstore, tuning
+from cpbo_lite import analysis, config, files, inputs, mpc, runstore, tuning
 from cpbo_lite.arx import save_model
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.mpc import MPCSettings, cheapest_daytime_price
@@ -167,7 +167,7 @@ def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
     assert (folder / "days.csv").is_file() and (folder / "config.json").is_file()
     side = json.loads((folder / "config.json").read_text())
     assert side["key"] == runstore.run_key(c)
-    assert side["payload"]["arx_sha256"] == runstore.file_sha256(arx_file)
+    assert side["payload"]["arx_sha256"] == files.file_sha256(arx_file)
 
     def boom(_cfg, **_kw):
         raise AssertionError("a cached run must not be recomputed")
