@@ -4,10 +4,12 @@ A run is a pure function of its configuration, the files it reads and the code i
 so it is stored under a key that hashes all three: the sha256 of a canonical JSON *payload*
 that the configuration itself declares (``key_payload()``, e.g.
 :meth:`cpbo_lite.tuning.RunConfig.key_payload`): the settings the run depends on, the sha256
-of its input files (:func:`cpbo_lite.files.file_sha256`) and the sha256 of the source of every package module
-a run can execute (:func:`code_sha256` over :func:`run_modules`). That module list is derived
-from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new or moved module
-still invalidates the runs that used the old code.
+of its input files (:func:`cpbo_lite.files.file_sha256`) and the sha256 of the code of every
+package module a run can execute (:func:`code_sha256` over :func:`run_modules`). That module
+list is derived from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new
+or moved module still invalidates the runs that used the old code. A module's code is its
+syntax tree without docstrings (:func:`code_digest`): a changed constant, expression or
+statement invalidates the runs, an edited docstring or comment does not.
 
 A finished run is a folder ``<label>-<key[:16]>`` in the results folder
 (:func:`cpbo_lite.config.results_dir`, default ``data/results/``) holding ``days.csv``,
@@ -158,15 +160,46 @@ def run_modules(entry: str = RUN_ENTRY_MODULE) -> tuple[str, ...]:
     return tuple(sorted(seen))
 
 
+def _without_docstrings(tree: ast.AST) -> ast.AST:
+    """``tree`` with every statement that is a bare string dropped (docstrings of modules,
+    classes and functions, and the strings documenting attributes): they compute nothing."""
+    for node in ast.walk(tree):
+        for name in ("body", "orelse", "finalbody"):
+            body = getattr(node, name, None)
+            if isinstance(body, list):
+                body[:] = [s for s in body if not (isinstance(s, ast.Expr)
+                           and isinstance(s.value, ast.Constant)
+                           and isinstance(s.value.value, str))]  # fmt: skip
+    return tree
+
+
+_CODE_MEMO: dict[str, str] = {}
+
+
+def code_digest(path: str | Path) -> str:
+    """sha256 of the code of the Python source file ``path``: the dump of its syntax tree
+    (:func:`ast.dump`, without line numbers) with the docstrings dropped, so that an edited
+    docstring, comment or layout gives the same digest and any change to what the code
+    computes gives another. Memoised on the file's sha256. (A new Python version may dump a
+    tree differently: then the runs are computed again once.)"""
+    sha = files.file_sha256(path)
+    if sha not in _CODE_MEMO:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"), filename=str(path))
+        dump = ast.dump(_without_docstrings(tree))
+        _CODE_MEMO[sha] = hashlib.sha256(dump.encode()).hexdigest()
+    return _CODE_MEMO[sha]
+
+
 def code_sha256(modules: Sequence[str] | None = None) -> str:
-    """sha256 over the source files of ``modules`` (default :func:`run_modules`), in order."""
+    """sha256 over the code (:func:`code_digest`) of ``modules`` (default
+    :func:`run_modules`), in order."""
     h = hashlib.sha256()
     for m in run_modules() if modules is None else modules:
         path = module_file(m)
         if path is None:
             raise ValueError(f"{m!r} is not a module of the {PACKAGE} package")
         h.update(m.encode())
-        h.update(files.file_sha256(path).encode())
+        h.update(code_digest(path).encode())
     return h.hexdigest()
 
 

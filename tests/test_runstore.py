@@ -79,6 +79,48 @@ def test_imports_are_resolved_relative_to_their_module(tmp_path: Path) -> None:
     assert "cpbo_lite.pbo.algebra" in runstore._imported_modules("cpbo_lite.pbo", init)
 
 
+_MODULE = '''"""A module."""
+#: a constant
+LIMIT = 60.0  # [s]
+
+
+def f(x):
+    """Scale ``x``."""
+    return 2.0 * x + LIMIT
+
+
+class C:
+    """A class."""
+
+    n: int = 3
+    """Its size."""
+'''
+
+
+@pytest.mark.parametrize(
+    "edit, same",
+    [
+        (lambda s: s.replace('"""Scale ``x``."""', '"""Scale ``x`` [K]; a longer docstring."""'),
+         True),
+        (lambda s: s.replace("# [s]", "# seconds, the solver's limit"), True),
+        (lambda s: s.replace('"""A module."""', "").replace('"""Its size."""', '"""n."""'), True),
+        (lambda s: s.replace("2.0 * x", "2.0*x"), True),  # layout
+        (lambda s: s.replace("LIMIT = 60.0", "LIMIT = 61.0"), False),  # a constant
+        (lambda s: s.replace("2.0 * x + LIMIT", "2.0 * (x + LIMIT)"), False),  # an expression
+        (lambda s: s.replace("n: int = 3", "n: int = 4"), False),
+    ],
+    ids=["docstring", "comment", "docstrings-removed", "layout", "constant", "expression",
+         "class-attribute"],
+)
+def test_the_code_digest_ignores_docstrings_and_comments_only(tmp_path: Path, edit, same):
+    """A docstring or comment edit keeps the cached runs; a change to a computation does not."""
+    a, b = tmp_path / "a.py", tmp_path / "b.py"
+    a.write_text(_MODULE)
+    b.write_text(edit(_MODULE))
+    assert b.read_text() != _MODULE
+    assert (runstore.code_digest(a) == runstore.code_digest(b)) is same
+
+
 def test_code_hash_names_a_missing_module() -> None:
     assert runstore.code_sha256(["cpbo_lite.config"]) != runstore.code_sha256(["cpbo_lite.inputs"])
     with pytest.raises(ValueError, match="not a module"):
