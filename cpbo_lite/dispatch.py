@@ -18,18 +18,24 @@ start-up time (measured in ``benchmarks/bench_dispatch.py``) and on a machine of
 computes nothing faster than the pool, so the pool stays the default; Dask is for running on
 more machines. Dask is imported only when a Dask backend is used.
 
-Whatever the backend, a task's result is what the function returns in the worker, pickled
+Every backend is a :class:`concurrent.futures.Executor` (Dask's is
+``distributed.Client.get_executor``; one worker is an executor that runs each task in this
+process), driven by one loop: tasks are handed out as workers become free, results are
+yielded as they finish, and a dead worker, a failed task and Ctrl-C end it the same way on
+every backend. Whatever the backend, a task's result is what the function returns in the worker, pickled
 back to this process: a task must not rely on a disk shared with this process (with Dask,
 the workers may be elsewhere).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sized
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from typing import Any
 
 from . import config
@@ -86,6 +92,7 @@ def map_as_completed(
     n_workers: int | None = None,
     desc: str | None = None,
     progress: bool = True,
+    total: int | None = None,
 ) -> Iterator[tuple[int, Any]]:
     """``fn(item)`` for every item, run where ``backend`` says, yielded as ``(index, result)``
     in the order the tasks finish (``index`` = the item's position in ``items``).
@@ -95,7 +102,9 @@ def map_as_completed(
     fn : a function of one argument, picklable by reference: a module-level function (or a
         :func:`functools.partial` of one), since it runs in other processes. Its argument and
         result are pickled; the result is what this process receives.
-    items : the tasks' arguments (each picklable).
+    items : the tasks' arguments (each picklable), taken one by one as workers become free:
+        at most one task more than there are workers is handed out at a time, so an item made
+        when it is taken (``items`` may be a generator) can use what earlier tasks returned.
     backend : ``"process"`` (this machine's process pool), ``"local"`` (a Dask cluster
         started for this call) or a Dask scheduler's address; None = ``$CPBO_DASK``
         (:func:`cpbo_lite.config.dask_backend`). Checked by
@@ -107,6 +116,8 @@ def map_as_completed(
     desc : the progress bar's label.
     progress : show a tqdm progress bar (on stderr; its postfix names the last finished task,
         :func:`task_name`).
+    total : the number of tasks, for the progress bar and messages (default ``len(items)``
+        when ``items`` has a length).
 
     Yields
     ------
@@ -133,42 +144,143 @@ def map_as_completed(
         n_workers = default_workers()
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
         raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
-    return _results(fn, list(items), where, n_workers, desc, progress)
+    if total is None and isinstance(items, Sized):
+        total = len(items)
+    if total is not None:
+        n_workers = max(1, min(n_workers, total))
+    return _results(fn, iter(items), where, n_workers, desc, progress, total)
 
 
-def _results(fn: Callable[[Any], Any], items: list[Any], where: str, n_workers: int,
-             desc: str | None, progress: bool) -> Iterator[tuple[int, Any]]:  # fmt: skip
+def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_workers: int,
+             desc: str | None, progress: bool, total: int | None
+             ) -> Iterator[tuple[int, Any]]:  # fmt: skip
     """:func:`map_as_completed` once its arguments are checked (a generator: the tasks start
     when the caller asks for the first result)."""
-    if not items:
+    if total == 0:
         return
     from tqdm import tqdm  # imported when tasks run (a worker never shows a bar)
 
-    bar = tqdm(total=len(items), desc=desc, disable=not progress)
-    if where == config.BACKEND_PROCESS:
-        done = _in_pool(fn, items, n_workers)
-    else:
-        done = _on_dask(fn, items, where, n_workers)
+    taken: list[Any] = []  # the items handed out, by index
+    running: dict[Future[Any], int] = {}
+    bar = tqdm(total=total, desc=desc, disable=not progress)
     try:
-        for i, result in done:
-            bar.set_postfix_str(task_name(items[i]), refresh=False)
-            bar.update()
-            yield i, result
+        with _executor(where, n_workers) as (pool, window, lost_types):
+            try:
+                while True:
+                    while len(running) < window and (item := next(items, _END)) is not _END:
+                        taken.append(item)
+                        running[pool.submit(fn, item)] = len(taken) - 1
+                    if not running:
+                        return
+                    finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for fut in sorted(finished, key=running.__getitem__):
+                        i = running.pop(fut)
+                        try:
+                            result = fut.result()
+                        except lost_types as e:
+                            raise _lost(e, [i, *running.values()], taken, where) from e
+                        except Exception as e:
+                            raise _failed(e, i, taken, total, where) from None
+                        bar.set_postfix_str(task_name(taken[i]), refresh=False)
+                        bar.update()
+                        yield i, result
+            except KeyboardInterrupt:
+                # keep what finished: yield it, then stop
+                for fut in [f for f in running if f.done() and not f.cancelled()
+                            and f.exception() is None]:  # fmt: skip
+                    yield running.pop(fut), fut.result()
+                raise
+            finally:
+                for fut in running:
+                    fut.cancel()
     finally:
-        done.close()  # stops the workers now, also when the caller stopped early
         bar.close()
 
 
-def _failed(e: BaseException, i: int, items: list[Any], where: str) -> BaseException:
+_END = object()
+
+
+def _failed(e: BaseException, i: int, taken: list[Any], total: int | None,
+            where: str) -> BaseException:  # fmt: skip
     """The exception task ``i`` raised, with a note naming the task and where it ran."""
-    e.add_note(f"raised by task {i + 1} of {len(items)} ({task_name(items[i])}) on the "
-               f"{where} backend")  # fmt: skip
+    of = f" of {total}" if total is not None else ""
+    e.add_note(f"raised by task {i + 1}{of} ({task_name(taken[i])}) on the {where} backend")
     return e
 
 
+def _lost(e: BaseException, lost: list[int], taken: list[Any], where: str) -> TaskLostError:
+    """The error of tasks whose worker died: ``lost[0]`` the task whose turn it was, the
+    others those unfinished with it (the pool cannot tell which of them killed its worker;
+    Dask names the task, once it has retried it on other workers)."""
+    names = [task_name(taken[j]) for j in sorted(lost)]
+    if where == config.BACKEND_PROCESS:
+        what = "a worker process of the pool died (killed, out of memory or crashed)"
+    else:
+        what = (f"task {task_name(taken[lost[0]])} was lost: the Dask workers running it died "
+                f"again and again ({e})")  # fmt: skip
+    return TaskLostError(f"{what} while these tasks were unfinished: {', '.join(names)}; the "
+                         "tasks that finished are kept; run again to finish the others",
+                         lost[0], names)  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------
-# the process pool
+# the executors: this process, the process pool, Dask
 # --------------------------------------------------------------------------------------
+class _InProcess(Executor):
+    """Runs each task in this process when it is submitted (the pool of one worker)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        fut: Future[Any] = Future()
+        try:
+            fut.set_result(fn(*args, **kwargs))
+        except Exception as e:  # a KeyboardInterrupt stops the caller at once
+            fut.set_exception(e)
+        return fut
+
+
+@contextlib.contextmanager
+def _executor(where: str, n_workers: int
+              ) -> Iterator[tuple[Executor, int, tuple[type[BaseException], ...]]]:  # fmt: skip
+    """A :class:`concurrent.futures.Executor` on the backend ``where``, how many tasks to hand
+    it at a time (one more than it has workers, so none waits for the next task) and the
+    exceptions that say a task's worker died; closed (its workers stopped) on exit."""
+    if where == config.BACKEND_PROCESS and n_workers == 1:
+        yield _InProcess(), 1, ()
+    elif where == config.BACKEND_PROCESS:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures.process import BrokenProcessPool
+
+        # the workers inherit the environment when they are spawned (at the first submit)
+        saved = {k: os.environ.get(k) for k in THREAD_VARS}
+        os.environ.update({k: "1" for k in THREAD_VARS})
+        pool = ProcessPoolExecutor(
+            max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
+            initializer=watch_parent, initargs=(os.getpid(),),
+        )  # fmt: skip
+        try:
+            yield pool, n_workers + 1, (BrokenProcessPool,)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+    else:
+        from distributed import KilledWorker
+
+        client, cluster = _connect(where, n_workers)
+        try:
+            slots = n_workers if cluster is not None else sum(client.nthreads().values())
+            # pure=False: every task runs, even two with equal arguments
+            yield client.get_executor(pure=False), max(1, slots) + 1, (KilledWorker,)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
 def watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
     """Worker initialiser: end this worker when the process that started it dies.
 
@@ -183,65 +295,6 @@ def watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="watch-parent", daemon=True).start()
-
-
-def _in_pool(fn: Callable[[Any], Any], items: list[Any], n_workers: int
-             ) -> Iterator[tuple[int, Any]]:  # fmt: skip
-    """The process backend: in this process for one worker or one task, else a pool of
-    ``n_workers`` spawned processes (one BLAS thread each, :func:`watch_parent`)."""
-    if n_workers == 1 or len(items) == 1:
-        for i, item in enumerate(items):
-            try:
-                result = fn(item)
-            except Exception as e:
-                raise _failed(e, i, items, config.BACKEND_PROCESS) from None
-            yield i, result
-        return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    # the workers inherit the environment when they are spawned (in submit, below)
-    saved = {k: os.environ.get(k) for k in THREAD_VARS}
-    os.environ.update({k: "1" for k in THREAD_VARS})
-    pool = ProcessPoolExecutor(
-        max_workers=min(n_workers, len(items)), mp_context=multiprocessing.get_context("spawn"),
-        initializer=watch_parent, initargs=(os.getpid(),),
-    )  # fmt: skip
-    try:
-        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
-        while futures:
-            try:
-                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-            except KeyboardInterrupt:
-                # keep what finished: yield it, then stop
-                for fut in [f for f in futures if f.done() and not f.cancelled()
-                            and f.exception() is None]:  # fmt: skip
-                    yield futures.pop(fut), fut.result()
-                raise
-            for fut in sorted(finished, key=futures.__getitem__):
-                i = futures.pop(fut)
-                try:
-                    result = fut.result()
-                except BrokenProcessPool as e:
-                    lost = sorted([i, *futures.values()])
-                    names = [task_name(items[j]) for j in lost]
-                    raise TaskLostError(
-                        f"a worker process of the pool died (killed, out of memory or "
-                        f"crashed) while these tasks were unfinished: {', '.join(names)}; "
-                        "the tasks that finished are kept; run again to finish the others",
-                        i, names,
-                    ) from e  # fmt: skip
-                except Exception as e:
-                    raise _failed(e, i, items, config.BACKEND_PROCESS) from None
-                yield i, result
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 # --------------------------------------------------------------------------------------
@@ -298,44 +351,3 @@ def check_reachable(backend: str | None = None) -> None:
         return
     client, _ = _connect(where, 1)
     client.close()
-
-
-def _on_dask(fn: Callable[[Any], Any], items: list[Any], where: str, n_workers: int
-             ) -> Iterator[tuple[int, Any]]:  # fmt: skip
-    """The Dask backends: every task submitted at once, results gathered as they finish."""
-    from distributed import KilledWorker, as_completed
-
-    client, cluster = _connect(where, n_workers)
-    futures: dict[Any, int] = {}
-    try:
-        for i, item in enumerate(items):
-            # pure=False: every task runs, even two with equal arguments
-            futures[client.submit(fn, item, pure=False)] = i
-        pending = as_completed(list(futures))
-        while futures:
-            try:
-                fut = next(pending)
-            except KeyboardInterrupt:
-                for f in [f for f in futures if f.status == "finished"]:
-                    yield futures.pop(f), f.result()
-                raise
-            i = futures.pop(fut)
-            try:
-                result = fut.result()
-            except KilledWorker as e:
-                name = task_name(items[i])
-                raise TaskLostError(
-                    f"task {name} was lost: the Dask workers running it died again and again "
-                    f"({e}); the tasks that finished are kept; run again to finish the others",
-                    i, [name],
-                ) from None
-            except Exception as e:
-                raise _failed(e, i, items, where) from None
-            fut.release()
-            yield i, result
-    finally:
-        for f in futures:
-            f.cancel()
-        client.close()
-        if cluster is not None:
-            cluster.close()

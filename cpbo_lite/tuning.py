@@ -35,19 +35,19 @@ sweeps on one results folder share the work, and the workers stop when the sweep
 dies. The warm-up is the same for all runs on one building and span of days: its end state
 (the FMU's serialised state and the warm-up's step table) is stored once under a key of its
 own (:class:`WarmUpKey`), with the guarantees of a stored run (verified when read, written
-atomically under its lock, so it is computed once), and every later run continues from it,
-with identical results.
+atomically under its lock; a sweep sends it with each run once it is stored), and every
+later run continues from it, with identical results.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
-import functools
 import math
 import tempfile
 import time
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -601,7 +601,6 @@ def run(
     *,
     cache_dir: str | Path | None = None,
     force: bool = False,
-    wait: bool = True,
     warn: bool = True,
 ) -> RunResult:
     """The result of ``cfg``: loaded from the run store, or simulated and stored.
@@ -609,8 +608,7 @@ def run(
     A stored run that fails verification is reported (when ``warn``) and recomputed. The run
     is computed under its lock (:func:`cpbo_lite.runstore.run_lock`): a process that finds
     it locked waits and then loads what the lock's holder stored, so a run is computed once
-    however many sweeps want it. With ``wait=False`` a lock held elsewhere raises
-    :class:`cpbo_lite.files.LockBusyError` instead. A result that depended on the wall clock
+    however many sweeps want it. A result that depended on the wall clock
     (``meta["timing_dependent"]``) is returned with a :class:`TimingDependentWarning` and
     not stored. A computed run is returned as stored (read back), so that it gives the same
     numbers as when it is loaded later.
@@ -619,28 +617,16 @@ def run(
         hit = runstore.load_run(cfg, cache_dir, warn=warn)
         if hit is not None:
             return hit
-    with runstore.run_lock(cfg, cache_dir, wait=wait):
+    with runstore.run_lock(cfg, cache_dir):
         if not force:  # another process may have stored it while this one waited
             hit = runstore.load_run(cfg, cache_dir, warn=False)
             if hit is not None:
                 return hit
-        key = runstore.run_key(cfg)
-        res = simulate(cfg, warm_up_store=runstore.results_dir(cache_dir))
-        if runstore.run_key(cfg) != key:  # e.g. the FMU was rebuilt while this run simulated
-            raise InputsChangedError(
-                f"run {cfg.label()}: the FMU or the ARX model file changed during the "
-                "simulation; its result was not cached (rerun once the inputs are stable)"
-            )
-        if res.meta.get("timing_dependent"):
-            warnings.warn(
-                f"run {cfg.label()}: {res.meta['mpc_time_limited']} MPC solves stopped at "
-                "their wall-clock time limit (MPCSettings.time_limit_s), so the result "
-                "depends on the machine's load; it is not cached",
-                TimingDependentWarning,
-                stacklevel=2,
-            )
+        cache = runstore.results_dir(cache_dir)
+        asked = cfg.key_payload()
+        res = simulate(cfg, warm_up_store=cache)
+        if not _store_returned(cfg, asked, res, cfg.key_payload(), cache):
             return res
-        runstore.write_run(res, cache_dir)
         # what is stored (e.g. steps at 6 significant digits), so that a run gives the same
         # numbers whether it was computed now or loaded later
         stored = runstore.load_run(cfg, cache_dir)
@@ -649,27 +635,13 @@ def run(
     return stored
 
 
-def _worker(cfg: RunConfig, cache_dir: str, wait: bool = True) -> tuple[str, Any]:
-    """Compute and cache one run (the process pool's task: the worker writes the results
-    folder it shares with the sweep). Returns (label, outcome): "done", "busy"
-    (``wait=False`` and another process holds the run's lock) or, for a result that could not
-    be cached (:class:`TimingDependentWarning`), the :class:`RunResult` itself."""
-    try:
-        res = run(cfg, cache_dir=cache_dir, wait=wait, warn=False)
-    except files.LockBusyError:
-        return cfg.label(), "busy"
-    return cfg.label(), res if res.meta.get("timing_dependent") else "done"
-
-
 #: A warm-up's end state as a task carries it: (its key, the FMU state, its arrays).
 WarmUpState = tuple[str, bytes, dict[str, np.ndarray]]
-#: Warm-up end states a Dask worker computed or was given, by key, for its later runs.
-_WARM_UPS: dict[str, WarmUpState] = {}
 
 
 @dataclass(frozen=True, eq=False)
-class RemoteRun:
-    """A run sent to a Dask worker, with the end state of its warm-up when the sweep's
+class RunTask:
+    """A run as a worker computes it, with the end state of its warm-up when the sweep's
     results folder holds it (else the worker computes the warm-up itself)."""
 
     config: RunConfig
@@ -680,19 +652,20 @@ class RemoteRun:
         return self.config.label()
 
 
-def _remote_worker(task: RemoteRun) -> tuple[RunResult, dict[str, Any], WarmUpState | None]:
-    """Simulate one run on a Dask worker, which need not see the sweep's results folder:
-    returns the result, the run's key payload as computed here (so the sweep can check this
-    worker's FMU, ARX model and code are its own) and the warm-up's end state when this
-    worker computed it (for the sweep to store). The warm-up comes from the task, or from an
-    earlier run on this worker, through a temporary store of this worker's own
-    (:func:`_warm_up`), so the run continues from exactly the state it would read from the
-    results folder."""
+def _worker(task: RunTask) -> tuple[RunResult, dict[str, Any], WarmUpState | None]:
+    """Simulate one run in a worker process, on any backend; the worker need not see the
+    sweep's results folder (a Dask worker may be on another machine).
+
+    Returns the result, the run's key payload as computed here (so that the sweep can check
+    that this worker's FMU, ARX model and code are the ones it asked for) and the warm-up's
+    end state when this worker computed it (for the sweep to store). A warm-up that comes
+    with the task is put in a temporary store of this worker's own (:func:`_warm_up`), so the
+    run continues from exactly the state it would read from the results folder.
+    """
     cfg = task.config
     key = WarmUpKey.of(cfg)
     wkey = runstore.run_key(key)
     warm = task.warm_up if task.warm_up is not None and task.warm_up[0] == wkey else None
-    warm = warm or _WARM_UPS.get(wkey)
     with tempfile.TemporaryDirectory(prefix="cpbo-warm-up-") as tmp:
         if warm is not None:
             runstore.write_state(key, warm[1], warm[2], tmp)
@@ -700,24 +673,25 @@ def _remote_worker(task: RemoteRun) -> tuple[RunResult, dict[str, Any], WarmUpSt
         computed = None
         if warm is None:
             hit = runstore.load_state(key, tmp, warn=False)
-            if hit is not None:  # the building serialises its state: keep it for later runs
-                computed = _WARM_UPS[wkey] = (wkey, *hit)
+            if hit is not None:  # the building serialises its state
+                computed = (wkey, *hit)
     return res, cfg.key_payload(), computed
 
 
 def _store_returned(
-    cfg: RunConfig, res: RunResult, payload: dict[str, Any], cache: Path,
-    uncached: dict[str, RunResult],
-) -> None:  # fmt: skip
-    """Store a run a Dask worker returned (as :func:`run` stores one it computed), after
-    checking that the worker computed the run this process asked for."""
-    mine = cfg.key_payload()
-    if res.key != runstore.run_key(cfg):
-        differ = sorted(k for k in mine.keys() | payload.keys() if mine.get(k) != payload.get(k))
+    cfg: RunConfig, asked: dict[str, Any], res: RunResult, payload: dict[str, Any], cache: Path
+) -> bool:
+    """Store a computed run, after checking that it was computed from the inputs asked for
+    (``asked``: the key payload when the run was handed out; ``payload``: the one of the
+    process that computed it, after the run). Returns False for a result that depended on
+    the wall clock, which is not stored (with a :class:`TimingDependentWarning`)."""
+    if payload != asked:
+        differ = sorted(k for k in asked.keys() | payload.keys() if asked.get(k) != payload.get(k))
         raise InputsChangedError(
-            f"run {cfg.label()}: the worker that computed it has other inputs than this "
-            f"process ({', '.join(differ) or 'its key'} differ): the workers need the same "
-            "version of the package and the same FMU and ARX model files; it was not stored"
+            f"run {cfg.label()}: it was computed from other inputs than this process asked "
+            f"for ({', '.join(differ)} differ): an input file changed while it ran, or the "
+            "worker has another version of the package or other FMU and ARX model files; it "
+            "was not stored"
         )
     if res.meta.get("timing_dependent"):
         warnings.warn(
@@ -727,59 +701,65 @@ def _store_returned(
             TimingDependentWarning,
             stacklevel=3,
         )
-        uncached[res.key] = res
-        return
+        return False
     runstore.write_run(res, cache)
+    return True
 
 
-def _sweep_in_pool(
-    todo: list[RunConfig], cache: Path, n_workers: int, progress: bool,
-    uncached: dict[str, RunResult],
-) -> None:  # fmt: skip
-    """The runs computed in this machine's worker processes, each writing its run to the
-    shared results folder under the run's lock; runs another sweep is computing are taken
-    last (by then they are usually stored and only loaded)."""
-    busy: list[RunConfig] = []
-    for wait, batch in ((False, todo), (True, busy)):
-        worker = functools.partial(_worker, cache_dir=str(cache), wait=wait)
-        desc = "tuning runs" if not wait else "tuning runs computed by another sweep"
-        for i, (_, outcome) in dispatch.map_as_completed(
-            worker, batch, backend=config.BACKEND_PROCESS, n_workers=n_workers, desc=desc,
-            progress=progress,
-        ):  # fmt: skip
-            if outcome == "busy":
-                busy.append(batch[i])
-            elif isinstance(outcome, RunResult):
-                uncached[outcome.key] = outcome
-
-
-def _sweep_on_dask(
+def _sweep(
     todo: list[RunConfig], cache: Path, backend: str, n_workers: int, progress: bool,
     uncached: dict[str, RunResult],
 ) -> None:  # fmt: skip
-    """The runs computed on a Dask cluster: the workers return them and this process, which
-    owns the results folder, stores each as it arrives (and the warm-up states the workers
-    computed). A warm-up already stored is sent with each run that needs it."""
-    warm: dict[str, WarmUpState | None] = {}
-    tasks = []
-    for c in todo:
+    """Compute the runs ``todo`` where ``backend`` says; this process, which owns the results
+    folder, stores each as it arrives (and the warm-up states the workers computed).
+
+    A run is handed out under its lock, held until it is stored, so that two sweeps on one
+    results folder compute it once: a run whose lock another process holds is skipped here
+    (:func:`run_sweep` loads it once that process has stored it). A warm-up already stored is
+    sent with each run that needs it; the runs handed out before it is stored compute it too
+    (at the same time, so it costs no wall time).
+    """
+    warm: dict[str, WarmUpState | None] = {}  # by the warm-up's key, None = not stored
+    sent: list[tuple[RunConfig, dict[str, Any], contextlib.ExitStack]] = []
+
+    def stored_warm_up(c: RunConfig) -> WarmUpState | None:
         key = WarmUpKey.of(c)
         wkey = runstore.run_key(key)
-        if wkey not in warm:
+        if warm.get(wkey) is None:
             hit = runstore.load_state(key, cache)
             warm[wkey] = None if hit is None else (wkey, *hit)
-        tasks.append(RemoteRun(c, warm[wkey]))
-    for i, (res, payload, computed) in dispatch.map_as_completed(
-        _remote_worker, tasks, backend=backend, n_workers=n_workers, desc="tuning runs",
-        progress=progress,
-    ):  # fmt: skip
-        c = todo[i]
-        if computed is not None and warm.get(computed[0]) is None:
-            key = WarmUpKey.of(c)
-            if runstore.run_key(key) == computed[0]:
-                runstore.write_state(key, computed[1], computed[2], cache)
-                warm[computed[0]] = computed
-        _store_returned(c, res, payload, cache, uncached)
+        return warm[wkey]
+
+    def tasks() -> Iterator[RunTask]:  # made when a worker is free, so with the latest state
+        for c in todo:
+            held = contextlib.ExitStack()
+            try:
+                held.enter_context(runstore.run_lock(c, cache, wait=False))
+            except files.LockBusyError:
+                continue  # another sweep computes it
+            if runstore.is_cached(c, cache, warn=False):  # stored meanwhile by another sweep
+                held.close()
+                continue
+            sent.append((c, c.key_payload(), held))
+            yield RunTask(c, stored_warm_up(c))
+
+    try:
+        for i, (res, payload, computed) in dispatch.map_as_completed(
+            _worker, tasks(), backend=backend, n_workers=n_workers, desc="tuning runs",
+            progress=progress, total=len(todo),
+        ):  # fmt: skip
+            c, asked, held = sent[i]
+            if computed is not None and warm.get(computed[0]) is None:
+                key = WarmUpKey.of(c)
+                if runstore.run_key(key) == computed[0]:
+                    runstore.write_state(key, computed[1], computed[2], cache)
+                    warm[computed[0]] = computed
+            if not _store_returned(c, asked, res, payload, cache):
+                uncached[res.key] = res
+            held.close()
+    finally:
+        for _, _, held in sent:
+            held.close()
 
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
@@ -818,14 +798,14 @@ def run_sweep(
     Returns the results in the order of ``configs``; they are the same, to the last bit,
     whatever computed them.
 
-    On the process pool (the default) ``n_workers`` spawned processes compute the runs and
-    write them to the results folder themselves, each under its lock: two sweeps on one
-    results folder at once compute each run once (runs that another sweep is computing are
-    taken last, when they are usually stored and only loaded); the workers exit when this
-    process dies. On Dask (``"local"`` or a scheduler's address) the workers return the runs
-    and this process, which owns the results folder, stores them, so the workers need not
+    Whatever the backend, the workers (``n_workers`` spawned processes of the pool, the
+    default, or a Dask cluster's) return the runs and this process, which owns the results
+    folder, checks and stores them as they arrive (:func:`_sweep`), so the workers need not
     see it; they need the same package and the same FMU and ARX model files (a run whose
-    worker computed another key is refused, naming what differs). Temporary folders of
+    worker computed it from other inputs is refused, naming what differs). A run is handed
+    out under its lock, so two sweeps on one results folder at once compute each run once
+    (runs that another sweep is computing are taken last, when they are usually stored and
+    only loaded); the pool's workers exit when this process dies. Temporary folders of
     killed writers are deleted first (:func:`cpbo_lite.runstore.clean_stale`).
 
     Parameters
@@ -857,10 +837,8 @@ def run_sweep(
     todo = pending(configs, cache)
     check_models(todo)
     uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
-    if todo and where == config.BACKEND_PROCESS:
-        _sweep_in_pool(todo, cache, n_workers, progress, uncached)
-    elif todo:
-        _sweep_on_dask(todo, cache, where, n_workers, progress, uncached)
+    if todo:
+        _sweep(todo, cache, where, n_workers, progress, uncached)
     out = []
     for c, key in zip(configs, keys, strict=True):
         if runstore.run_key(c) != key:
@@ -869,7 +847,8 @@ def run_sweep(
                 f"(cache {cache}); run the sweep again"
             )
         res = uncached.get(key) or runstore.load_run(c, cache)
-        # stored but changed since (reported by load_run), or never stored: compute it here
+        # computed by another sweep (run waits for its lock, then loads it), stored but
+        # changed since (reported by load_run), or never stored: compute it here
         out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
     return out
 

@@ -180,7 +180,7 @@ def test_a_worker_with_other_inputs_is_refused(arx_file, tmp_path, monkeypatch):
     payload = {**cfg.key_payload(), "code_sha256": "0" * 64}
     other = dataclasses.replace(res, key="f" * 64)
     with pytest.raises(tuning.InputsChangedError, match=r"cpbo-comfort-s1.*code_sha256 differ"):
-        tuning._store_returned(cfg, other, payload, tmp_path, {})
+        tuning._store_returned(cfg, cfg.key_payload(), other, payload, tmp_path)
     assert runstore.load_run(cfg, tmp_path) is None
 
 
