@@ -1,9 +1,10 @@
-"""A small sweep for the fault-injection tests, importable and runnable as a script.
+"""The small sweep of the sweep's tests (``test_sweep.py``), importable and runnable as a
+script.
 
 ``python fault_sweep.py CACHE ARX N_WORKERS OUT`` runs :func:`configs` with
-:func:`cpbo_lite.tuning.run_sweep` on the results folder ``CACHE`` and writes
-:func:`summary` of the results to the JSON file ``OUT``. The runs simulate the linear
-stand-in building (:func:`standin`), which appends a line to ``$CPBO_TEST_BUILD_LOG`` (when
+:func:`cpbo_lite.tuning.run_sweep` (on the backend ``$CPBO_DASK`` names) on the results
+folder ``CACHE`` and writes :func:`summary` of the results to the JSON file ``OUT``. The runs
+simulate the linear stand-in building (:func:`standin`), which appends a line to ``$CPBO_TEST_BUILD_LOG`` (when
 set) each time a run creates it, so a test can count how often runs were computed, in any
 process.
 """
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -31,9 +33,9 @@ from cpbo_lite.pbo import PBOSettings  # noqa: E402
 LOG_VAR = "CPBO_TEST_BUILD_LOG"
 #: The building spec of the sweep's runs (what their ARX model must be recorded as fitted on).
 SPEC = "fault_sweep:standin"
-#: The numbers of a run's days that a figure or a table reads.
-DAY_COLUMNS = ("day", "z_c", "theta1", "theta2", "cost_eur", "discomfort", "J", "q",
-               "mpc_solves", "mpc_fallbacks", "mpc_stopped_short")  # fmt: skip
+#: Columns that hold wall-clock times, which differ between identical runs.
+TIMING_DAYS = ("mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max", "propose_s")
+TIMING_STEPS = ("solve_ms",)
 
 
 def standin() -> StandInBuilding:
@@ -64,24 +66,18 @@ def arx() -> ARXModel:
     return dataclasses.replace(standin_arx(), fitted_on={"stand_in": SPEC})
 
 
-def _exact(values: Any) -> list:
-    """Values as a nested list of floats, NaN as None (so that equal runs compare equal)."""
-    arr = np.asarray(values, dtype=float)
-    return np.where(np.isnan(arr), None, arr).tolist()
-
-
 def summary(results: list[tuning.RunResult]) -> list[dict[str, Any]]:
-    """What the figures take from each run: its days, its learned mapping, its trajectory."""
-    out = []
-    for r in results:
-        out.append({
-            "label": r.config.label(),
-            "days": _exact(r.days.reindex(columns=list(DAY_COLUMNS))),
-            "mapping": _exact(r.mapping),
-            "y_next_c": _exact(r.steps["y_next_c"]),
-            "valve": _exact(r.steps["valve"]),
-        })  # fmt: skip
-    return out
+    """Every number and theta a run stores but the wall-clock times, exactly (NaN as None,
+    so that equal runs compare equal, also after a trip through JSON)."""
+
+    def exact(df: pd.DataFrame, drop: tuple[str, ...]) -> dict[str, list]:
+        df = df.drop(columns=[c for c in drop if c in df.columns])
+        return {c: [None if (isinstance(v, float) and np.isnan(v)) else v
+                    for v in df[c].tolist()] for c in df.columns}  # fmt: skip
+
+    return [{"label": r.config.label(), "key": r.key, "days": exact(r.days, TIMING_DAYS),
+             "mapping": exact(r.mapping, ()), "steps": exact(r.steps, TIMING_STEPS)}
+            for r in results]  # fmt: skip
 
 
 def computed(log: Path) -> int:

@@ -12,7 +12,9 @@ import pytest
 
 from cpbo_lite import config, dispatch
 
-BACKENDS = [("process", 1), ("process", 2), ("local", 1), ("local", 2)]
+#: Every backend that needs no scheduler; the local Dask clusters take seconds to start.
+BACKENDS = [("process", 1), ("process", 2), pytest.param("local", 1, marks=pytest.mark.slow),
+            pytest.param("local", 2, marks=pytest.mark.slow)]  # fmt: skip
 
 
 def square(x: int) -> tuple[int, str | None]:
@@ -45,6 +47,27 @@ def test_every_task_runs_once_and_returns_its_result(backend, n, monkeypatch):
     assert threads == ({"7"} if (backend, n) == ("process", 1) else {"1"})
 
 
+@pytest.mark.parametrize("n", [1, 2])
+def test_items_are_taken_as_workers_become_free(n):
+    """An item is made when it is handed out, at most one more than there are workers ahead
+    of the results, so it can use what earlier tasks returned (the sweep sends stored warm-up
+    states this way)."""
+    taken: list[int] = []
+
+    def items():
+        for x in range(6):
+            taken.append(x)
+            yield x
+
+    seen = []
+    for _, (value, _) in dispatch.map_as_completed(square, items(), backend="process",
+                                                   n_workers=n, progress=False, total=6):  # fmt: skip
+        seen.append(value)
+        assert len(taken) <= len(seen) + n  # the finished ones, one per worker and one more
+    assert sorted(seen) == [x * x for x in range(6)] and taken == list(range(6))
+
+
+@pytest.mark.slow
 def test_the_environment_variable_chooses_the_backend(monkeypatch):
     monkeypatch.setenv(config.ENV_DASK, "local")
     assert config.dask_backend() == "local"
@@ -83,6 +106,7 @@ def test_a_dead_pool_worker_is_a_clear_error_naming_the_tasks():
     assert "1" in e.value.names
 
 
+@pytest.mark.slow
 def test_a_task_that_kills_its_dask_workers_is_a_clear_error():
     # the cluster retries a task whose worker died on another worker; allow one retry
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
@@ -103,6 +127,7 @@ def test_an_unreachable_scheduler_is_a_one_line_error(monkeypatch):
     dispatch.check_reachable("local")  # nothing to reach
 
 
+@pytest.mark.slow
 def test_stopping_early_stops_the_workers():
     """A caller that stops after the first result leaves no worker running."""
     for backend in ("process", "local"):
@@ -113,6 +138,7 @@ def test_stopping_early_stops_the_workers():
         assert multiprocessing.active_children() == [], backend
 
 
+@pytest.mark.slow
 def test_a_running_schedulers_address_runs_the_tasks_on_its_cluster(monkeypatch):
     from distributed import LocalCluster
 

@@ -1,4 +1,4 @@
-"""The daily tuning loop: caching and resume, determinism, keys, bad inputs, analysis.
+"""The daily tuning loop: caching, determinism, keys, bad inputs, analysis.
 
 Most tests drive the loop on the small linear stand-in building of ``standin_building.py``
 (fast, deterministic); the real FMU is exercised by the notebooks' quick runs.
@@ -176,40 +176,6 @@ def test_run_caches_and_a_rerun_loads(arx_file, tmp_path, monkeypatch):
     again = tuning.run(c, cache_dir=tmp_path)
     pd.testing.assert_frame_equal(first.days, again.days, check_dtype=False)
     pd.testing.assert_frame_equal(first.mapping, again.mapping, check_dtype=False)
-
-
-def test_sweep_resumes_after_an_interruption(arx_file, tmp_path, monkeypatch):
-    cfgs = [cfg(arx_file, method="baseline"), cfg(arx_file, seed=1), cfg(arx_file, seed=2)]
-    real = tuning.simulate
-    calls = []
-
-    def failing_on_seed_2(c, **kw):
-        calls.append(c.label())
-        if c.seed == 2 and not c.is_baseline:
-            raise KeyboardInterrupt  # the sweep is interrupted during its last run
-        return real(c, **kw)
-
-    monkeypatch.setattr(tuning, "simulate", failing_on_seed_2)
-    with pytest.raises(KeyboardInterrupt):
-        tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
-    # finished runs are in the cache, the interrupted one left nothing behind
-    assert [runstore.load_run(c, tmp_path) is not None for c in cfgs] == [True, True, False]
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".") and p.name != ".locks"]
-
-    calls.clear()
-    monkeypatch.setattr(tuning, "simulate", lambda c, **kw: (calls.append(c.label()), real(c, **kw))[1])
-    out = tuning.run_sweep(cfgs, n_workers=1, cache_dir=tmp_path, progress=False)
-    assert calls == ["cpbo-comfort-s2"]  # only the missing run is computed
-    assert [r.config.label() for r in out] == ["baseline", "cpbo-comfort-s1", "cpbo-comfort-s2"]
-
-
-def test_parallel_sweep_matches_serial(arx_file, tmp_path):
-    cfgs = [cfg(arx_file, method="pbo", seed=s) for s in (5, 6)]
-    par = tuning.run_sweep(cfgs, n_workers=2, cache_dir=tmp_path / "par", progress=False)
-    ser = [tuning.simulate(c) for c in cfgs]
-    for p, s in zip(par, ser, strict=True):
-        cols = [c for c in s.days.columns if c not in TIMING]
-        pd.testing.assert_frame_equal(p.days[cols], s.days[cols], check_dtype=False)
 
 
 def test_keys_follow_the_configuration(arx_file, tmp_path):
