@@ -342,14 +342,19 @@ def _manifest(
     return {"format": MANIFEST_FORMAT, "key": key, "label": label, "files": entries}
 
 
+def _temp_owner(name: str) -> str | None:
+    """The entry a temporary folder's ``name`` was made for (of this store or an older one),
+    or None when it is not a temporary folder's."""
+    m = _OLD_TEMP.match(name)
+    return files.temp_owner(name) or (m.group("name") if m else None)
+
+
 def _remove_temps(path: Path) -> list[Path]:
     """Delete the temporary folders of the entry at ``path`` (call with its lock held: then
     no live writer has one)."""
     gone = []
     for p in path.parent.iterdir():
-        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
-                                             else None)  # fmt: skip
-        if owner == path.name and p.is_dir():
+        if _temp_owner(p.name) == path.name and p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
             gone.append(p)
     return gone
@@ -426,9 +431,7 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
     gone: list[Path] = []
     owners = set()
     for p in root.iterdir():
-        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
-                                             else None)  # fmt: skip
-        if owner is not None and p.is_dir():
+        if (owner := _temp_owner(p.name)) is not None and p.is_dir():
             owners.add(owner)
     for owner in sorted(owners):
         try:
@@ -541,24 +544,17 @@ def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[
     return out
 
 
-def _retrying(read: Any, attempts: int = 5) -> Any:
-    """``read()``, again when the folder was swapped for a new version while it was read."""
-    for _ in range(attempts - 1):
+def _read_entry(
+    path: Path, key: str, names: Sequence[str], attempts: int = 5
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """:func:`_read_files`, read again (up to ``attempts`` times) when a writer swapped the
+    folder for a new version while it was read."""
+    for _ in range(attempts):
         try:
-            return read()
+            return _read_files(path, key, names)
         except _Replaced:
             continue
-    try:
-        return read()
-    except _Replaced:
-        raise _Invalid("it was replaced again and again while being read") from None
-
-
-def _read_entry(
-    path: Path, key: str, names: Sequence[str]
-) -> tuple[dict[str, bytes], dict[str, Any]] | None:
-    """:func:`_read_files`, read again when a writer swapped the folder meanwhile."""
-    return _retrying(lambda: _read_files(path, key, names))
+    raise _Invalid("it was replaced again and again while being read")
 
 
 def _report(cfg: Keyed, path: Path, problem: str, what: str = "run") -> None:
