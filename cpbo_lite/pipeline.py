@@ -37,12 +37,12 @@ from . import calibration, choices, claims, config, executed, report, reproducti
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
+from .files import file_sha256
 from .inputs import (
     OccupancyFileError,
     WeatherFileError,
     resolve_occupancy_path,
     resolve_weather_path,
-    sha256_of,
     weather_info,
 )
 from .numbers import read_numbers, record_numbers
@@ -161,7 +161,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         weather = None
     try:  # BOPTEST's occupancy series the FMU was built from
         occ_path = resolve_occupancy_path(download=False)
-        occ_sha = sha256_of(occ_path)
+        occ_sha = file_sha256(occ_path)
         occupancy = {"path": str(occ_path), "sha256": occ_sha,
                      "pinned": occ_sha == config.OCCUPANCY_SHA256}  # fmt: skip
     except OccupancyFileError:
@@ -177,7 +177,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "git_commit": commit + ("+dirty" if dirty else ""),
         "python": platform.python_version(),
         "packages": versions,
-        "fmu_sha256": sha256_of(fmu) if fmu.exists() else None,
+        "fmu_sha256": file_sha256(fmu) if fmu.exists() else None,
         "weather": weather,
         "occupancy": occupancy,
         "quick": quick,

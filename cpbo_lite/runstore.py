@@ -4,10 +4,12 @@ A run is a pure function of its configuration, the files it reads and the code i
 so it is stored under a key that hashes all three: the sha256 of a canonical JSON *payload*
 that the configuration itself declares (``key_payload()``, e.g.
 :meth:`cpbo_lite.tuning.RunConfig.key_payload`): the settings the run depends on, the sha256
-of its input files (:func:`file_sha256`) and the sha256 of the source of every package module
-a run can execute (:func:`code_sha256` over :func:`run_modules`). That module list is derived
-from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new or moved module
-still invalidates the runs that used the old code.
+of its input files (:func:`cpbo_lite.files.file_sha256`) and the sha256 of the code of every
+package module a run can execute (:func:`code_sha256` over :func:`run_modules`). That module
+list is derived from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new
+or moved module still invalidates the runs that used the old code. A module's code is its
+syntax tree without docstrings (:func:`code_digest`): a changed constant, expression or
+statement invalidates the runs, an edited docstring or comment does not.
 
 A finished run is a folder ``<label>-<key[:16]>`` in the results folder
 (:func:`cpbo_lite.config.results_dir`, default ``data/results/``) holding ``days.csv``,
@@ -55,7 +57,6 @@ import numpy as np
 import pandas as pd
 
 from . import config, files
-from .inputs import sha256_of
 
 #: Bump when the loop's logic or the stored columns change: old cache entries then miss.
 CACHE_VERSION: int = 2
@@ -101,23 +102,6 @@ def canonical(value: Any) -> Any:
     if value is None or isinstance(value, bool | int | float | str):
         return value
     raise TypeError(f"cannot put {type(value).__name__} into a run key")
-
-
-_HASH_CACHE: dict[tuple[str, float, int], str] = {}
-
-
-def file_sha256(path: str | Path) -> str:
-    """sha256 of a file (memoised on path, mtime and size)."""
-    p = Path(path)
-    if p.is_dir():
-        raise IsADirectoryError(f"{p} is a folder, not a file")
-    if not p.is_file():
-        raise FileNotFoundError(f"{p} does not exist")
-    st = p.stat()
-    memo = (str(p.resolve()), st.st_mtime, st.st_size)
-    if memo not in _HASH_CACHE:
-        _HASH_CACHE[memo] = sha256_of(p)
-    return _HASH_CACHE[memo]
 
 
 def module_file(module: str) -> Path | None:
@@ -176,15 +160,46 @@ def run_modules(entry: str = RUN_ENTRY_MODULE) -> tuple[str, ...]:
     return tuple(sorted(seen))
 
 
+def _without_docstrings(tree: ast.AST) -> ast.AST:
+    """``tree`` with every statement that is a bare string dropped (docstrings of modules,
+    classes and functions, and the strings documenting attributes): they compute nothing."""
+    for node in ast.walk(tree):
+        for name in ("body", "orelse", "finalbody"):
+            body = getattr(node, name, None)
+            if isinstance(body, list):
+                body[:] = [s for s in body if not (isinstance(s, ast.Expr)
+                           and isinstance(s.value, ast.Constant)
+                           and isinstance(s.value.value, str))]  # fmt: skip
+    return tree
+
+
+_CODE_MEMO: dict[str, str] = {}
+
+
+def code_digest(path: str | Path) -> str:
+    """sha256 of the code of the Python source file ``path``: the dump of its syntax tree
+    (:func:`ast.dump`, without line numbers) with the docstrings dropped, so that an edited
+    docstring, comment or layout gives the same digest and any change to what the code
+    computes gives another. Memoised on the file's sha256. (A new Python version may dump a
+    tree differently: then the runs are computed again once.)"""
+    sha = files.file_sha256(path)
+    if sha not in _CODE_MEMO:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"), filename=str(path))
+        dump = ast.dump(_without_docstrings(tree))
+        _CODE_MEMO[sha] = hashlib.sha256(dump.encode()).hexdigest()
+    return _CODE_MEMO[sha]
+
+
 def code_sha256(modules: Sequence[str] | None = None) -> str:
-    """sha256 over the source files of ``modules`` (default :func:`run_modules`), in order."""
+    """sha256 over the code (:func:`code_digest`) of ``modules`` (default
+    :func:`run_modules`), in order."""
     h = hashlib.sha256()
     for m in run_modules() if modules is None else modules:
         path = module_file(m)
         if path is None:
             raise ValueError(f"{m!r} is not a module of the {PACKAGE} package")
         h.update(m.encode())
-        h.update(file_sha256(path).encode())
+        h.update(code_digest(path).encode())
     return h.hexdigest()
 
 
@@ -327,14 +342,19 @@ def _manifest(
     return {"format": MANIFEST_FORMAT, "key": key, "label": label, "files": entries}
 
 
+def _temp_owner(name: str) -> str | None:
+    """The entry a temporary folder's ``name`` was made for (of this store or an older one),
+    or None when it is not a temporary folder's."""
+    m = _OLD_TEMP.match(name)
+    return files.temp_owner(name) or (m.group("name") if m else None)
+
+
 def _remove_temps(path: Path) -> list[Path]:
     """Delete the temporary folders of the entry at ``path`` (call with its lock held: then
     no live writer has one)."""
     gone = []
     for p in path.parent.iterdir():
-        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
-                                             else None)  # fmt: skip
-        if owner == path.name and p.is_dir():
+        if _temp_owner(p.name) == path.name and p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
             gone.append(p)
     return gone
@@ -411,9 +431,7 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
     gone: list[Path] = []
     owners = set()
     for p in root.iterdir():
-        owner = files.temp_owner(p.name) or (m.group("name") if (m := _OLD_TEMP.match(p.name))
-                                             else None)  # fmt: skip
-        if owner is not None and p.is_dir():
+        if (owner := _temp_owner(p.name)) is not None and p.is_dir():
             owners.add(owner)
     for owner in sorted(owners):
         try:
@@ -526,24 +544,17 @@ def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[
     return out
 
 
-def _retrying(read: Any, attempts: int = 5) -> Any:
-    """``read()``, again when the folder was swapped for a new version while it was read."""
-    for _ in range(attempts - 1):
+def _read_entry(
+    path: Path, key: str, names: Sequence[str], attempts: int = 5
+) -> tuple[dict[str, bytes], dict[str, Any]] | None:
+    """:func:`_read_files`, read again (up to ``attempts`` times) when a writer swapped the
+    folder for a new version while it was read."""
+    for _ in range(attempts):
         try:
-            return read()
+            return _read_files(path, key, names)
         except _Replaced:
             continue
-    try:
-        return read()
-    except _Replaced:
-        raise _Invalid("it was replaced again and again while being read") from None
-
-
-def _read_entry(
-    path: Path, key: str, names: Sequence[str]
-) -> tuple[dict[str, bytes], dict[str, Any]] | None:
-    """:func:`_read_files`, read again when a writer swapped the folder meanwhile."""
-    return _retrying(lambda: _read_files(path, key, names))
+    raise _Invalid("it was replaced again and again while being read")
 
 
 def _report(cfg: Keyed, path: Path, problem: str, what: str = "run") -> None:
