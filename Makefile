@@ -39,7 +39,7 @@ fmu: venv
 
 test: venv fmu
 	$(BIN)/ruff check .
-	$(BIN)/pytest
+	$(BIN)/pytest -n 2 --dist loadgroup
 
 reproduce: venv $(EMULATOR)
 	$(BIN)/python -m cpbo_lite.pipeline

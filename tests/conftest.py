@@ -164,3 +164,21 @@ def emulator_arx(emulator_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -
     model = load_model(config.resolve(config.FULL.arx_model))
     recorded = dataclasses.replace(model, fitted_on=building_record(fmu_path=emulator_fmu))
     return save_model(recorded, tmp_path_factory.mktemp("emulator_arx") / "arx.json")
+
+
+#: Test modules that make or read the session's quick pipeline run (``figures/quick/``,
+#: ``build/``, the quick runs in ``data/results/``). ``make test`` runs pytest on two worker
+#: processes (pytest-xdist, ``--dist loadgroup``): these share one worker, so that the quick
+#: run is made once, in order, and never by two processes at a time; every other test works
+#: in folders of its own and runs on either worker.
+QUICK_RUN_MODULES: frozenset[str] = frozenset({
+    "test_constant_beta", "test_executed", "test_notebook_00", "test_notebook_01",
+    "test_notebook_02", "test_notebook_06", "test_notebooks_03_05", "test_pipeline",
+    "test_site", "test_site_build",
+})  # fmt: skip
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.module is not None and item.module.__name__ in QUICK_RUN_MODULES:
+            item.add_marker(pytest.mark.xdist_group("quick_run"))

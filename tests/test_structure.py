@@ -147,3 +147,18 @@ def test_readme_lists_every_module_exactly() -> None:
                if p.name != "__init__.py"}  # fmt: skip
     assert set(listed) - on_disk == set(), "README lists modules that do not exist"
     assert on_disk - set(listed) == set(), "modules missing from README's What is where"
+
+
+def test_every_test_of_the_quick_run_shares_its_worker() -> None:
+    """The tests that make or read the quick run are the ones conftest keeps on one xdist
+    worker: a new such test file outside that list would race the others for its folders."""
+    from conftest import QUICK_RUN_MODULES
+
+    tests_dir = config.repo_root() / "tests"
+    uses = {p.stem for p in tests_dir.glob("test_*.py") if p.stem != "test_structure"
+            and any(h in p.read_text(encoding="utf-8") for h in (
+                "run_quick_notebooks", "finish_quick_run", "quick_notebook_section",
+                "quick_run_calibration", "figures_dir(quick=True)", "executed_dir(",
+                "site_dir(", "run_notebook("))}  # fmt: skip
+    assert uses - QUICK_RUN_MODULES == set(), "add to conftest.QUICK_RUN_MODULES"
+    assert QUICK_RUN_MODULES <= {p.stem for p in tests_dir.glob("test_*.py")}
