@@ -1,31 +1,18 @@
 """The building: a thin wrapper around an FMU with BOPTEST's variable names.
 
-Works with our own emulator (``data/fmu/singlezone_commercial_hydronic.fmu``, built by
-:mod:`cpbo_lite.emulator.build`) and with BOPTEST's ``wrapped.fmu`` of the same test case.
-BOPTEST's interface is the contract (``../shared/reference/boptest_interface/``): the
-pipeline reads only the names of :data:`REQUIRED_VARIABLES` and :data:`FORECAST_POINTS`, and
-uses our emulator's extras (its energy meter ``reaEHea_y``) when an FMU has them, never
-requiring them. Opening an FMU checks it (:func:`check_fmu`); the FMU file is only ever read.
-This is the only module that talks FMI (through fmpy).
-
-Forecasts (:meth:`Building.forecast`) are served as BOPTEST serves them
-(:class:`cpbo_lite.inputs.ForecastServer`): weather points from the CSV files of the FMU's
-``resources/`` folder, interpolated linearly; the irradiation of our emulator is read 1800 s
-late (a correction that belongs to our reading of the hourly weather file, see
-:data:`cpbo_lite.inputs.RADIATION_SHIFT_S`). The heating price is always the project's
-(:func:`cpbo_lite.inputs.heating_price`), whatever the FMU's resources say: BOPTEST prices this
-test case's district heating at a constant 0.0828 EUR/kWh, which would leave the paper's price
-threshold nothing to decide (``../shared/docs/emulator-facts.md``).
+Works with our own emulator (built by :mod:`cpbo_lite.emulator.build`) and with BOPTEST's
+``wrapped.fmu`` of the same test case. BOPTEST's interface is the contract
+(``../shared/reference/boptest_interface/``): the pipeline reads only the names of
+:data:`REQUIRED_VARIABLES` and :data:`FORECAST_POINTS`, and uses our emulator's extras (its
+energy meter :data:`ENERGY_METER`) when an FMU has them, never requiring them. Opening an FMU
+checks it (:func:`check_fmu`); the FMU file is only ever read. This is the only module that
+talks FMI (through fmpy): the model description is read once, the FMU instantiated once, and
+each run resets and steps it. Forecasts are served from the FMU's resources by
+:class:`cpbo_lite.inputs.ForecastServer`, which documents how.
 
 History convention: the row at time ``t`` holds the outputs measured at ``t`` and the
 overrides applied from ``t`` to the next step (NaN where a signal was not overridden, and in
 the newest row until the next step is taken).
-
-Resources: a :class:`Building` (and :func:`check_fmu` when it instantiates) extracts its FMU
-to a temporary folder and holds an FMU instance. :meth:`Building.close` (or a ``with`` block)
-frees both; so does garbage collection and the interpreter's exit, and a constructor that
-fails frees what it made. A process killed outright cannot clean up: its folder is deleted by
-the next FMU extracted on the machine (:func:`remove_stale_folders`).
 """
 
 from __future__ import annotations
@@ -42,7 +29,7 @@ import time
 import weakref
 import xml.etree.ElementTree as ET
 import zipfile
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -153,6 +140,11 @@ class FMUInfo:
         return [energy, state]
 
 
+def _fmu_error(path: Path, what: str, named_by: str | None = None) -> FMUError:
+    """``FMU <path> (named by <named_by>): <what>``."""
+    return FMUError(f"FMU {path}{f' (named by {named_by})' if named_by else ''}: {what}")
+
+
 def _first_line(e: BaseException) -> str:
     text = str(e).strip() or type(e).__name__
     line = text.splitlines()[0].strip("[]'\" ")
@@ -189,7 +181,7 @@ def check_fmu(
     p = Path(path)
 
     def fail(what: str) -> FMUError:
-        return FMUError(f"FMU {p}{f' (named by {named_by})' if named_by else ''}: {what}")
+        return _fmu_error(p, what, named_by)
 
     if not p.exists():
         raise fail("no such file")
@@ -225,10 +217,18 @@ def check_fmu(
     ident = md.coSimulation.modelIdentifier
     binary = f"binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}"
     if binary not in names:
-        have = sorted({n.split("/")[1] for n in names
-                       if n.startswith("binaries/") and n.count("/") > 1})  # fmt: skip
-        raise fail(f"has no binary for this platform ({binary}; it has {have or 'none'})")
-    problems = _variable_problems(md)
+        platforms = sorted({n.split("/")[1] for n in names
+                            if n.startswith("binaries/") and n.count("/") > 1})  # fmt: skip
+        raise fail(f"has no binary for this platform ({binary}; it has {platforms or 'none'})")
+    have = {v.name: v for v in md.modelVariables}
+    problems = []
+    for name, need in REQUIRED_VARIABLES.items():
+        v = have.get(name)
+        if v is None:
+            problems.append(f"{name} missing ({need.purpose})")
+        elif (v.causality, v.type) != (need.causality, need.type):
+            problems.append(f"{name} is a {v.type} {v.causality}, need a {need.type} "
+                            f"{need.causality} ({need.purpose})")  # fmt: skip
     files: dict[str, str] = {}
     for point, purpose in FORECAST_POINTS.items():
         holders = [n for n, cols in csvs.items() if "time" in cols and point in cols]
@@ -240,8 +240,7 @@ def check_fmu(
     if problems:
         raise fail("lacks what the pipeline needs: " + "; ".join(problems))
     if instantiate:
-        _instantiate(p, md, fail).close()
-    have = {v.name: v for v in md.modelVariables}
+        _Instance(p, md, named_by).close()
     meter = have.get(ENERGY_METER)
     ours = md.generationTool == build.GENERATION_TOOL and ident == build.MODEL_IDENTIFIER
     return FMUInfo(
@@ -263,30 +262,50 @@ STALE_AFTER_S: float = 60.0
 
 
 class _Instance:
-    """An FMU extracted to its own temporary folder and (once :attr:`instantiated`) an
-    instance of it, with everything to release with it: the states saved of it, whether it
-    was initialised (to terminate it) and the folder's in-use lock. Kept apart from a
-    :class:`Building` so that a finalizer can release it (:meth:`close`, idempotent).
+    """An FMU extracted to a temporary folder of its own and instantiated there, with what is
+    released with it: the states saved of it, whether it was initialised (to terminate it)
+    and the folder's in-use lock, which keeps other processes from removing the folder
+    (:func:`remove_stale_folders`). Kept apart from a :class:`Building` so that a finalizer
+    can release it (:meth:`close`, idempotent).
 
-    While the lock is held, other processes leave the folder alone
-    (:func:`remove_stale_folders`)."""
+    Raises :class:`FMUError` (naming the FMU and, with ``named_by``, where its path came
+    from) when the FMU cannot be extracted, its binary does not load or its instantiation is
+    refused. Whatever fails (an interrupt too), nothing is left: the instance, if made, is
+    freed and the folder deleted. The folders of killed processes are removed first.
+    """
 
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
+    def __init__(self, path: Path, md: Any, named_by: str | None = None) -> None:
+        with contextlib.suppress(OSError):
+            remove_stale_folders()
+        self.folder = Path(tempfile.mkdtemp(prefix=FOLDER_PREFIX))
         self.fmu: FMU2Slave | None = None
-        self.instantiated = False
         self.initialized = False
         self.states: list[Any] = []
-        self._lock_fd: int | None = os.open(folder / IN_USE_FILE,
-                                            os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)  # fmt: skip
-        fcntl.flock(self._lock_fd, fcntl.LOCK_EX)
+        self._lock_fd: int | None = None
+        cwd = os.getcwd()
+        try:
+            self._lock_fd = os.open(self.folder / IN_USE_FILE,
+                                    os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)  # fmt: skip
+            fcntl.flock(self._lock_fd, fcntl.LOCK_EX)
+            extract(str(path), str(self.folder))
+            fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(self.folder),
+                            modelIdentifier=md.coSimulation.modelIdentifier,
+                            instanceName="building")  # fmt: skip
+            fmu.instantiate()
+            self.fmu = fmu  # only an instantiated FMU is freed
+        except BaseException as e:
+            os.chdir(cwd)  # fmpy leaves the working directory in the folder when a binary fails
+            self.close()
+            if not isinstance(e, Exception):
+                raise
+            raise _fmu_error(path, f"cannot be instantiated ({_first_line(e)})", named_by) from e
 
     def close(self) -> None:
         """Free the saved states, terminate an initialised instance, free it, delete the
         folder and release its lock (a second call does nothing)."""
         fmu, self.fmu = self.fmu, None
         try:
-            if fmu is not None and self.instantiated:
+            if fmu is not None:
                 try:
                     for st in self.states:
                         fmu.freeFMUstate(st)
@@ -327,53 +346,6 @@ def remove_stale_folders(root: str | Path | None = None) -> list[Path]:
         finally:
             os.close(fd)
     return gone
-
-
-def _instantiate(
-    path: Path, md: Any, fail: Callable[[str], FMUError] | None = None
-) -> _Instance:
-    """Extract the FMU to a temporary folder, load its binary and instantiate it; an
-    :class:`FMUError` (made by ``fail`` from what is wrong) when that fails: a binary that does
-    not load, an instantiation refused. Whatever fails (an interrupt too), nothing is left:
-    the instance, if made, is freed and the folder deleted. The folders of killed processes
-    are removed first (:func:`remove_stale_folders`)."""
-    with contextlib.suppress(OSError):
-        remove_stale_folders()
-    folder = Path(tempfile.mkdtemp(prefix=FOLDER_PREFIX))
-    try:
-        inst = _Instance(folder)
-    except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
-        raise
-    cwd = os.getcwd()
-    try:
-        extract(str(path), str(folder))
-        inst.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
-                             modelIdentifier=md.coSimulation.modelIdentifier,
-                             instanceName="building")  # fmt: skip
-        inst.fmu.instantiate()
-        inst.instantiated = True
-    except BaseException as e:
-        os.chdir(cwd)  # fmpy leaves the working directory in the folder when a binary fails
-        inst.close()
-        if not isinstance(e, Exception):
-            raise
-        what = f"cannot be instantiated ({_first_line(e)})"
-        raise (fail(what) if fail else FMUError(f"FMU {path}: {what}")) from e
-    return inst
-
-
-def _variable_problems(md: Any) -> list[str]:
-    have = {v.name: v for v in md.modelVariables}
-    problems = []
-    for name, need in REQUIRED_VARIABLES.items():
-        v = have.get(name)
-        if v is None:
-            problems.append(f"{name} missing ({need.purpose})")
-        elif (v.causality, v.type) != (need.causality, need.type):
-            problems.append(f"{name} is a {v.type} {v.causality}, need a {need.type} "
-                            f"{need.causality} ({need.purpose})")  # fmt: skip
-    return problems
 
 
 class BuildingLike(Protocol):
@@ -436,6 +408,11 @@ class BuildingState:
 class Building:
     """One FMU instance, stepped at a fixed communication step.
 
+    The FMU is extracted to a temporary folder and instantiated once; :meth:`close` (or a
+    ``with`` block) frees both, and so do garbage collection and the interpreter's exit. A
+    process killed outright leaves its folder, which the next FMU opened on the machine
+    deletes (:func:`remove_stale_folders`).
+
     Parameters
     ----------
     fmu_path : FMU file (default: our emulator, see :func:`ensure_fmu`); checked by
@@ -497,13 +474,10 @@ class Building:
             v = self._vars.get(n)
             if v is None or v.causality != "parameter":
                 raise ValueError(f"{n!r} is not a parameter of {self.path.name}")
-        self._closed = True  # until the instance is made (a failed constructor frees it)
-        self._inst = _instantiate(self.path, md)
+        self._inst = _Instance(self.path, md)
         # frees the instance and deletes its folder on close(), garbage collection or exit
         self._finalizer = weakref.finalize(self, self._inst.close)
-        self._closed = False
-        self._dir, self._fmu = self._inst.folder, self._inst.fmu
-        self._initialized = False
+        self._fmu = self._inst.fmu
         self._time = float("nan")
         # history: sample times, the outputs at each, the overrides applied from each on (one
         # fewer: the newest row's are not known until the next step)
@@ -511,7 +485,6 @@ class Building:
         self._out_hist: list[list[float]] = []
         self._in_hist: list[tuple[float, ...]] = []
         self._history_cache: pd.DataFrame | None = None
-        self._states: list[Any] = self._inst.states  # freed with the instance
         self._energy_j = 0.0
         self._forecasts: ForecastServer | None = None
 
@@ -524,7 +497,7 @@ class Building:
     @property
     def resources(self) -> Path:
         """The FMU's extracted ``resources/`` folder."""
-        return self._dir / "resources"
+        return self._inst.folder / "resources"
 
     @property
     def heat_energy_j(self) -> float:
@@ -555,13 +528,13 @@ class Building:
                 f"start_time_s + warmup_s = {start_time_s + warmup_s} s is beyond the year "
                 f"[0, {config.YEAR_S}] s"
             )
-        if self._initialized:
+        if self._inst.initialized:
             self._fmu.reset()
         self._apply_parameters()
         self._fmu.setupExperiment(startTime=float(start_time_s))
         self._fmu.enterInitializationMode()
         self._fmu.exitInitializationMode()
-        self._initialized = self._inst.initialized = True
+        self._inst.initialized = True
         self._time = float(start_time_s)
         self._set_activations({})
         end = start_time_s + warmup_s
@@ -644,19 +617,15 @@ class Building:
 
     # ------------------------------------------------------------------------------------
     def forecast(self, n_steps: int) -> pd.DataFrame:
-        """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
-        [EUR/kWh] at ``n_steps`` sample times from now on (rows t, t + step, ...), as BOPTEST's
-        forecast, from the FMU's resources (:class:`cpbo_lite.inputs.ForecastServer`; our
-        emulator's irradiation read :data:`cpbo_lite.inputs.RADIATION_SHIFT_S` late, as it
-        simulates it).
-
-        The table of :meth:`forecast_arrays`, which the closed loop reads instead.
-        """
+        """:meth:`forecast_arrays` as BOPTEST's forecast table (indexed by ``time``)."""
         return self.forecast_arrays(n_steps).to_frame()
 
     def forecast_arrays(self, n_steps: int) -> Forecast:
-        """The forecast of :meth:`forecast` as read-only arrays (:class:`Forecast`), served by
-        :meth:`cpbo_lite.inputs.ForecastServer.window` from the FMU's resources."""
+        """Outdoor temperature [K], global horizontal irradiation [W/m2] and heating price
+        [EUR/kWh] at ``n_steps`` sample times from now on (t, t + step, ...), as read-only
+        arrays served from the FMU's resources by :class:`cpbo_lite.inputs.ForecastServer`
+        (our emulator's irradiation read :data:`cpbo_lite.inputs.RADIATION_SHIFT_S` late, as
+        it simulates it). The closed loop reads these; :meth:`forecast` is their table."""
         self._check_ready()
         if self._forecasts is None:
             shift = RADIATION_SHIFT_S if self.info.ours else 0.0
@@ -671,7 +640,7 @@ class Building:
         file = self.info.forecast_files[name]
         where = f"FMU {self.path}: forecast point {name} in {file}"
         try:
-            df = pd.read_csv(self._dir / file, comment="#", usecols=["time", name])
+            df = pd.read_csv(self._inst.folder / file, comment="#", usecols=["time", name])
             t, v = df["time"].to_numpy(float), df[name].to_numpy(float)
         except (OSError, ValueError) as e:
             raise FMUError(f"{where} cannot be read ({_first_line(e)})") from e
@@ -698,14 +667,14 @@ class Building:
             raise FMUError(f"FMU {self.path}: cannot save its state (canGetAndSetFMUstate is "
                            "not true in its modelDescription.xml)")  # fmt: skip
         st = self._fmu.getFMUstate()
-        self._states.append(st)
+        self._inst.states.append(st)
         return BuildingState(fmu_state=st, time=self._time, n_history=len(self._t_hist),
                              energy_j=self._energy_j)  # fmt: skip
 
     def set_state(self, state: BuildingState) -> None:
         """Restore a state from :meth:`get_state`; the history is cut back to that time."""
         self._check_ready()
-        if not isinstance(state, BuildingState) or state.fmu_state not in self._states:
+        if not isinstance(state, BuildingState) or state.fmu_state not in self._inst.states:
             raise ValueError("state must come from get_state() of this Building")
         if state.n_history > len(self._t_hist):
             raise ValueError("state is newer than this history (saved before a reset?)")
@@ -747,27 +716,22 @@ class Building:
             raise RuntimeError(f"{self.path.name} cannot serialise its state")
         if not (math.isfinite(time_s) and 0.0 <= time_s <= config.YEAR_S):
             raise ValueError(f"time_s must be in [0, {config.YEAR_S}] s, got {time_s}")
-        if not self._initialized:
+        if not self._inst.initialized:
             self.reset(time_s)
         try:
             st = self._fmu.deSerializeFMUstate(bytes(data))
+            try:
+                self._fmu.setFMUstate(st)
+            finally:
+                self._fmu.freeFMUstate(st)
         except FMICallException as e:
             raise ValueError(f"{self.path.name} rejected the serialised state: {e}") from e
-        try:
-            self._fmu.setFMUstate(st)
-        except FMICallException as e:
-            raise ValueError(f"{self.path.name} could not set the serialised state: {e}") from e
-        finally:
-            self._fmu.freeFMUstate(st)
         self._time = float(time_s)
         return self._start_history()
 
     # ------------------------------------------------------------------------------------
     def close(self) -> None:
         """Free the FMU instance and delete its extracted files (again: nothing happens)."""
-        if self._closed:
-            return
-        self._closed = True
         self._finalizer()
 
     def __enter__(self) -> Building:
@@ -778,12 +742,12 @@ class Building:
 
     # ------------------------------------------------------------------------------------
     def _check_open(self) -> None:
-        if self._closed:
+        if not self._finalizer.alive:
             raise RuntimeError("the Building is closed")
 
     def _check_ready(self) -> None:
         self._check_open()
-        if not self._initialized:
+        if not self._inst.initialized:
             raise RuntimeError("call reset(start_time_s) first")
 
     def _validate(self, overrides: Mapping[str, float]) -> dict[str, float]:
