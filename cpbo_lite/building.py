@@ -321,13 +321,12 @@ class _Instance:
                 os.close(fd)
 
 
-def remove_stale_folders(root: str | Path | None = None) -> list[Path]:
+def remove_stale_folders() -> None:
     """Delete the extracted FMU folders of processes that died without cleaning up
-    (``kill -9``): folders under ``root`` (default :func:`tempfile.gettempdir`) whose
-    in-use lock is free and older than :data:`STALE_AFTER_S`. Folders without such a lock
-    file (not made by this module) are left alone. Returns the deleted folders."""
-    gone = []
-    for d in Path(root or tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
+    (``kill -9``): folders in :func:`tempfile.gettempdir` whose in-use lock is free and older
+    than :data:`STALE_AFTER_S`. Folders without such a lock file (not made by this module)
+    are left alone."""
+    for d in Path(tempfile.gettempdir()).glob(f"{FOLDER_PREFIX}*"):
         marker = d / IN_USE_FILE
         try:
             if time.time() - marker.stat().st_mtime < STALE_AFTER_S:
@@ -337,15 +336,11 @@ def remove_stale_folders(root: str | Path | None = None) -> list[Path]:
             continue  # no lock file: not ours, or just deleted
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            continue  # a live instance
-        try:
             shutil.rmtree(d, ignore_errors=True)
-            gone.append(d)
+        except BlockingIOError:
+            pass  # a live instance
         finally:
             os.close(fd)
-    return gone
 
 
 class BuildingLike(Protocol):
