@@ -143,11 +143,13 @@ def quick_run_calibration() -> dict | None:
 
 
 @pytest.fixture(scope="session")
-def emulator_fmu(weather_file: Path) -> Path:
-    """Our emulator FMU, built from ``../shared``'s weather file when missing or stale."""
+def emulator_fmu(weather_file: Path, occupancy_file: Path) -> Path:
+    """Our emulator FMU, built from ``../shared``'s weather file and BOPTEST's occupancy series
+    when missing or stale."""
     from cpbo_lite.building import ensure_fmu
 
     os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
+    os.environ.setdefault("CPBO_OCCUPANCY_FILE", str(occupancy_file))
     return ensure_fmu()
 
 

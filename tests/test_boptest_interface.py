@@ -6,7 +6,6 @@ resources; and the contract check itself, on injected faults."""
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,7 +21,7 @@ from boptest_contract import (
 )
 
 from cpbo_lite import config
-from cpbo_lite.building import Building, ensure_fmu
+from cpbo_lite.building import Building
 from cpbo_lite.emulator import build
 from cpbo_lite.emulator import variables as V
 from cpbo_lite.inputs import FORECAST_COLUMNS
@@ -31,16 +30,10 @@ DAY = config.DAY_S
 K0 = config.T0_K
 
 
-@pytest.fixture(scope="module")
-def fmu(weather_file: Path) -> Path:
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
-    return ensure_fmu()
-
-
 @pytest.fixture(params=["ours", "standin"])
 def which(request: pytest.FixtureRequest) -> tuple[str, Path]:
     """Our emulator, or the stand-in for BOPTEST's wrapped.fmu (tests/standin_fmu/)."""
-    name = "fmu" if request.param == "ours" else "standin_fmu"
+    name = "emulator_fmu" if request.param == "ours" else "standin_fmu"
     return request.param, request.getfixturevalue(name)
 
 
@@ -107,8 +100,8 @@ def _reset_curve_k(t_out_k: np.ndarray) -> np.ndarray:
     return K0 + np.clip(55.0 + (t_out_k - K0 + 20.0) * (35.0 - 55.0) / 30.0, 35.0, 55.0)
 
 
-def test_applied_signals_under_baseline_control(fmu: Path) -> None:
-    with Building(fmu) as b:
+def test_applied_signals_under_baseline_control(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu) as b:
         b.reset(35 * DAY)  # a Monday
         for _ in range(2 * 96):
             b.step()
@@ -137,8 +130,8 @@ def test_applied_signals_under_baseline_control(fmu: Path) -> None:
     assert 0.0 < np.abs(cmd - pos).max() < 0.2
 
 
-def test_applied_signals_report_the_overrides(fmu: Path) -> None:
-    with Building(fmu) as b:
+def test_applied_signals_report_the_overrides(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu) as b:
         b.reset(36 * DAY)
         for _ in range(8):
             out = b.step(OVERRIDES)
@@ -150,10 +143,10 @@ def test_applied_signals_report_the_overrides(fmu: Path) -> None:
     assert out["dh_reaTSupHyd_y"] <= 318.0 + 1e-9
 
 
-def test_weather_station_outputs(fmu: Path) -> None:
+def test_weather_station_outputs(emulator_fmu: Path) -> None:
     """The weaSta_* outputs: the resources' weather at the FMU's time, BOPTEST's units, and a
     sun consistent with the one the physics uses (solar altitude)."""
-    with Building(fmu) as b:
+    with Building(emulator_fmu) as b:
         b.reset(35 * DAY)
         for _ in range(3 * 96):
             b.step()

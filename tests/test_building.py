@@ -29,15 +29,9 @@ from cpbo_lite.inputs import FORECAST_COLUMNS
 DAY = config.DAY_S
 
 
-@pytest.fixture(scope="module")
-def fmu(weather_file: Path) -> Path:
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
-    return ensure_fmu()
-
-
 @pytest.fixture()
-def bld(fmu: Path):
-    with Building(fmu) as b:
+def bld(emulator_fmu: Path):
+    with Building(emulator_fmu) as b:
         b.reset(35 * DAY, warmup_s=DAY)
         yield b
 
@@ -96,8 +90,8 @@ def test_bad_overrides_raise_naming_variable_and_range(bld: Building, overrides,
     assert bld.time == t  # nothing was stepped
 
 
-def test_times_outside_the_year_raise(fmu: Path) -> None:
-    with Building(fmu) as b:
+def test_times_outside_the_year_raise(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu) as b:
         with pytest.raises(ValueError, match="start_time_s must be in"):
             b.reset(-1.0)
         with pytest.raises(ValueError, match="start_time_s must be in"):
@@ -112,9 +106,9 @@ def test_times_outside_the_year_raise(fmu: Path) -> None:
             b.step()
 
 
-def test_unknown_parameter_raises(fmu: Path) -> None:
+def test_unknown_parameter_raises(emulator_fmu: Path) -> None:
     with pytest.raises(ValueError, match="'par_nope' is not a parameter"):
-        Building(fmu, parameters={"par_nope": 1.0})
+        Building(emulator_fmu, parameters={"par_nope": 1.0})
 
 
 def test_forecast_matches_what_the_fmu_then_simulates(bld: Building) -> None:
@@ -149,8 +143,8 @@ def test_state_restore_cuts_history_and_repeats(bld: Building) -> None:
         bld.set_state("not a state")
 
 
-def test_close_and_context_manager(fmu: Path) -> None:
-    with Building(fmu) as b:
+def test_close_and_context_manager(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu) as b:
         b.reset(50 * DAY)
         tmp = b.resources
         assert (tmp / "weather.csv").is_file()
@@ -160,39 +154,43 @@ def test_close_and_context_manager(fmu: Path) -> None:
     b.close()  # idempotent
 
 
-def test_default_builds_or_finds_our_fmu(fmu: Path) -> None:
+def test_default_builds_or_finds_our_fmu(emulator_fmu: Path) -> None:
     with Building() as b:
-        assert b.path == fmu
+        assert b.path == emulator_fmu
         assert "oveValRad_u" in b.inputs and "reaTZon_y" in b.outputs
 
 
-def test_cpbo_fmu_points_the_artifact_at_another_fmu(fmu: Path, tmp_path: Path, monkeypatch) -> None:
+def test_cpbo_fmu_points_the_artifact_at_another_fmu(
+    emulator_fmu: Path, tmp_path: Path, monkeypatch
+) -> None:
     """``CPBO_FMU`` replaces our emulator everywhere the notebooks open the building (for
     BOPTEST's own wrapped.fmu, which has the same variable names)."""
     other = tmp_path / "wrapped.fmu"
-    shutil.copy(fmu, other)
+    shutil.copy(emulator_fmu, other)
     before = other.read_bytes()
     monkeypatch.setenv("CPBO_FMU", str(other))
     assert config.fmu_path() == other
     with open_building("fmu") as b:
         assert Path(b.path) == other
     # our emulator is still built where it always is, never over the user's FMU
-    assert config.emulator_fmu_path() == fmu
-    assert ensure_fmu() == fmu and other.read_bytes() == before
+    assert config.emulator_fmu_path() == emulator_fmu
+    assert ensure_fmu() == emulator_fmu and other.read_bytes() == before
     # a relative CPBO_FMU is relative to the repository root, not the working directory
     monkeypatch.setenv("CPBO_FMU", "data/some.fmu")
     monkeypatch.chdir(tmp_path)
     assert config.fmu_path() == config.repo_root() / "data" / "some.fmu"
 
 
-def test_without_a_meter_the_energy_integrates_30_s_samples_within_1_pct(fmu: Path) -> None:
+def test_without_a_meter_the_energy_integrates_30_s_samples_within_1_pct(
+    emulator_fmu: Path,
+) -> None:
     """An FMU without an energy meter (BOPTEST's) gets its heat energy from reaQHea_y sampled
     every 30 s within each 900 s step, as BOPTEST's KPIs integrate it. On our FMU, over a week
     of bang-bang excitation (the valve jumps between 0 and 1), that agrees with our meter
     reaEHea_y within 1 %, where the end-of-step samples alone are off by several %."""
     weeks = {}
     for use_meter in (True, False):
-        with Building(fmu, use_energy_meter=use_meter) as b:
+        with Building(emulator_fmu, use_energy_meter=use_meter) as b:
             b.reset(35 * DAY, warmup_s=DAY)
             assert b.energy_source == ("reaEHea_y" if use_meter else "reaQHea_y every 30 s")
             weeks[use_meter] = run_steps(b, b.time, 7 * 96, excitation_policy(ExcitationSettings()))
@@ -203,8 +201,8 @@ def test_without_a_meter_the_energy_integrates_30_s_samples_within_1_pct(fmu: Pa
     assert abs(end_of_step_kwh / meter_kwh - 1) > 0.03  # why the sampling is needed
 
 
-def test_sampled_energy_follows_reset_and_state(fmu: Path) -> None:
-    with Building(fmu, use_energy_meter=False) as b:
+def test_sampled_energy_follows_reset_and_state(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu, use_energy_meter=False) as b:
         b.reset(40 * DAY)
         assert b.heat_energy_j == 0.0
         b.step({"oveValRad_u": 1.0})
@@ -235,12 +233,12 @@ def _reference_forecast(b: Building, t: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-def test_forecast_arrays_equal_the_resource_tables(fmu: Path) -> None:
+def test_forecast_arrays_equal_the_resource_tables(emulator_fmu: Path) -> None:
     """The forecast is exactly the interpolation of the FMU's resources, irradiation read
     1800 s late on our emulator, with the project's price (how windows are served on and off
     the step grid is tested in test_inputs.py)."""
     n, start_s = 65, 36 * DAY + 450.0
-    with Building(fmu) as b:
+    with Building(emulator_fmu) as b:
         b.reset(start_s)
         fc = b.forecast_arrays(n)
         t = start_s + 900.0 * np.arange(n)
@@ -251,11 +249,11 @@ def test_forecast_arrays_equal_the_resource_tables(fmu: Path) -> None:
         pd.testing.assert_frame_equal(b.forecast(n), fc.to_frame())
 
 
-def test_serialised_state_continues_exactly_in_another_instance(fmu: Path) -> None:
+def test_serialised_state_continues_exactly_in_another_instance(emulator_fmu: Path) -> None:
     """The bytes of serialize_state() put a fresh instance where the first one is: the same
     outputs now and the same trajectory under the same overrides."""
     valves = np.random.default_rng(1).uniform(size=48)
-    with Building(fmu) as a, Building(fmu) as b:
+    with Building(emulator_fmu) as a, Building(emulator_fmu) as b:
         assert a.can_serialize_state
         a.reset(35 * DAY, warmup_s=DAY)
         for v in valves[:8]:
@@ -286,7 +284,9 @@ def extracted(folder: Path) -> list[Path]:
     return sorted(folder.glob("cpbo_building_*"))
 
 
-def test_a_failed_constructor_leaves_nothing(fmu: Path, private_tmp: Path, monkeypatch) -> None:
+def test_a_failed_constructor_leaves_nothing(
+    emulator_fmu: Path, private_tmp: Path, monkeypatch
+) -> None:
     """An FMU whose instantiation fails is an FMUError naming the FMU and the cause; an
     interrupt is passed on as it is; either way no folder is left."""
 
@@ -294,11 +294,13 @@ def test_a_failed_constructor_leaves_nothing(fmu: Path, private_tmp: Path, monke
         raise RuntimeError("instantiate failed")
 
     monkeypatch.setattr(building.FMU2Slave, "instantiate", fail)
-    with pytest.raises(FMUError, match=rf"FMU {fmu}: cannot be instantiated \(instantiate failed"):
-        Building(fmu)
+    with pytest.raises(
+        FMUError, match=rf"FMU {emulator_fmu}: cannot be instantiated \(instantiate failed"
+    ):
+        Building(emulator_fmu)
     assert extracted(private_tmp) == []
     with pytest.raises(FMUError, match="cannot be instantiated"):
-        check_fmu(fmu, instantiate=True)
+        check_fmu(emulator_fmu, instantiate=True)
     assert extracted(private_tmp) == []
 
     def interrupted(self, *a, **k):
@@ -306,28 +308,32 @@ def test_a_failed_constructor_leaves_nothing(fmu: Path, private_tmp: Path, monke
 
     monkeypatch.setattr(building.FMU2Slave, "instantiate", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        Building(fmu)
+        Building(emulator_fmu)
     assert extracted(private_tmp) == []
 
 
-def test_a_failed_extraction_leaves_nothing(fmu: Path, private_tmp: Path, monkeypatch) -> None:
+def test_a_failed_extraction_leaves_nothing(
+    emulator_fmu: Path, private_tmp: Path, monkeypatch
+) -> None:
     def extract(path, folder):
         (Path(folder) / "half").write_bytes(b"x")  # part of the FMU was written
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(building, "extract", extract)
     with pytest.raises(FMUError, match="No space left on device"):
-        Building(fmu)
+        Building(emulator_fmu)
     assert extracted(private_tmp) == []
 
 
-def test_a_checked_instantiation_leaves_nothing(fmu: Path, private_tmp: Path) -> None:
-    assert check_fmu(fmu, instantiate=True).ours
+def test_a_checked_instantiation_leaves_nothing(emulator_fmu: Path, private_tmp: Path) -> None:
+    assert check_fmu(emulator_fmu, instantiate=True).ours
     assert extracted(private_tmp) == []
 
 
-def test_an_unclosed_building_is_cleaned_when_collected(fmu: Path, private_tmp: Path) -> None:
-    b = Building(fmu)
+def test_an_unclosed_building_is_cleaned_when_collected(
+    emulator_fmu: Path, private_tmp: Path
+) -> None:
+    b = Building(emulator_fmu)
     b.reset(35 * DAY)
     assert len(extracted(private_tmp)) == 1
     del b
@@ -346,36 +352,39 @@ if sys.argv[2] == "wait":
 """
 
 
-def test_an_unclosed_building_is_cleaned_at_exit(fmu: Path, tmp_path: Path) -> None:
+def test_an_unclosed_building_is_cleaned_at_exit(emulator_fmu: Path, tmp_path: Path) -> None:
     env = {**os.environ, "TMPDIR": str(tmp_path)}
-    out = subprocess.run([sys.executable, "-c", _LEAVE_OPEN, str(fmu), "exit"], env=env,
-                         capture_output=True, text=True, check=True)  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", _LEAVE_OPEN, str(emulator_fmu), "exit"],
+                         env=env, capture_output=True, text=True, check=True)  # fmt: skip
     assert "ready" in out.stdout
     assert extracted(tmp_path) == []
 
 
-def test_a_killed_process_s_folder_is_removed_later(fmu: Path, private_tmp: Path, monkeypatch):
+def test_a_killed_process_s_folder_is_removed_later(
+    emulator_fmu: Path, private_tmp: Path, monkeypatch
+):
     """``kill -9`` leaves a 3.5 MB extracted FMU behind; the next Building removes it (but
     never the folder of a live one)."""
     env = {**os.environ, "TMPDIR": str(private_tmp)}
-    proc = subprocess.Popen([sys.executable, "-c", _LEAVE_OPEN, str(fmu), "wait"], env=env,
-                            stdout=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen([sys.executable, "-c", _LEAVE_OPEN, str(emulator_fmu), "wait"],
+                            env=env, stdout=subprocess.PIPE, text=True)  # fmt: skip
     try:
         assert proc.stdout.readline().strip() == "ready"
         (left,) = extracted(private_tmp)
         monkeypatch.setattr(building, "STALE_AFTER_S", 0.0)
-        with Building(fmu) as b:  # its owner is alive: kept
+        with Building(emulator_fmu) as b:  # its owner is alive: kept
             assert left in extracted(private_tmp) and b.resources.is_dir()
     finally:
         proc.kill()
         proc.wait()
-    with Building(fmu) as b:
+    with Building(emulator_fmu) as b:
         assert extracted(private_tmp) == [b.resources.parent]
 
 
-def test_the_daily_loop_closes_its_building(fmu: Path, private_tmp: Path) -> None:
+def test_the_daily_loop_closes_its_building(emulator_fmu: Path, private_tmp: Path) -> None:
     from cpbo_lite import tuning
 
-    cfg = tuning.RunConfig(method="baseline", n_days=1, warmup_start_day=41, fmu_path=str(fmu))
+    cfg = tuning.RunConfig(method="baseline", n_days=1, warmup_start_day=41,
+                           fmu_path=str(emulator_fmu))  # fmt: skip
     assert len(tuning.simulate(cfg).days) == 1
     assert extracted(private_tmp) == []

@@ -17,7 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from cpbo_lite import config, inputs
-from cpbo_lite.building import Building, ensure_fmu
+from cpbo_lite.building import Building
 from cpbo_lite.emulator import build
 
 DAY = config.DAY_S
@@ -25,18 +25,11 @@ DAY = config.DAY_S
 STEADY = {"dbg_constWea": True, "dbg_TDryBul": 273.15, "dbg_solSca": 0.0, "dbg_occSca": 0.0}
 
 
-@pytest.fixture(scope="module")
-def fmu(weather_file: Path, occupancy_file: Path) -> Path:
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
-    os.environ.setdefault("CPBO_OCCUPANCY_FILE", str(occupancy_file))
-    return ensure_fmu()
-
-
-def test_the_fmus_occupants_are_boptests_measured_series(fmu: Path, occupancy_file: Path,
+def test_the_fmus_occupants_are_boptests_measured_series(emulator_fmu: Path, occupancy_file: Path,
                                                          tmp_path: Path) -> None:  # fmt: skip
     """resources/occupancy.csv carries BOPTEST's series (peaks near 116 kW of gains on some
     weekdays, about 32 occupants at weekends), not one average weekday replayed."""
-    extract(str(fmu), str(tmp_path / "x"))
+    extract(str(emulator_fmu), str(tmp_path / "x"))
     occ = pd.read_csv(tmp_path / "x" / "resources" / "occupancy.csv").set_index("time")
     ref = inputs.read_occupancy(occupancy_file)
     year = occ.loc[: config.YEAR_S]
@@ -47,9 +40,9 @@ def test_the_fmus_occupants_are_boptests_measured_series(fmu: Path, occupancy_fi
     assert weekdays.std() > 0.1 * weekdays.mean()  # the days differ: a measured series
 
 
-def test_fmpy_validation_reports_no_problems(fmu: Path) -> None:
-    assert validate_fmu(str(fmu)) == []
-    md = read_model_description(str(fmu))
+def test_fmpy_validation_reports_no_problems(emulator_fmu: Path) -> None:
+    assert validate_fmu(str(emulator_fmu)) == []
+    md = read_model_description(str(emulator_fmu))
     assert md.coSimulation.canGetAndSetFMUstate
     names = {v.name: v for v in md.modelVariables}
     # BOPTEST's interface: every _u has a Boolean _activate; the calibration's outputs exist
@@ -73,8 +66,8 @@ def _steady(fmu: Path, valve: float, days: int = 60) -> dict[str, float]:
         return out
 
 
-def test_energy_balance_at_steady_state(fmu: Path) -> None:
-    out = _steady(fmu, 0.5)
+def test_energy_balance_at_steady_state(emulator_fmu: Path) -> None:
+    out = _steady(emulator_fmu, 0.5)
     q, loss = out["reaQHea_y"], out["dbg_QLos_y"]
     # the plant's heat equals the modelled losses (envelope, infiltration, net ventilation,
     # pipes) once nothing is stored any more: 60 days is > 5 building time constants
@@ -92,8 +85,8 @@ def test_energy_balance_at_steady_state(fmu: Path) -> None:
     assert abs(q - expected) / q < 0.03, (q, expected)
 
 
-def test_closed_valve_takes_radiator_power_to_zero(fmu: Path) -> None:
-    with Building(fmu, parameters=STEADY) as b:
+def test_closed_valve_takes_radiator_power_to_zero(emulator_fmu: Path) -> None:
+    with Building(emulator_fmu, parameters=STEADY) as b:
         b.reset(35 * DAY)
         for _ in range(96):
             b.step({"oveValRad_u": 1.0})
@@ -108,8 +101,8 @@ def test_closed_valve_takes_radiator_power_to_zero(fmu: Path) -> None:
     assert out["reaQRad_y"] < 0.002 * 340e3
 
 
-def test_more_valve_warmer_zone(fmu: Path) -> None:
-    temps = [_steady(fmu, v, days=10)["reaTZon_y"] for v in (0.1, 0.3, 0.6, 1.0)]
+def test_more_valve_warmer_zone(emulator_fmu: Path) -> None:
+    temps = [_steady(emulator_fmu, v, days=10)["reaTZon_y"] for v in (0.1, 0.3, 0.6, 1.0)]
     assert np.all(np.diff(temps) > 0.05), temps
 
 
@@ -122,19 +115,19 @@ def _run(fmu: Path, seed: int, days: float = 2.0) -> tuple[Building, object]:
     return b, b.history
 
 
-def test_same_inputs_same_outputs_to_the_bit(fmu: Path) -> None:
-    b1, h1 = _run(fmu, seed=3)
-    b2, h2 = _run(fmu, seed=3)
+def test_same_inputs_same_outputs_to_the_bit(emulator_fmu: Path) -> None:
+    b1, h1 = _run(emulator_fmu, seed=3)
+    b2, h2 = _run(emulator_fmu, seed=3)
     b1.close()
     b2.close()
     assert h1.equals(h2)
     assert np.array_equal(h1.to_numpy(), h2.to_numpy(), equal_nan=True)
 
 
-def test_save_restore_reproduces_a_day_exactly(fmu: Path) -> None:
+def test_save_restore_reproduces_a_day_exactly(emulator_fmu: Path) -> None:
     rng = np.random.default_rng(7)
     valves = rng.uniform(size=96)
-    with Building(fmu) as b:
+    with Building(emulator_fmu) as b:
         b.reset(42 * DAY, warmup_s=2 * DAY)
         st = b.get_state()
         runs = []
@@ -148,11 +141,11 @@ def test_save_restore_reproduces_a_day_exactly(fmu: Path) -> None:
 
 
 @pytest.mark.parametrize("step_s", [30.0, 3600.0])
-def test_any_communication_step_from_30_to_3600_s(fmu: Path, step_s: float) -> None:
+def test_any_communication_step_from_30_to_3600_s(emulator_fmu: Path, step_s: float) -> None:
     """Stable and consistent: a baseline day at 30 s or 3600 s steps matches 900 s steps
     (the internal step is at most 60 s in all cases; only the PI sampling differs)."""
     def day(step: float):
-        with Building(fmu, step_s=step) as b:
+        with Building(emulator_fmu, step_s=step) as b:
             b.reset(36 * DAY)
             for _ in range(int(DAY / step)):
                 b.step()
@@ -165,9 +158,9 @@ def test_any_communication_step_from_30_to_3600_s(fmu: Path, step_s: float) -> N
 
 
 @pytest.fixture()
-def raw(fmu: Path, tmp_path: Path):
-    md = read_model_description(str(fmu))
-    d = extract(str(fmu), str(tmp_path / "x"))
+def raw(emulator_fmu: Path, tmp_path: Path):
+    md = read_model_description(str(emulator_fmu))
+    d = extract(str(emulator_fmu), str(tmp_path / "x"))
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="raw")  # fmt: skip
     s.instantiate()
@@ -218,15 +211,16 @@ def test_bad_calls_are_fmi_errors(raw) -> None:
 
 
 @pytest.mark.slow
-def test_a_week_under_address_sanitizer_runs_clean(fmu: Path, tmp_path: Path) -> None:
-    """The C harness (tests/emulator_harness.c) drives the FMI functions for a week under ASan + UBSan: bad
-    inputs, state save/serialise/restore, reset; any memory error or leak fails the run."""
+def test_a_week_under_address_sanitizer_runs_clean(emulator_fmu: Path, tmp_path: Path) -> None:
+    """The C harness (tests/emulator_harness.c) drives the FMI functions for a week under ASan
+    + UBSan: bad inputs, state save/serialise/restore, reset; any memory error or leak fails
+    the run."""
     try:
         exe = build_harness(tmp_path / "asan")
     except RuntimeError as e:
         pytest.skip(f"cannot build with -fsanitize=address here: {e}")
     res_dir = tmp_path / "x"
-    extract(str(fmu), str(res_dir))
+    extract(str(emulator_fmu), str(res_dir))
     env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0:exitcode=23"}
     r = subprocess.run([str(exe), str(res_dir / "resources"), "7"], capture_output=True,
                        text=True, timeout=120, env=env)  # fmt: skip
@@ -234,8 +228,8 @@ def test_a_week_under_address_sanitizer_runs_clean(fmu: Path, tmp_path: Path) ->
     assert "7 days OK" in r.stdout
 
 
-def test_build_is_skipped_when_nothing_changed(fmu: Path) -> None:
-    mtime = fmu.stat().st_mtime_ns
-    assert build.build_fmu(fmu) == fmu
-    assert fmu.stat().st_mtime_ns == mtime
-    assert not build.sources_changed(fmu)
+def test_build_is_skipped_when_nothing_changed(emulator_fmu: Path) -> None:
+    mtime = emulator_fmu.stat().st_mtime_ns
+    assert build.build_fmu(emulator_fmu) == emulator_fmu
+    assert emulator_fmu.stat().st_mtime_ns == mtime
+    assert not build.sources_changed(emulator_fmu)

@@ -21,7 +21,6 @@ import pytest
 from emulator_harness import build_harness
 from fmpy import extract
 
-from cpbo_lite.building import ensure_fmu
 from cpbo_lite.inputs import WEATHER_COLUMNS
 
 PROBE = Path(__file__).with_name("fmu_probe.py")
@@ -29,11 +28,10 @@ Mutation = Callable[[bytes], bytes]
 
 
 @pytest.fixture(scope="module")
-def unzipped(weather_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def unzipped(emulator_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The FMU, extracted once."""
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
     d = tmp_path_factory.mktemp("fmu") / "base"
-    extract(str(ensure_fmu()), str(d))
+    extract(str(emulator_fmu), str(d))
     return d
 
 

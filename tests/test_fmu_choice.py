@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from standin_fmu import INPUTS, MEASUREMENTS
+from standin_fmu import variables as standin_variables
 
 from cpbo_lite import config, pipeline
-from cpbo_lite.building import Building, FMUError, check_fmu, ensure_fmu
+from cpbo_lite.building import Building, FMUError, check_fmu
 from cpbo_lite.emulator import build
 from cpbo_lite.emulator import variables as V
 from cpbo_lite.inputs import heating_price
@@ -50,20 +50,16 @@ def _md(reals: list[V.Var], bools: list[V.Var], **kw) -> bytes:
     return build.model_description(guid, reals, bools, model_identifier="wrapped", **kw).encode()
 
 
-def _standin_vars() -> tuple[list[V.Var], list[V.Var]]:
-    return V.real_variables(INPUTS, MEASUREMENTS, ()), V.bool_variables(INPUTS, ())
-
-
 def _without(names: set[str]) -> Callable[[dict[str, bytes]], None]:
     def edit(m: dict[str, bytes]) -> None:
-        reals, bools = _standin_vars()
+        reals, bools = standin_variables()
         m["modelDescription.xml"] = _md([v for v in reals if v.name not in names], bools)
 
     return edit
 
 
 def _real_activation(m: dict[str, bytes]) -> None:
-    reals, bools = _standin_vars()
+    reals, bools = standin_variables()
     act = V.Var(name="oveValRad_activate", kind="input", unit="1", min=0.0, max=1.0)
     m["modelDescription.xml"] = _md([*reals, act], [v for v in bools if v.name != act.name])
 
@@ -241,9 +237,8 @@ def test_another_fmus_forecast_is_its_resources_and_the_projects_price(
     assert fc["PriceDistrictHeatingPower"][day].min() == cheapest_daytime_price()
 
 
-def test_our_fmu_is_known_as_ours_and_keeps_its_corrections(weather_file: Path) -> None:
-    os.environ.setdefault("CPBO_WEATHER_FILE", str(weather_file))
-    info = check_fmu(ensure_fmu())
+def test_our_fmu_is_known_as_ours_and_keeps_its_corrections(emulator_fmu: Path) -> None:
+    info = check_fmu(emulator_fmu)
     assert info.ours and info.has_meter
     assert info.forecast_files == {"TDryBul": "resources/weather.csv",
                                    "HGloHor": "resources/weather.csv"}  # fmt: skip
