@@ -24,5 +24,6 @@ def build_harness(dest: str | Path, *, sanitize: bool = True) -> Path:
     (dest / "variables.h").write_text(build.variables_header(guid))
     flags = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
              "-fno-sanitize-recover=all") if sanitize else ()  # fmt: skip
+    sources = (*(build.HERE / s for s in build.C_SOURCES), SOURCE)
     return build.compile_library(dest / "harness", dest, shared=False, extra_flags=flags,
-                                 sources=(SOURCE,))  # fmt: skip
+                                 sources=sources)  # fmt: skip

@@ -22,7 +22,9 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import escape
 
-from .. import config
+import fmpy
+
+from .. import config, inputs
 from . import variables as V
 
 MODEL_IDENTIFIER: str = "singlezone_commercial_hydronic"
@@ -64,8 +66,6 @@ _UNITS: dict[str, tuple[dict[str, int], float]] = {
 
 def fmi_headers() -> Path:
     """fmpy's FMI 2 headers (``fmpy/c-code``)."""
-    import fmpy
-
     p = Path(fmpy.__file__).resolve().parent / "c-code"
     if not (p / "fmi2Functions.h").is_file():
         raise FileNotFoundError(f"fmpy's FMI headers not found in {p}")
@@ -228,18 +228,17 @@ def compile_library(
     *,
     shared: bool = True,
     extra_flags: tuple[str, ...] = (),
-    sources: tuple[Path, ...] = (),
-    model_sources: tuple[Path, ...] | None = None,
+    sources: tuple[Path, ...] | None = None,
 ) -> Path:
-    """Compile the model's C sources (default: this FMU's, :data:`C_SOURCES`) plus ``sources``
-    into ``out`` with the system ``cc``, against fmpy's FMI 2 headers.
+    """Compile C ``sources`` (default: this FMU's, :data:`C_SOURCES`) into ``out`` with the
+    system ``cc``, against fmpy's FMI 2 headers.
 
     ``gen_dir`` holds the generated ``variables.h``; the headers of this folder are on the
     include path too. ``shared=False`` links an executable (a test harness); ``extra_flags`` are
     appended (e.g. ``-fsanitize=address``; an ``-O`` flag there replaces ``-O2``).
     """
-    if model_sources is None:
-        model_sources = tuple(HERE / s for s in C_SOURCES)
+    if sources is None:
+        sources = tuple(HERE / s for s in C_SOURCES)
     cc = shutil.which(os.environ.get("CC", "cc"))
     if cc is None:
         raise RuntimeError("no C compiler: install one providing `cc` (e.g. gcc)")
@@ -247,8 +246,7 @@ def compile_library(
     if any(f.startswith("-O") for f in extra_flags):
         flags = [f for f in flags if not f.startswith("-O")]
     cmd = [cc, *flags, *extra_flags, f"-I{fmi_headers()}", f"-I{gen_dir}", f"-I{HERE}",
-           *[str(s) for s in model_sources], *[str(s) for s in sources],
-           "-o", str(out), "-lm"]  # fmt: skip
+           *[str(s) for s in sources], "-o", str(out), "-lm"]  # fmt: skip
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"compilation failed:\n{' '.join(cmd)}\n{res.stderr}")
@@ -288,8 +286,6 @@ def build_fmu(
     covers the sources and the bytes of the resources, so a changed weather file, price or
     occupancy series triggers a rebuild too.
     """
-    from .. import inputs
-
     out = Path(out) if out is not None else config.emulator_fmu_path()
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="cpbo_fmu_") as tmpd:
@@ -342,13 +338,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
     ap.add_argument("--out", default=None, help="FMU path (default data/fmu/...)")
     args = ap.parse_args(argv)
-    before = None
     out = Path(args.out) if args.out else config.emulator_fmu_path()
-    if stamp_path(out).is_file():
-        before = stamp_path(out).read_text()
-    path = build_fmu(out, force=args.force)
-    after = stamp_path(path).read_text()
-    print(f"{path}: {'up to date' if before == after and not args.force else 'built'}")
+    before = _stamp(out)
+    build_fmu(out, force=args.force)
+    print(f"{out}: {'up to date' if _stamp(out) == before and not args.force else 'built'}")
     return 0
 
 

@@ -122,7 +122,7 @@ def build_standin(out: str | Path) -> Path:
         )  # fmt: skip
         so = tmp / f"{MODEL_IDENTIFIER}.so"
         build.compile_library(
-            so, tmp, model_sources=(source, build.HERE / "tables.c"),
+            so, tmp, sources=(source, build.HERE / "tables.c"),
             extra_flags=("-Wno-unused-parameter",),
         )  # fmt: skip
         files = {
