@@ -168,10 +168,11 @@ def check_fmu(
 
     An FMI 2.0 co-simulation FMU with a binary for this platform, every variable of
     :data:`REQUIRED_VARIABLES` with its causality and type, and every forecast point of
-    :data:`FORECAST_POINTS` in a CSV file (with a ``time`` column) of its ``resources/``. (Other
-    inputs ``<name>_u`` are overridable when they have a Boolean ``<name>_activate``.) The file is only read. ``named_by`` (e.g.
-    ``"CPBO_FMU"``) says in a message where the path came from; ``instantiate`` also loads its
-    binary and instantiates it once (in a temporary folder).
+    :data:`FORECAST_POINTS` in a CSV file (with a ``time`` column) of its ``resources/``. The
+    file is only read. ``named_by`` (e.g. ``"CPBO_FMU"``) says in a message where the path
+    came from; ``instantiate`` also loads its binary and instantiates it once (in a temporary
+    folder). What is optional (our energy meter, saving and serialising states) is recorded
+    in the :class:`FMUInfo` and told by :meth:`FMUInfo.capabilities`.
 
     Raises
     ------
@@ -406,7 +407,9 @@ class Building:
     The FMU is extracted to a temporary folder and instantiated once; :meth:`close` (or a
     ``with`` block) frees both, and so do garbage collection and the interpreter's exit. A
     process killed outright leaves its folder, which the next FMU opened on the machine
-    deletes (:func:`remove_stale_folders`).
+    deletes (:func:`remove_stale_folders`). Its :attr:`inputs` are the FMU's Real inputs
+    ``<name>_u`` that have a Boolean ``<name>_activate`` (the overridable ones), its
+    :attr:`outputs` the names of its Real outputs.
 
     Parameters
     ----------
