@@ -381,6 +381,17 @@ def test_a_killed_process_s_folder_is_removed_later(
         assert extracted(private_tmp) == [b.resources.parent]
 
 
+def test_a_live_building_of_this_process_is_kept(
+    emulator_fmu: Path, private_tmp: Path, monkeypatch
+) -> None:
+    """A Building opened while another of the same process (and thread) is alive leaves the
+    other's folder alone, however old it is."""
+    monkeypatch.setattr(building, "STALE_AFTER_S", 0.0)
+    with Building(emulator_fmu) as a, Building(emulator_fmu) as b:
+        assert a.resources.is_dir() and b.resources.is_dir()
+        assert len(extracted(private_tmp)) == 2
+
+
 def test_the_daily_loop_closes_its_building(emulator_fmu: Path, private_tmp: Path) -> None:
     from cpbo_lite import tuning
 
