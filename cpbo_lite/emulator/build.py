@@ -103,8 +103,8 @@ def variables_header(
         f"#define NB {len(bools)}",
         "enum { KIND_INPUT = 0, KIND_OUTPUT = 1, KIND_PARAMETER = 2 };",
     ]
-    lines += [f"#define R_{v.cname} {i}" for i, v in enumerate(reals)]
-    lines += [f"#define B_{v.cname} {i}" for i, v in enumerate(bools)]
+    lines += [f"#define R_{v.name} {i}" for i, v in enumerate(reals)]
+    lines += [f"#define B_{v.name} {i}" for i, v in enumerate(bools)]
 
     def arr(ctype: str, name: str, items: list[str]) -> str:
         body = ",\n    ".join(items)

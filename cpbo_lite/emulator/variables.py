@@ -26,6 +26,7 @@ class Var:
     ``kind`` is ``"input"`` (a BOPTEST ``_u`` signal; its ``_activate`` Boolean and its
     ``_y`` output are implied), ``"output"``, ``"parameter"`` (Real), ``"bool_parameter"`` or
     ``"activate"`` (generated).
+    ``name`` is also its C identifier (``R_<name>``, ``B_<name>`` in ``variables.h``).
     """
 
     name: str
@@ -35,11 +36,6 @@ class Var:
     min: float | None = None
     max: float | None = None
     description: str = ""
-
-    @property
-    def cname(self) -> str:
-        """C identifier of the variable."""
-        return self.name.replace("[", "_").replace("]", "").replace(".", "_")
 
 
 #: Overridable inputs (BOPTEST's names, units and ranges). The start value is the baseline
