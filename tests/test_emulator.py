@@ -41,20 +41,10 @@ def test_the_fmus_occupants_are_boptests_measured_series(emulator_fmu: Path, occ
 
 
 def test_fmpy_validation_reports_no_problems(emulator_fmu: Path) -> None:
+    """fmpy's validation finds nothing wrong and the FMU saves its state (the names, types,
+    units and ranges of BOPTEST's interface are checked in test_boptest_interface.py)."""
     assert validate_fmu(str(emulator_fmu)) == []
-    md = read_model_description(str(emulator_fmu))
-    assert md.coSimulation.canGetAndSetFMUstate
-    names = {v.name: v for v in md.modelVariables}
-    # BOPTEST's interface: every _u has a Boolean _activate; the calibration's outputs exist
-    for u in [n for n, v in names.items() if v.causality == "input" and n.endswith("_u")]:
-        assert names[u[:-2] + "_activate"].type == "Boolean"
-        assert names[u].min is not None and names[u].max is not None
-    for y in ("reaTZon_y", "reaQHea_y", "reaPPum_y", "reaCO2Zon_y", "ahu_reaTSupAir_y",
-              "ahu_reaFloSupAir_y", "ahu_reaPFanSup_y", "ahu_reaPFanExt_y", "dh_reaTSupHyd_y",
-              "dh_reaTRetHyd_y", "weaSta_reaWeaTDryBul_y", "weaSta_reaWeaHGloHor_y",
-              "weaSta_reaWeaHDifHor_y", "weaSta_reaWeaHDirNor_y", "weaSta_reaWeaRelHum_y",
-              "weaSta_reaWeaSolAlt_y", "reaValRad_y"):  # fmt: skip
-        assert names[y].causality == "output"
+    assert read_model_description(str(emulator_fmu)).coSimulation.canGetAndSetFMUstate
 
 
 def _steady(fmu: Path, valve: float, days: int = 60) -> dict[str, float]:

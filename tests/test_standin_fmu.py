@@ -15,11 +15,10 @@ import pytest
 from boptest_contract import OVERRIDES
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from standin_fmu import INPUTS, MEASUREMENTS
 
 from cpbo_lite import config
 from cpbo_lite.building import Building
-from cpbo_lite.emulator.variables import activate_name, applied_name
+from cpbo_lite.emulator.variables import applied_name
 from cpbo_lite.inputs import heating_price
 
 DAY = config.DAY_S
@@ -31,19 +30,13 @@ def _sha256(p: Path) -> str:
 
 
 def test_standin_is_a_valid_fmi2_cosimulation_fmu(standin_fmu: Path) -> None:
+    """fmpy's validation finds nothing wrong, and it is a co-simulation FMU named as BOPTEST's
+    that saves its state (that it has exactly BOPTEST's interface, none of our emulator's
+    additions, is checked in test_boptest_interface.py)."""
     assert validate_fmu(str(standin_fmu)) == []
     md = read_model_description(str(standin_fmu))
     assert md.fmiVersion == "2.0" and md.coSimulation.modelIdentifier == "wrapped"
     assert md.coSimulation.canGetAndSetFMUstate
-    names = {v.name: v for v in md.modelVariables}
-    assert len(names) == 3 * len(INPUTS) + len(MEASUREMENTS) == 65
-    for u in INPUTS:
-        assert names[u.name].causality == "input" and names[u.name].type == "Real"
-        assert names[activate_name(u.name)].type == "Boolean"
-        assert names[applied_name(u.name)].causality == "output"
-    # nothing of our emulator's additions
-    assert not {"reaValRad_y", "reaEHea_y", "reaTZonSet_y", "dbg_QLos_y"} & set(names)
-    assert not [v for v in md.modelVariables if v.causality == "parameter"]
 
 
 def _day(b: Building, overrides: dict[str, float] | None = None) -> pd.DataFrame:
