@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cpbo_lite import config, tuning  # noqa: E402
-from cpbo_lite.arx import ARXModel, load_model, prediction_matrices  # noqa: E402
+from cpbo_lite.arx import ARXModel, free_response_map, load_model, valve_response_matrix  # noqa: E402
 from cpbo_lite.mpc import (  # noqa: E402
     EconomicMPC,
     MPCSettings,
@@ -183,9 +183,8 @@ class CvxpyParam:
     def __init__(self, model: ARXModel, settings: MPCSettings):
         self.model, self.s = model, settings
         N = settings.horizon
-        self.G = prediction_matrices(
-            model, np.zeros(model.n), np.zeros((model.n - 1, 3)), np.zeros((N, 2))
-        )[1]
+        self.G = valve_response_matrix(model, N)
+        self.free = free_response_map(model, N)
         self.p = cp.Parameter(N)
         self.up = cp.Parameter(N)
         self.lo = cp.Parameter(N)
@@ -199,7 +198,7 @@ class CvxpyParam:
     def solve(self, case: tuple) -> float:
         y_hist, u_hist, fc, theta, time_s = case
         exo, price = horizon_inputs(self.model, fc, self.s)
-        y_free, _ = prediction_matrices(self.model, y_hist, u_hist, exo)
+        y_free = self.free(y_hist, u_hist, exo)
         lo = lower_bounds(time_s, price, theta, self.s)
         self.p.value = price[: self.s.horizon]
         self.up.value = self.s.upper_c - y_free

@@ -22,13 +22,14 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .config import ARX_INPUTS, N_ARX, STEP_S
+from .building import record_label, same_building
+from .config import ARX_INPUTS, N_ARX
 
 #: Units of the model's signals (temperatures in degC inside the model).
 SIGNAL_UNITS: dict[str, str] = {
@@ -55,11 +56,10 @@ class ARXSettings:
         when ``ridge_grid`` is None. Default 1e-4: our choice, small enough to leave a
         well-excited fit essentially unbiased, large enough to tame collinear lags.
     ridge_grid : if given, lambda is selected from these values by the rule of
-        :func:`select_ridge` (lowest open-loop MAE on the chronologically last
+        :func:`fit_arx` (lowest open-loop MAE on the chronologically last
         ``validation_fraction`` of the data, model fitted on the rest; ties go to the larger
         lambda), and the final model is refitted on all the data with that lambda.
     validation_fraction : share of the data held out for the selection (last part in time).
-    fit_intercept : fit the constant c (see the module docstring).
     """
 
     n: int = N_ARX
@@ -67,7 +67,6 @@ class ARXSettings:
     ridge: float = 1e-4
     ridge_grid: tuple[float, ...] | None = None
     validation_fraction: float = 0.25
-    fit_intercept: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.n, int | np.integer) or self.n < 1:
@@ -149,18 +148,6 @@ class ARXModel:
         )
         return a, B, float(c)
 
-    def normalise(self, y: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Normalised copies of ``y`` [degC] and ``U`` (T, n_u)."""
-        y = np.asarray(y, float)
-        U = np.asarray(U, float)
-        return (y - self.y_mean) / self.y_std, (U - self.u_mean) / self.u_std
-
-    def denormalise(self, yn: np.ndarray, Un: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Inverse of :meth:`normalise`."""
-        yn = np.asarray(yn, float)
-        Un = np.asarray(Un, float)
-        return yn * self.y_std + self.y_mean, Un * self.u_std + self.u_mean
-
     def input_index(self, name: str) -> int:
         """Column of input ``name``; ValueError naming the inputs when it is not one."""
         if name not in self.input_names:
@@ -171,13 +158,12 @@ class ARXModel:
 # --- data checks ------------------------------------------------------------------------
 
 
-def _check_data(y: Any, U: Any, n: int, n_inputs: int, *, what: str = "data") -> tuple:
+def _check_data(y: Any, U: Any, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
+    """``y`` (T,) and ``U`` (T, n_inputs) as float arrays; ValueError on a wrong shape or NaN/inf."""
     y = np.asarray(y, dtype=float)
     U = np.asarray(U, dtype=float)
     if y.ndim != 1:
         raise ValueError(f"y must be 1-D (one zone temperature per step), got shape {y.shape}")
-    if U.ndim == 1 and n_inputs == 1:
-        U = U[:, None]
     if U.ndim != 2 or U.shape[1] != n_inputs:
         raise ValueError(
             f"U must have shape (T, {n_inputs}) (one column per input), got shape {U.shape}"
@@ -192,7 +178,7 @@ def _check_data(y: Any, U: Any, n: int, n_inputs: int, *, what: str = "data") ->
         if bad.any():
             first = int(np.argwhere(bad)[0][0])
             raise ValueError(
-                f"{what}: {name} contains {int(bad.sum())} NaN/inf value(s), first at row {first}"
+                f"{name} contains {int(bad.sum())} NaN/inf value(s), first at row {first}"
             )
     return y, U
 
@@ -212,16 +198,10 @@ def regressors(y: np.ndarray, U: np.ndarray, n: int) -> tuple[np.ndarray, np.nda
     return np.hstack(blocks), y[ks + 1]
 
 
-def _n_params(n: int, n_inputs: int, fit_intercept: bool) -> int:
-    return n * (1 + n_inputs) + int(fit_intercept)
-
-
-def _solve_ridge(
-    Phi: np.ndarray, t: np.ndarray, ridge: float, fit_intercept: bool
-) -> tuple[np.ndarray, float]:
+def _solve_ridge(Phi: np.ndarray, t: np.ndarray, ridge: float) -> tuple[np.ndarray, float]:
     """Ridge least squares: min mean((Phi w + c - t)^2) + ridge ||w||^2, via augmented lstsq."""
     m, p = Phi.shape
-    A = np.hstack([Phi, np.ones((m, 1))]) if fit_intercept else Phi
+    A = np.hstack([Phi, np.ones((m, 1))])
     rhs = t
     if ridge > 0.0:
         reg = np.zeros((p, A.shape[1]))
@@ -229,14 +209,12 @@ def _solve_ridge(
         A = np.vstack([A, reg])
         rhs = np.concatenate([t, np.zeros(p)])
     sol, *_ = np.linalg.lstsq(A, rhs, rcond=None)
-    w = sol[:p]
-    c = float(sol[p]) if fit_intercept else 0.0
-    return w, c
+    return sol[:p], float(sol[p])
 
 
 def _fit_fixed(y: np.ndarray, U: np.ndarray, settings: ARXSettings, ridge: float) -> ARXModel:
     n, nu = settings.n, len(settings.input_names)
-    need = _n_params(n, nu, settings.fit_intercept) + n
+    need = n * (1 + nu) + 1 + n  # the parameters (a, b, c) and the n first samples
     if y.shape[0] < need + 1:
         raise ValueError(
             f"too little data for an order-{n} ARX with {nu} input(s): "
@@ -254,7 +232,7 @@ def _fit_fixed(y: np.ndarray, U: np.ndarray, settings: ARXSettings, ridge: float
     yn = (y - y_mean) / y_std
     Un = (U - u_mean) / u_std
     Phi, t = regressors(yn, Un, n)
-    w, c = _solve_ridge(Phi, t, ridge, settings.fit_intercept)
+    w, c = _solve_ridge(Phi, t, ridge)
     return ARXModel(
         n=n,
         input_names=tuple(settings.input_names),
@@ -283,12 +261,11 @@ def _span(time_s: Any, T: int) -> dict[str, Any]:
     t = np.asarray(time_s, float)
     if t.shape != (T,):
         raise ValueError(f"time_s must have one entry per sample ({T}), got shape {t.shape}")
-    step = float(np.median(np.diff(t))) if T > 1 else float(STEP_S)
     return {
         "start_s": float(t[0]),
         "end_s": float(t[-1]),
         "n_samples": int(T),
-        "step_s": step,
+        "step_s": float(np.median(np.diff(t))),
     }
 
 
@@ -303,10 +280,11 @@ def mae(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.mean(np.abs(a - b)))
 
 
-def select_ridge(
-    y: Any, U: Any, settings: ARXSettings, grid: tuple[float, ...]
+def _select_ridge(
+    y: np.ndarray, U: np.ndarray, settings: ARXSettings, grid: tuple[float, ...]
 ) -> tuple[float, dict[float, float]]:
-    """Pick lambda from ``grid`` by open-loop MAE on a chronological validation split.
+    """Pick lambda from ``grid`` by open-loop MAE on a chronological validation split of the
+    fit data ``y`` [degC], ``U`` (checked by :func:`fit_arx`).
 
     The model is fitted on the first ``1 - validation_fraction`` of the samples and simulated
     in free run over the rest (started from that part's first ``n`` measured outputs). The
@@ -317,7 +295,6 @@ def select_ridge(
     -------
     (best lambda, {lambda: validation MAE [degC]})
     """
-    y, U = _check_data(y, U, settings.n, len(settings.input_names))
     split = int(round(y.shape[0] * (1.0 - settings.validation_fraction)))
     if y.shape[0] - split < 2 * settings.n:
         raise ValueError(
@@ -327,10 +304,8 @@ def select_ridge(
     for lam in grid:
         model = _fit_fixed(y[:split], U[:split], settings, float(lam))
         with np.errstate(all="ignore"):
-            yv = predict_free_run(model, y[split : split + settings.n], U[split:], check=False)
-        table[float(lam)] = (
-            float(np.mean(np.abs(yv - y[split:]))) if np.isfinite(yv).all() else math.inf
-        )
+            yv = predict_free_run(model, y[split : split + settings.n], U[split:])
+        table[float(lam)] = mae(yv, y[split:]) if np.isfinite(yv).all() else math.inf
     best = min(table, key=lambda lam: (round(table[lam], 12), -lam))
     return best, table
 
@@ -361,10 +336,10 @@ def fit_arx(
     ARXModel fitted on all T samples (after the optional lambda selection).
     """
     settings = settings or ARXSettings()
-    y, U = _check_data(y, U, settings.n, len(settings.input_names), what="fit data")
+    y, U = _check_data(y, U, len(settings.input_names))
     meta: dict[str, Any] = dict(info or {})
     if settings.ridge_grid is not None:
-        lam, table = select_ridge(y, U, settings, settings.ridge_grid)
+        lam, table = _select_ridge(y, U, settings, settings.ridge_grid)
         meta["ridge_selection"] = {
             "rule": "min open-loop MAE on the last validation_fraction of the data",
             "validation_mae_c": {repr(k): v for k, v in table.items()},
@@ -372,9 +347,8 @@ def fit_arx(
         }
     else:
         lam = settings.ridge
-    model = _fit_fixed(y, U, settings, lam)
-    return ARXModel(**{**model.__dict__, "span": _span(time_s, y.shape[0]), "info": meta,
-                       "fitted_on": dict(fitted_on or {})})  # fmt: skip
+    return replace(_fit_fixed(y, U, settings, lam), span=_span(time_s, y.shape[0]), info=meta,
+                   fitted_on=dict(fitted_on or {}))  # fmt: skip
 
 
 # --- simulation -------------------------------------------------------------------------
@@ -383,16 +357,14 @@ def fit_arx(
 def _input_drive(model: ARXModel, U: np.ndarray) -> np.ndarray:
     """x[k] = sum_i B_i @ u_i(k..k-n+1) + c for k = n-1 .. T-1 (NaN before)."""
     _, B, c = model.physical()
-    T = U.shape[0]
+    n, T = model.n, U.shape[0]
     x = np.full(T, np.nan)
-    if T >= model.n:
-        n = model.n
-        lags = np.arange(n - 1, T)[:, None] - np.arange(n)[None, :]
-        x[n - 1 :] = np.einsum("kji,ij->k", U[lags, :], B) + c
+    lags = np.arange(n - 1, T)[:, None] - np.arange(n)[None, :]
+    x[n - 1 :] = np.einsum("kji,ij->k", U[lags, :], B) + c
     return x
 
 
-def predict_free_run(model: ARXModel, y_init: Any, U: Any, *, check: bool = True) -> np.ndarray:
+def predict_free_run(model: ARXModel, y_init: Any, U: Any) -> np.ndarray:
     """Open-loop (free-run) simulation from measured inputs.
 
     Parameters
@@ -409,15 +381,13 @@ def predict_free_run(model: ARXModel, y_init: Any, U: Any, *, check: bool = True
     n = model.n
     y0 = np.asarray(y_init, float).ravel()
     U = np.asarray(U, float)
-    if U.ndim == 1 and model.n_inputs == 1:
-        U = U[:, None]
     if y0.shape != (n,):
         raise ValueError(f"y_init must hold the first n={n} outputs, got shape {y0.shape}")
     if U.ndim != 2 or U.shape[1] != model.n_inputs:
         raise ValueError(f"U must have shape (T, {model.n_inputs}), got {U.shape}")
     if U.shape[0] < n:
         raise ValueError(f"U must have at least n={n} rows, got {U.shape[0]}")
-    if check and not (np.isfinite(y0).all() and np.isfinite(U).all()):
+    if not (np.isfinite(y0).all() and np.isfinite(U).all()):
         raise ValueError("y_init and U must be finite (no NaN/inf)")
     a, _, _ = model.physical()
     x = _input_drive(model, U)
@@ -431,7 +401,7 @@ def predict_free_run(model: ARXModel, y_init: Any, U: Any, *, check: bool = True
 
 def predict_one_step(model: ARXModel, y: Any, U: Any) -> np.ndarray:
     """One-step-ahead predictions of y(n..T-1) from measured y and U (shape (T - n,))."""
-    y, U = _check_data(y, U, model.n, model.n_inputs)
+    y, U = _check_data(y, U, model.n_inputs)
     a, B, c = model.physical()
     Phi, _ = regressors(y, U, model.n)
     return Phi @ np.concatenate([a, B.ravel()]) + c
@@ -463,67 +433,18 @@ def valve_response_matrix(
     return np.where(diff >= 0, h[np.clip(diff, 0, None)], 0.0)
 
 
-def free_response(
-    model: ARXModel,
-    y_hist: Any,
-    u_hist: Any,
-    exo_forecast: Any,
-    control: str = "oveValRad_u",
-) -> np.ndarray:
-    """Predicted y(1..N) [degC] with the control input held at 0 over the horizon.
-
-    Parameters
-    ----------
-    y_hist : measured outputs up to now, last entry is y(0); at least n entries.
-    u_hist : all inputs of the past steps, shape (m, n_u), m >= n - 1, last row = step -1.
-    exo_forecast : the other inputs over the horizon, shape (N, n_u - 1), rows are steps
-        0..N-1, columns in model input order without ``control``.
-    """
-    n, nu = model.n, model.n_inputs
-    ci = model.input_index(control)
-    yh = np.asarray(y_hist, float).ravel()
-    uh = np.asarray(u_hist, float)
-    ex = np.asarray(exo_forecast, float)
-    if yh.shape[0] < n:
-        raise ValueError(f"y_hist needs at least n={n} past outputs, got {yh.shape[0]}")
-    if uh.ndim != 2 or uh.shape[1] != nu or uh.shape[0] < n - 1:
-        raise ValueError(
-            f"u_hist must have shape (m >= {n - 1}, {nu}) (past inputs), got {uh.shape}"
-        )
-    if ex.ndim == 1 and nu == 2:
-        ex = ex[:, None]
-    if ex.ndim != 2 or ex.shape[1] != nu - 1 or ex.shape[0] < 1:
-        raise ValueError(
-            f"exo_forecast must have shape (N >= 1, {nu - 1}) (inputs other than {control!r}), "
-            f"got {ex.shape}"
-        )
-    for name, arr in (
-        ("y_hist", yh[-n:]),
-        ("u_hist", uh[uh.shape[0] - (n - 1) :]),
-        ("exo_forecast", ex),
-    ):
-        if not np.isfinite(arr).all():
-            raise ValueError(f"{name} contains NaN/inf")
-    N = ex.shape[0]
-    # rows: the n-1 past steps, the N future steps (control at 0), one unused padding row
-    fut = np.zeros((N + 1, nu))
-    fut[:N, [i for i in range(nu) if i != ci]] = ex
-    U = np.vstack([uh[uh.shape[0] - (n - 1) :], fut])
-    y = predict_free_run(model, yh[-n:], U, check=False)  # y(-n+1 .. N)
-    return y[n:]
-
-
 @dataclass(frozen=True, eq=False)
 class FreeResponseMap:
-    """:func:`free_response` as one matrix product, for a fixed model and horizon N.
+    """The free response (the temperatures with the control held at 0 over the horizon) as one
+    matrix product, for a fixed model and horizon N.
 
     The free response is affine in the measured history and the exogenous forecast, so
     ``y_free(1..N) = M @ z`` with ``z`` = [y(-n+1..0) (n), the past inputs u(-n+1..-1) row
     by row ((n-1) n_u), each exogenous input over steps 0..N-1 (N per input, in model input
     order without the control), 1]. :meth:`__call__` lays ``z`` out and multiplies; the MPC
-    fills :meth:`slices` of its own buffer instead. ``M`` is built once, propagating the
+    fills the :meth:`slices` of its own buffer instead. ``M`` is built once, propagating the
     ARX recursion in extended precision; the product differs from the step-by-step
-    recursion of :func:`free_response` only by rounding (about 1e-15 relative for the
+    recursion of :func:`predict_free_run` only by rounding (about 1e-15 relative for the
     project's ARX(10)), at a fraction of its cost.
 
     Attributes
@@ -556,7 +477,15 @@ class FreeResponseMap:
         return out
 
     def __call__(self, y_hist: Any, u_hist: Any, exo_forecast: Any) -> np.ndarray:
-        """y_free(1..N) [degC]; arguments as :func:`free_response` (exo_forecast with N rows)."""
+        """y_free(1..N) [degC] with the control held at 0 over the horizon.
+
+        Parameters
+        ----------
+        y_hist : measured outputs up to now, last entry is y(0); at least n entries.
+        u_hist : all inputs of the past steps, shape (m >= n - 1, n_u), last row = step -1.
+        exo_forecast : the other inputs over the horizon, shape (N, n_u - 1), rows are steps
+            0..N-1, columns in model input order without the control.
+        """
         n, N = self.n, self.horizon
         yh = np.asarray(y_hist, float).ravel()[-n:]
         uh = np.asarray(u_hist, float)
@@ -602,28 +531,12 @@ def free_response_map(
     )
 
 
-def prediction_matrices(
-    model: ARXModel,
-    y_hist: Any,
-    u_hist: Any,
-    exo_forecast: Any,
-    control: str = "oveValRad_u",
-) -> tuple[np.ndarray, np.ndarray]:
-    """Affine map from future valve moves to predicted temperatures.
-
-    Returns ``(y_free, G)`` with ``y(1..N) = y_free + G @ u(0..N-1)`` [degC]; see
-    :func:`free_response` and :func:`valve_response_matrix` for the arguments.
-    """
-    y_free = free_response(model, y_hist, u_hist, exo_forecast, control)
-    return y_free, valve_response_matrix(model, y_free.shape[0], control)
-
-
 # --- save / load ------------------------------------------------------------------------
 
 
-def model_to_dict(model: ARXModel) -> dict[str, Any]:
-    """JSON-able dict of the model (floats kept exactly)."""
-    return {
+def save_model(model: ARXModel, path: str | Path) -> Path:
+    """Write the model as JSON, floats kept exactly (creating the folder); returns the path."""
+    d = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "n": int(model.n),
@@ -648,10 +561,14 @@ def model_to_dict(model: ARXModel) -> dict[str, Any]:
         "info": model.info,
         "fitted_on": model.fitted_on,
     }
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(d, indent=2) + "\n")
+    return p
 
 
-def model_from_dict(d: dict[str, Any]) -> ARXModel:
-    """Inverse of :func:`model_to_dict`."""
+def _model_from_dict(d: dict[str, Any]) -> ARXModel:
+    """The model of a dict written by :func:`save_model`."""
     if d.get("format") != FORMAT_NAME:
         raise ValueError(f"not a {FORMAT_NAME} model file (format={d.get('format')!r})")
     if d.get("version") != FORMAT_VERSION:
@@ -677,14 +594,6 @@ def model_from_dict(d: dict[str, Any]) -> ARXModel:
     )
 
 
-def save_model(model: ARXModel, path: str | Path) -> Path:
-    """Write the model as JSON (creating the folder); returns the path."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(model_to_dict(model), indent=2) + "\n")
-    return p
-
-
 def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> ARXModel:
     """Read a model written by :func:`save_model`.
 
@@ -705,13 +614,11 @@ def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> 
         raise ValueError(f"ARX model file {p} is not valid JSON ({e}); rerun "
                          "notebooks/01_system_identification to rewrite it") from None  # fmt: skip
     try:
-        model = model_from_dict(data)
+        model = _model_from_dict(data)
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:
         raise ValueError(f"ARX model file {p} is not a model written by save_model "
                          f"({type(e).__name__}: {e})") from e  # fmt: skip
     if fitted_on is not None:
-        from .building import record_label, same_building  # the rule of which buildings agree
-
         if not model.fitted_on:
             raise ValueError(
                 f"ARX model {p} does not record the building it was fitted on (an older file); "

@@ -134,7 +134,7 @@ FIG3_DAYS: int = 7
 # --- The sweep of Sec. 5 --------------------------------------------------------------------
 N_SEEDS: int = 8  # seeds per tuner and occupant (paper, Sec. 5.2: eight)
 PBO_GRID_SIZE: int = 20  # grid points per theta axis of Algorithm 1's search (20 x 20)
-#: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.select_ridge`).
+#: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.fit_arx`).
 ARX_RIDGE_GRID: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
 
 

@@ -18,7 +18,7 @@ protocol and Theta (the theta it accepts) by its caller: a tuning run hands it i
 writes it (valve position times price, not energy).
 
 Condensed form: the ARX is linear, so ``y(1..N) = y_free + G u`` with ``G`` the constant
-lower-triangular valve-response matrix (:func:`cpbo_lite.arx.prediction_matrices`) and the
+lower-triangular valve-response matrix (:func:`cpbo_lite.arx.valve_response_matrix`) and the
 free response ``y_free`` one matrix product of the measured history and the forecast
 (:class:`cpbo_lite.arx.FreeResponseMap`, built once). Both temperature bounds of a step then
 share one ranged row: with eps_k = e+_k + e-_k (e+, e- >= 0, each weighted 1000),

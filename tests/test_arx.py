@@ -1,4 +1,5 @@
-"""ARX model: identification of a known system, free run, normalisation, save/load, errors."""
+"""ARX model: identification of a known system, free run, normalisation, the MPC's
+prediction maps, save/load, errors."""
 
 from __future__ import annotations
 
@@ -10,13 +11,11 @@ import pytest
 from cpbo_lite.arx import (
     ARXSettings,
     fit_arx,
-    free_response,
     free_response_map,
     load_model,
     mae,
     predict_free_run,
     predict_one_step,
-    prediction_matrices,
     save_model,
     valve_response_matrix,
 )
@@ -125,16 +124,13 @@ def test_ridge_selection_rule(system):
     np.testing.assert_array_equal(again.a, model.a)
 
 
-def test_normalisation_round_trip(system):
+def test_normalisation_is_that_of_the_fit_data(system):
+    """Every signal is normalised by its mean and standard deviation over the fit data."""
     _, _, _, y, U = system
     model = fit_arx(y, U)
-    yn, Un = model.normalise(y, U)
-    assert abs(yn.mean()) < 1e-9 and abs(yn.std() - 1) < 1e-9
-    np.testing.assert_allclose(Un.mean(axis=0), 0, atol=1e-9)
-    np.testing.assert_allclose(Un.std(axis=0), 1, atol=1e-9)
-    y2, U2 = model.denormalise(yn, Un)
-    np.testing.assert_allclose(y2, y, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(U2, U, rtol=1e-15, atol=1e-12)
+    assert model.y_mean == y.mean() and model.y_std == y.std()
+    np.testing.assert_array_equal(model.u_mean, U.mean(axis=0))
+    np.testing.assert_array_equal(model.u_std, U.std(axis=0))
 
 
 def test_save_load_identical_predictions(system, tmp_path):
@@ -164,20 +160,28 @@ def test_save_load_identical_predictions(system, tmp_path):
         load_model(tmp_path / "bad.json")
 
 
-def test_prediction_matrices_are_the_model(system):
+def free_run_with_valve_closed(model, y_hist, u_hist, exo):
+    """The reference free response: the model's recursion (:func:`predict_free_run`) from the
+    last n outputs and n - 1 inputs, the valve at 0 over the horizon; y(1..N)."""
+    fut = np.zeros((exo.shape[0] + 1, NU))  # the N steps and one unused padding row
+    fut[:-1, 1:] = exo
+    return predict_free_run(model, y_hist[-N:], np.vstack([u_hist[-(N - 1) :], fut]))[N:]
+
+
+def test_prediction_maps_are_the_model(system):
     """y_free + G u equals the free run of the model with that plan, for any plan."""
     a, B, c, y, U = system
     model = fit_arx(y, U, ARXSettings(ridge=1e-6))
     k0, H = 400, 64
     rng = np.random.default_rng(3)
     plan = rng.random(H)
-    y_free, G = prediction_matrices(model, y[: k0 + 1], U[:k0], U[k0 : k0 + H, 1:])
+    y_free = free_response_map(model, H)(y[: k0 + 1], U[:k0], U[k0 : k0 + H, 1:])
+    G = valve_response_matrix(model, H)
     U_sim = U[k0 - N + 1 : k0 + H + 1].copy()
     U_sim[N - 1 : N - 1 + H, 0] = plan
     y_sim = predict_free_run(model, y[k0 - N + 1 : k0 + 1], U_sim)
     np.testing.assert_allclose(y_free + G @ plan, y_sim[N:], rtol=0, atol=1e-9)
     assert np.allclose(G, np.tril(G)) and G[0, 0] == pytest.approx(model.physical()[1][0, 0])
-    np.testing.assert_array_equal(G, valve_response_matrix(model, H))
     # Toeplitz: G[t, s] depends on t - s only
     np.testing.assert_allclose(G[10:, 10:], G[:-10, :-10], atol=1e-15)
 
@@ -196,12 +200,14 @@ def test_free_response_map_is_the_recursion(system):
             y_hist = y[k - 12 : k + 1] + rng.normal(0, 0.5)
             u_hist = U[k - 11 : k]
             exo = U[k : k + horizon, 1:] * rng.uniform(0.5, 1.5)
-            ref = free_response(model, y_hist, u_hist, exo)
+            ref = free_run_with_valve_closed(model, y_hist, u_hist, exo)
             np.testing.assert_allclose(fr(y_hist, u_hist, exo), ref, rtol=1e-12, atol=0)
     with pytest.raises(ValueError, match="horizon"):
         free_response_map(model, 0)
     with pytest.raises(ValueError, match="not an input"):
         free_response_map(model, 4, control="nope")
+    with pytest.raises(ValueError, match="not an input"):
+        valve_response_matrix(model, 4, control="nope")
 
 
 def test_error_cases(system):
@@ -229,12 +235,6 @@ def test_error_cases(system):
         predict_free_run(model, y[:5], U)
     with pytest.raises(ValueError, match="finite"):
         predict_free_run(model, y_nan[10:20], U)
-    with pytest.raises(ValueError, match="y_hist"):
-        prediction_matrices(model, y[:5], U[:20], U[20:30, 1:])
-    with pytest.raises(ValueError, match="exo_forecast"):
-        prediction_matrices(model, y[:20], U[:19], U[20:30])
-    with pytest.raises(ValueError, match="not an input"):
-        prediction_matrices(model, y[:20], U[:19], U[20:30, 1:], control="nope")
 
 
 @pytest.mark.parametrize(
@@ -254,8 +254,6 @@ def test_settings_validation(kwargs, match):
 
 
 def test_a_broken_model_file_is_named(tmp_path):
-    from cpbo_lite.arx import load_model
-
     p = tmp_path / "arx.json"
     p.write_text('{"format": "cpbo-lite-arx", "n": 1')
     with pytest.raises(ValueError, match=rf"ARX model file {p} is not valid JSON"):
