@@ -35,6 +35,20 @@ from .engine import (
 from .excitation import ExcitationSettings
 from .mpc import MPCController, MPCSettings
 
+
+def _run_days(building: BuildingLike, start_day: int, end_day: int, *args: Any,
+              **kwargs: Any) -> pd.DataFrame:
+    """:func:`cpbo_lite.engine.run_steps` from ``start_day`` to ``end_day`` [day of year]."""
+    return run_steps(building, start_day * config.DAY_S,
+                     (end_day - start_day) * config.STEPS_PER_DAY, *args, **kwargs)  # fmt: skip
+
+
+def _warm_up(building: BuildingLike, start_day: int, end_day: int) -> pd.DataFrame:
+    """Reset the building at ``start_day`` and run its baseline control up to ``end_day``."""
+    building.reset(start_day * config.DAY_S)
+    return _run_days(building, start_day, end_day)
+
+
 # --- notebook 01 ------------------------------------------------------------------------
 
 
@@ -145,25 +159,11 @@ def run_identification(
     in the model so that runs on another building refuse it.
     """
     s = settings or SysIdSettings()
-    d, day_s = config.STEPS_PER_DAY, config.DAY_S
-    building.reset(s.warmup_start_day * day_s)
-    warm = run_steps(
-        building, s.warmup_start_day * day_s, (s.excitation_start_day - s.warmup_start_day) * d
-    )
-    train = run_steps(
-        building,
-        s.excitation_start_day * day_s,
-        (s.excitation_end_day - s.excitation_start_day) * d,
-        excitation_policy(s.excitation),
-        y_now_c=last_y_c(warm),
-        controller="excitation",
-    )
-    test = run_steps(
-        building,
-        s.excitation_end_day * day_s,
-        (s.test_end_day - s.excitation_end_day) * d,
-        y_now_c=last_y_c(train),
-    )
+    warm = _warm_up(building, s.warmup_start_day, s.excitation_start_day)
+    train = _run_days(building, s.excitation_start_day, s.excitation_end_day,
+                      excitation_policy(s.excitation), y_now_c=last_y_c(warm),
+                      controller="excitation")  # fmt: skip
+    test = _run_days(building, s.excitation_end_day, s.test_end_day, y_now_c=last_y_c(train))
     y, U, t = arx_data(train)
     model = fit_arx(y, U, s.arx, time_s=t, info={"data": "excitation run (training span)"},
                     fitted_on=fitted_on)  # fmt: skip
@@ -187,19 +187,19 @@ def run_identification(
 VALVE_SATURATED_TOL: float = 0.02
 
 
-def arx_error_sources(res: SysIdResult, *, tol: float = VALVE_SATURATED_TOL) -> dict[str, float]:
+def arx_error_sources(res: SysIdResult) -> dict[str, float]:
     """Where the identified model errs: the valve's operating range in the training and the
     test data, and the ARX's one-step-ahead error after a closed or fully open valve and
     after a partly open one.
 
     Returns ``valve_saturated_share_{train,test}`` (share of steps with the valve within
-    ``tol`` of 0 or 1), ``valve_partial_median_test`` (median test opening when partly open),
+    :data:`VALVE_SATURATED_TOL` of 0 or 1), ``valve_partial_median_test`` (median test opening when partly open),
     ``mae_one_step_{train,test}_c`` and ``mae_one_step_test_{saturated,partial}_c`` [degC],
     the last two over the test steps that follow a saturated / a partly open valve (NaN
     when there are none).
     """
     out: dict[str, float] = {}
-    n = res.model.n
+    n, tol = res.model.n, VALVE_SATURATED_TOL
     for name, steps in (("train", res.train), ("test", res.test)):
         y, U, _ = arx_data(steps)
         valve = U[:, 0]
@@ -299,48 +299,33 @@ def run_closed_loop(
         without ``canGetAndSetFMUstate``), the warm-up is replayed from a reset, and it must
         end where it did the first time (else a RuntimeError says the FMU is not repeatable).
     model : the ARX model the MPC predicts with.
-    theta : (theta1 [EUR/kWh], theta2 [degC]), fixed over the run.
+    theta : (theta1 [EUR/kWh], theta2 [degC]), fixed over the run; checked against Theta by
+        the MPC (:class:`cpbo_lite.mpc.MPCController`), before the warm-up.
     start_day, days : the closed-loop span [day of year, days] (config: 43, 7).
     warmup_start_day : baseline from this day to ``start_day`` (config: 28).
     settings : the MPC's settings (default: the paper's).
     protocol : the days with occupied hours, where theta's bounds apply (default: weekdays).
     """
-    settings = settings or MPCSettings()
-    theta = config.check_theta(theta)
-    config.check_protocol(protocol)
     if not 0 <= warmup_start_day < start_day or days < 1:
         raise ValueError(
             f"need 0 <= warmup_start_day < start_day and days >= 1, got "
             f"{warmup_start_day}, {start_day}, {days}"
         )
-    d = config.STEPS_PER_DAY
-    t0 = start_day * config.DAY_S
-
-    def warm_up() -> pd.DataFrame:
-        building.reset(warmup_start_day * config.DAY_S)
-        return run_steps(building, warmup_start_day * config.DAY_S,
-                         (start_day - warmup_start_day) * d)  # fmt: skip
-
-    warm = warm_up()
+    ctrl = MPCController(model, theta, settings or MPCSettings(), protocol)
+    end_day = start_day + days
+    warm = _warm_up(building, warmup_start_day, start_day)
     ys, us = arx_history(warm, model.n)
     can_save = bool(getattr(building, "can_save_state", True))
     state = building.get_state() if can_save else None
-    ctrl = MPCController(model, theta, settings, protocol)
     ctrl.initialise(ys, us)
-    mpc_steps = run_steps(
-        building,
-        t0,
-        days * d,
-        mpc_policy(ctrl),
-        y_now_c=ys[-1],
-        controller="mpc",
-    )
+    mpc_steps = _run_days(building, start_day, end_day, mpc_policy(ctrl), y_now_c=ys[-1],
+                          controller="mpc")  # fmt: skip
     if state is not None:
         building.set_state(state)
-    elif not warm_up().equals(warm):
+    elif not _warm_up(building, warmup_start_day, start_day).equals(warm):
         raise RuntimeError(
             "the FMU cannot save its state and its warm-up replayed from a reset ended "
             "elsewhere than the first time: the MPC week's baseline needs a repeatable FMU"
         )
-    base = run_steps(building, t0, days * d, y_now_c=ys[-1])
-    return ClosedLoopResult(mpc=mpc_steps, baseline=base, controller=ctrl, theta=theta)
+    base = _run_days(building, start_day, end_day, y_now_c=ys[-1])
+    return ClosedLoopResult(mpc=mpc_steps, baseline=base, controller=ctrl, theta=ctrl.theta)
