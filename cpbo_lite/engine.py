@@ -242,7 +242,7 @@ def excitation_policy(settings: ExcitationSettings) -> Policy:
 
     def policy(time_s: float, y_c: float, fc: Forecast) -> tuple[float, dict]:
         # before the first measurement keep the valve closed
-        return (ctrl(y_c) if np.isfinite(y_c) else settings.valve_off), {}
+        return (ctrl(y_c) if np.isfinite(y_c) else 0.0), {}
 
     return policy
 

@@ -28,16 +28,12 @@ class ExcitationSettings:
         between the bounds [-]. Default 0.15 per 900 s step, i.e. a mean dwell of about
         1.7 h, slow enough for the zone to respond and fast enough to excite the dynamics of
         a few hours that the 10-step ARX must capture.
-    valve_on : valve position when on [-], default 1 (fully open, as the paper's bang-bang).
-    valve_off : valve position when off [-], default 0 (closed).
     seed : seed of the numpy random generator.
     """
 
     lower_c: float = 19.0
     upper_c: float = 24.0
     toggle_probability: float = 0.15
-    valve_on: float = 1.0
-    valve_off: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -51,34 +47,29 @@ class ExcitationSettings:
             )
         if not 0.0 <= self.toggle_probability <= 1.0:
             raise ValueError(f"toggle_probability must be in [0, 1], got {self.toggle_probability}")
-        for name in ("valve_on", "valve_off"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {v}")
 
 
 class RandomBangBang:
     """Stateful randomised bang-bang valve controller.
 
     Call it once per control step with the measured zone temperature; it returns the valve
-    position to apply over the next step. The same seed gives the same valve sequence for the
-    same temperatures.
+    position to apply over the next step: 1 (fully open) or 0 (closed), as the paper's
+    bang-bang. The valve is closed before the first call. The same seed gives the same valve
+    sequence for the same temperatures.
 
     Parameters
     ----------
-    settings : bounds, toggle probability, valve levels and seed.
-    initially_on : valve state before the first call.
+    settings : bounds, toggle probability and seed.
     """
 
-    def __init__(self, settings: ExcitationSettings | None = None, *, initially_on: bool = False):
+    def __init__(self, settings: ExcitationSettings | None = None):
         self.settings = settings or ExcitationSettings()
-        self._initially_on = bool(initially_on)
         self.reset()
 
     def reset(self) -> None:
-        """Restart the random generator from the seed and the valve from its initial state."""
+        """Restart the random generator from the seed, with the valve closed."""
         self._rng = np.random.default_rng(self.settings.seed)
-        self._on = self._initially_on
+        self._on = False
 
     def __call__(self, zone_temperature_c: float) -> float:
         """Valve position [-] for the next step given the zone temperature [degC]."""
@@ -94,4 +85,4 @@ class RandomBangBang:
             self._on = True
         elif toggle:
             self._on = not self._on
-        return s.valve_on if self._on else s.valve_off
+        return 1.0 if self._on else 0.0

@@ -64,7 +64,6 @@ def test_keeps_a_first_order_zone_in_band():
     [
         ({"lower_c": 24.0, "upper_c": 20.0}, "lower_c must be < upper_c"),
         ({"toggle_probability": 1.5}, r"toggle_probability must be in \[0, 1\]"),
-        ({"valve_on": 2.0}, r"valve_on must be in \[0, 1\]"),
         ({"lower_c": float("nan")}, "finite"),
     ],
 )
