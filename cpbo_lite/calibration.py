@@ -44,30 +44,25 @@ def run_baseline(
     days: float = 9.0,
     *,
     fmu_path: str | Path | None = None,
-    parameters: dict[str, float] | None = None,
     step_s: float = config.STEP_S,
 ) -> pd.DataFrame:
-    """History of our FMU under its baseline control from ``start_day`` (20 C everywhere)."""
-    with Building(fmu_path, parameters=parameters, step_s=step_s) as b:
+    """History of our FMU under its baseline control from ``start_day`` [day of year] for
+    ``days`` days (20 C everywhere at the start), every ``step_s`` [s]."""
+    with Building(fmu_path, step_s=step_s) as b:
         b.reset(start_day * DAY_S)
         for _ in range(int(round(days * DAY_S / step_s))):
             b.step()
         return b.history
 
 
-def run_like_reference(
-    ref: pd.DataFrame,
-    *,
-    fmu_path: str | Path | None = None,
-    parameters: dict[str, float] | None = None,
-) -> pd.DataFrame:
+def run_like_reference(ref: pd.DataFrame, *, fmu_path: str | Path | None = None) -> pd.DataFrame:
     """Our baseline sampled at the reference's instants (its step is 1558.3 s): the run starts
     at the reference's first time and steps by its mean spacing; the result is re-indexed on the
     reference times (the instants agree to a millisecond)."""
     t = ref.index.to_numpy(dtype=float)
     step = float((t[-1] - t[0]) / (len(t) - 1))
     hist = run_baseline(t[0] / DAY_S, step * (len(t) - 1) / DAY_S, fmu_path=fmu_path,
-                        parameters=parameters, step_s=step)  # fmt: skip
+                        step_s=step)  # fmt: skip
     if len(hist) != len(t) or np.max(np.abs(hist.index.to_numpy() - t)) > 0.01:
         raise RuntimeError("our run does not land on the reference's sample times")
     hist.index = ref.index
@@ -98,9 +93,7 @@ def monthly_energy_mwh(hist: pd.DataFrame, d0: int, d1: int) -> float:
     return float(np.trapezoid(w["reaQHea_y"], w.index) / 3.6e9)
 
 
-def calibration_report(
-    *, fmu_path: str | Path | None = None, parameters: dict[str, float] | None = None
-) -> dict[str, float]:
+def calibration_report(*, fmu_path: str | Path | None = None) -> dict[str, float]:
     """Metrics of our baseline against BOPTEST's (held to the bands of
     :mod:`cpbo_lite.report`).
 
@@ -108,8 +101,8 @@ def calibration_report(
     day 0 for the February and March energy.
     """
     ref = reference()
-    ours = run_like_reference(ref, fmu_path=fmu_path, parameters=parameters)
-    yr = run_baseline(0, 90, fmu_path=fmu_path, parameters=parameters)
+    ours = run_like_reference(ref, fmu_path=fmu_path)
+    yr = run_baseline(0, 90, fmu_path=fmu_path)
     r, o = _window(ref, 29, 37), _window(ours, 29, 37)
     rep: dict[str, float] = {
         "rmse_tzon_29_37_k": float(np.sqrt(np.mean((o["reaTZon_y"] - r["reaTZon_y"]) ** 2)))
@@ -166,11 +159,10 @@ def calibrate(record: dict[str, Any]) -> dict[str, Any]:
     return {**calibration_report(fmu_path=fmu.path), "fmu": record}
 
 
-def plot_calibration(
-    *, fmu_path: str | Path | None = None, report: dict[str, float] | None = None
-) -> Figure:
-    """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37
-    (saved by its caller, :func:`cpbo_lite.plotting.save_figure`)."""
+def plot_calibration(*, fmu_path: str | Path | None = None, report: dict[str, float]) -> Figure:
+    """Figure ``calibration``: zone temperature and heating power, ours vs BOPTEST, days 28-37,
+    titled with the metrics of ``report`` (:func:`calibration_report`; the figure is saved by
+    its caller, :func:`cpbo_lite.plotting.save_figure`)."""
     # imported here: the metrics above are computed without matplotlib
     import matplotlib.pyplot as plt
 
@@ -178,7 +170,6 @@ def plot_calibration(
 
     ref = reference()
     ours = run_baseline(28, 9, fmu_path=fmu_path)
-    rep = report if report is not None else calibration_report(fmu_path=fmu_path)
     fig, ax = plt.subplots(2, 1, figsize=(7.0, 4.6), sharex=True)
     for df, lab, col in ((ref, "BOPTEST", COLORS["measured"]), (ours, "cpbo-lite FMU", COLORS["model"])):
         d = df.index.to_numpy() / DAY_S
@@ -186,9 +177,9 @@ def plot_calibration(
         ax[1].plot(d, df["reaQHea_y"] / 1e3, color=col, lw=0.8, label=lab)
     ax[0].set_ylabel("zone air [°C]")
     ax[0].set_title(
-        f"zone RMSE {rep['rmse_tzon_29_37_k']:.2f} K (days 29-37); "
-        f"mean heat {rep['mean_q_28_35_kw']:.0f} vs {rep['mean_q_28_35_kw_boptest']:.0f} kW "
-        f"(28-35), {rep['mean_q_35_37_kw']:.0f} vs {rep['mean_q_35_37_kw_boptest']:.0f} kW (35-37)",
+        f"zone RMSE {report['rmse_tzon_29_37_k']:.2f} K (days 29-37); mean heat "
+        f"{report['mean_q_28_35_kw']:.0f} vs {report['mean_q_28_35_kw_boptest']:.0f} kW (28-35), "
+        f"{report['mean_q_35_37_kw']:.0f} vs {report['mean_q_35_37_kw_boptest']:.0f} kW (35-37)",
         fontsize=8,
     )
     ax[1].set_ylim(-10, 360)
@@ -197,8 +188,8 @@ def plot_calibration(
     ax[1].set_xlabel("day of the year")
     ax[1].text(
         0.01, 0.97,
-        f"Feb {rep['feb_mwh']:.1f} vs {rep['feb_mwh_boptest']:.1f} MWh, "
-        f"Mar {rep['mar_mwh']:.1f} vs {rep['mar_mwh_boptest']:.1f} MWh",
+        f"Feb {report['feb_mwh']:.1f} vs {report['feb_mwh_boptest']:.1f} MWh, "
+        f"Mar {report['mar_mwh']:.1f} vs {report['mar_mwh_boptest']:.1f} MWh",
         transform=ax[1].transAxes, va="top", fontsize=8,
     )  # fmt: skip
     return fig
