@@ -25,6 +25,7 @@ COLORS: dict[str, str] = {
 }
 LABELS: dict[str, str] = {"baseline": "Baseline", "pbo": "PBO", "cpbo": "Contextual PBO"}
 
+#: The artifact's matplotlib style, applied when this module is imported.
 STYLE: dict[str, object] = {
     "figure.dpi": 110,
     "savefig.dpi": 200,
@@ -36,11 +37,7 @@ STYLE: dict[str, object] = {
     "legend.frameon": False,
     "pdf.fonttype": 42,
 }
-
-
-def apply_style() -> None:
-    """Apply the artifact's matplotlib style."""
-    plt.rcParams.update(STYLE)
+plt.rcParams.update(STYLE)
 
 
 def save_figure(fig: plt.Figure, name: str, *, quick: bool = False) -> list[Path]:
@@ -164,6 +161,3 @@ def week_figure(
     axc.set_xlabel("day of the year")
     axc.set_ylabel("daily cost [EUR]")
     return fig
-
-
-apply_style()
