@@ -278,6 +278,17 @@ class ClosedLoopResult:
         out["solves"] = len(self.controller.records)
         return out
 
+    def theta1_has_no_effect(self) -> bool:
+        """Whether theta1 leaves the run unchanged. theta1 only chooses between theta2 and the
+        high-price bound (20 C) on the occupied steps (:func:`cpbo_lite.engine.sample_bounds`),
+        so at theta2 = 20 C every theta1 of Theta gives this run's lower bounds, hence the
+        same run."""
+        ctrl = self.controller
+        lower = [sample_bounds(self.mpc, (th1, self.theta[1]), ctrl.protocol, ctrl.settings)[1]
+                 for th1 in (self.theta[0], *config.THETA1_BOUNDS_EUR_PER_KWH)]  # fmt: skip
+        same = all(np.array_equal(lower[0], lo) for lo in lower[1:])
+        return bool(same and self.theta[1] == config.HIGH_PRICE_LOWER_BOUND_C)
+
 
 def run_closed_loop(
     building: BuildingLike,

@@ -3,6 +3,8 @@ building."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -90,6 +92,10 @@ def test_closed_loop_same_start_state_and_cheaper(sysid):
     # step's differs only in the price, which the table does not have beyond its end)
     _, lo, _ = sample_bounds(m, res.theta)
     np.testing.assert_array_equal(lo[:-1], m["lower_c"].to_numpy()[:-1])
+    # at theta2 = 20 C theta1 cannot act; at 22 C it chooses between 22 and 20 C on this
+    # weekday (day 43, a Tuesday), whose prices lie inside Theta_1
+    assert res.theta1_has_no_effect()
+    assert not dataclasses.replace(res, theta=(0.1, 22.0)).theta1_has_no_effect()
 
 
 def test_cost_and_violation_integrals():
