@@ -354,16 +354,6 @@ def fit_arx(
 # --- simulation -------------------------------------------------------------------------
 
 
-def _input_drive(model: ARXModel, U: np.ndarray) -> np.ndarray:
-    """x[k] = sum_i B_i @ u_i(k..k-n+1) + c for k = n-1 .. T-1 (NaN before)."""
-    _, B, c = model.physical()
-    n, T = model.n, U.shape[0]
-    x = np.full(T, np.nan)
-    lags = np.arange(n - 1, T)[:, None] - np.arange(n)[None, :]
-    x[n - 1 :] = np.einsum("kji,ij->k", U[lags, :], B) + c
-    return x
-
-
 def predict_free_run(model: ARXModel, y_init: Any, U: Any) -> np.ndarray:
     """Open-loop (free-run) simulation from measured inputs.
 
@@ -389,13 +379,14 @@ def predict_free_run(model: ARXModel, y_init: Any, U: Any) -> np.ndarray:
         raise ValueError(f"U must have at least n={n} rows, got {U.shape[0]}")
     if not (np.isfinite(y0).all() and np.isfinite(U).all()):
         raise ValueError("y_init and U must be finite (no NaN/inf)")
-    a, _, _ = model.physical()
-    x = _input_drive(model, U)
+    a, B, c = model.physical()
     T = U.shape[0]
+    lags = np.arange(n - 1, T)[:, None] - np.arange(n)[None, :]  # rows k = n-1 .. T-1
+    x = np.einsum("kji,ij->k", U[lags, :], B) + c  # x[k-n+1] = sum_i B_i @ u_i(k..k-n+1) + c
     y = np.empty(T)
     y[:n] = y0
     for k in range(n - 1, T - 1):
-        y[k + 1] = a @ y[k - n + 1 : k + 1][::-1] + x[k]
+        y[k + 1] = a @ y[k - n + 1 : k + 1][::-1] + x[k - n + 1]
     return y
 
 
