@@ -23,7 +23,13 @@ from cpbo_lite.engine import (
     violation_kh,
 )
 from cpbo_lite.excitation import ExcitationSettings
-from cpbo_lite.experiments import SysIdSettings, run_closed_loop, run_identification
+from cpbo_lite.experiments import (
+    SysIdSettings,
+    arx_error_sources,
+    arx_error_text,
+    run_closed_loop,
+    run_identification,
+)
 from cpbo_lite.mpc import MPCSettings
 
 SHORT = SysIdSettings(
@@ -159,3 +165,32 @@ def test_energy_meter_gives_the_mean_power_of_each_step():
     m = engine.EnergyMeter(Metered())
     assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7, "reaQHea_y": 5.0}) == 1.0e5
     assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7 + 4.5e7, "reaQHea_y": 5.0}) == 5.0e4
+
+
+def test_error_sources_split_the_one_step_error_by_the_valve(sysid):
+    """On the stand-in: the bang-bang training data are all closed or open, the PI's test
+    data mostly not; the saturated and partial one-step errors average to the whole."""
+    res = sysid
+    src = arx_error_sources(res)
+    assert src["valve_saturated_share_train"] == 1.0
+    assert src["valve_saturated_share_test"] < 0.9
+    assert 0.0 < src["valve_partial_median_test"] < 1.0
+    _, U, _ = arx_data(res.test)
+    sat = (U[:, 0] <= 0.02) | (U[:, 0] >= 0.98)
+    prev = sat[res.model.n - 1 : -1]
+    whole = (src["mae_one_step_test_saturated_c"] * prev.sum()
+             + src["mae_one_step_test_partial_c"] * (~prev).sum()) / prev.size  # fmt: skip
+    assert whole == pytest.approx(src["mae_one_step_test_c"])
+    assert 0.0 < src["mae_one_step_test_c"] < res.mae_test_c  # one step errs less than a week
+
+
+def test_error_text_follows_the_numbers():
+    sysid = {"mae_test_c": 0.39, "valve_saturated_share_train": 1.0,
+             "valve_saturated_share_test": 0.67, "valve_partial_median_test": 0.15,
+             "mae_one_step_test_partial_c": 0.076, "mae_one_step_test_saturated_c": 0.035}
+    text = arx_error_text(sysid, 0.30)
+    assert "0.09 °C above" in text and "errs more after a partly open valve" in text
+    assert "0 % of the steps" in text
+    sysid["mae_one_step_test_partial_c"] = 0.02
+    assert "does not explain the gap" in arx_error_text(sysid, 0.30)
+    assert "at or below the paper's" in arx_error_text(sysid, 0.40)
