@@ -159,7 +159,8 @@ class ARXModel:
 
 
 def _check_data(y: Any, U: Any, n_inputs: int) -> tuple[np.ndarray, np.ndarray]:
-    """``y`` (T,) and ``U`` (T, n_inputs) as float arrays; ValueError on a wrong shape or NaN/inf."""
+    """``y`` (T,) and ``U`` (T, n_inputs) as float arrays; a ValueError on a wrong shape or on
+    NaN/inf."""
     y = np.asarray(y, dtype=float)
     U = np.asarray(U, dtype=float)
     if y.ndim != 1:

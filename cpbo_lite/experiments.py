@@ -193,10 +193,10 @@ def arx_error_sources(res: SysIdResult) -> dict[str, float]:
     after a partly open one.
 
     Returns ``valve_saturated_share_{train,test}`` (share of steps with the valve within
-    :data:`VALVE_SATURATED_TOL` of 0 or 1), ``valve_partial_median_test`` (median test opening when partly open),
-    ``mae_one_step_{train,test}_c`` and ``mae_one_step_test_{saturated,partial}_c`` [degC],
-    the last two over the test steps that follow a saturated / a partly open valve (NaN
-    when there are none).
+    :data:`VALVE_SATURATED_TOL` of 0 or 1), ``valve_partial_median_test`` (median test
+    opening when partly open), ``mae_one_step_{train,test}_c`` and
+    ``mae_one_step_test_{saturated,partial}_c`` [degC], the last two over the test steps that
+    follow a saturated / a partly open valve (NaN when there are none).
     """
     out: dict[str, float] = {}
     n, tol = res.model.n, VALVE_SATURATED_TOL
