@@ -21,6 +21,8 @@ from . import config
 from .inputs import heating_price, price_shape_mapped
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
 from .pbo import PBOSettings
+from .report import signed
+from .reproduction import cell
 from .schedule import cheapest_daytime_price, daytime_mask
 from .tuning import RunConfig
 
@@ -38,6 +40,16 @@ class Choice:
 
 _MEASURED = ("measured on the synthetic problems of `tests/test_pbo.py` "
              "(`python benchmarks/bench_pbo.py --defaults` reruns the sweep)")
+
+def _range_text(bounds: tuple[float, float]) -> str:
+    """``[lo, hi]`` as the paper writes an interval (``:g``, a typographic minus)."""
+    return f"[{signed(bounds[0])}, {signed(bounds[1])}]"
+
+
+def _theta_text(bounds: config.ThetaBounds) -> str:
+    """Θ as ``[a, b] EUR/kWh × [c, d] °C``."""
+    return f"{_range_text(bounds[0])} EUR/kWh × {_range_text(bounds[1])} °C"
+
 
 #: For each field of PBOSettings (beta0 and beta_growth share a row): what it is, what the
 #: paper says and why we chose our value.
@@ -60,8 +72,9 @@ _TUNER: dict[str, tuple[str, str, str]] = {
                   "grid's size is the tuner's cost"),
     "theta0": ("first parameter θ0", "required by Algorithm 1; the runs use 'different random "
                "initializations' (Sec. 5.2)", "each seed draws its own θ0, as the paper's runs"),
-    "theta_bounds": ("Θ", "[0.0889, 0.1019] EUR/kWh × [20, 26] °C (Sec. 4.2)", "the paper's"),
-    "context_bounds": ("context range 𝒵 (z scaled by it)", "[−10, 10] °C (Sec. 4.2)",
+    "theta_bounds": ("Θ", f"{_theta_text(config.THETA_BOUNDS)} (Sec. 4.2)", "the paper's"),
+    "context_bounds": ("context range 𝒵 (z scaled by it)",
+                       f"{_range_text(config.CONTEXT_BOUNDS_C)} °C (Sec. 4.2)",
                        "the paper's; a day's z outside it is clipped to it"),
     "jitter": ("jitter added to the kernel matrix's diagonal", "not given (numerics)",
                "keeps the Cholesky factor of K defined when two days repeat one point"),
@@ -116,8 +129,9 @@ def other_choices() -> list[Choice]:
     noise = {f.name: f.default for f in dataclasses.fields(RunConfig)}["noise_scale"]
     return [
         Choice("price", "heating price p",
-               "a 'highly dynamic' price read from BOPTEST; Θ1 = [0.0889, 0.1019] EUR/kWh "
-               "'taken directly from BOPTEST' (Sec. 4)",
+               "a 'highly dynamic' price read from BOPTEST; Θ1 = "
+               f"{_range_text(config.THETA1_BOUNDS_EUR_PER_KWH)} EUR/kWh 'taken directly from "
+               "BOPTEST' (Sec. 4)",
                f"BOPTEST's day of Nord Pool DK1 prices (hourly, {shape.min():.5f} to "
                f"{shape.max():.5f} EUR/kWh) mapped affinely onto Θ1 ({price.min():.4f} to "
                f"{price.max():.4f} EUR/kWh), constant within each hour, the same every day; "
@@ -160,9 +174,6 @@ def other_choices() -> list[Choice]:
 
 def markdown(choices: list[Choice], keys: tuple[str, ...] | None = None) -> str:
     """A Markdown table: what, the paper, ours, why (only the rows of ``keys`` if given)."""
-
-    def cell(t: str) -> str:
-        return t.replace("|", "\\|")
 
     if keys is not None:
         unknown = set(keys) - {c.key for c in choices}

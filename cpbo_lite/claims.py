@@ -1,13 +1,8 @@
-"""The paper's claims (Sections 4-5) judged from ``numbers.json``.
+"""The paper's claims (:data:`cpbo_lite.report.CLAIMS`) decided from ``numbers.json``.
 
-Every quantitative statement and every qualitative finding of the paper's simulation setup
-and results is one claim of the table of targets (:data:`cpbo_lite.report.CLAIMS`: what the
-paper says, the criterion in words, the tolerance of a number and why, the notebook that
-records the numbers, its figure and kind); :data:`CRITERIA` computes each criterion from the
-recorded numbers. :func:`evaluate` is the one function that applies the criteria; the
-notebooks' generated sentences (:func:`notebook_markdown`), the README's results table
-(:func:`readme_block`) and ``figures/REPRODUCTION.md``
-(:func:`cpbo_lite.reproduction.write_markdown`) all read its verdicts.
+:data:`CRITERIA` computes each claim's criterion from the recorded numbers and
+:func:`evaluate` applies them, the one place a verdict is made; the reports
+(:mod:`cpbo_lite.reproduction`) read its verdicts.
 
 A verdict is one of :data:`HOLDS`, :data:`FAILS` (with the measured reason),
 :data:`UNDECIDED` (the run cannot decide it: the tolerance its reason gives is as wide as the
@@ -17,11 +12,9 @@ claim's verdict is reported, not asserted: CI holds numbers to the bands of
 :mod:`cpbo_lite.report`, not claims to "holds". Tolerances are fixed by the reasons
 given with them, read from the run where the reason names a measured quantity (a seed
 spread, our FMU's calibration error), and never chosen to make a claim hold.
-
-The default protocol's numbers are in the sections ``energy_occupant``, ``comfort_occupant``
-and ``context_mapping``; the every-day protocol's twins carry the suffix ``_everyday``
-(:data:`PROTOCOLS`). ``evaluate(numbers, protocol="everyday")`` reads the twins; a claim
-that reads no twinned section is the same under both protocols (:data:`SAME`).
+``evaluate(numbers, protocol="everyday")`` reads the every-day twins of the sections of
+:data:`cpbo_lite.report.TWINNED_SECTIONS`; a claim that reads none is the same under both
+protocols (:data:`SAME`).
 """
 
 from __future__ import annotations
@@ -31,20 +24,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from .config import PROTOCOLS as PROTOCOL_NAMES
+from . import config
 from .numbers import section_name
-from .report import (
-    CLAIMS,
-    KINDS,
-    PAPER_CONTEXT_RANGE_C,
-    PAPER_DAYS,
-    PAPER_SEEDS,
-    SEVERAL,
-    SLOPE_FRACTION,
-    TWINNED_SECTIONS,
-    Claim,
-    paper_value,
-)
+from .report import CLAIMS, SEVERAL, SLOPE_FRACTION, TWINNED_SECTIONS, Claim, paper_value
 
 HOLDS = "holds"
 FAILS = "does not hold"
@@ -52,17 +34,6 @@ NOT_EVALUATED = "not evaluated"
 UNDECIDED = "undecided"
 #: Verdict of a claim under the every-day protocol when it reads no protocol-specific number.
 SAME = "same under both"
-
-#: Protocols and the suffix of their sections in numbers.json.
-PROTOCOLS: dict[str, str] = {p: section_name("", p) for p in PROTOCOL_NAMES}
-#: What each protocol means, for the reports.
-PROTOCOL_TEXT: dict[str, str] = {
-    "occupied": "occupied = weekdays 07-19 (BOPTEST's occupied hours); the occupant answers "
-    "on occupied days only",
-    "everyday": "daytime 07-19 on every day, weekends included; the occupant answers daily",
-}
-#: Short names of the protocols, for table heads and sentences.
-PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
 
 
 class Missing(LookupError):
@@ -76,15 +47,14 @@ class Reader:
     records whether a criterion read one.
     """
 
-    def __init__(self, numbers: dict[str, Any], protocol: str = "occupied") -> None:
-        if protocol not in PROTOCOLS:
-            raise ValueError(f"protocol must be one of {tuple(PROTOCOLS)}, got {protocol!r}")
-        self.numbers, self.protocol, self.twinned = numbers, protocol, False
+    def __init__(self, numbers: dict[str, Any], protocol: str = config.DEFAULT_PROTOCOL) -> None:
+        self.numbers, self.twinned = numbers, False
+        self.protocol = config.check_protocol(protocol)
 
     def section_name(self, section: str) -> str:
         if section in TWINNED_SECTIONS:
             self.twinned = True
-            return section + PROTOCOLS[self.protocol]
+            return section_name(section, self.protocol)
         return section
 
     def raw(self, section: str, *path: str) -> Any:
@@ -149,20 +119,9 @@ def _seed_spread(r: Reader, section: str, prefix: str) -> tuple[float, float, fl
 
 
 def _worse(r: Reader, method: str) -> int:
-    """Seeds of ``method`` worse than the baseline (comfort occupant); reads either record
-    (a dict by method, or ``seeds_worse_than_baseline`` for static PBO plus
-    ``seeds_worse_than_baseline_cpbo``)."""
-    sec = "comfort_occupant"
-    if method == "cpbo":
-        v = r.optional(sec, "seeds_worse_than_baseline_cpbo")
-        if v is not None:
-            return int(v)
-    rec = r.raw(sec, "seeds_worse_than_baseline")
-    if isinstance(rec, dict):
-        return int(r.get(sec, "seeds_worse_than_baseline", method))
-    if method == "pbo":
-        return int(r.get(sec, "seeds_worse_than_baseline"))
-    raise Missing(f"{r.section_name(sec)}.seeds_worse_than_baseline_cpbo is not recorded")
+    """Seeds of ``method`` ("pbo" or "cpbo") worse than the baseline (comfort occupant)."""
+    key = "seeds_worse_than_baseline" + ("_cpbo" if method == "cpbo" else "")
+    return int(r.get("comfort_occupant", key))
 
 
 # --- criteria ----------------------------------------------------------------------------
@@ -247,9 +206,7 @@ def _close(r: Reader) -> tuple[bool, str]:
 
 
 def _lowest_threshold(r: Reader) -> tuple[bool, str]:
-    key = "cheapest_daytime_price_eur_per_kwh"  # a property of the price: either section's
-    p_min = r.optional("energy_occupant", key)
-    p_min = r.get("context_mapping", key) if p_min is None else p_min
+    p_min = r.get("context_mapping", "cheapest_daytime_price_eur_per_kwh")
     t1 = {m: r.get("energy_occupant", "theta_last_week_mean", "theta1", m) for m in ("pbo", "cpbo")}
     text = (f"last-week mean θ1: static {t1['pbo']:.4f}, contextual {t1['cpbo']:.4f} EUR/kWh; "
             f"cheapest daytime price {p_min:.4f}")
@@ -347,14 +304,14 @@ def _day45(r: Reader) -> tuple[bool, str]:
 
 def _context_range(r: Reader) -> tuple[bool, str]:
     lo, hi = (float(v) for v in r.raw("context_mapping", "z_seen_c"))
-    z_lo, z_hi = PAPER_CONTEXT_RANGE_C
+    z_lo, z_hi = config.CONTEXT_BOUNDS_C
     return z_lo <= lo and hi <= z_hi, f"z from {lo:.1f} to {hi:.1f} °C over the tuning days"
 
 
 def _paper_size(r: Reader) -> tuple[bool, str]:
     sizes = {s: (r.get(s, "n_seeds"), r.get(s, "n_days")) for s in ("energy_occupant",
                                                                     "comfort_occupant")}
-    ok = all(n == PAPER_SEEDS and d == PAPER_DAYS for n, d in sizes.values())
+    ok = all(n == config.N_SEEDS and d == config.TUNING_DAYS for n, d in sizes.values())
     return ok, "; ".join(f"{s.split('_')[0]}: {n:g} seeds × {d:g} days"
                          for s, (n, d) in sizes.items())  # fmt: skip
 
@@ -386,7 +343,7 @@ if set(CRITERIA) != {c.key for c in CLAIMS}:
                    f"{sorted(set(CRITERIA) ^ {c.key for c in CLAIMS})}")
 
 
-def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdict]:
+def evaluate(numbers: dict[str, Any], protocol: str = config.DEFAULT_PROTOCOL) -> list[Verdict]:
     """Every claim's verdict on one protocol's numbers: the one place criteria are applied.
 
     Parameters
@@ -404,7 +361,7 @@ def evaluate(numbers: dict[str, Any], protocol: str = "occupied") -> list[Verdic
             verdict = UNDECIDED if ok is None else HOLDS if ok else FAILS
         except Missing as e:
             verdict, measured = NOT_EVALUATED, f"{e}"
-        if protocol != "occupied" and not r.twinned:
+        if protocol != config.DEFAULT_PROTOCOL and not r.twinned:
             verdict, measured = SAME, ""
         out.append(Verdict(c, protocol, verdict, measured))
     return out
@@ -414,113 +371,3 @@ def counts(verdicts: list[Verdict]) -> dict[str, int]:
     """How many verdicts hold, do not hold, are undecided, are not evaluated."""
     return {v: sum(x.verdict == v for x in verdicts)
             for v in (HOLDS, FAILS, UNDECIDED, NOT_EVALUATED)}  # fmt: skip
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def _verdict_text(v: Verdict) -> str:
-    return {HOLDS: "holds", FAILS: "**does not hold**", UNDECIDED: "*undecided*",
-            NOT_EVALUATED: "not evaluated", SAME: "same"}[v.verdict]  # fmt: skip
-
-
-def markdown_table(numbers: dict[str, Any], *, full: bool = True,
-                   keys: tuple[str, ...] | None = None) -> str:
-    """The claims as a Markdown table: the paper, the criterion (with tolerance when
-    ``full``), what we measured and the verdict under both protocols."""
-    occ = evaluate(numbers, "occupied")
-    every = {v.claim.key: v for v in evaluate(numbers, "everyday")}
-    if full:
-        head = ["| claim | paper | criterion | tolerance and why | measured (default protocol) "
-                "| verdict | every-day protocol |", "|---|---|---|---|---|---|---|"]
-    else:
-        head = ["| paper | measured (default protocol) | verdict | every-day protocol |",
-                "|---|---|---|---|"]
-    rows = []
-    for v in occ:
-        c = v.claim
-        if keys is not None and c.key not in keys:
-            continue
-        e = every[c.key]
-        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
-        if full:
-            rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {_cell(c.statement)} | {_cell(c.criterion)} | "
-                        f"{_cell(c.tolerance)} | {_cell(v.measured)} | {_verdict_text(v)} | "
-                        f"{_cell(e_text)} |")
-        else:
-            rows.append(f"| {_cell(c.statement)} ({c.where}) | {_cell(v.measured)} | "
-                        f"{_verdict_text(v)} | {_cell(e_text)} |")
-    return "\n".join(head + rows)
-
-
-def _verb(n: int, one: str, many: str) -> str:
-    return one if n == 1 else many
-
-
-def summary_sentence(numbers: dict[str, Any], protocol: str = "occupied") -> str:
-    """One sentence: how many claims hold, which do not and why (measured)."""
-    vs = evaluate(numbers, protocol)
-    n = counts(vs)
-    kinds = ", ".join(f"{k} {kind}{'' if k == 1 else 's'}" for kind in KINDS
-                      if (k := sum(v.claim.kind == kind for v in vs)))  # fmt: skip
-    text = (f"Of the paper's {len(vs)} claims ({kinds}), {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
-            f"on our building under the {PROTOCOL_LABEL[protocol]} protocol, {n[FAILS]} "
-            f"{_verb(n[FAILS], 'does', 'do')} not, {n[UNDECIDED]} "
-            f"{_verb(n[UNDECIDED], 'is', 'are')} undecided (the seeds spread more than the "
-            f"claimed number) and {n[NOT_EVALUATED]} "
-            f"{_verb(n[NOT_EVALUATED], 'is', 'are')} not evaluated (a number it needs is not "
-            "recorded)")
-    failing = [v for v in vs if v.verdict == FAILS]
-    if failing:
-        text += ". Not holding: " + "; ".join(f"`{v.claim.key}` ({v.measured})" for v in failing)
-    undecided = [v for v in vs if v.verdict == UNDECIDED]
-    if undecided:
-        text += ". Undecided: " + "; ".join(f"`{v.claim.key}` ({v.measured})"
-                                            for v in undecided)  # fmt: skip
-    return text + "."
-
-
-def notebook_markdown(numbers: dict[str, Any], notebook: str) -> str:
-    """The claims whose numbers ``notebook`` records, judged on ``numbers``: the generated
-    text a notebook displays at its end."""
-    mine = tuple(c.key for c in CLAIMS if notebook in c.notebook)
-    if not mine:
-        raise ValueError(f"no claim reads numbers of notebook {notebook!r}")
-    lines = ["**The paper's claims, judged on this run** (criteria and tolerances: "
-             "`cpbo_lite.claims`, and `figures/REPRODUCTION.md`):", ""]
-    every = {v.claim.key: v for v in evaluate(numbers, "everyday")}
-    for v in evaluate(numbers, "occupied"):
-        if v.claim.key not in mine:
-            continue
-        e = every[v.claim.key]
-        line = (f"* *{v.claim.statement}* — {v.verdict}: {v.measured}. Criterion: "
-                f"{v.claim.criterion}; tolerance: {v.claim.tolerance}.")
-        if e.verdict != SAME:
-            line += f" Every-day protocol: {e.verdict}" + (f" ({e.measured})." if e.measured
-                                                           else ".")  # fmt: skip
-        lines.append(line)
-    return "\n".join(lines)
-
-
-#: The README's generated results block lies between these two lines.
-README_BEGIN = "<!-- results table: generated from figures/numbers.json by cpbo_lite.claims -->"
-README_END = "<!-- end of the generated results table -->"
-
-
-def readme_block(numbers: dict[str, Any]) -> str:
-    """The README's results: the claims (short form) and the summary sentence."""
-    return "\n".join([README_BEGIN, "", markdown_table(numbers, full=False), "",
-                      summary_sentence(numbers), "", README_END])  # fmt: skip
-
-
-def replace_block(text: str, block: str, begin: str, end: str, *, what: str) -> str:
-    """``text`` with the lines from ``begin`` to ``end`` replaced by ``block`` (which starts
-    with ``begin`` and ends with ``end``); a ValueError naming ``what`` if the markers are
-    not there once each."""
-    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
-        raise ValueError(f"{what} must hold the markers {begin!r} and {end!r} once each, in "
-                         "that order")
-    head, rest = text.split(begin, 1)
-    return head + block + rest.split(end, 1)[1]
-

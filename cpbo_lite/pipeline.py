@@ -33,7 +33,7 @@ from pathlib import Path
 
 import papermill as pm
 
-from . import calibration, choices, claims, config, executed, report, reproduction, site
+from . import calibration, choices, config, executed, report, reproduction, site
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
@@ -203,17 +203,29 @@ def write_reports(root: Path, *, quick: bool) -> list[str]:
 
 def readme_blocks(numbers: dict) -> list[tuple[str, str, str]]:
     """The README's generated blocks as (block, first line, last line): the results table
-    (:func:`cpbo_lite.claims.readme_block`) and the choices
+    (:func:`cpbo_lite.reproduction.readme_block`) and the choices
     (:func:`cpbo_lite.choices.readme_block`)."""
-    return [(claims.readme_block(numbers), claims.README_BEGIN, claims.README_END),
+    return [(reproduction.readme_block(numbers), reproduction.README_BEGIN,
+             reproduction.README_END),
             (choices.readme_block(), choices.README_BEGIN, choices.README_END)]  # fmt: skip
+
+
+def replace_block(text: str, block: str, begin: str, end: str, *, what: str) -> str:
+    """``text`` with the lines from ``begin`` to ``end`` replaced by ``block`` (which starts
+    with ``begin`` and ends with ``end``); a ValueError naming ``what`` if the markers are
+    not there once each."""
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise ValueError(f"{what} must hold the markers {begin!r} and {end!r} once each, in "
+                         "that order")
+    head, rest = text.split(begin, 1)
+    return head + block + rest.split(end, 1)[1]
 
 
 def write_readme(numbers: dict, path: Path) -> Path:
     """Rewrite the README's generated blocks (:func:`readme_blocks`); the rest is kept."""
     text = new = path.read_text(encoding="utf-8")
     for block, begin, end in readme_blocks(numbers):
-        new = claims.replace_block(new, block, begin, end, what=str(path))
+        new = replace_block(new, block, begin, end, what=str(path))
     if new != text:
         path.write_text(new, encoding="utf-8")
     return path

@@ -1,28 +1,25 @@
 """The one table of targets: the notebooks, their sections and figures, every number a band
 or a report reads, the paper's claims and the study's findings.
 
-Everything the reports say of a number is read from here: ``figures/REPRODUCTION.md``
-(:mod:`cpbo_lite.reproduction`), the README's generated results and the notebooks' closing
-sentences (:mod:`cpbo_lite.claims`, which judges the claims), the site's index and captions
-(:mod:`cpbo_lite.site`), CI's band test (:func:`check`), the calibration's targets and the
-study's findings (:mod:`cpbo_lite.study`).
-
 * :data:`NOTEBOOKS` (and :data:`STUDY_NOTEBOOK`): the pipeline's notebooks, in order;
 * :data:`FIGURES`: every figure a notebook makes, its caption and that notebook;
 * :data:`SECTIONS`: every section of ``figures/numbers.json``, the notebook that records it,
   its figure, whether it runs on the building's FMU and whether it exists once per protocol;
 * :data:`TARGETS`: recorded numbers with the paper's value (typed once, in the ``PAPER_*``
-  constants), the band a full and a quick run must hold them to and why, their kind, and
-  the label of the headline numbers reported for both protocols;
+  constants and in :mod:`cpbo_lite.config`), the band a full and a quick run must hold them
+  to and why (:func:`check`, CI's band test), their kind, and the label of the headline
+  numbers reported for both protocols;
 * :data:`CLAIMS`: each claim of the paper's Sections 4-5 in words (what the paper says, the
   criterion, the tolerance and why, its figure and kind); :mod:`cpbo_lite.claims` decides
   each from the numbers;
-* :data:`FINDINGS`: the paper's findings the study re-tests on more seeds.
+* :data:`FINDINGS`: the paper's findings the study (:mod:`cpbo_lite.study`) re-tests on more
+  seeds.
 
-A target, a claim and a finding each have a *kind*: :data:`FINDING` (a result the paper
-reports), :data:`SETUP` (a check of the run's setup: its size, the context range, the
-calibration of our FMU) or :data:`ILLUSTRATION` (an example the paper describes, e.g. its
-day 45).
+The reports that read it are written by :mod:`cpbo_lite.reproduction`; the site's index and
+captions by :mod:`cpbo_lite.site`. A target, a claim and a finding each have a *kind*:
+:data:`FINDING` (a result the paper reports), :data:`SETUP` (a check of the run's setup: its
+size, the context range, the calibration of our FMU) or :data:`ILLUSTRATION` (an example the
+paper describes, e.g. its day 45).
 """
 
 from __future__ import annotations
@@ -30,6 +27,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Any
+
+from . import config
+from .numbers import section_name
 
 INF = math.inf
 
@@ -141,10 +141,11 @@ NO_FMU_SECTIONS: frozenset[str] = frozenset(s.name for s in SECTIONS if not s.fm
 
 
 def section(name: str) -> Section:
-    """The section ``name`` or its every-day twin (a KeyError naming it when there is none)."""
-    base = name.removesuffix("_everyday")
+    """The section ``name`` or a protocol's twin of it (a KeyError naming it when there is
+    none)."""
     for s in SECTIONS:
-        if s.name == base:
+        twins = {section_name(s.name, p) for p in config.PROTOCOLS} if s.twinned else {s.name}
+        if name in twins:
             return s
     raise KeyError(f"no section {name!r} in cpbo_lite.report.SECTIONS")
 
@@ -155,9 +156,8 @@ PAPER_ARX_MAE_TRAIN_C: float = 0.21  # Sec. 4.1.1
 PAPER_ARX_MAE_TEST_C: float = 0.30  # Sec. 4.1.1
 PAPER_COST_REDUCTION_MAX_PCT: float = 18.6  # Sec. 5.1, both tuners
 PAPER_COMFORT_IMPROVEMENT_MAX_PCT: float = 23.0  # Abstract, Sec. 5.2
-PAPER_SEEDS: int = 8  # Secs. 5.1-5.2: each method simulated eight times ...
-PAPER_DAYS: int = 60  # ... over two months
-PAPER_CONTEXT_RANGE_C: tuple[float, float] = (-10.0, 10.0)  # Sec. 4.2
+# The run's size (config.N_SEEDS seeds, config.TUNING_DAYS days) and the context range
+# (config.CONTEXT_BOUNDS_C) are the paper's, typed once in cpbo_lite.config.
 
 #: BOPTEST's own FMU of the test case, baseline controller over a year, by month [MWh]
 #: (``../shared/docs/emulator-facts.md``): the references of the calibration's energy bands.
@@ -213,6 +213,12 @@ class Target:
         ref = lookup(numbers, self.section, self.relative_to)
         return None if ref is None else v / ref - 1.0
 
+    def holds(self, numbers: dict[str, Any], quick: bool) -> bool | None:
+        """Whether the band of a full (or quick) run holds the number (None: a number is
+        missing)."""
+        v, (lo, hi) = self.checked(numbers), self.bounds(quick)
+        return None if v is None else lo <= v <= hi
+
 
 _SANITY = ("the upper end is a sanity limit far from any result (a broken meter or price "
            "would show there), not a claim")
@@ -258,8 +264,8 @@ TARGETS: tuple[Target, ...] = (
     Target(section="mpc_validation", key="violation_kh", full=(0.0, 7.0), quick=(0.0, 7.0),
            unit="K·h",
            why="soft bounds with weight 1000: at most 1 K·h a day of model-mismatch violation"),
-    Target(section=_E, key="n_seeds", paper=PAPER_SEEDS, kind=SETUP),
-    Target(section=_E, key="n_days", paper=PAPER_DAYS, kind=SETUP),
+    Target(section=_E, key="n_seeds", paper=config.N_SEEDS, kind=SETUP),
+    Target(section=_E, key="n_days", paper=config.TUNING_DAYS, kind=SETUP),
     Target(section=_E, key="cost_reduction_pbo_pct", full=(5.0, 60.0), unit="%",
            headline="energy: static PBO's cost reduction, mean",
            why=f"Fig. 4: static PBO's cumulative cost is clearly (> 5 %) below the baseline's, "
@@ -281,8 +287,8 @@ TARGETS: tuple[Target, ...] = (
            headline="energy: contextual PBO's reduction on weekdays"),
     Target(section=_E, key="cost_reduction_weekends_cpbo_pct", unit="%",
            headline="energy: contextual PBO's reduction on weekends"),
-    Target(section=_C, key="n_seeds", paper=PAPER_SEEDS, kind=SETUP),
-    Target(section=_C, key="n_days", paper=PAPER_DAYS, kind=SETUP),
+    Target(section=_C, key="n_seeds", paper=config.N_SEEDS, kind=SETUP),
+    Target(section=_C, key="n_days", paper=config.TUNING_DAYS, kind=SETUP),
     Target(section=_C, key="improvement_pbo_median_pct", unit="%",
            headline="comfort: static PBO's improvement, median"),
     Target(section=_C, key="improvement_pbo_min_pct", unit="%",
@@ -364,7 +370,7 @@ def check(
             missing = name if lookup(numbers, b.section, b.key) is None else (
                 f"{b.section}.{b.relative_to}")
             problems.append(f"{missing} missing (notebook {b.notebook} did not record it)")
-        elif not lo <= v <= hi:
+        elif not b.holds(numbers, quick):
             if b.relative_to is None:
                 what = f"{name} = {v:.4g} {b.unit}"
             else:
@@ -401,7 +407,7 @@ SLOPE_FRACTION: float = 0.25
 _SEED_WHY = ("the seed spread (max − min over the seeds) of the same number: a claim about "
              "the best of a handful of runs moves by about that much when the seeds change")
 _ORDER = "none: an ordering of two recorded numbers"
-_LO_Z, _HI_Z = PAPER_CONTEXT_RANGE_C
+_LO_Z, _HI_Z = config.CONTEXT_BOUNDS_C
 
 CLAIMS: tuple[Claim, ...] = (
     Claim(key="arx_train_mae", where="Sec. 4.1.1, Fig. 2", notebook="01_system_identification",
@@ -529,7 +535,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(key="eight_runs_two_months", where="Secs. 5.1-5.2",
           notebook="03_energy_occupant, 04_comfort_occupant", figure=None, kind=SETUP,
           statement="Each method is simulated eight times over two months.",
-          criterion=f"{PAPER_SEEDS} seeds × {PAPER_DAYS} days for both occupants",
+          criterion=f"{config.N_SEEDS} seeds × {config.TUNING_DAYS} days for both occupants",
           tolerance="none: the run's size (a quick run does not hold it)"),
 )  # fmt: skip
 

@@ -1,9 +1,7 @@
-"""``figures/REPRODUCTION.md``: the paper's numbers, ours, and the bands we hold ours to.
-
-A writer of the table of targets (:mod:`cpbo_lite.report`): the claims and their verdicts
-(:mod:`cpbo_lite.claims`), the headline numbers of both protocols side by side, the FMU and
-protocol of each section, the paper's constant β as a variant, the study's own numbers, and
-every band CI holds a number to (:func:`cpbo_lite.report.check`).
+"""The reports written from the table of targets (:mod:`cpbo_lite.report`) and the claims'
+verdicts (:func:`cpbo_lite.claims.evaluate`): ``figures/REPRODUCTION.md``
+(:func:`write_markdown`), the README's results block (:func:`readme_block`) and each
+notebook's closing text on the paper's claims (:func:`notebook_markdown`).
 """
 
 from __future__ import annotations
@@ -11,17 +9,35 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from . import claims
+from . import config
 from .building import record_key, record_label
+from .claims import FAILS, HOLDS, NOT_EVALUATED, SAME, UNDECIDED, Verdict, counts, evaluate
+from .numbers import section_name
 from .report import (
     BANDS,
+    CLAIMS,
     CONSTANT_BETA_SECTION,
     HEADLINE,
+    KINDS,
     NO_FMU_SECTIONS,
-    TWINNED_SECTIONS,
     lookup,
     section,
 )
+
+_HOURS = f"{config.DAYTIME_START_H:02.0f}-{config.DAYTIME_END_H:02.0f}"
+#: What each protocol means, for the reports.
+PROTOCOL_TEXT: dict[str, str] = {
+    "occupied": f"occupied = weekdays {_HOURS} (BOPTEST's occupied hours); the occupant "
+    "answers on occupied days only",
+    "everyday": f"daytime {_HOURS} on every day, weekends included; the occupant answers daily",
+}
+#: Short names of the protocols, for table heads and sentences.
+PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
+
+
+def cell(text: str) -> str:
+    """``text`` as one cell of a Markdown table (its ``|`` escaped, on one line)."""
+    return text.replace("|", "\\|").replace("\n", " ")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -30,6 +46,88 @@ def _fmt(v: float | None, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
+# --- the claims -----------------------------------------------------------------------------
+def _verdict_text(v: Verdict) -> str:
+    return {HOLDS: "holds", FAILS: "**does not hold**", UNDECIDED: "*undecided*",
+            NOT_EVALUATED: "not evaluated", SAME: "same"}[v.verdict]  # fmt: skip
+
+
+def claims_table(numbers: dict[str, Any], *, full: bool = True,
+                 keys: tuple[str, ...] | None = None) -> str:  # fmt: skip
+    """The claims (those of ``keys``, default all) as a Markdown table: the paper, the
+    criterion (with the tolerance when ``full``), what we measured and the verdict under
+    both protocols."""
+    every = {v.claim.key: v for v in evaluate(numbers, "everyday")}
+    if full:
+        head = ["| claim | paper | criterion | tolerance and why | measured (default protocol) "
+                "| verdict | every-day protocol |", "|---|---|---|---|---|---|---|"]
+    else:
+        head = ["| paper | measured (default protocol) | verdict | every-day protocol |",
+                "|---|---|---|---|"]
+    rows = []
+    for v in evaluate(numbers, "occupied"):
+        c = v.claim
+        if keys is not None and c.key not in keys:
+            continue
+        e = every[c.key]
+        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
+        if full:
+            rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {cell(c.statement)} | "
+                        f"{cell(c.criterion)} | {cell(c.tolerance)} | {cell(v.measured)} | "
+                        f"{_verdict_text(v)} | {cell(e_text)} |")  # fmt: skip
+        else:
+            rows.append(f"| {cell(c.statement)} ({c.where}) | {cell(v.measured)} | "
+                        f"{_verdict_text(v)} | {cell(e_text)} |")
+    return "\n".join(head + rows)
+
+
+def _verb(n: int, one: str, many: str) -> str:
+    return one if n == 1 else many
+
+
+def summary_sentence(numbers: dict[str, Any], protocol: str = config.DEFAULT_PROTOCOL) -> str:
+    """One sentence: how many claims hold, which do not and why (measured)."""
+    vs = evaluate(numbers, protocol)
+    n = counts(vs)
+    kinds = ", ".join(f"{k} {kind}{'' if k == 1 else 's'}" for kind in KINDS
+                      if (k := sum(v.claim.kind == kind for v in vs)))  # fmt: skip
+    text = (f"Of the paper's {len(vs)} claims ({kinds}), {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
+            f"on our building under the {PROTOCOL_LABEL[protocol]} protocol, {n[FAILS]} "
+            f"{_verb(n[FAILS], 'does', 'do')} not, {n[UNDECIDED]} "
+            f"{_verb(n[UNDECIDED], 'is', 'are')} undecided (the seeds spread more than the "
+            f"claimed number) and {n[NOT_EVALUATED]} "
+            f"{_verb(n[NOT_EVALUATED], 'is', 'are')} not evaluated (a number it needs is not "
+            "recorded)")
+    for verdict, title in ((FAILS, "Not holding"), (UNDECIDED, "Undecided")):
+        these = [v for v in vs if v.verdict == verdict]
+        if these:
+            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({v.measured})" for v in these)
+    return text + "."
+
+
+def notebook_markdown(numbers: dict[str, Any], notebook: str) -> str:
+    """The claims whose numbers ``notebook`` records, judged on ``numbers`` (the table of
+    :func:`claims_table`): the generated text a notebook displays at its end."""
+    mine = tuple(c.key for c in CLAIMS if notebook in c.notebook)
+    if not mine:
+        raise ValueError(f"no claim reads numbers of notebook {notebook!r}")
+    return ("**The paper's claims, judged on this run** (criteria and tolerances: "
+            "`cpbo_lite.report`, and `figures/REPRODUCTION.md`):\n\n"
+            + claims_table(numbers, keys=mine))  # fmt: skip
+
+
+#: The README's generated results block lies between these two lines.
+README_BEGIN = "<!-- results table: generated from figures/numbers.json by cpbo_lite.reproduction -->"
+README_END = "<!-- end of the generated results table -->"
+
+
+def readme_block(numbers: dict[str, Any]) -> str:
+    """The README's results: the claims (short form) and the summary sentence."""
+    return "\n".join([README_BEGIN, "", claims_table(numbers, full=False), "",
+                      summary_sentence(numbers), "", README_END])  # fmt: skip
+
+
+# --- REPRODUCTION.md --------------------------------------------------------------------------
 def _weather_line(weather: dict[str, Any] | None, what: str = "weather file") -> str:
     if not weather:
         return f"- {what}: not recorded"
@@ -37,34 +135,43 @@ def _weather_line(weather: dict[str, Any] | None, what: str = "weather file") ->
     return f"- {what} sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
 
 
-def fmu_lines(numbers: dict[str, Any]) -> list[str]:
-    """REPRODUCTION.md's account of the FMU each section ran on (its ``fmu`` record,
-    :func:`cpbo_lite.building.building_record`), flagging sections that ran on different FMUs
-    or did not record theirs, and saying why a skipped calibration was skipped."""
-    sections = {s: d for s, d in numbers.items() if isinstance(d, dict) and s != "run"}
-    lines = ["", "| section | ran on |", "|---|---|"]
+def _sections_table(numbers: dict[str, Any]) -> list[str]:
+    """For each recorded section: its notebook, its protocol and the FMU it ran on (its
+    ``fmu`` record, :func:`cpbo_lite.building.building_record`), flagging sections that ran
+    on different FMUs or did not record theirs, and saying why a skipped section was
+    skipped."""
+    lines = ["| section | notebook | protocol | ran on |", "|---|---|---|---|"]
     keys: dict[str, list[str]] = {}
     unrecorded = []
-    for s, d in sections.items():
-        rec = d.get("fmu")
+    for name, sec in numbers.items():
+        if name == "run" or not isinstance(sec, dict):
+            continue
+        rec = sec.get("fmu")
         key = record_key(rec) if isinstance(rec, dict) else None
-        if key is None and s in NO_FMU_SECTIONS:
-            lines.append(f"| {s} | no FMU (a toy problem, no building) |")
+        if key is None and name in NO_FMU_SECTIONS:
+            ran_on = "no FMU (a toy problem, no building)"
         elif key is None:
-            unrecorded.append(s)
-            lines.append(f"| {s} | not recorded |")
+            unrecorded.append(name)
+            ran_on = "not recorded"
         else:
-            keys.setdefault(key, []).append(s)
-            lines.append(f"| {s} | {record_label(rec)} |")
-        if d.get("skipped"):
-            lines.append(f"| | skipped: {d['skipped']} |")
+            keys.setdefault(key, []).append(name)
+            ran_on = record_label(rec)
+        try:
+            s = section(name)
+            notebook, twinned = s.notebook, s.twinned
+        except KeyError:
+            notebook, twinned = "–", False
+        protocol = sec.get("protocol") or ("not recorded" if twinned else "–")
+        lines.append(f"| `{name}` | {notebook} | {protocol} | {ran_on} |")
+        if sec.get("skipped"):
+            lines.append(f"| | | | skipped: {sec['skipped']} |")
     if len(keys) > 1:
         groups = "; ".join(", ".join(v) for v in keys.values())
         lines += ["", f"**Mixed FMUs: these sections ran on different FMUs ({groups}), so their "
                   "numbers do not come from one run; rerun the pipeline on one FMU.**"]  # fmt: skip
     if unrecorded and keys:
-        lines += ["", f"**FMU not recorded for {', '.join(unrecorded)}** (written before sections "
-                  "named their FMU): they may come from another FMU."]  # fmt: skip
+        lines += ["", f"**FMU not recorded for {', '.join(unrecorded)}**: they may come from "
+                  "another FMU."]  # fmt: skip
     return lines
 
 
@@ -80,41 +187,14 @@ FIG3_NOTE = (
 )
 
 
-def _sections_table(numbers: dict[str, Any]) -> list[str]:
-    """For each recorded section: the notebook, the protocol and the FMU it ran on."""
-    run = numbers.get("run", {})
-    run_fmu = run.get("fmu_sha256")
-    lines = ["| section | notebook | protocol | FMU sha256 |", "|---|---|---|---|"]
-    for name, sec in numbers.items():
-        if name == "run" or not isinstance(sec, dict):
-            continue
-        base = name.removesuffix("_everyday")
-        settings = sec.get("settings")
-        rec = sec.get("fmu")
-        fmu = (rec.get("sha256") if isinstance(rec, dict) else None) or sec.get("fmu_sha256") or (
-            settings.get("fmu_sha256") if isinstance(settings, dict) else None)
-        fmu_text = f"`{str(fmu)[:16]}…`" if fmu else (
-            f"`{str(run_fmu)[:16]}…` (the run's)" if run_fmu else "not recorded")
-        if name == "calibration" and not fmu:
-            fmu_text = "our emulator (the calibration always runs on it)"
-        protocol = sec.get("protocol") or ("not recorded" if base in TWINNED_SECTIONS
-                                           else "–")  # fmt: skip
-        try:
-            notebook = section(name).notebook
-        except KeyError:
-            notebook = "–"
-        lines.append(f"| `{name}` | {notebook} | {protocol} | {fmu_text} |")
-    return lines
-
-
 def _headline_table(numbers: dict[str, Any]) -> list[str]:
     """The headline numbers of both protocols side by side."""
-    head = "| number | " + " | ".join(f"{claims.PROTOCOL_LABEL[p]} protocol"
-                                     for p in claims.PROTOCOLS) + " |"  # fmt: skip
-    lines = [head, "|---|" + "---|" * len(claims.PROTOCOLS)]
+    head = "| number | " + " | ".join(f"{PROTOCOL_LABEL[p]} protocol"
+                                     for p in config.PROTOCOLS) + " |"  # fmt: skip
+    lines = [head, "|---|" + "---|" * len(config.PROTOCOLS)]
     for t in HEADLINE:
-        cells = [_fmt(lookup(numbers, t.section + suffix, t.key), t.unit)
-                 for suffix in claims.PROTOCOLS.values()]  # fmt: skip
+        cells = [_fmt(lookup(numbers, section_name(t.section, p), t.key), t.unit)
+                 for p in config.PROTOCOLS]  # fmt: skip
         lines.append(f"| {t.headline} (`{t.key}`) | " + " | ".join(cells) + " |")
     return lines
 
@@ -143,7 +223,6 @@ def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
     for b in BANDS:
         bounds = b.bounds(quick)
         v = lookup(numbers, b.section, b.key)
-        c = b.checked(numbers)
         if bounds is None:
             band_text, ok = "not checked", ""
         else:
@@ -152,7 +231,7 @@ def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
                 ref = lookup(numbers, b.section, b.relative_to)
                 band_text = (f"{100 * bounds[0]:+g} to {100 * bounds[1]:+g} % of "
                              f"`{b.relative_to}` ({_fmt(ref, b.unit)})")  # fmt: skip
-            ok = "–" if c is None else ("yes" if bounds[0] <= c <= bounds[1] else "**no**")
+            ok = {None: "–", True: "yes", False: "**no**"}[b.holds(numbers, quick)]
         lines.append(
             f"| {b.figure or '–'} / {b.notebook} | `{b.section}.{b.key}` | {_fmt(b.paper, b.unit)} | "
             f"{_fmt(v, b.unit)} | {band_text} | {ok} | {b.why} |"
@@ -220,10 +299,10 @@ def _study_lines(numbers: dict[str, Any]) -> list[str]:
 
 
 def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = False) -> Path:
-    """Write ``REPRODUCTION.md``: the paper's claims and their verdicts
-    (:func:`cpbo_lite.claims.evaluate`), both protocols' headline numbers side by side, the
-    FMU and protocol of each section, the note on the paper's Fig. 3, every band CI holds a
-    number to, and the other recorded numbers."""
+    """Write ``REPRODUCTION.md``: the paper's claims and their verdicts, both protocols'
+    headline numbers side by side, the FMU and protocol of each section, the note on the
+    paper's Fig. 3, the study's numbers, every band CI holds a number to, and the other
+    recorded numbers."""
     run = numbers.get("run", {})
     lines = [
         "# Reproduction report",
@@ -245,12 +324,12 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "numbers to the bands further down. A claim is *undecided* when the tolerance its "
         "reason gives is as wide as the claimed number itself: a run showing no effect at all "
         "would then hold it too. The default protocol is "
-        f"{claims.PROTOCOL_TEXT['occupied']}; the every-day protocol is "
-        f"{claims.PROTOCOL_TEXT['everyday']}.",
+        f"{PROTOCOL_TEXT['occupied']}; the every-day protocol is "
+        f"{PROTOCOL_TEXT['everyday']}.",
         "",
-        claims.markdown_table(numbers, full=True),
+        claims_table(numbers, full=True),
         "",
-        claims.summary_sentence(numbers),
+        summary_sentence(numbers),
         "",
         "## Both protocols side by side",
         "",
@@ -262,7 +341,6 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "## The FMU and protocol of each section",
         "",
         *_sections_table(numbers),
-        *fmu_lines(numbers),
         "",
         "## The paper's constant β, as a variant",
         "",

@@ -186,37 +186,20 @@ def test_the_every_day_protocol_reads_the_twins():
     assert verdicts(n, "everyday")["energy_tuners_close"].verdict == claims.NOT_EVALUATED
 
 
-def test_seeds_worse_than_baseline_read_as_a_dict_by_method():
-    n = holding()
-    n["comfort_occupant"]["seeds_worse_than_baseline"] = {"pbo": 1, "cpbo": 0}
-    del n["comfort_occupant"]["seeds_worse_than_baseline_cpbo"]
-    v = verdicts(n)
-    assert v["pbo_worse_in_several"].verdict == claims.FAILS
-    assert "0 (contextual) and 1 (static)" in v["cpbo_beats_pbo"].measured
-
-
 def test_reports_read_the_one_evaluation(tmp_path):
     n = holding()
     FAILING["comfort_up_to_23"][0](n)
-    text = claims.markdown_table(n)
+    text = reproduction.claims_table(n)
     assert text.count("**does not hold**") == 1 and "`comfort_up_to_23`" in text
-    assert "1 does not" in claims.summary_sentence(n)
-    nb = claims.notebook_markdown(n, "04_comfort_occupant")
+    assert "1 does not" in reproduction.summary_sentence(n)
+    nb = reproduction.notebook_markdown(n, "04_comfort_occupant")
     assert "up to 23 %" in nb and claims.FAILS in nb and "ARX" not in nb
     with pytest.raises(ValueError, match="no claim"):
-        claims.notebook_markdown(n, "99_nothing")
+        reproduction.notebook_markdown(n, "99_nothing")
     p = reproduction.write_markdown(n, tmp_path / "R.md")
     body = p.read_text()
     assert text in body and "## Both protocols side by side" in body
     assert "Fig. 3 reads two ways" in body
-
-
-def test_replace_block_needs_both_markers_once():
-    text = "a\n<b>\nold\n</b>\nc\n"
-    assert claims.replace_block(text, "<b>\nnew\n</b>", "<b>", "</b>", what="t") == (
-        "a\n<b>\nnew\n</b>\nc\n")
-    with pytest.raises(ValueError, match="README.md must hold the markers"):
-        claims.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")
 
 
 #: Cases the run cannot decide: the seeds spread at least as wide as the claimed number, so
@@ -238,9 +221,9 @@ def test_a_claim_is_undecided_when_the_seeds_spread_more_than_it_claims(key: str
     v = verdicts(n)[key]
     assert v.verdict == claims.UNDECIDED, v.measured
     assert "undecided: the seeds spread over" in v.measured
-    text = claims.summary_sentence(n)
+    text = reproduction.summary_sentence(n)
     assert "1 is undecided" in text and f"`{key}`" in text.split("Undecided:")[1]
-    assert "*undecided*" in claims.markdown_table(n)
+    assert "*undecided*" in reproduction.claims_table(n)
 
 
 def test_an_undecided_part_does_not_hide_a_failing_one():

@@ -118,3 +118,11 @@ def test_reports_from_another_figures_folder_leave_the_readme_alone(tmp_path, mo
     pipeline.write_reports(repo_root(), quick=False)
     assert (tmp_path / "REPRODUCTION.md").is_file()
     assert readme.read_bytes() == before
+
+
+def test_replace_block_needs_both_markers_once():
+    text = "a\n<b>\nold\n</b>\nc\n"
+    assert pipeline.replace_block(text, "<b>\nnew\n</b>", "<b>", "</b>", what="t") == (
+        "a\n<b>\nnew\n</b>\nc\n")
+    with pytest.raises(ValueError, match="README.md must hold the markers"):
+        pipeline.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")

@@ -11,7 +11,7 @@ import re
 import nbformat
 import pytest
 
-from cpbo_lite import pipeline, report
+from cpbo_lite import config, pipeline, report
 from cpbo_lite.config import figures_dir, repo_root
 from cpbo_lite.numbers import read_numbers
 
@@ -100,14 +100,14 @@ def _string_literals(module) -> list[str]:
 def test_the_paper_values_in_the_texts_come_from_the_table() -> None:
     """The claims' statements and criteria and the bands' reasons state the paper's values
     as the table holds them (``PAPER_*``), and no string of the table retypes one."""
-    lo, hi = report.PAPER_CONTEXT_RANGE_C
+    lo, hi = config.CONTEXT_BOUNDS_C
     rendered = {
         "arx_train_mae": f"{report.PAPER_ARX_MAE_TRAIN_C:.2f} °C",
         "arx_test_mae": f"{report.PAPER_ARX_MAE_TEST_C:.2f} °C",
         "energy_up_to_18_6": f"{report.PAPER_COST_REDUCTION_MAX_PCT:g} %",
         "comfort_up_to_23": f"{report.PAPER_COMFORT_IMPROVEMENT_MAX_PCT:g} %",
         "context_range": f"[{report.signed(lo)}, {report.signed(hi)}] °C",
-        "eight_runs_two_months": f"{report.PAPER_SEEDS} seeds × {report.PAPER_DAYS} days",
+        "eight_runs_two_months": f"{config.N_SEEDS} seeds × {config.TUNING_DAYS} days",
         "pbo_worse_in_several": f"at least {report.SEVERAL} seeds",
     }
     claims = {c.key: c for c in report.CLAIMS}

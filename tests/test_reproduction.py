@@ -29,18 +29,19 @@ def test_report_names_each_sections_fmu_and_flags_a_mix(tmp_path) -> None:
     for sec in numbers.values():
         sec["fmu"] = ours
     text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
-    assert "| system_identification | FMU data/fmu/ours.fmu (our emulator, sha256 aaaa" in text
+    assert ("| `system_identification` | 01_system_identification | – | FMU data/fmu/ours.fmu "
+            "(our emulator, sha256 aaaa") in text
     # no FMU is flagged (the claims table may still say that a number is "not recorded")
     assert "Mixed FMUs" not in text and "FMU not recorded" not in text
-    assert not re.search(r"^\| [a-z_]+ \| not recorded \|$", text, re.M)  # no section's FMU
+    assert not re.search(r"^\| `[a-z_]+` \|.*\| not recorded \|$", text, re.M)  # no section's FMU
     numbers["energy_occupant"]["fmu"] = theirs
     numbers["calibration"] = {"skipped": "not our emulator", "fmu": theirs}
     del numbers["comfort_occupant"]["fmu"]
     text = reproduction.write_markdown(numbers, tmp_path / "R.md").read_text()
-    assert "| energy_occupant | FMU /u/wrapped.fmu (sha256 bbbb" in text
+    assert "| `energy_occupant` | 03_energy_occupant | not recorded | FMU /u/wrapped.fmu (sha256 bbbb" in text
     assert "**Mixed FMUs: these sections ran on different FMUs" in text
-    assert "| | skipped: not our emulator |" in text
-    assert "| comfort_occupant | not recorded |" in text
+    assert "| | | | skipped: not our emulator |" in text
+    assert "| `comfort_occupant` | 04_comfort_occupant | not recorded | not recorded |" in text
     assert "**FMU not recorded for comfort_occupant**" in text
 
 
