@@ -197,16 +197,14 @@ def readme_block() -> str:
                       markdown(other_choices()), "", README_END])  # fmt: skip
 
 
-def mean_beta(settings: PBOSettings, n_days: int) -> float:
-    """The mean of ``settings.beta(t)`` over a run's comparisons t = 0 .. n_days - 2."""
-    if n_days < 2:
-        raise ValueError(f"n_days must be >= 2 (a run with comparisons), got {n_days}")
-    return float(np.mean([settings.beta(t) for t in range(n_days - 1)]))
-
-
 def constant_beta_variant(settings: PBOSettings, n_days: int) -> PBOSettings:
     """The paper's choice, one constant β (Algorithm 1), as a variant of ``settings``: β
-    held at the mean of our schedule over the run (:func:`mean_beta`), so that the variant
-    differs from ours only in that β does not grow."""
-    return dataclasses.replace(settings, beta_growth="constant",
-                               beta0=mean_beta(settings, n_days))  # fmt: skip
+    held at the mean of ``settings.beta(t)`` over a run's comparisons t = 0 .. n_days - 2,
+    so that the variant differs from ours only in that β does not grow.
+
+    Raises a ValueError when ``n_days`` < 2 (a run without comparisons).
+    """
+    if n_days < 2:
+        raise ValueError(f"n_days must be >= 2 (a run with comparisons), got {n_days}")
+    beta0 = float(np.mean([settings.beta(t) for t in range(n_days - 1)]))
+    return dataclasses.replace(settings, beta_growth="constant", beta0=beta0)

@@ -277,7 +277,7 @@ class Paths:
     weather_cache: str = "data/weather"
     occupancy_cache: str = "data/occupancy"
     figures: str = "figures"
-    #: Build products of a run: executed notebooks, the site, MathJax from npm, timings.
+    #: Build products of a run: executed notebooks, the site, MathJax from npm.
     build: str = "build"
 
 

@@ -47,14 +47,6 @@ def clean(nb: nbformat.NotebookNode) -> nbformat.NotebookNode:
     return nb
 
 
-def clean_file(path: str | os.PathLike) -> Path:
-    """:func:`clean` an executed notebook file in place."""
-    path = Path(path)
-    nb = nbformat.read(path, as_version=4)
-    nbformat.write(clean(nb), path)
-    return path
-
-
 def execute(
     src: str | os.PathLike,
     out: str | os.PathLike,
@@ -82,4 +74,6 @@ def execute(
         progress_bar=False,
         stderr_file=sys.stderr,
     )
-    return clean_file(out)
+    nb = nbformat.read(out, as_version=4)
+    nbformat.write(clean(nb), out)
+    return out

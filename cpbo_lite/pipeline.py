@@ -239,16 +239,26 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     return write_reports(root, quick=quick)
 
 
+def _say_problems(problems: list[str]) -> None:
+    for msg in problems:
+        print(f"[pipeline] outside its band: {msg}", flush=True)
+
+
 def run(
-    *, quick: bool = False, only: list[str] | None = None, check: bool = False
-) -> list[NotebookRun]:
+    *, quick: bool = False, only: list[str] | None = None, check: bool = False,
+    study: bool = False,
+) -> list[NotebookRun]:  # fmt: skip
     """Check the FMU, run the selected notebooks in order (printing each one's wall time),
-    record the run's metadata, write ``REPRODUCTION.md`` and build the site (``build/site/``
-    or ``build/site-quick/``, see ``cpbo_lite.site``); prints the whole wall time. With
-    ``check`` only the FMU is checked and what the run would do is printed."""
+    record the run's metadata (:func:`finish`), write ``REPRODUCTION.md`` and build the site
+    (``build/site/`` or ``build/site-quick/``, see ``cpbo_lite.site``); prints the whole wall
+    time. With ``study`` the study notebook (:data:`STUDY_NOTEBOOK`) runs alone: it rewrites
+    the reports (its section of ``REPRODUCTION.md`` lists the study's numbers as the
+    artifact's own) and the site but records no run metadata; its figures and its ``study``
+    section of ``numbers.json`` go where the run's do. With ``check`` only the FMU is checked
+    and what the run would do is printed."""
     t_start = time.perf_counter()
     root = repo_root()
-    names = select(only)  # a bad --only is refused before any work
+    names = [STUDY_NOTEBOOK] if study else select(only)  # a bad --only is refused before any work
     read_numbers(quick)  # so is a numbers file that cannot be read
     for name in names:  # and a notebook that is not valid JSON
         check_notebook(root / "notebooks" / f"{name}.ipynb")
@@ -271,41 +281,16 @@ def run(
         r = run_notebook(name, quick=quick, root=root)
         print(f"[pipeline] {name}: {r.seconds:.1f} s", flush=True)
         runs.append(r)
-    timing = {r.name: round(r.seconds, 1) for r in runs}
-    config.build_dir(root).mkdir(exist_ok=True)
-    (config.build_dir(root) / f"timing{'-quick' if quick else ''}.json").write_text(
-        json.dumps(timing, indent=2) + "\n"
-    )
-    problems = finish(root, quick=quick, seconds=timing)
-    for msg in problems:
-        print(f"[pipeline] outside its band: {msg}", flush=True)
+    if study:
+        _say_problems(write_reports(root, quick=quick))
+    else:
+        seconds = {r.name: round(r.seconds, 1) for r in runs}
+        _say_problems(finish(root, quick=quick, seconds=seconds))
     index = site.build(quick=quick)
     print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
     print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall ({len(runs)} "
           "notebooks and the site)", flush=True)
     return runs
-
-
-def run_study(*, quick: bool = False) -> NotebookRun:
-    """Check the FMU, run the study notebook (:data:`STUDY_NOTEBOOK`), rewrite
-    ``REPRODUCTION.md`` (its study section lists the study's numbers as the artifact's own)
-    and the site; prints the study's wall time. Its figures and its ``study`` section of
-    ``numbers.json`` go where the run's do (``figures/`` or ``figures/quick/``)."""
-    t_start = time.perf_counter()
-    root = repo_root()
-    read_numbers(quick)
-    check_notebook(root / "notebooks" / f"{STUDY_NOTEBOOK}.ipynb")
-    fmu = prepare_fmu()
-    print(f"[pipeline] {fmu.label()}", flush=True)
-    print(f"[pipeline] {STUDY_NOTEBOOK} ({'quick' if quick else 'full'}) ...", flush=True)
-    r = run_notebook(STUDY_NOTEBOOK, quick=quick, root=root)
-    print(f"[pipeline] {STUDY_NOTEBOOK}: {r.seconds:.1f} s", flush=True)
-    for msg in write_reports(root, quick=quick):
-        print(f"[pipeline] outside its band: {msg}", flush=True)
-    index = site.build(quick=quick)
-    print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
-    print(f"[pipeline] study done in {time.perf_counter() - t_start:.1f} s wall", flush=True)
-    return r
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -335,13 +320,9 @@ def main(argv: list[str] | None = None) -> int:
         if backend != config.BACKEND_PROCESS:
             print(f"[pipeline] sweeps run on Dask: {backend}", flush=True)
         if args.report:
-            for msg in write_reports(repo_root(), quick=args.quick):
-                print(f"[pipeline] outside its band: {msg}", flush=True)
+            _say_problems(write_reports(repo_root(), quick=args.quick))
             return 0
-        if args.study:
-            run_study(quick=args.quick)
-            return 0
-        run(quick=args.quick, only=args.only, check=args.check)
+        run(quick=args.quick, only=args.only, check=args.check, study=args.study)
     except (PipelineError, SiteError, DispatchError, ValueError) as e:
         print(f"[pipeline] error: {e}", file=sys.stderr)
         return 1
