@@ -103,7 +103,6 @@ class Verdict:
     """A claim's verdict on one protocol's numbers and what was measured."""
 
     claim: Claim
-    protocol: str
     verdict: str  #: HOLDS, FAILS, UNDECIDED, NOT_EVALUATED or SAME
     measured: str
 
@@ -363,7 +362,7 @@ def evaluate(numbers: dict[str, Any], protocol: str = config.DEFAULT_PROTOCOL) -
             verdict, measured = NOT_EVALUATED, f"{e}"
         if protocol != config.DEFAULT_PROTOCOL and not r.twinned:
             verdict, measured = SAME, ""
-        out.append(Verdict(c, protocol, verdict, measured))
+        out.append(Verdict(c, verdict, measured))
     return out
 
 
