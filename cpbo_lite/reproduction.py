@@ -1,7 +1,8 @@
 """The reports written from the table of targets (:mod:`cpbo_lite.report`) and the claims'
 verdicts (:func:`cpbo_lite.claims.evaluate`): ``figures/REPRODUCTION.md``
-(:func:`write_markdown`), the README's results block (:func:`readme_block`) and each
-notebook's closing text on the paper's claims (:func:`notebook_markdown`).
+(:func:`write_markdown`), the README's results block (:func:`readme_block`), each
+notebook's closing text on the paper's claims (:func:`notebook_markdown`) and the study's
+verdicts on the paper's findings (:func:`findings_lines`).
 """
 
 from __future__ import annotations
@@ -244,6 +245,13 @@ def _ci(d: dict[str, Any], unit: str = "") -> str:
     return f"{d['mean']:.3g}{unit} [{d['ci_lo']:.3g}, {d['ci_hi']:.3g}]"
 
 
+def findings_lines(verdicts: list[dict[str, Any]]) -> list[str]:
+    """The study's verdicts on the paper's findings (:func:`cpbo_lite.study.findings`), one
+    Markdown list item each: the statement, whether it survives, the evidence."""
+    word = {True: "survives", False: "does not survive", None: "not evaluated"}
+    return [f"- {v['statement']}: **{word[v['holds']]}** ({v['evidence']})" for v in verdicts]
+
+
 def _study_lines(numbers: dict[str, Any]) -> list[str]:
     """The ``study`` section (notebook 06, ``make study``) as the artifact's own findings:
     none of these numbers is the paper's, and no band holds them."""
@@ -286,12 +294,9 @@ def _study_lines(numbers: dict[str, Any]) -> list[str]:
                      "static | "
                      f"{r['cpbo_minus_pbo_mean']:.3g} pp [{r['cpbo_minus_pbo_ci_lo']:.3g}, "
                      f"{r['cpbo_minus_pbo_ci_hi']:.3g}] |")  # fmt: skip
-    word = {True: "survives", False: "does not survive", None: "not evaluated"}
-    verdicts = st.get("findings") or []
-    if verdicts:
+    if st.get("findings"):
         lines += ["", "Which of the paper's findings survive (`cpbo_lite.study.findings`):", ""]
-        lines += [f"- {v['statement']}: **{word[v['holds']]}** ({v['evidence']})"
-                  for v in verdicts]  # fmt: skip
+        lines += findings_lines(st["findings"])
     wall = (st.get("wall_s") or {}).get("total")
     if wall is not None:
         lines += ["", f"Study wall time: {wall:.0f} s."]
