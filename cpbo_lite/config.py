@@ -205,29 +205,6 @@ def run_sizes(quick: bool) -> RunSizes:
     return QUICK if quick else FULL
 
 
-# --- Weather (emulator facts) -----------------------------------------------------------
-WEATHER_FILE_NAME: str = "DNK_Copenhagen.061800_IWEC.mos"
-WEATHER_SHA256: str = "20ad8be854c36438a991f6e75d4bc106a694193b8611787f7fa38f83b44237c8"
-BOPTEST_COMMIT: str = "c7c7f8187afa595215a5eb4f69f00799c5e848e0"
-WEATHER_URL: str = (
-    "https://raw.githubusercontent.com/ibpsa/project1-boptest/"
-    f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
-    f"{WEATHER_FILE_NAME}"
-)
-
-# --- BOPTEST's measured occupancy and internal gains (emulator facts) -------------------
-# BOPTEST's full-year series of this test case (900 s): the building's occupants. Resolved
-# like the weather file (:func:`cpbo_lite.inputs.resolve_occupancy_path`), never committed.
-OCCUPANCY_FILE_NAME: str = "occupancy_internalgains.csv"
-#: sha256 of the series as the project's shared folder holds it
-#: (``../shared/reference/boptest_occupancy_internalgains.csv``).
-OCCUPANCY_SHA256: str = "43f6bc316a8e54275378f88fa1f27f840a254a5e7cb342175b9cdd05b21d6c95"
-OCCUPANCY_URL: str = (
-    "https://raw.githubusercontent.com/ibpsa/project1-boptest/"
-    f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
-    f"{OCCUPANCY_FILE_NAME}"
-)
-
 # --- Heating price (emulator facts): Nord Pool DK1, 12 Feb 2019, hours 00-23 ------------
 DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
     0.03729, 0.03280, 0.02971, 0.03100, 0.03608, 0.04002, 0.04644, 0.05519,
@@ -245,10 +222,9 @@ DK1_PRICE_SHAPE_EUR_PER_KWH: tuple[float, ...] = (
 #: The FMU the runs use (default: our emulator at ``Paths.emulator_fmu``), e.g. BOPTEST's own
 #: ``wrapped.fmu`` of this test case.
 ENV_FMU: str = "CPBO_FMU"
-#: The weather file (``.mos`` or ``.epw``); see :func:`cpbo_lite.inputs.resolve_weather_path`.
+#: The weather file (``.mos`` or ``.epw``) and BOPTEST's occupancy and internal-gains series
+#: (:data:`WEATHER`, :data:`OCCUPANCY`).
 ENV_WEATHER_FILE: str = "CPBO_WEATHER_FILE"
-#: BOPTEST's occupancy and internal-gains series (``occupancy_internalgains.csv``); see
-#: :func:`cpbo_lite.inputs.resolve_occupancy_path`.
 ENV_OCCUPANCY_FILE: str = "CPBO_OCCUPANCY_FILE"
 #: The folder whose ``weather/`` and ``occupancy/`` cache downloaded input files (default
 #: ``data/``).
@@ -274,8 +250,7 @@ class Paths:
     #: Where the project builds its own emulator FMU (``make fmu``).
     emulator_fmu: str = "data/fmu/singlezone_commercial_hydronic.fmu"
     results: str = "data/results"
-    weather_cache: str = "data/weather"
-    occupancy_cache: str = "data/occupancy"
+    inputs_cache: str = "data"
     figures: str = "figures"
     #: Build products of a run: executed notebooks, the site, MathJax from npm, timings.
     build: str = "build"
@@ -347,37 +322,58 @@ def site_dir(quick: bool) -> Path:
     return build_dir() / ("site-quick" if quick else "site")
 
 
-def weather_file_env() -> Path | None:
-    """The weather file named by ``$CPBO_WEATHER_FILE``, or None when it is unset."""
-    return env_path(ENV_WEATHER_FILE)
-
-
-def weather_cache_dir() -> Path:
-    """Where a downloaded weather file is cached: ``$CPBO_DATA_DIR/weather``, else
-    ``data/weather/``."""
-    data = env_path(ENV_DATA_DIR)
-    return data / "weather" if data is not None else resolve(PATHS.weather_cache)
-
-
-def occupancy_file_env() -> Path | None:
-    """The occupancy file named by ``$CPBO_OCCUPANCY_FILE``, or None when it is unset."""
-    return env_path(ENV_OCCUPANCY_FILE)
-
-
-def occupancy_cache_dir() -> Path:
-    """Where a downloaded occupancy file is cached: ``$CPBO_DATA_DIR/occupancy``, else
-    ``data/occupancy/``."""
-    data = env_path(ENV_DATA_DIR)
-    return data / "occupancy" if data is not None else resolve(PATHS.occupancy_cache)
-
-
 def shared_dir() -> Path:
     """The project's shared folder (paper, BOPTEST's reference trajectories, weather):
     ``$CPBO_SHARED_DIR``, else ``../shared`` next to the repository."""
     return env_path(ENV_SHARED_DIR) or repo_root().parent / "shared"
 
 
-# --- Where sweeps run (cpbo_lite.dispatch) ----------------------------------------------
+# --- Input files (emulator facts): BOPTEST's, pinned by sha256, never committed -----------
+BOPTEST_COMMIT: str = "c7c7f8187afa595215a5eb4f69f00799c5e848e0"
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputFile:
+    """An input file the artifact reads but never commits: BOPTEST's copy of this test case at
+    :data:`BOPTEST_COMMIT`, pinned by its sha256, found by
+    :func:`cpbo_lite.inputs.resolve_input` (a path, the variable ``env``, the cache, the
+    download from :attr:`url`)."""
+
+    #: "weather" or "occupancy": the cache's subfolder and the word messages use.
+    kind: str
+    file_name: str
+    sha256: str
+    #: The environment variable naming a copy to use instead.
+    env: str
+
+    @property
+    def url(self) -> str:
+        """BOPTEST's copy at :data:`BOPTEST_COMMIT`."""
+        return ("https://raw.githubusercontent.com/ibpsa/project1-boptest/"
+                f"{BOPTEST_COMMIT}/testcases/singlezone_commercial_hydronic/models/Resources/"
+                f"{self.file_name}")  # fmt: skip
+
+    def cache_path(self) -> Path:
+        """Where a downloaded copy is cached: ``$CPBO_DATA_DIR/<kind>/``, else
+        ``data/<kind>/``."""
+        return (env_path(ENV_DATA_DIR) or resolve(PATHS.inputs_cache)) / self.kind / self.file_name
+
+
+#: The Copenhagen IWEC weather of the test case.
+WEATHER: InputFile = InputFile(
+    kind="weather", file_name="DNK_Copenhagen.061800_IWEC.mos", env=ENV_WEATHER_FILE,
+    sha256="20ad8be854c36438a991f6e75d4bc106a694193b8611787f7fa38f83b44237c8",
+)  # fmt: skip
+#: BOPTEST's measured full-year occupancy and internal gains of the test case (900 s): the
+#: building's occupants. The sha256 is that of the project's shared copy
+#: (``../shared/reference/boptest_occupancy_internalgains.csv``).
+OCCUPANCY: InputFile = InputFile(
+    kind="occupancy", file_name="occupancy_internalgains.csv", env=ENV_OCCUPANCY_FILE,
+    sha256="43f6bc316a8e54275378f88fa1f27f840a254a5e7cb342175b9cdd05b21d6c95",
+)  # fmt: skip
+
+
+# --- Where sweeps run (cpbo_lite.dispatch)# --- Where sweeps run (cpbo_lite.dispatch) ----------------------------------------------
 #: The backend of today's sweeps: a pool of worker processes on this machine.
 BACKEND_PROCESS: str = "process"
 #: A Dask cluster started on this machine for one sweep (:class:`distributed.LocalCluster`).

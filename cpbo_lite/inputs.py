@@ -3,13 +3,9 @@ forecasts served from them (:class:`ForecastServer`).
 
 Everything is indexed by ``time`` in seconds of the year (day 0 is Monday 00:00, as in
 BOPTEST's ``singlezone_commercial_hydronic``) and uses BOPTEST's column names and SI units.
-
-Weather resolution order (:func:`resolve_weather_path`): an explicit path; else the
-``CPBO_WEATHER_FILE`` environment variable; else a cached copy in ``data/weather/``; else the
-pinned public file is downloaded (``config.WEATHER_URL``, verified by sha256); else a clear
-error says how to provide one. BOPTEST's measured occupancy and internal gains are found the
-same way (:func:`resolve_occupancy_path`: a path, ``CPBO_OCCUPANCY_FILE``,
-``data/occupancy/``, ``config.OCCUPANCY_URL``). Neither file is ever committed.
+The weather file and BOPTEST's measured occupancy and internal gains are never committed:
+:func:`resolve_input` finds each (:data:`cpbo_lite.config.WEATHER`,
+:data:`cpbo_lite.config.OCCUPANCY`) by path, environment variable, cache or pinned download.
 """
 
 from __future__ import annotations
@@ -45,22 +41,10 @@ _MOS_COLUMNS: dict[str, int] = {
     "nOpa": 19,  # opaque sky cover [tenths] -> 1
     "ceiHei": 21,  # ceiling height [m]
 }
-#: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format).
-_EPW_COLUMNS: dict[str, int] = {
-    "TDryBul": 6,
-    "TDewPoi": 7,
-    "relHum": 8,
-    "pAtm": 9,
-    "HHorIR": 12,
-    "HGloHor": 13,
-    "HDirNor": 14,
-    "HDifHor": 15,
-    "winDir": 20,
-    "winSpe": 21,
-    "nTot": 22,
-    "nOpa": 23,
-    "ceiHei": 25,
-}
+#: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format): the
+#: ``.mos`` table holds the EPW's data fields from the dry bulb on after one time column, so
+#: 1-based ``.mos`` column c is 0-based EPW field c + 4.
+_EPW_COLUMNS: dict[str, int] = {name: col + 4 for name, col in _MOS_COLUMNS.items()}
 WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
 HOURS_PER_YEAR: int = 8760
 #: Fields of every data line of an EPW file (EnergyPlus weather file format).
@@ -96,34 +80,56 @@ OCCUPANCY_COLUMNS: tuple[str, ...] = (
 #: year, 96 W each, peak gains about 116 kW): generous, to catch a garbled file only.
 OCCUPANCY_MAX_COUNT: float = 10_000.0
 INTERNAL_GAINS_MAX_W: float = 2.0e6
+#: Days past the end of the year that the FMU's resource tables and a precomputed forecast
+#: grid cover (a forecast may look beyond the year's last step; prices, weather and
+#: occupancy wrap as BOPTEST's).
+EXTRA_DAYS: int = 2
 
 
 class WeatherFileError(ValueError):
     """A weather file is missing, truncated, garbled or fails its checksum."""
 
 
-class WeatherFileWarning(UserWarning):
-    """A weather file in use is not the pinned one (its sha256 differs)."""
-
-
 class OccupancyFileError(ValueError):
     """An occupancy file is missing, truncated, garbled or fails its checksum."""
 
 
+class InputFileWarning(UserWarning):
+    """An input file in use is not the pinned one (its sha256 differs)."""
+
+
+#: The error of each kind of input file (:attr:`cpbo_lite.config.InputFile.kind`).
+_ERRORS: dict[str, type[ValueError]] = {"weather": WeatherFileError,
+                                        "occupancy": OccupancyFileError}  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------
-# weather
+# input files: found, downloaded and verified
 # --------------------------------------------------------------------------------------
-def _download_pinned(
-    url: str, dest: Path, sha256: str, *, error: type[ValueError], what: str, env: str,
-    timeout_s: float,
-) -> Path:  # fmt: skip
-    """Download ``url`` to ``dest`` if ``dest`` is not already the file with ``sha256``.
+def _is_pinned(path: Path, spec: config.InputFile) -> bool:
+    return path.is_file() and file_sha256(path) == spec.sha256
+
+
+def download_input(
+    spec: config.InputFile,
+    url: str | None = None,
+    dest: str | Path | None = None,
+    *,
+    timeout_s: float = 60.0,
+) -> Path:
+    """Download the pinned input file ``spec`` (:data:`cpbo_lite.config.WEATHER` or
+    :data:`cpbo_lite.config.OCCUPANCY`) from ``url`` (default BOPTEST's, ``spec.url``) to
+    ``dest`` (default its cache, ``spec.cache_path()``) and verify its sha256.
 
     The file is written to a temporary name and moved into place only when its checksum
-    matches, so a failed or corrupted download leaves nothing in the cache; errors are
-    ``error`` and say how to provide the file instead (``env``).
+    matches, so a failed or corrupted download leaves nothing in the cache. A file already at
+    ``dest`` with the right checksum is kept and nothing is downloaded. Errors (the kind's
+    error, e.g. :class:`WeatherFileError`) say how to provide the file instead.
     """
-    if dest.exists() and file_sha256(dest) == sha256:
+    url = spec.url if url is None else url
+    dest = spec.cache_path() if dest is None else Path(dest)
+    error = _ERRORS[spec.kind]
+    if _is_pinned(dest, spec):
         return dest
     dest.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=dest.parent, suffix=".part")
@@ -132,16 +138,16 @@ def _download_pinned(
             while chunk := r.read(1 << 20):
                 out.write(chunk)
         got = file_sha256(tmp)
-        if got != sha256:
+        if got != spec.sha256:
             raise error(
-                f"downloaded {what} from {url} has sha256 {got}, expected {sha256}; "
-                "nothing was cached"
+                f"downloaded {spec.kind} file from {url} has sha256 {got}, expected "
+                f"{spec.sha256}; nothing was cached"
             )
         os.replace(tmp, dest)
     except OSError as e:
         raise error(
-            f"could not download the {what} from {url}: {e}. Provide it with "
-            f"{env}=/path/to/{dest.name} or copy it to {dest}"
+            f"could not download the {spec.kind} file from {url}: {e}. Provide it with "
+            f"{spec.env}=/path/to/{dest.name} or copy it to {dest}"
         ) from e
     finally:
         if os.path.exists(tmp):
@@ -149,73 +155,58 @@ def _download_pinned(
     return dest
 
 
-def download_weather(
-    url: str = config.WEATHER_URL,
-    dest: str | Path | None = None,
-    *,
-    sha256: str = config.WEATHER_SHA256,
-    timeout_s: float = 60.0,
-) -> Path:
-    """Download the pinned weather file to ``dest`` and verify its sha256.
-
-    The file is written to a temporary name and moved into place only when its checksum
-    matches, so a failed or corrupted download leaves nothing in the cache. A file already at
-    ``dest`` with the right checksum is kept and nothing is downloaded.
-    """
-    dest = Path(dest) if dest is not None else config.weather_cache_dir() / config.WEATHER_FILE_NAME
-    return _download_pinned(url, dest, sha256, error=WeatherFileError, what="weather file",
-                            env=config.ENV_WEATHER_FILE, timeout_s=timeout_s)  # fmt: skip
-
-
-def weather_info(path: str | Path) -> dict[str, object]:
-    """What a run records of its weather file: path, sha256, and whether it is the pinned
-    file (``config.WEATHER_SHA256``)."""
+def input_info(path: str | Path, spec: config.InputFile) -> dict[str, object]:
+    """What a run records of an input file: path, sha256, and whether it is the pinned file
+    ``spec``."""
     sha = file_sha256(path)
-    return {"path": str(path), "sha256": sha, "pinned": sha == config.WEATHER_SHA256}
+    return {"path": str(path), "sha256": sha, "pinned": sha == spec.sha256}
 
 
-def _given_file(p: Path, label: str) -> Path:
-    """A weather file named by the user (``label`` names it, e.g. ``CPBO_WEATHER_FILE=...``):
-    it must be a file; one that is not the pinned file is used, with a
-    :class:`WeatherFileWarning`."""
+def resolve_input(
+    spec: config.InputFile, path: str | Path | None = None, *, download: bool = True
+) -> Path:
+    """Find the input file ``spec``: ``path``, else the file its environment variable names
+    (``spec.env``, e.g. ``CPBO_WEATHER_FILE``), else its cache when that holds the pinned file,
+    else the pinned download (:func:`download_input`, unless ``download`` is False); else the
+    kind's error saying how to provide one.
+
+    A file given by path or by the variable must be a file; one whose sha256 is not the
+    pinned one is used with an :class:`InputFileWarning` (the pipeline records its hash,
+    :func:`input_info`).
+    """
+    error = _ERRORS[spec.kind]
+    if path is not None:
+        p, label = Path(path), f"{spec.kind} file {path}"
+    elif (env := config.env_path(spec.env)) is not None:
+        p, label = env, f"{spec.env}={env}"
+    else:
+        cached = spec.cache_path()
+        if download:
+            return download_input(spec, dest=cached)  # the cache, when it is the pinned file
+        if _is_pinned(cached, spec):
+            return cached
+        raise error(
+            f"no {spec.kind} file: pass a path, set {spec.env}, or place {spec.file_name} in "
+            f"{cached.parent}"
+        )
     if p.is_dir():
-        raise WeatherFileError(f"{label} is a folder, not a weather file")
+        raise error(f"{label} is a folder, not a {spec.kind} file")
     if not p.is_file():
-        raise WeatherFileError(f"{label} does not exist")
+        raise error(f"{label} does not exist")
     sha = file_sha256(p)
-    if sha != config.WEATHER_SHA256:
+    if sha != spec.sha256:
         warnings.warn(
-            f"{label} has sha256 {sha}, not the pinned {config.WEATHER_SHA256} "
-            f"({config.WEATHER_FILE_NAME}); it is used, and results will differ from the "
-            "paper's",
-            WeatherFileWarning,
-            stacklevel=3,
+            f"{label} has sha256 {sha}, not the pinned {spec.sha256} ({spec.file_name}); it is "
+            "used, and results will differ from the paper's",
+            InputFileWarning,
+            stacklevel=2,
         )
     return p
 
 
-def resolve_weather_path(path: str | Path | None = None, *, download: bool = True) -> Path:
-    """Find the weather file: ``path``, ``$CPBO_WEATHER_FILE``, the cache, or a download.
-
-    A file given by path or by the variable whose sha256 is not the pinned one is used with
-    a :class:`WeatherFileWarning` (the pipeline records its hash, :func:`weather_info`).
-    """
-    if path is not None:
-        return _given_file(Path(path), f"weather file {path}")
-    env = config.weather_file_env()
-    if env is not None:
-        return _given_file(env, f"{config.ENV_WEATHER_FILE}={env}")
-    cached = config.weather_cache_dir() / config.WEATHER_FILE_NAME
-    if cached.is_file() and file_sha256(cached) == config.WEATHER_SHA256:
-        return cached
-    if download:
-        return download_weather(dest=cached)
-    raise WeatherFileError(
-        "no weather file: pass a path, set CPBO_WEATHER_FILE, or place "
-        f"{config.WEATHER_FILE_NAME} in {cached.parent}"
-    )
-
-
+# --------------------------------------------------------------------------------------
+# weather
+# --------------------------------------------------------------------------------------
 def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     """Convert weather columns from file units (C, %, Wh/m2, tenths) to BOPTEST's SI units."""
     df = raw.astype(float).copy()
@@ -358,7 +349,7 @@ def read_epw(path: str | Path) -> pd.DataFrame:
 
 
 def read_weather(path: str | Path | None = None) -> pd.DataFrame:
-    """Read the weather (``.mos`` or ``.epw``, found by :func:`resolve_weather_path`).
+    """Read the weather (``.mos`` or ``.epw``, found by :func:`resolve_input`).
 
     Returns
     -------
@@ -367,7 +358,7 @@ def read_weather(path: str | Path | None = None) -> pd.DataFrame:
     [W/m2], ``winDir`` [rad], ``winSpe`` [m/s], ``nTot``, ``nOpa`` [1], ``ceiHei`` [m]
     (BOPTEST's names and units).
     """
-    p = resolve_weather_path(path)
+    p = resolve_input(config.WEATHER, path)
     return read_epw(p) if p.suffix.lower() == ".epw" else read_mos(p)
 
 
@@ -390,10 +381,16 @@ def heating_price(times_s: np.ndarray | float) -> np.ndarray:
     return price_shape_mapped()[hour]
 
 
-def price_table(step_s: int = 3600, *, extra_days: int = 2) -> pd.DataFrame:
-    """BOPTEST-style price table: ``PriceDistrictHeatingPower`` [EUR/kWh] by ``time`` [s]."""
-    _check_step(step_s)
-    t = np.arange(0, config.YEAR_S + extra_days * config.DAY_S + 1, step_s, dtype=float)
+def _resource_times(step_s: int) -> np.ndarray:
+    """The times [s] of a resource table: every ``step_s`` from 0 to :data:`EXTRA_DAYS` past
+    the end of the year."""
+    return np.arange(0, config.YEAR_S + EXTRA_DAYS * config.DAY_S + 1, step_s, dtype=float)
+
+
+def price_table() -> pd.DataFrame:
+    """BOPTEST-style price table for the FMU's ``resources/``: ``PriceDistrictHeatingPower``
+    [EUR/kWh] by ``time`` [s], hourly (:func:`_resource_times`)."""
+    t = _resource_times(3600)
     return pd.DataFrame(
         {"PriceDistrictHeatingPower": heating_price(t)}, index=pd.Index(t, name="time")
     )
@@ -410,9 +407,6 @@ RADIATION_SHIFT_S: float = 1800.0
 #: The forecast a building gives (BOPTEST's names and units): outdoor dry-bulb [K], global
 #: horizontal irradiation [W/m2], heating price [EUR/kWh].
 FORECAST_COLUMNS: tuple[str, ...] = ("TDryBul", "HGloHor", "PriceDistrictHeatingPower")
-#: Steps past the end of the year that a precomputed forecast grid covers (a forecast may look
-#: beyond the year's last step; its prices and weather wrap as BOPTEST's).
-FORECAST_GRID_EXTRA_STEPS: int = 2 * config.STEPS_PER_DAY
 
 
 class Forecast(Mapping[str, np.ndarray]):
@@ -509,7 +503,7 @@ class ForecastServer:
 
         On the step grid (``time_s`` a whole number of steps into the year, whole-second steps)
         the window is a slice of a table computed once for every step of the year (and
-        :data:`FORECAST_GRID_EXTRA_STEPS` beyond); elsewhere it is computed afresh. Both
+        :data:`EXTRA_DAYS` beyond); elsewhere it is computed afresh. Both
         evaluate the same interpolation at the same times, so the values are identical.
         """
         if not (isinstance(n_steps, int | np.integer) and 1 <= n_steps <= 10_000):
@@ -528,7 +522,7 @@ class ForecastServer:
     def _forecast_grid(self) -> Forecast:
         """The forecast at every step t_i = i·step of the year (and a little beyond)."""
         if self._grid is None:
-            n = int(config.YEAR_S // self.step_s) + FORECAST_GRID_EXTRA_STEPS + 1
+            n = int(config.YEAR_S // self.step_s) + EXTRA_DAYS * config.STEPS_PER_DAY + 1
             self._grid = self.at(self.step_s * np.arange(n, dtype=float))
         return self._grid
 
@@ -549,56 +543,9 @@ class ForecastServer:
 # --------------------------------------------------------------------------------------
 # occupancy and internal gains
 # --------------------------------------------------------------------------------------
-def _check_step(step_s: int) -> None:
-    if not (isinstance(step_s, int | np.integer) and 1 <= step_s <= 3600 and 3600 % step_s == 0):
-        raise ValueError(f"step_s must be an integer divisor of 3600 s in [1, 3600], got {step_s}")
-
-
-def download_occupancy(
-    url: str = config.OCCUPANCY_URL,
-    dest: str | Path | None = None,
-    *,
-    sha256: str = config.OCCUPANCY_SHA256,
-    timeout_s: float = 60.0,
-) -> Path:
-    """Download BOPTEST's pinned occupancy file to ``dest`` (default the cache,
-    ``data/occupancy/``) and verify its sha256; as :func:`download_weather`."""
-    dest = (Path(dest) if dest is not None
-            else config.occupancy_cache_dir() / config.OCCUPANCY_FILE_NAME)  # fmt: skip
-    return _download_pinned(url, dest, sha256, error=OccupancyFileError,
-                            what="occupancy file", env=config.ENV_OCCUPANCY_FILE,
-                            timeout_s=timeout_s)  # fmt: skip
-
-
-def resolve_occupancy_path(path: str | Path | None = None, *, download: bool = True) -> Path:
-    """Find BOPTEST's occupancy and internal-gains file: ``path``, ``$CPBO_OCCUPANCY_FILE``,
-    the cache (``data/occupancy/``, checked by sha256), or the pinned download; else an
-    :class:`OccupancyFileError` saying how to provide it."""
-    if path is not None:
-        p = Path(path)
-        if not p.is_file():
-            raise OccupancyFileError(f"occupancy file {p} does not exist")
-        return p
-    env = config.occupancy_file_env()
-    if env is not None:
-        if not env.is_file():
-            raise OccupancyFileError(f"{config.ENV_OCCUPANCY_FILE}={env} does not exist")
-        return env
-    cached = config.occupancy_cache_dir() / config.OCCUPANCY_FILE_NAME
-    if cached.is_file() and file_sha256(cached) == config.OCCUPANCY_SHA256:
-        return cached
-    if download:
-        return download_occupancy(dest=cached)
-    raise OccupancyFileError(
-        f"no occupancy file: pass a path, set {config.ENV_OCCUPANCY_FILE} (e.g. to "
-        "../shared/reference/boptest_occupancy_internalgains.csv), or place "
-        f"{config.OCCUPANCY_FILE_NAME} in {cached.parent}"
-    )
-
-
 def read_occupancy(path: str | Path | None = None) -> pd.DataFrame:
-    """BOPTEST's measured occupancy and internal gains (found by
-    :func:`resolve_occupancy_path`), checked.
+    """BOPTEST's measured occupancy and internal gains (found by :func:`resolve_input`),
+    checked.
 
     Returns
     -------
@@ -606,7 +553,7 @@ def read_occupancy(path: str | Path | None = None) -> pd.DataFrame:
     columns :data:`OCCUPANCY_COLUMNS` (occupant count [1]; gains [W]). A time listed twice
     (BOPTEST's files repeat a time at some steps) keeps its first row.
     """
-    p = resolve_occupancy_path(path)
+    p = resolve_input(config.OCCUPANCY, path)
     try:
         raw = pd.read_csv(p)
     except (OSError, ValueError, UnicodeDecodeError) as e:
@@ -640,19 +587,13 @@ def read_occupancy(path: str | Path | None = None) -> pd.DataFrame:
     return num.set_index("time")[list(OCCUPANCY_COLUMNS)].astype(float)
 
 
-def occupancy_table(
-    step_s: int = 900, *, extra_days: int = 2, path: str | Path | None = None
-) -> pd.DataFrame:
-    """BOPTEST's measured occupancy and internal gains by ``time`` [s], every ``step_s`` from
-    0 to ``extra_days`` past the end of the year (linear interpolation of
-    :func:`read_occupancy`, periodic over the year), for the FMU's ``resources/``.
-
-    Columns ``Occupancy[1]``, ``InternalGainsCon[1]``, ``InternalGainsRad[1]``,
-    ``InternalGainsLat[1]``.
-    """
-    _check_step(step_s)
+def occupancy_table(path: str | Path | None = None) -> pd.DataFrame:
+    """BOPTEST's measured occupancy and internal gains for the FMU's ``resources/``: the
+    columns :data:`OCCUPANCY_COLUMNS` by ``time`` [s], every 900 s
+    (:func:`_resource_times`), interpolated linearly in :func:`read_occupancy`'s series,
+    periodic over the year."""
     src = read_occupancy(path)
-    t = np.arange(0, config.YEAR_S + extra_days * config.DAY_S + 1, step_s, dtype=float)
+    t = _resource_times(900)
     ty = np.where(t > config.YEAR_S, t - config.YEAR_S, t)
     ts = src.index.to_numpy(float)
     cols = {c: np.interp(ty, ts, src[c].to_numpy(float)) for c in OCCUPANCY_COLUMNS}
@@ -678,8 +619,8 @@ def write_fmu_resources(
     folder.mkdir(parents=True, exist_ok=True)
     tables = {
         "weather.csv": read_weather(weather_path),
-        "prices.csv": price_table(3600),
-        "occupancy.csv": occupancy_table(900, path=occupancy_path),
+        "prices.csv": price_table(),
+        "occupancy.csv": occupancy_table(occupancy_path),
     }
     paths = []
     for name, df in tables.items():

@@ -38,13 +38,7 @@ from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
 from .files import file_sha256
-from .inputs import (
-    OccupancyFileError,
-    WeatherFileError,
-    resolve_occupancy_path,
-    resolve_weather_path,
-    weather_info,
-)
+from .inputs import OccupancyFileError, WeatherFileError, input_info, resolve_input
 from .numbers import read_numbers, record_numbers
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
@@ -156,14 +150,11 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
             versions[pkg] = None
     fmu = fmu_path()  # the FMU the notebooks ran on
     try:  # the weather file the FMU was built from (recorded, with a warning if not pinned)
-        weather = weather_info(resolve_weather_path(download=False))
+        weather = input_info(resolve_input(config.WEATHER, download=False), config.WEATHER)
     except WeatherFileError:
         weather = None
     try:  # BOPTEST's occupancy series the FMU was built from
-        occ_path = resolve_occupancy_path(download=False)
-        occ_sha = file_sha256(occ_path)
-        occupancy = {"path": str(occ_path), "sha256": occ_sha,
-                     "pinned": occ_sha == config.OCCUPANCY_SHA256}  # fmt: skip
+        occupancy = input_info(resolve_input(config.OCCUPANCY, download=False), config.OCCUPANCY)
     except OccupancyFileError:
         occupancy = None
     numbers = read_numbers(quick)

@@ -48,7 +48,7 @@ def _named_or_shared(env: Path | None, rel: Path) -> Path:
 @pytest.fixture(scope="session")
 def weather_file() -> Path:
     """The Copenhagen IWEC ``.mos`` weather file from ``../shared`` (or ``CPBO_WEATHER_FILE``)."""
-    return _named_or_shared(config.weather_file_env(), WEATHER_REL)
+    return _named_or_shared(config.env_path(config.ENV_WEATHER_FILE), WEATHER_REL)
 
 
 @pytest.fixture(scope="session")
@@ -76,7 +76,7 @@ def standin_fmu(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def occupancy_file() -> Path:
     """BOPTEST's occupancy series from ``../shared`` (or ``CPBO_OCCUPANCY_FILE``)."""
-    return _named_or_shared(config.occupancy_file_env(), OCCUPANCY_REL)
+    return _named_or_shared(config.env_path(config.ENV_OCCUPANCY_FILE), OCCUPANCY_REL)
 
 
 _QUICK_RUNS: dict[str, object] = {}

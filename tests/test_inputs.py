@@ -76,7 +76,7 @@ def test_epw_and_mos_of_the_same_data_agree(weather_file: Path, tmp_path: Path) 
     np.testing.assert_array_equal(a.index.to_numpy()[1:], b.index.to_numpy()[1:])
 
 
-@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.WeatherFileWarning")
+@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.InputFileWarning")
 def test_truncated_file_is_named_in_the_error(weather_file: Path, tmp_path: Path) -> None:
     bad = tmp_path / "short.mos"
     bad.write_text("".join(weather_file.read_text(encoding="latin-1").splitlines(True)[:500]))
@@ -84,7 +84,7 @@ def test_truncated_file_is_named_in_the_error(weather_file: Path, tmp_path: Path
         inputs.read_weather(bad)
 
 
-@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.WeatherFileWarning")
+@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.InputFileWarning")
 def test_garbled_file_is_named_in_the_error(weather_file: Path, tmp_path: Path) -> None:
     lines = weather_file.read_text(encoding="latin-1").splitlines(True)
     lines[100] = lines[100].replace("\t", "\tXX", 1)
@@ -102,22 +102,22 @@ def test_missing_file_says_how_to_provide_one(tmp_path: Path, monkeypatch) -> No
         inputs.read_weather(tmp_path / "nope.mos")
     monkeypatch.setenv("CPBO_WEATHER_FILE", str(tmp_path / "nope.mos"))
     with pytest.raises(inputs.WeatherFileError, match="CPBO_WEATHER_FILE"):
-        inputs.resolve_weather_path()
+        inputs.resolve_input(config.WEATHER)
     monkeypatch.delenv("CPBO_WEATHER_FILE")
     monkeypatch.setenv("CPBO_DATA_DIR", str(tmp_path))
     with pytest.raises(inputs.WeatherFileError, match="CPBO_WEATHER_FILE"):
-        inputs.resolve_weather_path(download=False)
+        inputs.resolve_input(config.WEATHER, download=False)
 
 
 def test_environment_variable_and_cache_are_used(weather_file, tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("CPBO_WEATHER_FILE", str(weather_file))
-    assert inputs.resolve_weather_path() == weather_file
+    assert inputs.resolve_input(config.WEATHER) == weather_file
     monkeypatch.delenv("CPBO_WEATHER_FILE")
     monkeypatch.setenv("CPBO_DATA_DIR", str(tmp_path))
-    cached = tmp_path / "weather" / config.WEATHER_FILE_NAME
+    cached = tmp_path / "weather" / config.WEATHER.file_name
     cached.parent.mkdir()
     shutil.copy(weather_file, cached)
-    assert inputs.resolve_weather_path(download=False) == cached
+    assert inputs.resolve_input(config.WEATHER, download=False) == cached
 
 
 @pytest.fixture()
@@ -137,29 +137,29 @@ def local_server(tmp_path: Path):
 
 def test_download_verifies_checksum_and_caches(weather_file, local_server, tmp_path) -> None:
     www, url = local_server
-    shutil.copy(weather_file, www / config.WEATHER_FILE_NAME)
-    dest = tmp_path / "cache" / config.WEATHER_FILE_NAME
-    got = inputs.download_weather(f"{url}/{config.WEATHER_FILE_NAME}", dest)
-    assert got == dest and file_sha256(dest) == config.WEATHER_SHA256
+    shutil.copy(weather_file, www / config.WEATHER.file_name)
+    dest = tmp_path / "cache" / config.WEATHER.file_name
+    got = inputs.download_input(config.WEATHER, f"{url}/{config.WEATHER.file_name}", dest)
+    assert got == dest and file_sha256(dest) == config.WEATHER.sha256
     # a matching file is kept: a dead URL is not even contacted
-    assert inputs.download_weather(f"{url}/gone.mos", dest) == dest
+    assert inputs.download_input(config.WEATHER, f"{url}/gone.mos", dest) == dest
 
 
 def test_bad_download_caches_nothing(weather_file, local_server, tmp_path) -> None:
     www, url = local_server
     (www / "bad.mos").write_bytes(weather_file.read_bytes()[:-100])
-    dest = tmp_path / "cache" / config.WEATHER_FILE_NAME
+    dest = tmp_path / "cache" / config.WEATHER.file_name
     with pytest.raises(inputs.WeatherFileError, match="sha256.*nothing was cached"):
-        inputs.download_weather(f"{url}/bad.mos", dest)
+        inputs.download_input(config.WEATHER, f"{url}/bad.mos", dest)
     assert not dest.exists() and list(dest.parent.iterdir()) == []
     with pytest.raises(inputs.WeatherFileError, match="could not download"):
-        inputs.download_weather(f"{url}/missing.mos", dest)
+        inputs.download_input(config.WEATHER, f"{url}/missing.mos", dest)
     assert list(dest.parent.iterdir()) == []
 
 
 def test_download_from_file_url(weather_file, tmp_path) -> None:
-    dest = tmp_path / config.WEATHER_FILE_NAME
-    assert inputs.download_weather(weather_file.resolve().as_uri(), dest) == dest
+    dest = tmp_path / config.WEATHER.file_name
+    assert inputs.download_input(config.WEATHER, weather_file.resolve().as_uri(), dest) == dest
 
 
 def test_price_has_the_documented_range_and_period() -> None:
@@ -179,7 +179,7 @@ def test_price_has_the_documented_range_and_period() -> None:
 def test_occupancy_is_boptests_measured_series(monkeypatch) -> None:
     ref = pd.read_csv(shared_occupancy()).set_index("time")
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(shared_occupancy()))
-    tab = inputs.occupancy_table(900)
+    tab = inputs.occupancy_table()
     assert list(tab.columns) == list(inputs.OCCUPANCY_COLUMNS)
     # the year is BOPTEST's series sample for sample; the two extra days repeat its start
     year = tab.loc[: config.YEAR_S]
@@ -193,8 +193,6 @@ def test_occupancy_is_boptests_measured_series(monkeypatch) -> None:
     assert tab["Occupancy[1]"].max() <= 1204
     ok = tab["Occupancy[1]"] > 100
     assert np.median(gains[ok] / tab["Occupancy[1]"][ok]) == pytest.approx(96.0, rel=0.2)
-    with pytest.raises(ValueError, match="step_s"):
-        inputs.occupancy_table(7)
 
 
 def shared_occupancy() -> Path:
@@ -208,27 +206,27 @@ def test_occupancy_resolution_order(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("CPBO_DATA_DIR", str(tmp_path / "data"))
     # nothing anywhere: a clear error naming the variable and the cache folder
     with pytest.raises(inputs.OccupancyFileError, match="CPBO_OCCUPANCY_FILE.*occupancy"):
-        inputs.resolve_occupancy_path(download=False)
+        inputs.resolve_input(config.OCCUPANCY, download=False)
     # the cache, if its checksum is the pinned one
-    cached = tmp_path / "data" / "occupancy" / config.OCCUPANCY_FILE_NAME
+    cached = tmp_path / "data" / "occupancy" / config.OCCUPANCY.file_name
     cached.parent.mkdir(parents=True)
     cached.write_bytes(src.read_bytes()[:-50])  # a damaged copy is not used
     with pytest.raises(inputs.OccupancyFileError, match="no occupancy file"):
-        inputs.resolve_occupancy_path(download=False)
+        inputs.resolve_input(config.OCCUPANCY, download=False)
     shutil.copy(src, cached)
-    assert inputs.resolve_occupancy_path(download=False) == cached
+    assert inputs.resolve_input(config.OCCUPANCY, download=False) == cached
     # the variable before the cache, an explicit path before both
     other = tmp_path / "other.csv"
     shutil.copy(src, other)
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
-    assert inputs.resolve_occupancy_path() == other
-    assert inputs.resolve_occupancy_path(src) == src
+    assert inputs.resolve_input(config.OCCUPANCY) == other
+    assert inputs.resolve_input(config.OCCUPANCY, src) == src
     # a variable or a path naming nothing is an error, never a silent fallback
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(tmp_path / "nope.csv"))
     with pytest.raises(inputs.OccupancyFileError, match="CPBO_OCCUPANCY_FILE=.*does not exist"):
-        inputs.resolve_occupancy_path()
+        inputs.resolve_input(config.OCCUPANCY)
     with pytest.raises(inputs.OccupancyFileError, match="does not exist"):
-        inputs.resolve_occupancy_path(tmp_path / "gone.csv")
+        inputs.resolve_input(config.OCCUPANCY, tmp_path / "gone.csv")
 
 
 def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
@@ -238,12 +236,13 @@ def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(src))
     meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["occupancy"] == {"path": str(src), "sha256": config.OCCUPANCY_SHA256,
+    assert meta["occupancy"] == {"path": str(src), "sha256": config.OCCUPANCY.sha256,
                                  "pinned": True}  # fmt: skip
     other = tmp_path / "other.csv"
     other.write_bytes(src.read_bytes().replace(b"\n", b"\r\n", 1))  # same values, other bytes
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
-    meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
+    with pytest.warns(inputs.InputFileWarning, match=r"other\.csv has sha256 .*not the pinned"):
+        meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
     assert meta["occupancy"] == {"path": str(other), "sha256": file_sha256(other),
                                  "pinned": False}  # fmt: skip
     # none found (the FMU build would have failed first): recorded as not recorded
@@ -254,19 +253,20 @@ def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
 def test_occupancy_download_is_pinned(local_server, tmp_path) -> None:
     src = shared_occupancy()
     www, url = local_server
-    shutil.copy(src, www / config.OCCUPANCY_FILE_NAME)
+    shutil.copy(src, www / config.OCCUPANCY.file_name)
     (www / "bad.csv").write_bytes(src.read_bytes()[:-100])
-    dest = tmp_path / "cache" / config.OCCUPANCY_FILE_NAME
+    dest = tmp_path / "cache" / config.OCCUPANCY.file_name
     with pytest.raises(inputs.OccupancyFileError, match="sha256.*nothing was cached"):
-        inputs.download_occupancy(f"{url}/bad.csv", dest)
+        inputs.download_input(config.OCCUPANCY, f"{url}/bad.csv", dest)
     assert not dest.exists() and list(dest.parent.iterdir()) == []
     with pytest.raises(inputs.OccupancyFileError, match="could not download.*CPBO_OCCUPANCY_FILE"):
-        inputs.download_occupancy(f"{url}/missing.csv", dest)
-    got = inputs.download_occupancy(f"{url}/{config.OCCUPANCY_FILE_NAME}", dest)
-    assert got == dest and file_sha256(dest) == config.OCCUPANCY_SHA256
-    assert file_sha256(src) == config.OCCUPANCY_SHA256  # the pin is the shared copy's
+        inputs.download_input(config.OCCUPANCY, f"{url}/missing.csv", dest)
+    got = inputs.download_input(config.OCCUPANCY, f"{url}/{config.OCCUPANCY.file_name}", dest)
+    assert got == dest and file_sha256(dest) == config.OCCUPANCY.sha256
+    assert file_sha256(src) == config.OCCUPANCY.sha256  # the pin is the shared copy's
 
 
+@pytest.mark.filterwarnings("ignore::cpbo_lite.inputs.InputFileWarning")
 def test_bad_occupancy_files_are_named_in_the_error(tmp_path) -> None:
     lines = shared_occupancy().read_text().splitlines(True)
 
@@ -351,7 +351,7 @@ def test_a_value_out_of_its_physical_range_names_file_line_column_and_range(
 ) -> None:
     bad = tmp_path / "odd.mos"
     line = _mos_with(weather_file, bad, 1000, column, value)
-    with pytest.warns(inputs.WeatherFileWarning):
+    with pytest.warns(inputs.InputFileWarning):
         with pytest.raises(inputs.WeatherFileError, match=rf"odd\.mos, line {line}, {pattern}"):
             inputs.read_weather(bad)
 
@@ -396,10 +396,10 @@ def test_an_epw_needs_exactly_its_35_fields(weather_file, tmp_path) -> None:
 
 def test_a_folder_is_not_a_missing_weather_file(tmp_path, monkeypatch) -> None:
     with pytest.raises(inputs.WeatherFileError, match=r"weather file .* is a folder"):
-        inputs.resolve_weather_path(tmp_path)
+        inputs.resolve_input(config.WEATHER, tmp_path)
     monkeypatch.setenv("CPBO_WEATHER_FILE", str(tmp_path))
     with pytest.raises(inputs.WeatherFileError, match=r"CPBO_WEATHER_FILE=.* is a folder"):
-        inputs.resolve_weather_path()
+        inputs.resolve_input(config.WEATHER)
 
 
 def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
@@ -411,15 +411,15 @@ def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
     monkeypatch.setenv("CPBO_WEATHER_FILE", str(weather_file))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the pinned file: no warning
-        assert inputs.resolve_weather_path() == weather_file
+        assert inputs.resolve_input(config.WEATHER) == weather_file
     assert pipeline.run_metadata(tmp_path, quick=True, seconds={})["weather"]["pinned"] is True
     other = tmp_path / "other.mos"
     _mos_with(weather_file, other, 10, 2, "-3.33")  # one temperature changed
     monkeypatch.setenv("CPBO_WEATHER_FILE", str(other))
-    with pytest.warns(inputs.WeatherFileWarning, match=r"other\.mos has sha256 [0-9a-f]{64}, "
+    with pytest.warns(inputs.InputFileWarning, match=r"other\.mos has sha256 [0-9a-f]{64}, "
                                                        r"not the pinned"):  # fmt: skip
         assert len(inputs.read_weather()) == 8760  # used
-    with pytest.warns(inputs.WeatherFileWarning):
+    with pytest.warns(inputs.InputFileWarning):
         meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
     assert meta["weather"] == {"path": str(other), "sha256": file_sha256(other),
                                "pinned": False}  # fmt: skip
