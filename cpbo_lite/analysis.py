@@ -133,14 +133,6 @@ def fitted_slope(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def mapping_slope(mapping: pd.DataFrame, *, column: str = "theta2") -> float:
-    """Slope d theta2*/dz [C per C] fitted through every seed's predicted mapping.
-
-    ``mapping`` has columns ``z`` and ``column`` (one row per seed and grid context).
-    """
-    return fitted_slope(mapping["z"].to_numpy(), mapping[column].to_numpy())
-
-
 def contexts_seen(days: pd.DataFrame, method: str = "cpbo") -> tuple[float, float]:
     """(lowest, highest) day context z_t [C] over the days the tuners of ``method`` proposed
     for (a theta is recorded): where the learned model has data (outside it, it
@@ -177,15 +169,6 @@ def context_window(z: np.ndarray | pd.Series, z_range: tuple[float, float]) -> n
     i = int(np.clip(np.searchsorted(grid, lo, side="right") - 1, 0, grid.size - 2))
     j = int(min(max(np.searchsorted(grid, hi, side="left"), i + 1), grid.size - 1))
     return (zz >= grid[i]) & (zz <= grid[j])
-
-
-def slope_over_contexts(
-    mapping: pd.DataFrame, z_range: tuple[float, float], *, column: str = "theta2"
-) -> float:
-    """Slope d theta*/dz [C per C] through every seed's predicted mapping at the grid contexts
-    of :func:`context_window` over ``z_range``, e.g. :func:`contexts_seen`: those inside it
-    (both ends included), or the two that bracket a range narrower than the grid's step."""
-    return mapping_slope(mapping[context_window(mapping["z"], z_range)], column=column)
 
 
 def theta2_target_c(z_c: float | np.ndarray | pd.Series) -> np.ndarray | pd.Series:
@@ -278,6 +261,16 @@ def active_mapping(
     return m
 
 
+def _active_window(
+    mapping: pd.DataFrame, z_range: tuple[float, float] | None, cheapest_eur_per_kwh: float | None
+) -> pd.DataFrame:
+    """:func:`active_mapping` at the grid contexts of :func:`context_window` over ``z_range``
+    (None: all): the points :func:`active_slope`, :func:`active_line` and
+    :func:`active_share` take."""
+    m = active_mapping(mapping, cheapest_eur_per_kwh)
+    return m if z_range is None else m[context_window(m["z"], z_range)]
+
+
 def active_slope(
     mapping: pd.DataFrame,
     z_range: tuple[float, float] | None = None,
@@ -285,11 +278,9 @@ def active_slope(
 ) -> tuple[float, str]:
     """(slope d theta2*/dz [C per C], reason) fitted through the mapping points where theta2*
     acts (:func:`cpbo_lite.schedule.theta2_acts`), every seed pooled, at the grid contexts of
-    :func:`context_window` over ``z_range`` (None: all). NaN with the reason when fewer than two active points or no
-    spread in z; the reason is "" when the slope is defined."""
-    m = active_mapping(mapping, cheapest_eur_per_kwh)
-    if z_range is not None:
-        m = m[context_window(m["z"], z_range)]
+    :func:`context_window` over ``z_range`` (None: all). NaN with the reason when fewer than
+    two active points or no spread in z; the reason is "" when the slope is defined."""
+    m = _active_window(mapping, z_range, cheapest_eur_per_kwh)
     act = m[m["active"]]
     if len(act) < 2:
         return math.nan, (f"{len(act)} of {len(m)} mapping points have theta2 acting "
@@ -306,9 +297,7 @@ def active_share(
 ) -> float:
     """Share of mapping points (every seed, the grid contexts of :func:`context_window` over
     ``z_range``; None: all) where theta2* acts, in [0, 1] (NaN without points)."""
-    m = active_mapping(mapping, cheapest_eur_per_kwh)
-    if z_range is not None:
-        m = m[context_window(m["z"], z_range)]
+    m = _active_window(mapping, z_range, cheapest_eur_per_kwh)
     return float(m["active"].mean()) if len(m) else math.nan
 
 
@@ -335,15 +324,6 @@ def _protocol(days: pd.DataFrame) -> str:
     if len(found) != 1:
         raise ValueError(f"the runs mix protocols {found}; summarise one protocol at a time")
     return str(found[0])
-
-
-def calendar_days(days: pd.DataFrame, kind: str) -> pd.DataFrame:
-    """The rows of ``days`` on weekdays (``kind="weekdays"``, Monday-Friday) or weekends
-    (``"weekends"``), whatever the protocol (:func:`cpbo_lite.schedule.weekday_mask`)."""
-    if kind not in ("weekdays", "weekends"):
-        raise ValueError(f"kind must be 'weekdays' or 'weekends', got {kind!r}")
-    wd = weekday_mask(days["day"].to_numpy(float) * config.DAY_S)
-    return days[wd if kind == "weekdays" else ~wd]
 
 
 def running_average_trend(
@@ -379,8 +359,8 @@ def energy_numbers(days: pd.DataFrame, methods: tuple[str, ...] = ("pbo", "cpbo"
         out[f"cost_reduction_{m}_pct"] = s["mean"]
         out[f"cost_reduction_{m}_max_pct"] = s["max"]
         out[f"cost_reduction_{m}_min_pct"] = s["min"]
-    for kind in ("weekdays", "weekends"):
-        sub = calendar_days(days, kind)
+    weekday = weekday_mask(days["day"].to_numpy(float) * config.DAY_S)  # whatever the protocol
+    for kind, sub in (("weekdays", days[weekday]), ("weekends", days[~weekday])):
         for m in methods:
             key = f"cost_reduction_{kind}_{m}_pct"
             if sub.empty:
@@ -543,7 +523,7 @@ def active_line(
     (z at the ends of ``z_range`` [C], theta2* on the line there [C]); defined where
     :func:`active_slope` gives a slope.
     """
-    m = active_mapping(mapping, cheapest_eur_per_kwh)
-    act = m[context_window(m["z"], z_range) & m["active"]]
+    m = _active_window(mapping, z_range, cheapest_eur_per_kwh)
+    act = m[m["active"]]
     z = np.asarray(z_range, dtype=float)
     return z, np.polyval(np.polyfit(act["z"], act["theta2"], 1), z)

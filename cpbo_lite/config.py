@@ -46,7 +46,6 @@ THETA_TOLERANCE: float = 1e-12
 CONTEXT_BOUNDS_C: tuple[float, float] = (-10.0, 10.0)
 
 
-
 def check_theta_bounds(bounds: Any, name: str = "theta_bounds") -> ThetaBounds:
     """``bounds`` as ((theta1_lo, theta1_hi), (theta2_lo, theta2_hi)) floats, finite with
     lower < upper, else a ValueError naming ``name``."""
@@ -64,16 +63,24 @@ def check_theta_bounds(bounds: Any, name: str = "theta_bounds") -> ThetaBounds:
 
 
 def check_theta(
-    theta: Sequence[float], bounds: ThetaBounds = THETA_BOUNDS, *, name: str = "theta"
+    theta: Sequence[float], bounds: ThetaBounds | None = THETA_BOUNDS, *, name: str = "theta"
 ) -> tuple[float, float]:
     """theta = (theta1 [EUR/kWh], theta2 [degC]) as floats if it lies in ``bounds`` (Theta,
-    within :data:`THETA_TOLERANCE`), else a ValueError naming ``name`` and the bounds."""
+    within :data:`THETA_TOLERANCE`), else a ValueError naming ``name`` and the bounds.
+
+    ``bounds=None`` checks only that theta is two finite numbers: the lower-bound rule
+    (:mod:`cpbo_lite.schedule`) holds for any theta; Theta, the range a tuner proposes from
+    and the MPC accepts, is theirs to check."""
     try:
         t1, t2 = (float(v) for v in theta)
     except (TypeError, ValueError) as e:
         raise ValueError(
             f"{name} must be two numbers (theta1 [EUR/kWh], theta2 [degC]), got {theta!r}"
         ) from e
+    if bounds is None:
+        if not (math.isfinite(t1) and math.isfinite(t2)):
+            raise ValueError(f"{name} must be finite, got {(t1, t2)}")
+        return t1, t2
     (lo1, hi1), (lo2, hi2) = bounds
     tol = THETA_TOLERANCE
     if not (math.isfinite(t1) and lo1 - tol <= t1 <= hi1 + tol):

@@ -49,7 +49,7 @@ from .excitation import ExcitationSettings, RandomBangBang
 from .inputs import Forecast
 from .mpc import MPCController, MPCSettings
 from .occupants import energy_cost_eur
-from .schedule import bounds_ahead, check_rule_theta, occupied_mask
+from .schedule import bounds_ahead, occupied_mask
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
 #: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
@@ -325,7 +325,7 @@ def sample_bounds(
     y_next_c (:func:`cpbo_lite.schedule.bounds_ahead` at t_{k+1} with the next step's price;
     the last step holds its own)."""
     s = settings or MPCSettings()
-    t1, t2 = check_rule_theta(theta)
+    t1, t2 = config.check_theta(theta, None)
     t_end = steps["time_s"].to_numpy(float) + s.step_s
     price = steps["price"].to_numpy(float)
     lower = bounds_ahead(occupied_mask(t_end, protocol), price, t1, t2, s.high_price_lower_c,

@@ -67,7 +67,7 @@ from .config import (
     check_theta,
     check_theta_bounds,
 )
-from .schedule import bounds_ahead, check_rule_theta, occupied_mask
+from .schedule import bounds_ahead, occupied_mask
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
 #: Forecast columns given in kelvin, converted to degC for the model.
@@ -251,7 +251,7 @@ def lower_bounds(
     N = s.horizon
     if p.ndim != 1 or p.shape[0] < N:
         raise ValueError(f"price must have at least horizon={N} entries, got shape {p.shape}")
-    t1, t2 = check_rule_theta(theta)
+    t1, t2 = check_theta(theta, None)
     occupied = occupied_mask(time_s + s.step_s * np.arange(1, N + 1), protocol)
     return bounds_ahead(occupied, p, t1, t2, s.high_price_lower_c, s.night_lower_c)
 

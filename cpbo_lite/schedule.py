@@ -19,7 +19,6 @@ acts at all is decided by the cheapest daytime price (:func:`cheapest_daytime_pr
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -121,21 +120,6 @@ def bounds_ahead(
     return lower_bound_rule(occupied_next, p_next, theta1, theta2, high_c, night_c)
 
 
-def check_rule_theta(theta: Sequence[float], name: str = "theta") -> tuple[float, float]:
-    """theta as two floats (theta1 [EUR/kWh], theta2 [degC]), else a ValueError naming
-    ``name``. The rule holds for any theta; Theta, the range a tuner proposes from and the
-    MPC accepts, is theirs to check (:func:`cpbo_lite.config.check_theta`)."""
-    try:
-        t1, t2 = (float(v) for v in theta)
-    except (TypeError, ValueError) as e:
-        raise ValueError(
-            f"{name} must be two numbers (theta1 [EUR/kWh], theta2 [degC]), got {theta!r}"
-        ) from e
-    if not (math.isfinite(t1) and math.isfinite(t2)):
-        raise ValueError(f"{name} must be finite, got {(t1, t2)}")
-    return t1, t2
-
-
 def lower_bound_c(
     times_s: Any,
     price: Any,
@@ -151,7 +135,7 @@ def lower_bound_c(
     ``price`` [EUR/kWh] is the price that decides each bound (same shape as ``times_s``):
     for the bound on y(k+1) at t_{k+1}, the price p_{k+1} of the step that starts there.
     """
-    t1, t2 = check_rule_theta(theta)
+    t1, t2 = config.check_theta(theta, None)  # the rule holds for any finite theta
     occ = occupied_mask(times_s, protocol)
     return lower_bound_rule(occ, np.asarray(price, float), t1, t2, high_c, night_c)
 

@@ -44,8 +44,9 @@ def test_cumulative_running_average_and_improvement_hand_computed():
 def test_fitted_slope():
     z = np.linspace(-5, 8, 14)
     assert analysis.fitted_slope(z, 20.0 + 0.5 * z) == pytest.approx(0.5)
-    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0 * z, 23 + 0 * z]})
-    assert analysis.mapping_slope(m) == pytest.approx(0.0, abs=1e-12)
+    m = pd.DataFrame({"z": np.r_[z, z], "theta1": 0.1019,
+                      "theta2": np.r_[21 + 0 * z, 23 + 0 * z]})  # fmt: skip
+    assert analysis.active_slope(m) == (pytest.approx(0.0, abs=1e-12), "")
     with pytest.raises(ValueError, match="spread"):
         analysis.fitted_slope(np.ones(3), np.arange(3.0))
 
@@ -75,9 +76,10 @@ def test_context_theta2_recipes_hand_computed():
     # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
     assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
     z = np.linspace(-10, 10, 5)
-    m = pd.DataFrame({"z": np.r_[z, z], "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})
+    m = pd.DataFrame({"z": np.r_[z, z], "theta1": 0.1019,
+                      "theta2": np.r_[21 + 0.5 * z, 22 + 0.5 * z]})  # fmt: skip
     m.loc[m["z"] == 10.0, "theta2"] = 0.0  # outside the range seen: must not count
-    assert analysis.slope_over_contexts(m, (-5.0, 5.0)) == pytest.approx(0.5)
+    assert analysis.active_slope(m, (-5.0, 5.0))[0] == pytest.approx(0.5)
     imp = pd.DataFrame({"method": ["pbo", "pbo", "cpbo"], "improvement_pct": [-1.0, 2.0, 0.0]})
     assert analysis.seeds_worse_than_baseline(imp) == {"pbo": 1, "cpbo": 0}
     with pytest.raises(ValueError, match="no runs"):

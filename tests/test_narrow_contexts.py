@@ -20,7 +20,10 @@ GRID = np.linspace(-10.0, 10.0, 41)  # the mapping's contexts (RunConfig.mapping
 
 
 def _mapping(slope: float) -> pd.DataFrame:
+    """Two seeds' mappings with theta2* = 22 + slope z, acting everywhere (theta1* at Theta's
+    top)."""
     return pd.DataFrame({"z": np.tile(GRID, 2), "theta2": np.tile(22.0 + slope * GRID, 2),
+                         "theta1": config.THETA1_BOUNDS_EUR_PER_KWH[1],
                          "seed": np.repeat([0, 1], GRID.size)})  # fmt: skip
 
 
@@ -28,7 +31,7 @@ def test_a_wide_range_uses_the_grid_contexts_inside_it() -> None:
     window = analysis.context_window(GRID, (-4.45, 9.94))
     assert GRID[window].min() == -4.0 and GRID[window].max() == 9.5
     assert not analysis.narrow_contexts(GRID, (-4.45, 9.94))
-    assert analysis.slope_over_contexts(_mapping(0.3), (-4.45, 9.94)) == pytest.approx(0.3)
+    assert analysis.active_slope(_mapping(0.3), (-4.45, 9.94)) == (pytest.approx(0.3), "")
 
 
 @pytest.mark.parametrize(
@@ -40,9 +43,8 @@ def test_a_narrow_range_uses_the_grid_contexts_bracketing_it(z_range, bracket) -
     assert analysis.narrow_contexts(GRID, z_range)
     window = GRID[analysis.context_window(GRID, z_range)]
     assert (window.min(), window.max()) == bracket
-    assert analysis.slope_over_contexts(_mapping(-0.2), z_range) == pytest.approx(-0.2)
-    # the slope over the points where theta2 acts takes the same window
-    active = _mapping(-0.2).assign(theta1=config.THETA1_BOUNDS_EUR_PER_KWH[1])
+    # the slope over the points where theta2 acts takes that window
+    active = _mapping(-0.2)
     assert analysis.active_slope(active, z_range) == (pytest.approx(-0.2), "")
     z, line = analysis.active_line(active, z_range)  # Fig. 6's line through the same points
     assert np.diff(line)[0] == pytest.approx(-0.2 * np.diff(z)[0], abs=1e-12)
