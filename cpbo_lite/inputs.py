@@ -24,52 +24,39 @@ import pandas as pd
 from . import config
 from .files import file_sha256
 
-#: Columns of the Modelica weather table (1-based column numbers of the ``.mos`` file) that we
-#: read, with their BOPTEST names. Source: the ``#C..`` header lines of the IWEC ``.mos`` file.
-_MOS_COLUMNS: dict[str, int] = {
-    "TDryBul": 2,  # dry bulb [C] -> K
-    "TDewPoi": 3,  # dew point [C] -> K
-    "relHum": 4,  # relative humidity [%] -> 1
-    "pAtm": 5,  # station pressure [Pa]
-    "HHorIR": 8,  # horizontal infrared radiation [Wh/m2] over the hour -> W/m2
-    "HGloHor": 9,  # global horizontal [Wh/m2] over the hour -> W/m2
-    "HDirNor": 10,  # direct normal [Wh/m2] -> W/m2
-    "HDifHor": 11,  # diffuse horizontal [Wh/m2] -> W/m2
-    "winDir": 16,  # wind direction [deg] -> rad
-    "winSpe": 17,  # wind speed [m/s]
-    "nTot": 18,  # total sky cover [tenths] -> 1
-    "nOpa": 19,  # opaque sky cover [tenths] -> 1
-    "ceiHei": 21,  # ceiling height [m]
+#: Every weather column we read, by its BOPTEST name: its column in the Modelica weather table
+#: (1-based column of the ``.mos`` file; source: the ``#C..`` header lines of the IWEC file)
+#: and its physical range (lower, upper, unit, what) in the units of the file (the same in
+#: ``.mos`` and ``.epw`` files; :func:`_to_si` converts them to BOPTEST's). Every column the
+#: FMU or a forecast reads is checked; the limits follow the EPW data dictionary (pressure,
+#: temperatures, wind speed) and physics (irradiation cannot exceed the solar constant,
+#: ~1361 W/m2, over an hour; a sky at 70 degC radiates under 800 W/m2 of infrared), so the
+#: files' missing-value codes (99.9, 999999, 9999, a ceiling height of 88888 or 99999, ...)
+#: are rejected as well. Radiation is an hour's sum [Wh/m2], i.e. its mean [W/m2].
+WEATHER_FIELDS: dict[str, tuple[int, float, float, str, str]] = {
+    "TDryBul": (2, -70.0, 70.0, "degC", "dry-bulb temperature"),
+    "TDewPoi": (3, -70.0, 70.0, "degC", "dew-point temperature"),
+    "relHum": (4, 0.0, 100.0, "%", "relative humidity"),
+    "pAtm": (5, 31_000.0, 120_000.0, "Pa", "station pressure"),
+    "HHorIR": (8, 0.0, 1000.0, "Wh/m2", "horizontal infrared radiation"),
+    "HGloHor": (9, 0.0, 1500.0, "Wh/m2", "global horizontal radiation"),
+    "HDirNor": (10, 0.0, 1500.0, "Wh/m2", "direct normal radiation"),
+    "HDifHor": (11, 0.0, 1500.0, "Wh/m2", "diffuse horizontal radiation"),
+    "winDir": (16, 0.0, 360.0, "deg", "wind direction"),
+    "winSpe": (17, 0.0, 40.0, "m/s", "wind speed"),
+    "nTot": (18, 0.0, 10.0, "tenths", "total sky cover"),
+    "nOpa": (19, 0.0, 10.0, "tenths", "opaque sky cover"),
+    "ceiHei": (21, 0.0, 77_777.0, "m", "ceiling height (77777: unlimited)"),
 }
+_MOS_COLUMNS: dict[str, int] = {name: f[0] for name, f in WEATHER_FIELDS.items()}
 #: EPW data columns (0-based) of the same quantities (EnergyPlus weather file format): the
 #: ``.mos`` table holds the EPW's data fields from the dry bulb on after one time column, so
 #: 1-based ``.mos`` column c is 0-based EPW field c + 4.
 _EPW_COLUMNS: dict[str, int] = {name: col + 4 for name, col in _MOS_COLUMNS.items()}
-WEATHER_COLUMNS: tuple[str, ...] = tuple(_MOS_COLUMNS)
+WEATHER_COLUMNS: tuple[str, ...] = tuple(WEATHER_FIELDS)
 HOURS_PER_YEAR: int = 8760
 #: Fields of every data line of an EPW file (EnergyPlus weather file format).
 EPW_FIELDS: int = 35
-#: Physical range (lower, upper, unit, what) of every weather column, in the units of the
-#: file (the same in ``.mos`` and ``.epw`` files). Every column the FMU or a forecast reads is
-#: checked; the limits follow the EPW data dictionary (pressure, temperatures, wind speed)
-#: and physics (irradiation cannot exceed the solar constant, ~1361 W/m2, over an hour; a sky
-#: at 70 degC radiates under 800 W/m2 of infrared), so the files' missing-value codes (99.9,
-#: 999999, 9999, a ceiling height of 88888 or 99999, ...) are rejected as well.
-WEATHER_RANGES: dict[str, tuple[float, float, str, str]] = {
-    "TDryBul": (-70.0, 70.0, "degC", "dry-bulb temperature"),
-    "TDewPoi": (-70.0, 70.0, "degC", "dew-point temperature"),
-    "relHum": (0.0, 100.0, "%", "relative humidity"),
-    "pAtm": (31_000.0, 120_000.0, "Pa", "station pressure"),
-    "HHorIR": (0.0, 1000.0, "Wh/m2", "horizontal infrared radiation"),
-    "HGloHor": (0.0, 1500.0, "Wh/m2", "global horizontal radiation"),
-    "HDirNor": (0.0, 1500.0, "Wh/m2", "direct normal radiation"),
-    "HDifHor": (0.0, 1500.0, "Wh/m2", "diffuse horizontal radiation"),
-    "winDir": (0.0, 360.0, "deg", "wind direction"),
-    "winSpe": (0.0, 40.0, "m/s", "wind speed"),
-    "nTot": (0.0, 10.0, "tenths", "total sky cover"),
-    "nOpa": (0.0, 10.0, "tenths", "opaque sky cover"),
-    "ceiHei": (0.0, 77_777.0, "m", "ceiling height (77777: unlimited)"),
-}
 
 #: BOPTEST's occupancy and internal-gain columns (count [1]; convective, radiant, latent [W]),
 #: in the order the FMU's ``resources/occupancy.csv`` holds them.
@@ -219,22 +206,22 @@ def _to_si(raw: pd.DataFrame) -> pd.DataFrame:
     return df[list(WEATHER_COLUMNS)]
 
 
-def _check_values(
-    text: pd.DataFrame, columns: dict[str, int], lines: list[int], path: Path, base: int
+def _weather_frame(
+    text: pd.DataFrame, columns: dict[str, int], lines: list[int], time_s: np.ndarray, path: Path
 ) -> pd.DataFrame:
-    """The weather columns of a table of strings as numbers in the file's units, each
-    checked against its physical range (:data:`WEATHER_RANGES`); a value that is not a
-    number or out of range raises :class:`WeatherFileError` with the file, line, column and
-    range. ``columns`` gives the column index in ``text`` of each name; ``base`` is added to
-    it for the column number the message shows (1 for 1-based numbering)."""
+    """The weather of a table of strings (``columns``: the 0-based column in ``text`` of each
+    name; ``lines``: each row's line in the file) in BOPTEST's SI units (:func:`_to_si`),
+    indexed by ``time_s`` [s], checked: a value that is not a number or out of its physical
+    range (:data:`WEATHER_FIELDS`) raises :class:`WeatherFileError` with the file, line,
+    1-based column and range; so does a table that is not a full hourly year."""
     out = {}
     for name, col in columns.items():
-        lo, hi, unit, what = WEATHER_RANGES[name]
+        _, lo, hi, unit, what = WEATHER_FIELDS[name]
         v = pd.to_numeric(text[col], errors="coerce").to_numpy(dtype=float)
         bad = ~((v >= lo) & (v <= hi))  # NaN (not a number) is bad too
         if bad.any():
             k = int(np.argmax(bad))
-            where = f"weather file {path}, line {lines[k]}, column {col + base} ({name}, {what})"
+            where = f"weather file {path}, line {lines[k]}, column {col + 1} ({name}, {what})"
             if np.isnan(v[k]):
                 raise WeatherFileError(f"{where}: non-numeric value {text[col].iloc[k]!r}")
             raise WeatherFileError(
@@ -242,12 +229,7 @@ def _check_values(
                 f"[{lo:g}, {hi:g}] {unit}"
             )
         out[name] = v
-    return pd.DataFrame(out)
-
-
-def _check_weather(df: pd.DataFrame, path: Path) -> pd.DataFrame:
-    """Raise :class:`WeatherFileError` unless ``df`` (SI units, checked values) is a full
-    hourly year."""
+    df = _to_si(pd.DataFrame(out, index=pd.Index(time_s, name="time")))
     if len(df) != HOURS_PER_YEAR:
         raise WeatherFileError(
             f"weather file {path} has {len(df)} data rows, expected {HOURS_PER_YEAR} "
@@ -266,7 +248,7 @@ def read_mos(path: str | Path) -> pd.DataFrame:
 
     The table's header (``double tab1(rows, columns)``) fixes the number of rows and of
     columns of every data line; a line with fewer or more columns is an error naming its line
-    number (a truncated line), and every value is checked (:data:`WEATHER_RANGES`).
+    number (a truncated line), and every value is checked (:data:`WEATHER_FIELDS`).
     """
     path = Path(path)
     rows: list[list[str]] = []
@@ -311,9 +293,7 @@ def read_mos(path: str | Path) -> pd.DataFrame:
         k = int(np.argmax(np.isnan(time_s)))
         raise WeatherFileError(f"weather file {path}, line {lines[k]}, column 1 (time): "
                                f"non-numeric value {table[0].iloc[k]!r}")  # fmt: skip
-    raw = _check_values(table, {k: c - 1 for k, c in _MOS_COLUMNS.items()}, lines, path, 1)
-    raw.index = pd.Index(time_s, name="time")
-    return _check_weather(_to_si(raw), path)
+    return _weather_frame(table, {k: c - 1 for k, c in _MOS_COLUMNS.items()}, lines, time_s, path)
 
 
 def read_epw(path: str | Path) -> pd.DataFrame:
@@ -341,11 +321,9 @@ def read_epw(path: str | Path) -> pd.DataFrame:
         lines.append(n)
     if not data:
         raise WeatherFileError(f"weather file {path} is not an EPW file (8 header lines + data)")
-    raw = _check_values(pd.DataFrame(data), _EPW_COLUMNS, lines, path, 1)
-    t = 3600.0 * np.arange(1, len(raw) + 1, dtype=float)
+    t = 3600.0 * np.arange(1, len(data) + 1, dtype=float)
     t[0] = 0.0
-    raw.index = pd.Index(t, name="time")
-    return _check_weather(_to_si(raw), path)
+    return _weather_frame(pd.DataFrame(data), _EPW_COLUMNS, lines, t, path)
 
 
 def read_weather(path: str | Path | None = None) -> pd.DataFrame:
