@@ -44,7 +44,9 @@ class PMVSettings:
 
     The paper keeps "all parameters in the PMV model at standard default values, except for
     indoor temperature" (Sec. 4.2); the paper does not list them,
-    so the values below are ISO 7730's for a sedentary office occupant in winter.
+    so the values below are ISO 7730's for a sedentary office occupant in winter. The mean
+    radiant temperature is the air temperature (the zone model has no separate radiant
+    temperature; :func:`ppd_percent`).
     """
 
     #: Relative air speed [m/s]; 0.1 m/s is ISO 7730's still indoor air.
@@ -57,9 +59,6 @@ class PMVSettings:
     clo: float = 1.0
     #: External work [met]; 0 for office occupants (ISO 7730 default).
     external_work_met: float = 0.0
-    #: Mean radiant temperature is taken equal to the air temperature (the zone model has
-    #: no separate radiant temperature).
-    radiant_equals_air: bool = True
     #: ISO 7730 edition passed to pythermalcomfort (both editions use the same equations).
     iso_edition: str = "7730-2005"
 
