@@ -281,8 +281,7 @@ def build_fmu(
     FMU a user names in ``CPBO_FMU``) unless it is up to date.
 
     Returns the FMU path. The weather and BOPTEST's occupancy series are found as
-    :func:`cpbo_lite.inputs.resolve_weather_path` and
-    :func:`cpbo_lite.inputs.resolve_occupancy_path` find them (unless given). The stamp
+    :func:`cpbo_lite.inputs.resolve_input` finds them (unless given). The stamp
     covers the sources and the bytes of the resources, so a changed weather file, price or
     occupancy series triggers a rebuild too.
     """
