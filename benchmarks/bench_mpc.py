@@ -159,8 +159,9 @@ def cvxpy_rebuild_solve(model: ARXModel, case: tuple, settings: MPCSettings) -> 
     y_hist, u_hist, fc, theta, time_s = case
     a, B, c = model.physical()
     n, N = model.n, settings.horizon
-    exo, price = horizon_inputs(model, fc, settings)
-    lo = lower_bounds(time_s, price, theta, settings)
+    cols, price = horizon_inputs(model, fc, settings)
+    exo = np.column_stack([v for _, v in cols])
+    lo = lower_bounds(time_s + config.STEP_S * np.arange(1, N + 1), price, theta, settings)
     u = cp.Variable(N)
     eps = cp.Variable(N, nonneg=True)
     y = cp.Variable(N)
@@ -198,9 +199,11 @@ class CvxpyParam:
 
     def solve(self, case: tuple) -> float:
         y_hist, u_hist, fc, theta, time_s = case
-        exo, price = horizon_inputs(self.model, fc, self.s)
+        cols, price = horizon_inputs(self.model, fc, self.s)
+        exo = np.column_stack([v for _, v in cols])
         y_free, _ = prediction_matrices(self.model, y_hist, u_hist, exo)
-        lo = lower_bounds(time_s, price, theta, self.s)
+        lo = lower_bounds(time_s + config.STEP_S * np.arange(1, self.s.horizon + 1), price,
+                          theta, self.s)
         self.p.value = price[: self.s.horizon]
         self.up.value = self.s.upper_c - y_free
         self.lo.value = lo - y_free

@@ -45,7 +45,7 @@ import pandas as pd
 from . import config, dispatch, engine, runstore, tuning
 from .arx import ARXModel, load_model
 from .building import building_record, open_building
-from .mpc import ControllerMemory, MPCSettings
+from .mpc import PRICE_COLUMN, ControllerMemory, MPCSettings
 from .occupants import OCCUPANT_KINDS, utility
 from .pbo import PreferenceTuner
 from .runstore import RunResult
@@ -151,14 +151,6 @@ def theta_grid(run: tuning.RunConfig) -> np.ndarray:
     return PreferenceTuner(run.pbo, contextual=False, seed=0).theta_grid()
 
 
-def bound_times_s(
-    day: int, settings: MPCSettings, n_steps: int = config.STEPS_PER_DAY
-) -> np.ndarray:
-    """Every sample time t_{k+1} whose lower bound one of the day's solves reads: the steps
-    start at ``day`` 00:00 + i step (i < n_steps), each looks ``settings.horizon`` steps on."""
-    return day * config.DAY_S + settings.step_s * np.arange(1, n_steps + settings.horizon)
-
-
 def distinct_controllers(
     thetas: np.ndarray,
     times_s: np.ndarray,
@@ -238,10 +230,7 @@ def simulate_day(
     table = engine.run_steps(building, t_day, n_steps, engine.mpc_policy(ctrl),
                              y_now_c=float(start.memory.y[-1]), controller="mpc")  # fmt: skip
     last = table.iloc[-1]
-    ctrl.observe(
-        float(last["y_next_c"]),
-        [float(last["valve"]), float(last["TDryBul_c"]), float(last["HGloHor"])],
-    )
+    ctrl.observe(float(last["y_next_c"]), last[list(engine.ARX_COLUMNS)].to_numpy(float))
     return table, ctrl.memory()
 
 
@@ -324,9 +313,12 @@ class _Chain:
         """The day's candidate thetas (one per distinct controller, plus a replayed theta
         off the grid) and the grid's groups."""
         settings = self.cfg.run.mpc
-        times = bound_times_s(start.day, settings)
+        # every sample time t_{k+1} whose lower bound one of the day's solves reads: the
+        # steps start at 00:00 + i step (i < 96), each looks settings.horizon steps on
         n_fc = config.STEPS_PER_DAY + settings.horizon
-        price = np.asarray(self.reader(n_fc, start.day * config.DAY_S)[_PRICE], float)[1:]
+        t_day = start.day * config.DAY_S
+        times = t_day + config.STEP_S * np.arange(1, n_fc)
+        price = np.asarray(self.reader(n_fc, t_day)[PRICE_COLUMN], float)[1:]
         thetas = self.grid
         applied = self.schedule.get(start.day)
         if applied is not None:
@@ -384,9 +376,6 @@ class _Chain:
                 "search_core_s": float(days["search_core_s"].sum()),
             },
         )
-
-
-_PRICE = "PriceDistrictHeatingPower"
 
 
 def _choose(chain: _Chain, day: int, search: pd.DataFrame | None) -> tuple[float, float]:

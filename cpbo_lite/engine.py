@@ -47,9 +47,8 @@ from . import config
 from .building import BuildingLike
 from .excitation import ExcitationSettings, RandomBangBang
 from .inputs import Forecast
-from .mpc import MPCController, MPCSettings
+from .mpc import MPCController, MPCSettings, lower_bounds
 from .occupants import energy_cost_eur
-from .schedule import bounds_ahead, check_rule_theta, occupied_mask
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
 #: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
@@ -69,9 +68,8 @@ class ForecastReader:
     building's ``forecast`` table is converted here.
     """
 
-    def __init__(self, building: BuildingLike, step_s: float = config.STEP_S) -> None:
+    def __init__(self, building: BuildingLike) -> None:
         self.building = building
-        self.step_s = float(step_s)
         self._arrays = getattr(building, "forecast_arrays", None)
 
     def __call__(self, n_steps: int, time_s: float) -> Forecast:
@@ -80,7 +78,7 @@ class ForecastReader:
             fc = self._arrays(n_steps)
         else:
             frame = self.building.forecast(n_steps)
-            fc = Forecast.from_frame(frame, time_s, self.step_s).head(n_steps)
+            fc = Forecast.from_frame(frame, time_s, config.STEP_S).head(n_steps)
         t0 = fc.time[0]
         if abs(t0 - time_s) > 1e-6:
             raise ValueError(
@@ -171,34 +169,24 @@ _STEP_COLUMNS: tuple[str, ...] = (
 
 class EnergyMeter:
     """Mean district-heating power of each step [W] from the building's cumulative heat energy
-    [J]: :attr:`cpbo_lite.building.Building.heat_energy_j` (our FMU's meter ``reaEHea_y``, the
+    [J], :attr:`cpbo_lite.building.Building.heat_energy_j` (our FMU's meter ``reaEHea_y``, the
     exact integral of ``reaQHea_y``, or for an FMU without one ``reaQHea_y`` integrated from
-    30 s samples as BOPTEST's KPIs do); for a stand-in without it, a ``reaEHea_y`` in its
-    outputs, else the end-of-step sample of ``reaQHea_y``."""
+    30 s samples as BOPTEST's KPIs do); for a building without it, the end-of-step sample of
+    ``reaQHea_y``."""
 
     def __init__(self, building: BuildingLike) -> None:
         self._building = building
-        self._e_prev = _energy_now(building)
+        self._e_prev = self._energy_now()
+
+    def _energy_now(self) -> float:
+        """The building's cumulative heat energy now [J] (NaN when it has none)."""
+        return float(getattr(self._building, "heat_energy_j", math.nan))
 
     def mean_power_w(self, out: Mapping[str, float]) -> float:
-        e_now = _energy_now(self._building, out)
+        e_now = self._energy_now()
         dq = (e_now - self._e_prev) / config.STEP_S
         self._e_prev = e_now
         return float(dq) if math.isfinite(dq) else float(out["reaQHea_y"])
-
-
-def _energy_now(building: BuildingLike, out: Mapping[str, float] | None = None) -> float:
-    """The building's cumulative heat energy now [J] (NaN when it has none)."""
-    energy = getattr(building, "heat_energy_j", None)
-    if energy is not None:
-        return float(energy)
-    if out is not None:
-        return float(out.get("reaEHea_y", math.nan))
-    try:
-        hist = building.history
-        return float(hist["reaEHea_y"].iloc[-1]) if "reaEHea_y" in hist.columns else math.nan
-    except (AttributeError, IndexError, KeyError):
-        return math.nan
 
 
 def last_y_c(steps: pd.DataFrame, default: float = math.nan) -> float:
@@ -322,14 +310,11 @@ def sample_bounds(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table: the
     bounds an MPC with ``theta``, ``protocol`` and ``settings`` put on each step's outcome
-    y_next_c (:func:`cpbo_lite.schedule.bounds_ahead` at t_{k+1} with the next step's price;
-    the last step holds its own)."""
+    y_next_c (:func:`cpbo_lite.mpc.lower_bounds` at t_{k+1} with the next step's price; the
+    last step holds its own)."""
     s = settings or MPCSettings()
-    t1, t2 = check_rule_theta(theta)
-    t_end = steps["time_s"].to_numpy(float) + s.step_s
-    price = steps["price"].to_numpy(float)
-    lower = bounds_ahead(occupied_mask(t_end, protocol), price, t1, t2, s.high_price_lower_c,
-                         s.night_lower_c)  # fmt: skip
+    t_end = steps["time_s"].to_numpy(float) + config.STEP_S
+    lower = lower_bounds(t_end, steps["price"].to_numpy(float), theta, s, protocol)
     return t_end, lower, np.full_like(lower, s.upper_c)
 
 

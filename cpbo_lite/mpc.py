@@ -70,6 +70,8 @@ from .config import (
 from .schedule import bounds_ahead, check_rule_theta, occupied_mask
 
 PRICE_COLUMN: str = "PriceDistrictHeatingPower"
+#: The model input the MPC manipulates: the radiator valve.
+CONTROL_INPUT: str = "oveValRad_u"
 #: Forecast columns given in kelvin, converted to degC for the model.
 KELVIN_COLUMNS: tuple[str, ...] = ("TDryBul",)
 #: The lowest value [K] a kelvin column may hold: below it the values look like degC.
@@ -103,14 +105,12 @@ class MPCSettings:
 
     Attributes
     ----------
-    horizon : N, steps (paper: 64, i.e. 16 h).
-    step_s : step length [s] (paper: 900).
+    horizon : N, steps of ``config.STEP_S`` = 900 s (paper: 64, i.e. 16 h).
     slack_weight : weight of the slack eps_k in the cost (paper: 1000).
     upper_c : upper temperature bound [degC] (paper: 26, always).
     night_lower_c : lower bound outside the occupied hours [degC] (paper: 15 at night;
         BOPTEST's unoccupied bound).
     high_price_lower_c : daytime lower bound when the price exceeds theta1 [degC] (paper: 20).
-    control_input : the model input the MPC manipulates (the radiator valve).
     iteration_limit : simplex iterations HiGHS may take per solve. A solve that reaches it
         stops short and counts as a failed solve (``MPCResult.stopped_by == "iterations"``).
         The limit is deterministic, so a run stays a pure function of its configuration,
@@ -129,12 +129,10 @@ class MPCSettings:
     """
 
     horizon: int = MPC_HORIZON
-    step_s: int = STEP_S
     slack_weight: float = SLACK_WEIGHT
     upper_c: float = UPPER_BOUND_C
     night_lower_c: float = NIGHT_LOWER_BOUND_C
     high_price_lower_c: float = HIGH_PRICE_LOWER_BOUND_C
-    control_input: str = "oveValRad_u"
     iteration_limit: int = 10_000
     time_limit_s: float = 60.0
 
@@ -143,7 +141,6 @@ class MPCSettings:
             v = getattr(self, name)
             if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-        _check_number("step_s", self.step_s, 0.0, math.inf, "s", open_lo=True)
         _check_number("slack_weight", self.slack_weight, 0.0, math.inf, "", open_lo=True)
         lo_c, hi_c = BOUND_RANGE_C
         for name in ("upper_c", "night_lower_c", "high_price_lower_c"):
@@ -155,9 +152,6 @@ class MPCSettings:
         if not (isinstance(self.time_limit_s, int | float) and self.time_limit_s > 0):
             raise ValueError(f"time_limit_s must be > 0 s (inf: no limit), got "
                              f"{self.time_limit_s!r}")  # fmt: skip
-        if not (isinstance(self.control_input, str) and self.control_input):
-            raise ValueError(f"control_input must be a model input's name, got "
-                             f"{self.control_input!r}")  # fmt: skip
 
 
 def mpc_theta_bounds(bounds: Any, settings: MPCSettings | None = None) -> ThetaBounds:
@@ -227,58 +221,53 @@ class MPCResult:
 
 
 def lower_bounds(
-    time_s: float,
+    times_s: Any,
     price: Any,
     theta: Sequence[float],
     settings: MPCSettings | None = None,
     protocol: str = DEFAULT_PROTOCOL,
 ) -> np.ndarray:
-    """The paper's lower bounds L_k on y(k+1), k = 0..N-1 [degC], at
-    t_{k+1} = t_0 + (k+1) step (:func:`cpbo_lite.schedule.bounds_ahead` with the settings'
-    bounds and the occupied hours of ``protocol``), as :meth:`EconomicMPC.solve` sets them.
+    """The paper's lower bounds [degC] on the zone temperatures at the sample times
+    ``times_s`` = t_{k+1}, k = 0..n-1 [s of the year]: :func:`cpbo_lite.schedule.bounds_ahead`
+    with the settings' bounds and the occupied hours of ``protocol``, as
+    :meth:`EconomicMPC.solve` sets them on y(1..N) (at t_0 + (k+1) 900 s) and as a step table's
+    outcomes get them (:func:`cpbo_lite.engine.sample_bounds`).
 
     Parameters
     ----------
-    time_s : current time t_0 [s of the year].
-    price : prices p_0..p_{N-1} [EUR/kWh] (length N), or p_0..p_N (length N+1). ``p_{k+1}``
-        decides ``L_k``; with length N the last bound uses ``p_{N-1}`` (the price held).
+    times_s : the sample times t_1..t_n [s of the year].
+    price : prices p_0..p_{n-1} [EUR/kWh] (length n), or p_0..p_n (length n+1). ``p_{k+1}``
+        decides the bound at t_{k+1}; with length n the last bound uses ``p_{n-1}`` (the
+        price held).
     theta : (theta1 [EUR/kWh], theta2 [degC]).
-    settings : horizon, step and bounds (default: the paper's).
+    settings : the bounds (default: the paper's).
     protocol : the days with occupied hours (default: weekdays).
     """
     s = settings or MPCSettings()
+    t = np.asarray(times_s, float)
     p = np.asarray(price, float)
-    N = s.horizon
-    if p.ndim != 1 or p.shape[0] < N:
-        raise ValueError(f"price must have at least horizon={N} entries, got shape {p.shape}")
+    if p.ndim != 1 or p.shape[0] < t.shape[0]:
+        raise ValueError(f"price must have at least as many entries as times_s ({t.shape[0]}), "
+                         f"got shape {p.shape}")  # fmt: skip
     t1, t2 = check_rule_theta(theta)
-    occupied = occupied_mask(time_s + s.step_s * np.arange(1, N + 1), protocol)
-    return bounds_ahead(occupied, p, t1, t2, s.high_price_lower_c, s.night_lower_c)
+    return bounds_ahead(occupied_mask(t, protocol), p, t1, t2, s.high_price_lower_c,
+                        s.night_lower_c)  # fmt: skip
 
 
 def horizon_inputs(
     model: ARXModel, forecast: Mapping[str, Any], settings: MPCSettings
-) -> tuple[np.ndarray, np.ndarray]:
-    """Exogenous inputs (N, n_u - 1) in model units and the price array from a forecast.
+) -> tuple[list[tuple[str, np.ndarray]], np.ndarray]:
+    """Each exogenous model input over steps 0..N-1 in model units (in model input order) and
+    the prices p_0..p_N [EUR/kWh], from a forecast.
 
     ``forecast`` maps BOPTEST column names to arrays (a DataFrame works): every model input
-    other than the control, with ``TDryBul`` in kelvin, and ``PriceDistrictHeatingPower``.
+    other than the control, with ``TDryBul`` in kelvin, and ``PriceDistrictHeatingPower``;
+    a ValueError names a column that is missing, too short, not finite or not in kelvin.
     """
-    cols, price = _horizon_columns(model, forecast, settings)
-    N = settings.horizon
-    exo = np.column_stack([v for _, v in cols]) if cols else np.zeros((N, 0))
-    return exo, price
-
-
-def _horizon_columns(
-    model: ARXModel, forecast: Mapping[str, Any], settings: MPCSettings
-) -> tuple[list[tuple[str, np.ndarray]], np.ndarray]:
-    """The checks and unit conversions of :func:`horizon_inputs`: each exogenous input over
-    steps 0..N-1 in model units (in model input order) and the prices p_0..p_N [EUR/kWh]."""
     N = settings.horizon
     cols = []
     for name in model.input_names:
-        if name == settings.control_input:
+        if name == CONTROL_INPUT:
             continue
         if name not in forecast:
             raise ValueError(f"forecast lacks column {name!r}; it has {list(forecast.keys())}")
@@ -351,9 +340,9 @@ class EconomicMPC:
         s = self.settings
         self.protocol = check_protocol(protocol)
         self.theta_bounds = mpc_theta_bounds(theta_bounds, s)
-        model.input_index(s.control_input)  # raises when the model has no such input
+        model.input_index(CONTROL_INPUT)  # raises when the model has no such input
         N = s.horizon
-        self.G = valve_response_matrix(model, N, s.control_input)
+        self.G = valve_response_matrix(model, N, CONTROL_INPUT)
         self._N = N
         self._h = _quiet_highs()
         self._h.setOptionValue("simplex_iteration_limit", int(s.iteration_limit))  # per solve
@@ -369,7 +358,7 @@ class EconomicMPC:
         self._cols = np.arange(N, dtype=np.int32)
         self._rows = np.arange(N, dtype=np.int32)
         # the free response as one product M @ z, z laid out in a buffer reused every solve
-        self._free = free_response_map(model, N, s.control_input)
+        self._free = free_response_map(model, N, CONTROL_INPUT)
         parts = self._free.slices()
         self._z = np.zeros(self._free.size)
         self._z[parts["one"]] = 1.0
@@ -380,7 +369,7 @@ class EconomicMPC:
         self._row_up = np.empty(N)
         self._upper = np.full(N, s.upper_c)
         self._upper.setflags(write=False)
-        self._t_ahead = s.step_s * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
+        self._t_ahead = STEP_S * np.arange(1, N + 1, dtype=float)  # t_{k+1} - t_0 [s]
         self._day_masks: dict[float, np.ndarray] = {}
         self._theta: tuple[float, float] | None = None
 
@@ -389,8 +378,7 @@ class EconomicMPC:
         t_{k+1} = ``time_s`` + (k+1) step, k = 0..N-1. At whole seconds the mask depends on
         the time of the week only (the arithmetic is exact; day 0 is a Monday), so it is
         kept per time of the week; other times compute it afresh."""
-        s = self.settings
-        if time_s != int(time_s) or s.step_s != int(s.step_s):
+        if time_s != int(time_s):
             return occupied_mask(time_s + self._t_ahead, self.protocol)
         phase = time_s % WEEK_S
         mask = self._day_masks.get(phase)
@@ -475,7 +463,7 @@ class EconomicMPC:
         if theta is not self._theta:  # (the controller's theta is checked once, when set)
             theta = self.check_theta(theta)
         t1, t2 = theta
-        cols, price = _horizon_columns(self.model, forecast, s)
+        cols, price = horizon_inputs(self.model, forecast, s)
         yh = np.asarray(y_hist, float).ravel()
         uh = np.asarray(u_hist, float)
         if yh.shape[0] < n:
@@ -690,10 +678,6 @@ class MPCController:
             )
         )
         return u0
-
-    def solve_times_s(self) -> np.ndarray:
-        """Wall time of every solve so far [s]."""
-        return np.array([r.solve_time_s for r in self.records])
 
     def memory(self) -> ControllerMemory:
         """What the controller's next moves depend on besides theta and the forecast: its ARX

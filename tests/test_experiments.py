@@ -144,12 +144,17 @@ def test_history_and_settings_errors(sysid):
 
 
 def test_energy_meter_gives_the_mean_power_of_each_step():
-    """With the FMU's cumulative meter reaEHea_y [J] the step's mean power is its increment
-    over 900 s, not the end-of-step sample of reaQHea_y."""
+    """With the building's cumulative heat energy [J] (the FMU's meter reaEHea_y) the step's
+    mean power is its increment over 900 s, not the end-of-step sample of reaQHea_y; a
+    building without one gives that sample."""
 
     class Metered:
-        history = pd.DataFrame({"reaEHea_y": [1.0e9]})
+        heat_energy_j = 1.0e9
 
-    m = engine.EnergyMeter(Metered())
-    assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7, "reaQHea_y": 5.0}) == 1.0e5
-    assert m.mean_power_w({"reaEHea_y": 1.0e9 + 9.0e7 + 4.5e7, "reaQHea_y": 5.0}) == 5.0e4
+    b = Metered()
+    m = engine.EnergyMeter(b)
+    b.heat_energy_j += 9.0e7
+    assert m.mean_power_w({"reaQHea_y": 5.0}) == 1.0e5
+    b.heat_energy_j += 4.5e7
+    assert m.mean_power_w({"reaQHea_y": 5.0}) == 5.0e4
+    assert engine.EnergyMeter(object()).mean_power_w({"reaQHea_y": 5.0}) == 5.0

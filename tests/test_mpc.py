@@ -75,7 +75,7 @@ def independent_lp(model, y_hist, u_hist, forecast, theta, time_s, *, zero_slack
         rhs = rhs + a[j] * y_all[sl] + B[0, j] * valve[sl]
         rhs = rhs + B[1, j] * tout_all[sl] + B[2, j] * ghi_all[sl]
     # the bound rule itself is the schedule's one copy, checked by hand in test_schedule.py
-    lower = lower_bounds(time_s, price, (t1, t2), MPCSettings())
+    lower = lower_bounds(time_s + STEP_S * np.arange(1, N + 1), price, (t1, t2), MPCSettings())
     cons = [y == rhs, u >= 0, u <= 1, y <= 26 + eps, y >= lower - eps]
     if zero_slack:
         cons.append(eps == 0)
@@ -241,16 +241,17 @@ def test_the_constraints_are_the_schedules_bounds_under_the_mpcs_protocol(model)
                 y_hist, u_hist, fc, theta, _ = random_case(rng)
                 res = mpc.solve(y_hist, u_hist, fc, theta, t0)
                 price = fc["PriceDistrictHeatingPower"]
+                t_next = t0 + STEP_S * np.arange(1, N + 1)
                 np.testing.assert_array_equal(
-                    res.lower, lower_bounds(t0, price, theta, protocol=protocol))
-                occ = schedule.occupied_mask(t0 + STEP_S * np.arange(1, N + 1), protocol)
+                    res.lower, lower_bounds(t_next, price, theta, protocol=protocol))
+                occ = schedule.occupied_mask(t_next, protocol)
                 np.testing.assert_array_equal(
                     res.lower, schedule.bounds_ahead(occ, np.asarray(price), *theta))
                 t0 += 7 * DAY_S
     with pytest.raises(ValueError, match="protocol"):
         EconomicMPC(model, protocol="weekdays")
-    with pytest.raises(ValueError, match="price must have at least horizon=64"):
-        lower_bounds(0.0, np.full(10, 0.09), (0.095, 22.0))
+    with pytest.raises(ValueError, match=r"price must have at least as many entries as times_s \(64\)"):
+        lower_bounds(STEP_S * np.arange(1, N + 1), np.full(10, 0.09), (0.095, 22.0))
 
 
 def test_theta_and_forecast_errors(model):
@@ -319,7 +320,7 @@ def test_controller_closed_loop_on_stand_in(model):
     for ctrl in (ctrl20, ctrl24):
         assert ctrl.fallbacks == 0 and len(ctrl.records) == 96
         assert all(r.status == "optimal" for r in ctrl.records)
-        assert np.all(ctrl.solve_times_s() > 0)
+        assert all(r.solve_time_s > 0 for r in ctrl.records)
     # the stand-in is not the ARX: allow model error, but the upper bound is far
     assert y20.max() < 26.5 and y24.max() < 26.5
     q20 = b20.history["reaQHea_y"].sum()
@@ -404,7 +405,6 @@ def test_iteration_limit_is_per_solve_and_deterministic(model):
         ("slack_weight", float("inf"), r"slack_weight must be a finite number > 0.0"),
         ("slack_weight", 0.0, r"slack_weight must be a finite number > 0.0"),
         ("night_lower_c", 27.0, r"night_lower_c = 27.0 degC must not exceed upper_c"),
-        ("step_s", float("nan"), r"step_s must be a finite number > 0.0 s"),
         ("iteration_limit", 0, r"iteration_limit must be an integer >= 1"),
         ("iteration_limit", 2.5, r"iteration_limit must be an integer >= 1"),
         ("time_limit_s", float("nan"), r"time_limit_s must be > 0 s"),
