@@ -181,13 +181,14 @@ def bootstrap_ci(
 
 
 def summary(values: Sequence[float] | np.ndarray, sizes: StudySizes) -> dict[str, float]:
-    """Mean, its bootstrap interval (``ci_lo``, ``ci_hi``, ``ci_half``), median, min, max,
-    standard deviation and count of per-seed values."""
+    """Mean, median, min and max (:func:`cpbo_lite.analysis.summarize_improvement`), the
+    mean's bootstrap interval (``ci_lo``, ``ci_hi``, ``ci_half``), standard deviation and
+    count of per-seed values."""
     v = np.asarray(values, dtype=float)
     lo, hi = bootstrap_ci(v, n_boot=sizes.n_boot, seed=sizes.boot_seed, level=sizes.level)
-    return {"mean": float(v.mean()), "ci_lo": lo, "ci_hi": hi, "ci_half": (hi - lo) / 2.0,
-            "median": float(np.median(v)), "min": float(v.min()), "max": float(v.max()),
-            "std": float(v.std(ddof=1)) if v.size > 1 else 0.0, "n": int(v.size)}  # fmt: skip
+    return {**analysis.summarize_improvement(v), "ci_lo": lo, "ci_hi": hi,
+            "ci_half": (hi - lo) / 2.0, "std": float(v.std(ddof=1)) if v.size > 1 else 0.0,
+            "n": int(v.size)}  # fmt: skip
 
 
 def improvements(days: pd.DataFrame, occupant: str, seeds: Sequence[int]) -> pd.DataFrame:

@@ -106,10 +106,6 @@ class ToySettings:
         return PBOSettings(B=self.B, beta0=self.beta0, kernel=self.kernel,
                            lengthscales=(lt, lt, lz), jitter=self.jitter)  # fmt: skip
 
-    def beta(self, t: int) -> float:
-        """Confidence-set width (nats) after ``t`` comparisons."""
-        return self.pbo_settings().beta(t)
-
     def grid(self) -> np.ndarray:
         """The theta grid of Algorithm 1's line 2."""
         return np.linspace(0.0, 1.0, self.grid_size)
@@ -142,7 +138,7 @@ class Fit:
     @property
     def beta(self) -> float:
         """The confidence-set width for this many comparisons (nats)."""
-        return self.settings.beta(len(self.q))
+        return self.settings.pbo_settings().beta(len(self.q))
 
     def _k(self, theta: np.ndarray, z: np.ndarray | float) -> np.ndarray:
         X = _inputs(self.theta, self.z, self.contextual)
@@ -173,12 +169,10 @@ class Fit:
         with answers ``1 - q``.
         """
         theta = np.atleast_1d(np.asarray(theta, dtype=float))
-        k_cand, k_cc = self._k(theta, z), np.ones(len(theta))
         s = self.settings
-        upper = optimistic_improvement(self.K, k_cand, k_cc, self.q, s.B, self.beta,
-                                       jitter=s.jitter)  # fmt: skip
-        lower = -optimistic_improvement(self.K, k_cand, k_cc, 1.0 - self.q, s.B, self.beta,
-                                        jitter=s.jitter)  # fmt: skip
+        upper = self.optimistic(theta, z)
+        lower = -optimistic_improvement(self.K, self._k(theta, z), np.ones(len(theta)),
+                                        1.0 - self.q, s.B, self.beta, jitter=s.jitter)  # fmt: skip
         mid = self.utility(theta, z) - self.utility(self.theta[-1], self.z[-1])
         return lower, mid, upper
 

@@ -190,7 +190,7 @@ def test_protocol_first_day_has_no_comparison() -> None:
     np.testing.assert_array_equal(t2.propose(-3.0), [0.09, 21.5])
 
 
-def test_same_seed_same_proposals_and_rebuild_from_history() -> None:
+def test_same_seed_same_proposals_and_pickle() -> None:
     settings = PBOSettings(grid_size=10)
     zs = np.random.default_rng(0).uniform(*CONTEXT_BOUNDS_C, 12)
     runs = []
@@ -203,21 +203,17 @@ def test_same_seed_same_proposals_and_rebuild_from_history() -> None:
     other = PreferenceTuner(settings, contextual=True, seed=43)
     run_days(other, context_utility, zs)
     assert not np.array_equal(a, np.array([d.theta for d in other.history]))
-    # a rebuilt or unpickled tuner continues exactly as the original
+    # an unpickled tuner continues exactly as the original
     tuner = runs[0]
-    rebuilt = PreferenceTuner.from_history(
-        settings, contextual=True, seed=42, history=[(d.theta, d.z, d.q) for d in tuner.history]
-    )
     clone = pickle.loads(pickle.dumps(tuner))
     nxt = tuner.propose(1.5)
-    np.testing.assert_array_equal(rebuilt.propose(1.5), nxt)
     np.testing.assert_array_equal(clone.propose(1.5), nxt)
-    assert isinstance(rebuilt.history[0], Day)
+    assert isinstance(clone.history[0], Day)
 
 
 def test_proposal_is_the_argmax_of_the_full_grid() -> None:
     # the tuner prunes grid points by duality bounds; its choice must be the argmax of all
-    # grid values from optimistic_improvement
+    # grid values, all solved
     settings = PBOSettings(grid_size=12)
     zs = np.random.default_rng(1).uniform(*CONTEXT_BOUNDS_C, 16)
     tuner = PreferenceTuner(settings, contextual=True, seed=3)
@@ -225,7 +221,8 @@ def test_proposal_is_the_argmax_of_the_full_grid() -> None:
     prev = 0.0
     for t, z in enumerate(zs):
         if t > 1:
-            full = tuner.optimistic_grid(z)
+            full, solved = tuner._optimistic_grid(z, prune=False)
+            assert solved.all()
         th = tuner.propose(z)
         if t > 1:
             chosen = full[np.flatnonzero(np.all(grid == th, axis=1))[0]]
@@ -270,18 +267,3 @@ def test_contextual_beats_static_when_the_optimum_moves_with_z() -> None:
     assert np.mean(best_hi) > np.mean(best_lo) + 1.0
 
 
-@pytest.mark.parametrize(
-    "history, pattern",
-    [
-        ([((0.09, 21.0), float("nan"), None)], r"history\[0\]\.z .* finite number, got nan"),
-        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), None, 1)], r"history\[1\]\.z .*got None"),
-        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), "warm", 1)], r"history\[1\]\.z"),
-        ([((0.09, 21.0), 1.0, 1), ((0.095, 22.0), 2.0, 0)],
-         r"history\[0\]\.q must be None, got 1: the first day has no previous day"),
-        ([((0.09, 21.0), 1.0, None), ((0.095, 22.0), 2.0, 2)], r"q must be 0 or 1"),
-        ([(0.09, 1.0, None)], r"history\[0\] must be a Day or \(theta, z, q\)|theta"),
-    ],
-)
-def test_rebuilding_from_a_bad_history_names_the_day(history, pattern) -> None:
-    with pytest.raises(ValueError, match=pattern):
-        PreferenceTuner.from_history(PBOSettings(), contextual=True, seed=0, history=history)

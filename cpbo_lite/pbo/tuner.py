@@ -10,7 +10,6 @@ the fast path (:mod:`.fast`), with its one fallback to the cvxpy reference.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +25,7 @@ from ..config import (
 )
 from ..kernels import KERNELS, kernel_matrix
 from .algebra import DEFAULT_JITTER, Whitened
-from .fast import mle_alpha, optimistic_improvement, solve_candidates
+from .fast import mle_alpha, solve_candidates
 
 #: How the confidence-set width grows with the comparisons (:attr:`PBOSettings.beta_growth`).
 BETA_GROWTHS: tuple[str, ...] = ("sqrt", "constant")
@@ -134,9 +133,9 @@ class PreferenceTuner:
     Call order: ``propose(z_0)`` (returns theta_0; the first day has no comparison), then
     for every later day ``propose(z_t)`` followed, once the day is over, by ``observe(q_t)``.
     ``contextual=False`` is static PBO (x = theta only; z is recorded but ignored). All
-    state is the observation history, so the tuner pickles small and
-    :meth:`from_history` rebuilds it exactly; random choices (theta_0 when not given, ties
-    in the grid search) are drawn from ``numpy.random.default_rng([seed, day])``.
+    state is the observation history, so the tuner pickles small; random choices (theta_0
+    when not given, ties in the grid search) are drawn from
+    ``numpy.random.default_rng([seed, day])``.
     """
 
     def __init__(self, settings: PBOSettings, *, contextual: bool, seed: int) -> None:
@@ -155,44 +154,6 @@ class PreferenceTuner:
     def history(self) -> tuple[Day, ...]:
         """The days so far: (theta, z, q) with q None on the first day (and on a pending day)."""
         return tuple(self._days)
-
-    @classmethod
-    def from_history(
-        cls,
-        settings: PBOSettings,
-        *,
-        contextual: bool,
-        seed: int,
-        history: Sequence[Day | tuple[Sequence[float], float, int | None]],
-    ) -> PreferenceTuner:
-        """Rebuild a tuner from its history (Day records or (theta, z, q) tuples).
-
-        Each day's theta must lie in Theta and its context z be finite (a z outside
-        ``context_bounds`` warns, as in :meth:`propose`); the first day has no comparison
-        (q None) and every later day but a pending last one has q in {0, 1}.
-        """
-        tuner = cls(settings, contextual=contextual, seed=seed)
-        for i, rec in enumerate(history):
-            try:
-                theta, z, q = (rec.theta, rec.z, rec.q) if isinstance(rec, Day) else rec
-            except (TypeError, ValueError) as e:
-                raise ValueError(f"history[{i}] must be a Day or (theta, z, q), got {rec!r}") from e
-            theta = check_theta(theta, settings.theta_bounds, name=f"history[{i}].theta")
-            try:
-                z = tuner._check_z(z)
-            except (TypeError, ValueError) as e:
-                raise ValueError(f"history[{i}].z (context, degC) must be a finite number, "
-                                 f"got {z!r}") from e  # fmt: skip
-            if i == 0 and q is not None:
-                raise ValueError(f"history[0].q must be None, got {q!r}: the first day has no "
-                                 "previous day to be compared with")  # fmt: skip
-            if q is None and 0 < i < len(history) - 1:
-                raise ValueError(f"history[{i}].q is None; only the first and a pending last "
-                                 "day may lack a comparison")
-            tuner._days.append(Day(theta, z, None))
-            if q is not None:
-                tuner.observe(q)
-        return tuner
 
     @property
     def n_comparisons(self) -> int:
@@ -278,24 +239,16 @@ class PreferenceTuner:
         days.append(Day((float(theta[0]), float(theta[1])), z, None))
         return theta.copy()
 
-    def _optimistic_grid(self, z: float) -> tuple[np.ndarray, np.ndarray]:
-        """Values on the grid (exact where ``solved``, else upper bounds below the maximum)."""
+    def _optimistic_grid(self, z: float, prune: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Values on the grid (exact where ``solved``, else, with ``prune``, upper bounds below
+        the maximum; tests compare with ``prune=False``, every value exact)."""
         m = self._mle()
         C = self._scale(self.theta_grid(), z)
         return solve_candidates(
             m.wp, m.K, self._k(C, m.X), np.ones(len(C)), m.q, self.settings.B,
             self.settings.beta(self.n_comparisons), m.alpha, m.loglik,
-            jitter=self.settings.jitter, prune=True, caller="propose", stacklevel=4,
+            jitter=self.settings.jitter, prune=prune, caller="propose", stacklevel=4,
         )  # fmt: skip
-
-    def optimistic_grid(self, z: float) -> np.ndarray:
-        """All grid values of the optimistic improvement at z (no pruning; diagnostics)."""
-        X, q = self._visited()
-        C = self._scale(self.theta_grid(), z)
-        return optimistic_improvement(
-            self._k(X, X), self._k(C, X), np.ones(len(C)), q, self.settings.B,
-            self.settings.beta(self.n_comparisons), jitter=self.settings.jitter,
-        )
 
     def observe(self, q: int | bool) -> None:
         """Record today's preference: 1 (True) when today was preferred over yesterday."""
