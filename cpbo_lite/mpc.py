@@ -298,6 +298,21 @@ def horizon_inputs(
     return cols, price
 
 
+def arx_window(model: ARXModel, y_hist: Any, u_hist: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The part of a measured history the ARX reads: the last ``n`` zone temperatures [degC]
+    of ``y_hist`` (last = now) and the last ``n - 1`` rows of ``u_hist`` (the inputs of the
+    steps before now, model units), or a ValueError."""
+    n = model.n
+    yh = np.asarray(y_hist, float).ravel()
+    uh = np.asarray(u_hist, float)
+    if yh.shape[0] < n:
+        raise ValueError(f"y_hist needs at least n={n} past outputs, got {yh.shape[0]}")
+    if uh.ndim != 2 or uh.shape[1] != model.n_inputs or uh.shape[0] < n - 1:
+        raise ValueError(f"u_hist must have shape (m >= {n - 1}, {model.n_inputs}) (past "
+                         f"inputs {model.input_names}), got {uh.shape}")  # fmt: skip
+    return yh[-n:], uh[uh.shape[0] - (n - 1) :]
+
+
 def set_matrix(lp: highspy.HighsLp, A: np.ndarray) -> None:
     """Give ``lp`` the dense constraint matrix ``A`` column-wise, entries below 1e-14 in
     magnitude dropped (the round-off of the valve response, not coefficients)."""
@@ -459,23 +474,15 @@ class EconomicMPC:
         the fallback, see :class:`MPCController`).
         """
         t_start = time.perf_counter()
-        s, N, n = self.settings, self._N, self.model.n
+        s, N = self.settings, self._N
         if theta is not self._theta:  # (the controller's theta is checked once, when set)
             theta = self.check_theta(theta)
         t1, t2 = theta
         cols, price = horizon_inputs(self.model, forecast, s)
-        yh = np.asarray(y_hist, float).ravel()
-        uh = np.asarray(u_hist, float)
-        if yh.shape[0] < n:
-            raise ValueError(f"y_hist needs at least n={n} past outputs, got {yh.shape[0]}")
-        if uh.ndim != 2 or uh.shape[1] != self.model.n_inputs or uh.shape[0] < n - 1:
-            raise ValueError(
-                f"u_hist must have shape (m >= {n - 1}, {self.model.n_inputs}) (past inputs), "
-                f"got {uh.shape}"
-            )
+        yh, uh = arx_window(self.model, y_hist, u_hist)
         z = self._z
-        z[self._z_y] = yh[-n:]
-        z[self._z_u] = uh[uh.shape[0] - (n - 1) :].ravel()
+        z[self._z_y] = yh
+        z[self._z_u] = uh.ravel()
         if not np.isfinite(z[: self._z_u.stop]).all():
             raise ValueError("y_hist or u_hist contains NaN/inf")
         for name, v in cols:
@@ -610,20 +617,8 @@ class MPCController:
         y_hist : zone temperatures [degC], last = now, >= n entries.
         u_hist : inputs of the past steps (len(y_hist) - 1 rows or more, n_u), model units.
         """
-        y = np.asarray(y_hist, float).ravel()
-        u = np.asarray(u_hist, float)
-        n = self.model.n
-        if y.shape[0] < n or u.ndim != 2 or u.shape[0] < n - 1:
-            raise ValueError(
-                f"need >= {n} outputs and >= {n - 1} input rows, got {y.shape} and {u.shape}"
-            )
-        if u.shape[1] != self.model.n_inputs:
-            raise ValueError(
-                f"u_hist must have {self.model.n_inputs} columns {self.model.input_names}, "
-                f"got {u.shape}"
-            )
-        self._y = y[-n:].copy()
-        self._u = u[u.shape[0] - (n - 1) :].copy()
+        y, u = arx_window(self.model, y_hist, u_hist)
+        self._y, self._u = y.copy(), u.copy()
         self._plan = None
 
     def observe(self, y_c: float, inputs_prev: Any) -> None:

@@ -286,62 +286,49 @@ def findings(numbers: Mapping[str, Any]) -> list[dict[str, Any]]:
     when it holds in every variant studied (the noiseless row of the noise table,
     ``noise_factor`` 0, is the reference, not a variant).
     """
-    out = []
-
-    def add(key: str, holds: bool | None, evidence: str) -> None:
-        out.append({"key": key, "statement": FINDINGS[key], "holds": holds,
-                    "evidence": evidence})  # fmt: skip
-
+    verdict: dict[str, tuple[bool, str]] = {}
     seeds = numbers.get("seeds_all", {})
     e, c = seeds.get("energy"), seeds.get("comfort")
     if e:
-        lows = {m: e[m]["ci_lo"] for m in TUNERS}
-        add("energy_both_beat_baseline", all(v > 0 for v in lows.values()),
+        verdict["energy_both_beat_baseline"] = (
+            all(e[m]["ci_lo"] > 0 for m in TUNERS),
             ", ".join(f"{m}: {e[m]['mean']:.1f} % [{e[m]['ci_lo']:.1f}, {e[m]['ci_hi']:.1f}]"
-                      for m in TUNERS))  # fmt: skip
+                      for m in TUNERS),  # fmt: skip
+        )
         d = e["cpbo_minus_pbo"]
-        add(
-            "energy_tuners_close",
+        verdict["energy_tuners_close"] = (
             -CLOSE_PP <= d["ci_lo"] and d["ci_hi"] <= CLOSE_PP,
             f"contextual - static {d['mean']:.2f} pp [{d['ci_lo']:.2f}, {d['ci_hi']:.2f}]",
         )
-    else:
-        add("energy_both_beat_baseline", None, "not recorded")
-        add("energy_tuners_close", None, "not recorded")
     if c:
         k = c["cpbo"]
-        add(
-            "comfort_cpbo_beats_baseline",
+        verdict["comfort_cpbo_beats_baseline"] = (
             k["ci_lo"] > 0,
             f"{k['mean']:.1f} % [{k['ci_lo']:.1f}, {k['ci_hi']:.1f}]",
         )
         w = c["pbo"]["worse_than_baseline"]
-        add("comfort_pbo_sometimes_worse", w >= SEVERAL, f"{w} of {c['n_seeds']} seeds")
+        verdict["comfort_pbo_sometimes_worse"] = (w >= SEVERAL, f"{w} of {c['n_seeds']} seeds")
         d = c["cpbo_minus_pbo"]
-        add(
-            "comfort_cpbo_beats_pbo",
+        verdict["comfort_cpbo_beats_pbo"] = (
             d["ci_lo"] > 0,
             f"contextual - static {d['mean']:.2f} pp [{d['ci_lo']:.2f}, {d['ci_hi']:.2f}]",
         )
-    else:
-        for key in ("comfort_cpbo_beats_baseline", "comfort_pbo_sometimes_worse",
-                    "comfort_cpbo_beats_pbo"):  # fmt: skip
-            add(key, None, "not recorded")
     for key, part, name in (("comfort_ranking_under_noise", "noise", "noise_factor"),
                             ("comfort_ranking_across_settings", "settings", "setting")):  # fmt: skip
         rows = [r for r in numbers.get(part, []) if r.get("occupant", "comfort") == "comfort"
                 and r.get("noise_factor", 1.0) != 0]  # noise 0: the noiseless reference
-        if not rows:
-            add(key, None, "not recorded")
-            continue
-        ok = [r["cpbo_minus_pbo_ci_lo"] > 0 for r in rows]
-        add(
-            key,
-            all(ok),
-            f"holds in {sum(ok)} of {len(ok)} ("
-            + ", ".join(f"{r[name]}: {r['cpbo_minus_pbo_mean']:.1f} pp" for r in rows)
-            + ")",
-        )
+        if rows:
+            ok = [r["cpbo_minus_pbo_ci_lo"] > 0 for r in rows]
+            verdict[key] = (
+                all(ok),
+                f"holds in {sum(ok)} of {len(ok)} ("
+                + ", ".join(f"{r[name]}: {r['cpbo_minus_pbo_mean']:.1f} pp" for r in rows)
+                + ")",
+            )
+    out = []
+    for key, statement in FINDINGS.items():  # every finding, in the table's order
+        holds, evidence = verdict.get(key, (None, "not recorded"))
+        out.append({"key": key, "statement": statement, "holds": holds, "evidence": evidence})
     return out
 
 
