@@ -145,13 +145,7 @@ def run_steps(
         cols["y_next_c"].append(y_next)
         cols["t_out_next_c"].append(float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - t0_k)
         for name, v in extra.items():
-            col = extra_cols.get(name)
-            if col is None:
-                col = extra_cols[name] = [math.nan] * k  # NaN where a step gave no value
-            col.append(v)
-        for col in extra_cols.values():
-            if len(col) <= k:
-                col.append(math.nan)
+            extra_cols.setdefault(name, []).append(v)
         y = y_next
     table = pd.DataFrame(cols)
     table["controller"] = controller
@@ -269,37 +263,23 @@ def mpc_policy(controller: MPCController) -> Policy:
 # --- metrics ----------------------------------------------------------------------------
 
 
-def mean_power_w(steps: pd.DataFrame) -> np.ndarray:
-    """Mean district-heating power of each step [W]: ``q_mean_w`` (the energy meter's) when
-    the table has it, else the end-of-step sample ``reaQHea_y``."""
-    col = "q_mean_w" if "q_mean_w" in steps.columns else "reaQHea_y"
-    return steps[col].to_numpy(float)
-
-
-def step_cost_eur(steps: pd.DataFrame) -> np.ndarray:
-    """Heating cost of each step, mean reaQHea_y over the step x price x 900 s [EUR]."""
-    q = mean_power_w(steps)
-    p = steps["price"].to_numpy(float)
-    return np.array([energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))])
-
-
 def total_cost_eur(steps: pd.DataFrame) -> float:
-    """integral of reaQHea_y x price over the table [EUR] (price constant per step).
-
-    Uses the step's mean power ``q_mean_w`` (from the energy meter) when the table has it.
-    """
-    return energy_cost_eur(mean_power_w(steps), steps["price"].to_numpy(float))
+    """Heating cost over the table [EUR]: the integral of the steps' mean power ``q_mean_w``
+    (the energy meter's) times the price, constant over each step."""
+    return energy_cost_eur(steps["q_mean_w"].to_numpy(float), steps["price"].to_numpy(float))
 
 
 def total_energy_kwh(steps: pd.DataFrame) -> float:
     """District-heating energy over the table [kWh] (from the steps' mean power)."""
-    return float(mean_power_w(steps).sum() * config.STEP_S / 3.6e6)
+    return float(steps["q_mean_w"].to_numpy(float).sum() * config.STEP_S / 3.6e6)
 
 
 def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
-    """Heating cost per day of the year [EUR]."""
+    """Heating cost per day of the year [EUR] (the sum of each step's cost)."""
+    q, p = steps["q_mean_w"].to_numpy(float), steps["price"].to_numpy(float)
+    step_cost = [energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))]
     day = (steps["time_s"].to_numpy(float) // config.DAY_S).astype(int)
-    return pd.Series(step_cost_eur(steps), index=day).groupby(level=0).sum()
+    return pd.Series(step_cost, index=day).groupby(level=0).sum()
 
 
 def sample_bounds(

@@ -191,25 +191,21 @@ def summary(values: Sequence[float] | np.ndarray, sizes: StudySizes) -> dict[str
             "n": int(v.size)}  # fmt: skip
 
 
-def improvements(days: pd.DataFrame, occupant: str, seeds: Sequence[int]) -> pd.DataFrame:
-    """Per seed (rows) and tuner (columns): improvement over the baseline [%], over the
-    given seeds (:func:`cpbo_lite.analysis.improvement_table`)."""
-    keep = days[(days["method"] == "baseline") | days["seed"].isin(list(seeds))]
-    imp = analysis.improvement_table(keep, occupant, TUNERS)
-    return imp.pivot_table(index="seed", columns="method", values="improvement_pct")
-
-
 def headline(
     days: pd.DataFrame, occupant: str, seeds: Sequence[int], sizes: StudySizes
 ) -> dict[str, Any]:
     """The headline numbers of notebooks 03-04 over ``seeds``: per tuner the improvement
-    over the baseline (:func:`summary`) and the seeds worse than the baseline; the paired
-    difference contextual - static per seed [percentage points]."""
-    table = improvements(days, occupant, seeds)
+    over the baseline [%] (:func:`cpbo_lite.analysis.improvement_table`, :func:`summary`)
+    and the seeds worse than the baseline; the paired difference contextual - static per
+    seed [percentage points]."""
+    keep = days[(days["method"] == "baseline") | days["seed"].isin(list(seeds))]
+    imp = analysis.improvement_table(keep, occupant, TUNERS)
+    table = imp.pivot_table(index="seed", columns="method", values="improvement_pct")
+    worse = analysis.seeds_worse_than_baseline(imp, TUNERS)
     out: dict[str, Any] = {"n_seeds": len(table)}
     for m in TUNERS:
         out[m] = summary(table[m], sizes)
-        out[m]["worse_than_baseline"] = int((table[m] < 0).sum())
+        out[m]["worse_than_baseline"] = worse[m]
     out["cpbo_minus_pbo"] = summary(table["cpbo"] - table["pbo"], sizes)
     return out
 

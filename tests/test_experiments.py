@@ -96,7 +96,7 @@ def test_cost_and_violation_integrals():
     steps = pd.DataFrame(
         {
             "time_s": [0.0, 900.0],
-            "reaQHea_y": [100e3, 200e3],  # W
+            "q_mean_w": [100e3, 200e3],  # W
             "price": [0.1, 0.05],  # EUR/kWh
         }
     )
