@@ -146,11 +146,6 @@ def day_scores(table: pd.DataFrame, run: tuning.RunConfig, z_c: float) -> dict[s
 # --------------------------------------------------------------------------------------
 # distinct controllers
 # --------------------------------------------------------------------------------------
-def theta_grid(run: tuning.RunConfig) -> np.ndarray:
-    """The tuners' grid of Theta, (grid_size**2, 2) [EUR/kWh, degC] in grid order."""
-    return PreferenceTuner(run.pbo, contextual=False, seed=0).theta_grid()
-
-
 def distinct_controllers(
     thetas: np.ndarray,
     times_s: np.ndarray,
@@ -284,7 +279,8 @@ class _Chain:
         ctrl.initialise(ys, us)
         self.memory = ctrl.memory()
         self.theta: tuple[float, float] = centre  # until the first occupied day
-        self.grid = theta_grid(run)
+        # the tuners' grid of Theta, (grid_size**2, 2) [EUR/kWh, degC] in grid order
+        self.grid = PreferenceTuner(run.pbo, contextual=False, seed=0).theta_grid()
         self.reader = engine.ForecastReader(self.building)
         self.schedule: dict[int, tuple[float, float]] = {}
         self.stored_j: dict[int, float] = {}

@@ -1,14 +1,10 @@
 """The algebra both solver paths share (paper, Sec. 3): checks, kernel factors, likelihood.
 
-Days form a chain: point ``x_i`` on day ``i`` and ``q_i = 1`` when day ``i`` was preferred
-over day ``i - 1`` (``i = 1 .. n-1``), with the Bradley-Terry (logistic) likelihood
-
-    l(J) = sum_i q_i J_i + (1 - q_i) J_{i-1} - log(exp J_i + exp J_{i-1}).
-
-The fast path (:mod:`.fast`) works in whitened coordinates ``J = L alpha`` with ``L`` the
-Cholesky factor of ``K + jitter I`` (:class:`Whitened`); a candidate ``c`` adds one row
-``[l_c', s_c]`` to the factor (:func:`candidate_rows`). The reference path
-(:mod:`.reference`) only shares the input checks, the factorisation and the likelihood.
+The chain of days and its Bradley-Terry likelihood are :mod:`cpbo_lite.pbo`'s. The fast path
+(:mod:`.fast`) works in whitened coordinates ``J = L alpha`` with ``L`` the Cholesky factor
+of ``K + jitter I`` (:class:`Whitened`); a candidate ``c`` adds one row ``[l_c', s_c]`` to
+the factor (:func:`candidate_rows`). The reference path (:mod:`.reference`) uses only the
+checks, the factorisation and the likelihood.
 """
 
 from __future__ import annotations
