@@ -389,7 +389,6 @@ def run_clairvoyant(
     configs: Sequence[ClairvoyantConfig],
     *,
     cache_dir: Any = None,
-    backend: str | None = None,
     n_workers: int | None = None,
     progress: bool = True,
 ) -> list[RunResult]:
@@ -397,15 +396,15 @@ def run_clairvoyant(
 
     The runs not in the store advance together, day by day: each occupied day, every run's
     candidate controllers are simulated from its own state in one call of
-    :func:`cpbo_lite.dispatch.map_as_completed` (``backend``, ``n_workers``: its backend and
-    workers; ``n_workers=1`` runs them in this process), then each run
+    :func:`cpbo_lite.dispatch.map_as_completed` (its default backend; ``n_workers`` workers,
+    ``n_workers=1`` runs them in this process), then each run
     applies its choice in this process. Raises :class:`ClairvoyantUnavailable` when the
     building cannot save its state as bytes.
     """
     configs = list(configs)
     todo = [c for c in configs if not runstore.is_cached(c, cache_dir)]
     if todo:
-        _compute(todo, cache_dir, backend, n_workers, progress)
+        _compute(todo, cache_dir, n_workers, progress)
     out = []
     for c in configs:
         res = runstore.load_run(c, cache_dir)
@@ -415,8 +414,9 @@ def run_clairvoyant(
     return out
 
 
-def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
-             n_workers: int | None, progress: bool) -> None:  # fmt: skip
+def _compute(
+    todo: list[ClairvoyantConfig], cache_dir: Any, n_workers: int | None, progress: bool
+) -> None:
     from tqdm import tqdm
 
     t_wall = time.perf_counter()
@@ -460,7 +460,7 @@ def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
             t0 = time.perf_counter()
             results: list[dict[str, float] | None] = [None] * len(tasks)
             for i, table in dispatch.map_as_completed(
-                candidate_day, tasks, backend=backend, n_workers=n_workers,
+                candidate_day, tasks, n_workers=n_workers,
                 desc=f"day {day} candidates", progress=False,
             ):  # fmt: skip
                 results[i] = candidate_scores(table, tasks[i][0])

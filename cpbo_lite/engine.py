@@ -298,12 +298,12 @@ def sample_bounds(
     return t_end, lower, np.full_like(lower, s.upper_c)
 
 
-def violation_kh(y_c: Any, lower_c: Any, upper_c: Any, *, dt_s: float = config.STEP_S) -> float:
-    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) dt [K h]."""
+def violation_kh(y_c: Any, lower_c: Any, upper_c: Any) -> float:
+    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) 900 s [K h]."""
     y, lo, up = (np.asarray(v, float) for v in (y_c, lower_c, upper_c))
     if not (y.shape == lo.shape == up.shape):
         raise ValueError(f"shapes differ: y {y.shape}, lower {lo.shape}, upper {up.shape}")
     if not np.isfinite(y).all():
         raise ValueError("y_c contains NaN/inf")
     dev = np.maximum(0.0, lo - y) + np.maximum(0.0, y - up)
-    return float(dev.sum() * dt_s / 3600.0)
+    return float(dev.sum() * config.STEP_S / 3600.0)

@@ -232,20 +232,15 @@ def run(
     contextual: bool,
     seed: int,
     n_days: int,
-    theta0: float | None = None,
 ) -> Run:
     """Algorithm 1 for ``n_days`` days on the contexts ``contexts(n_days, seed)``.
 
-    Day 0 uses ``theta0`` (default: uniform on [0, 1] from ``default_rng([seed, 0])``, so
-    both methods start from the same theta for a seed); day t >= 1 proposes at ``z_t`` from
+    Day 0 uses a theta uniform on [0, 1] from ``default_rng([seed, 0])`` (so both methods
+    start from the same theta for a seed); day t >= 1 proposes at ``z_t`` from
     the model of days 0 .. t-1, then the noiseless answer ``q_t`` is recorded.
     """
     z = contexts(n_days, seed)
-    if theta0 is None:
-        theta0 = float(np.random.default_rng([int(seed), 0]).random())
-    if not 0.0 <= theta0 <= 1.0:
-        raise ValueError(f"theta0 must lie in [0, 1], got {theta0}")
-    theta = [float(theta0)]
+    theta = [float(np.random.default_rng([int(seed), 0]).random())]
     for t in range(1, n_days):
         f = fit(np.array(theta), z[:t], answers(np.array(theta), z[:t]), settings,
                 contextual=contextual)  # fmt: skip

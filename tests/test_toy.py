@@ -118,5 +118,3 @@ def test_bad_settings_name_the_parameter():
         toy.ToySettings(B=-1.0)
     with pytest.raises(ValueError, match="n_days"):
         toy.contexts(0, 1)
-    with pytest.raises(ValueError, match="theta0"):
-        toy.run(toy.ToySettings(), contextual=True, seed=0, n_days=3, theta0=1.5)
