@@ -9,11 +9,9 @@ Problem, for the N = 64 steps of 900 s ahead of the current time t_0::
           0 <= u_k <= 1,  eps_k >= 0
 
 with the lower bound ``L_k`` at time ``t_{k+1} = t_0 + (k+1) 900 s`` given by the schedule's
-rule (:func:`cpbo_lite.schedule.bounds_ahead`): theta2 in the occupied hours (the paper's
-"daytime"; 07-19 h on weekdays under the default protocol, every day under the "everyday"
-one) when the price ``p_{k+1} <= theta1``, 20 C in them when ``p_{k+1} > theta1``, and 15 C
-(the paper's night bound, BOPTEST's unoccupied one) at all other times. The MPC is given its
-protocol and Theta (the theta it accepts) by its caller: a tuning run hands it its own.
+rule with the next-step price ``p_{k+1}`` (:mod:`cpbo_lite.schedule`: theta2 or 20 C in the
+occupied hours of the MPC's protocol, 15 C at other times). The MPC is given its protocol
+and Theta (the theta it accepts) by its caller: a tuning run hands it its own.
 ``p_k`` is the heating price [EUR/kWh] over step k and the cost uses ``p_k u_k`` as the paper
 writes it (valve position times price, not energy).
 
@@ -123,9 +121,6 @@ class MPCSettings:
         solve and a different run). A solve it stops depends on the machine's load, not on
         the configuration (``MPCResult.stopped_by == "time"``), so a tuning run with such a
         solve is returned with a warning and never cached.
-
-    The occupied hours are the schedule's (:mod:`cpbo_lite.schedule`); the protocol and Theta
-    are given to :class:`EconomicMPC` by its caller.
     """
 
     horizon: int = MPC_HORIZON
@@ -236,9 +231,8 @@ def lower_bounds(
     Parameters
     ----------
     times_s : the sample times t_1..t_n [s of the year].
-    price : prices p_0..p_{n-1} [EUR/kWh] (length n), or p_0..p_n (length n+1). ``p_{k+1}``
-        decides the bound at t_{k+1}; with length n the last bound uses ``p_{n-1}`` (the
-        price held).
+    price : prices p_0..p_n or p_0..p_{n-1} [EUR/kWh], ``p_{k+1}`` deciding the bound at
+        t_{k+1} (:func:`cpbo_lite.schedule.bounds_ahead`).
     theta : (theta1 [EUR/kWh], theta2 [degC]).
     settings : the bounds (default: the paper's).
     protocol : the days with occupied hours (default: weekdays).
