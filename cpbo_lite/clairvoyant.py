@@ -300,9 +300,7 @@ class _Chain:
             close()
 
     def start(self, day: int) -> DayStart:
-        fc = self.reader(config.STEPS_PER_DAY, day * config.DAY_S)
-        z = float(np.mean(fc["TDryBul"]) - config.T0_K)
-        return DayStart(run=self.cfg.run, day=day, z_c=z,
+        return DayStart(run=self.cfg.run, day=day, z_c=self.reader.day_context_c(day),
                         state=self.building.serialize_state(), memory=self.memory)  # fmt: skip
 
     def candidates(self, start: DayStart) -> tuple[np.ndarray, list[np.ndarray]]:

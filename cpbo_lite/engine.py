@@ -87,6 +87,12 @@ class ForecastReader:
             )
         return fc
 
+    def day_context_c(self, day: int) -> float:
+        """The context z_t of ``day`` [degC] (paper, Sec. 4.2): the mean forecast outdoor
+        temperature over its 96 steps, read at the day's start 00:00 (the building's time)."""
+        fc = self(config.STEPS_PER_DAY, day * config.DAY_S)
+        return float(fc["TDryBul"].mean() - config.T0_K)
+
 
 # --- the step loop ----------------------------------------------------------------------
 

@@ -480,8 +480,7 @@ def _simulate(
     for d in range(cfg.n_days):
         day = cfg.start_day + d
         t_day = day * config.DAY_S
-        fc_day = reader(config.STEPS_PER_DAY, t_day)
-        z = float(fc_day["TDryBul"].mean() - config.T0_K)
+        z = reader.day_context_c(day)
         occupied = occupied_day(day, cfg.protocol)
         theta = (math.nan, math.nan)
         propose_s = 0.0
