@@ -45,7 +45,7 @@ import pandas as pd
 from . import config, dispatch, engine, runstore, tuning
 from .arx import ARXModel, load_model
 from .building import building_record, open_building
-from .mpc import ControllerMemory, MPCSettings
+from .mpc import PRICE_COLUMN, ControllerMemory, MPCSettings
 from .occupants import OCCUPANT_KINDS, utility
 from .pbo import PreferenceTuner
 from .runstore import RunResult
@@ -146,19 +146,6 @@ def day_scores(table: pd.DataFrame, run: tuning.RunConfig, z_c: float) -> dict[s
 # --------------------------------------------------------------------------------------
 # distinct controllers
 # --------------------------------------------------------------------------------------
-def theta_grid(run: tuning.RunConfig) -> np.ndarray:
-    """The tuners' grid of Theta, (grid_size**2, 2) [EUR/kWh, degC] in grid order."""
-    return PreferenceTuner(run.pbo, contextual=False, seed=0).theta_grid()
-
-
-def bound_times_s(
-    day: int, settings: MPCSettings, n_steps: int = config.STEPS_PER_DAY
-) -> np.ndarray:
-    """Every sample time t_{k+1} whose lower bound one of the day's solves reads: the steps
-    start at ``day`` 00:00 + i step (i < n_steps), each looks ``settings.horizon`` steps on."""
-    return day * config.DAY_S + settings.step_s * np.arange(1, n_steps + settings.horizon)
-
-
 def distinct_controllers(
     thetas: np.ndarray,
     times_s: np.ndarray,
@@ -238,10 +225,7 @@ def simulate_day(
     table = engine.run_steps(building, t_day, n_steps, engine.mpc_policy(ctrl),
                              y_now_c=float(start.memory.y[-1]), controller="mpc")  # fmt: skip
     last = table.iloc[-1]
-    ctrl.observe(
-        float(last["y_next_c"]),
-        [float(last["valve"]), float(last["TDryBul_c"]), float(last["HGloHor"])],
-    )
+    ctrl.observe(float(last["y_next_c"]), last[list(engine.ARX_COLUMNS)].to_numpy(float))
     return table, ctrl.memory()
 
 
@@ -295,7 +279,8 @@ class _Chain:
         ctrl.initialise(ys, us)
         self.memory = ctrl.memory()
         self.theta: tuple[float, float] = centre  # until the first occupied day
-        self.grid = theta_grid(run)
+        # the tuners' grid of Theta, (grid_size**2, 2) [EUR/kWh, degC] in grid order
+        self.grid = PreferenceTuner(run.pbo, contextual=False, seed=0).theta_grid()
         self.reader = engine.ForecastReader(self.building)
         self.schedule: dict[int, tuple[float, float]] = {}
         self.stored_j: dict[int, float] = {}
@@ -315,18 +300,19 @@ class _Chain:
             close()
 
     def start(self, day: int) -> DayStart:
-        fc = self.reader(config.STEPS_PER_DAY, day * config.DAY_S)
-        z = float(np.mean(fc["TDryBul"]) - config.T0_K)
-        return DayStart(run=self.cfg.run, day=day, z_c=z,
+        return DayStart(run=self.cfg.run, day=day, z_c=self.reader.day_context_c(day),
                         state=self.building.serialize_state(), memory=self.memory)  # fmt: skip
 
     def candidates(self, start: DayStart) -> tuple[np.ndarray, list[np.ndarray]]:
         """The day's candidate thetas (one per distinct controller, plus a replayed theta
         off the grid) and the grid's groups."""
         settings = self.cfg.run.mpc
-        times = bound_times_s(start.day, settings)
+        # every sample time t_{k+1} whose lower bound one of the day's solves reads: the
+        # steps start at 00:00 + i step (i < 96), each looks settings.horizon steps on
         n_fc = config.STEPS_PER_DAY + settings.horizon
-        price = np.asarray(self.reader(n_fc, start.day * config.DAY_S)[_PRICE], float)[1:]
+        t_day = start.day * config.DAY_S
+        times = t_day + config.STEP_S * np.arange(1, n_fc)
+        price = np.asarray(self.reader(n_fc, t_day)[PRICE_COLUMN], float)[1:]
         thetas = self.grid
         applied = self.schedule.get(start.day)
         if applied is not None:
@@ -386,9 +372,6 @@ class _Chain:
         )
 
 
-_PRICE = "PriceDistrictHeatingPower"
-
-
 def _choose(chain: _Chain, day: int, search: pd.DataFrame | None) -> tuple[float, float]:
     """The theta a run applies on ``day``: the replayed tuner's, the best candidate's (the
     first in grid order among equals), or (unoccupied day) the last one."""
@@ -404,7 +387,6 @@ def run_clairvoyant(
     configs: Sequence[ClairvoyantConfig],
     *,
     cache_dir: Any = None,
-    backend: str | None = None,
     n_workers: int | None = None,
     progress: bool = True,
 ) -> list[RunResult]:
@@ -412,15 +394,15 @@ def run_clairvoyant(
 
     The runs not in the store advance together, day by day: each occupied day, every run's
     candidate controllers are simulated from its own state in one call of
-    :func:`cpbo_lite.dispatch.map_as_completed` (``backend``, ``n_workers``: its backend and
-    workers; ``n_workers=1`` runs them in this process), then each run
+    :func:`cpbo_lite.dispatch.map_as_completed` (its default backend; ``n_workers`` workers,
+    ``n_workers=1`` runs them in this process), then each run
     applies its choice in this process. Raises :class:`ClairvoyantUnavailable` when the
     building cannot save its state as bytes.
     """
     configs = list(configs)
     todo = [c for c in configs if not runstore.is_cached(c, cache_dir)]
     if todo:
-        _compute(todo, cache_dir, backend, n_workers, progress)
+        _compute(todo, cache_dir, n_workers, progress)
     out = []
     for c in configs:
         res = runstore.load_run(c, cache_dir)
@@ -430,8 +412,9 @@ def run_clairvoyant(
     return out
 
 
-def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
-             n_workers: int | None, progress: bool) -> None:  # fmt: skip
+def _compute(
+    todo: list[ClairvoyantConfig], cache_dir: Any, n_workers: int | None, progress: bool
+) -> None:
     from tqdm import tqdm
 
     t_wall = time.perf_counter()
@@ -475,7 +458,7 @@ def _compute(todo: list[ClairvoyantConfig], cache_dir: Any, backend: str | None,
             t0 = time.perf_counter()
             results: list[dict[str, float] | None] = [None] * len(tasks)
             for i, table in dispatch.map_as_completed(
-                candidate_day, tasks, backend=backend, n_workers=n_workers,
+                candidate_day, tasks, n_workers=n_workers,
                 desc=f"day {day} candidates", progress=False,
             ):  # fmt: skip
                 results[i] = candidate_scores(table, tasks[i][0])

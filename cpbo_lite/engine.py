@@ -47,9 +47,8 @@ from . import config
 from .building import BuildingLike
 from .excitation import ExcitationSettings, RandomBangBang
 from .inputs import Forecast
-from .mpc import MPCController, MPCSettings
+from .mpc import MPCController, MPCSettings, lower_bounds
 from .occupants import energy_cost_eur
-from .schedule import bounds_ahead, occupied_mask
 
 ARX_COLUMNS: tuple[str, ...] = ("valve", "TDryBul_c", "HGloHor")
 #: ``policy(time_s, y_c, forecast) -> (valve or None, extra columns)``: the forecast
@@ -69,9 +68,8 @@ class ForecastReader:
     building's ``forecast`` table is converted here.
     """
 
-    def __init__(self, building: BuildingLike, step_s: float = config.STEP_S) -> None:
+    def __init__(self, building: BuildingLike) -> None:
         self.building = building
-        self.step_s = float(step_s)
         self._arrays = getattr(building, "forecast_arrays", None)
 
     def __call__(self, n_steps: int, time_s: float) -> Forecast:
@@ -80,7 +78,7 @@ class ForecastReader:
             fc = self._arrays(n_steps)
         else:
             frame = self.building.forecast(n_steps)
-            fc = Forecast.from_frame(frame, time_s, self.step_s).head(n_steps)
+            fc = Forecast.from_frame(frame, time_s, config.STEP_S).head(n_steps)
         t0 = fc.time[0]
         if abs(t0 - time_s) > 1e-6:
             raise ValueError(
@@ -88,6 +86,12 @@ class ForecastReader:
                 "forecasts must start at the current time, as BOPTEST's do"
             )
         return fc
+
+    def day_context_c(self, day: int) -> float:
+        """The context z_t of ``day`` [degC] (paper, Sec. 4.2): the mean forecast outdoor
+        temperature over its 96 steps, read at the day's start 00:00 (the building's time)."""
+        fc = self(config.STEPS_PER_DAY, day * config.DAY_S)
+        return float(fc["TDryBul"].mean() - config.T0_K)
 
 
 # --- the step loop ----------------------------------------------------------------------
@@ -147,13 +151,7 @@ def run_steps(
         cols["y_next_c"].append(y_next)
         cols["t_out_next_c"].append(float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - t0_k)
         for name, v in extra.items():
-            col = extra_cols.get(name)
-            if col is None:
-                col = extra_cols[name] = [math.nan] * k  # NaN where a step gave no value
-            col.append(v)
-        for col in extra_cols.values():
-            if len(col) <= k:
-                col.append(math.nan)
+            extra_cols.setdefault(name, []).append(v)
         y = y_next
     table = pd.DataFrame(cols)
     table["controller"] = controller
@@ -171,34 +169,24 @@ _STEP_COLUMNS: tuple[str, ...] = (
 
 class EnergyMeter:
     """Mean district-heating power of each step [W] from the building's cumulative heat energy
-    [J]: :attr:`cpbo_lite.building.Building.heat_energy_j` (our FMU's meter ``reaEHea_y``, the
+    [J], :attr:`cpbo_lite.building.Building.heat_energy_j` (our FMU's meter ``reaEHea_y``, the
     exact integral of ``reaQHea_y``, or for an FMU without one ``reaQHea_y`` integrated from
-    30 s samples as BOPTEST's KPIs do); for a stand-in without it, a ``reaEHea_y`` in its
-    outputs, else the end-of-step sample of ``reaQHea_y``."""
+    30 s samples as BOPTEST's KPIs do); for a building without it, the end-of-step sample of
+    ``reaQHea_y``."""
 
     def __init__(self, building: BuildingLike) -> None:
         self._building = building
-        self._e_prev = _energy_now(building)
+        self._e_prev = self._energy_now()
+
+    def _energy_now(self) -> float:
+        """The building's cumulative heat energy now [J] (NaN when it has none)."""
+        return float(getattr(self._building, "heat_energy_j", math.nan))
 
     def mean_power_w(self, out: Mapping[str, float]) -> float:
-        e_now = _energy_now(self._building, out)
+        e_now = self._energy_now()
         dq = (e_now - self._e_prev) / config.STEP_S
         self._e_prev = e_now
         return float(dq) if math.isfinite(dq) else float(out["reaQHea_y"])
-
-
-def _energy_now(building: BuildingLike, out: Mapping[str, float] | None = None) -> float:
-    """The building's cumulative heat energy now [J] (NaN when it has none)."""
-    energy = getattr(building, "heat_energy_j", None)
-    if energy is not None:
-        return float(energy)
-    if out is not None:
-        return float(out.get("reaEHea_y", math.nan))
-    try:
-        hist = building.history
-        return float(hist["reaEHea_y"].iloc[-1]) if "reaEHea_y" in hist.columns else math.nan
-    except (AttributeError, IndexError, KeyError):
-        return math.nan
 
 
 def last_y_c(steps: pd.DataFrame, default: float = math.nan) -> float:
@@ -281,37 +269,23 @@ def mpc_policy(controller: MPCController) -> Policy:
 # --- metrics ----------------------------------------------------------------------------
 
 
-def mean_power_w(steps: pd.DataFrame) -> np.ndarray:
-    """Mean district-heating power of each step [W]: ``q_mean_w`` (the energy meter's) when
-    the table has it, else the end-of-step sample ``reaQHea_y``."""
-    col = "q_mean_w" if "q_mean_w" in steps.columns else "reaQHea_y"
-    return steps[col].to_numpy(float)
-
-
-def step_cost_eur(steps: pd.DataFrame) -> np.ndarray:
-    """Heating cost of each step, mean reaQHea_y over the step x price x 900 s [EUR]."""
-    q = mean_power_w(steps)
-    p = steps["price"].to_numpy(float)
-    return np.array([energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))])
-
-
 def total_cost_eur(steps: pd.DataFrame) -> float:
-    """integral of reaQHea_y x price over the table [EUR] (price constant per step).
-
-    Uses the step's mean power ``q_mean_w`` (from the energy meter) when the table has it.
-    """
-    return energy_cost_eur(mean_power_w(steps), steps["price"].to_numpy(float))
+    """Heating cost over the table [EUR]: the integral of the steps' mean power ``q_mean_w``
+    (the energy meter's) times the price, constant over each step."""
+    return energy_cost_eur(steps["q_mean_w"].to_numpy(float), steps["price"].to_numpy(float))
 
 
 def total_energy_kwh(steps: pd.DataFrame) -> float:
     """District-heating energy over the table [kWh] (from the steps' mean power)."""
-    return float(mean_power_w(steps).sum() * config.STEP_S / 3.6e6)
+    return float(steps["q_mean_w"].to_numpy(float).sum() * config.STEP_S / 3.6e6)
 
 
 def daily_cost_eur(steps: pd.DataFrame) -> pd.Series:
-    """Heating cost per day of the year [EUR]."""
+    """Heating cost per day of the year [EUR] (the sum of each step's cost)."""
+    q, p = steps["q_mean_w"].to_numpy(float), steps["price"].to_numpy(float)
+    step_cost = [energy_cost_eur(q[i : i + 1], p[i : i + 1]) for i in range(len(q))]
     day = (steps["time_s"].to_numpy(float) // config.DAY_S).astype(int)
-    return pd.Series(step_cost_eur(steps), index=day).groupby(level=0).sum()
+    return pd.Series(step_cost, index=day).groupby(level=0).sum()
 
 
 def sample_bounds(
@@ -322,23 +296,20 @@ def sample_bounds(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(times t_{k+1}, lower, upper) [s, degC, degC] at the end of each step of a table: the
     bounds an MPC with ``theta``, ``protocol`` and ``settings`` put on each step's outcome
-    y_next_c (:func:`cpbo_lite.schedule.bounds_ahead` at t_{k+1} with the next step's price;
-    the last step holds its own)."""
+    y_next_c (:func:`cpbo_lite.mpc.lower_bounds` at t_{k+1} with the next step's price; the
+    last step holds its own)."""
     s = settings or MPCSettings()
-    t1, t2 = config.check_theta(theta, None)
-    t_end = steps["time_s"].to_numpy(float) + s.step_s
-    price = steps["price"].to_numpy(float)
-    lower = bounds_ahead(occupied_mask(t_end, protocol), price, t1, t2, s.high_price_lower_c,
-                         s.night_lower_c)  # fmt: skip
+    t_end = steps["time_s"].to_numpy(float) + config.STEP_S
+    lower = lower_bounds(t_end, steps["price"].to_numpy(float), theta, s, protocol)
     return t_end, lower, np.full_like(lower, s.upper_c)
 
 
-def violation_kh(y_c: Any, lower_c: Any, upper_c: Any, *, dt_s: float = config.STEP_S) -> float:
-    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) dt [K h]."""
+def violation_kh(y_c: Any, lower_c: Any, upper_c: Any) -> float:
+    """Temperature violation sum_k (max(0, lower - y) + max(0, y - upper)) 900 s [K h]."""
     y, lo, up = (np.asarray(v, float) for v in (y_c, lower_c, upper_c))
     if not (y.shape == lo.shape == up.shape):
         raise ValueError(f"shapes differ: y {y.shape}, lower {lo.shape}, upper {up.shape}")
     if not np.isfinite(y).all():
         raise ValueError("y_c contains NaN/inf")
     dev = np.maximum(0.0, lo - y) + np.maximum(0.0, y - up)
-    return float(dev.sum() * dt_s / 3600.0)
+    return float(dev.sum() * config.STEP_S / 3600.0)
