@@ -1,35 +1,23 @@
-"""The run store: keys of closed-loop runs, the hashes they are made of, and their storage.
+"""The run store: the keys of closed-loop runs, the hashes they are made of, and their storage.
 
 A run is a pure function of its configuration, the files it reads and the code it executes,
 so it is stored under a key that hashes all three: the sha256 of a canonical JSON *payload*
-that the configuration itself declares (``key_payload()``, e.g.
-:meth:`cpbo_lite.tuning.RunConfig.key_payload`): the settings the run depends on, the sha256
-of its input files (:func:`cpbo_lite.files.file_sha256`) and the sha256 of the code of every
-package module a run can execute (:func:`code_sha256` over :func:`run_modules`). That module
-list is derived from the import graph of :mod:`cpbo_lite.tuning`, not kept by hand, so a new
-or moved module still invalidates the runs that used the old code. A module's code is its
-syntax tree without docstrings (:func:`code_digest`): a changed constant, expression or
-statement invalidates the runs, an edited docstring or comment does not.
+that the configuration declares (``key_payload()``, e.g.
+:meth:`cpbo_lite.tuning.RunConfig.key_payload`). The code is that of every package module a
+run can execute (:func:`code_sha256` over :func:`run_modules`, derived from the import graph
+of :mod:`cpbo_lite.tuning`, so a new or moved module is covered), each taken as its syntax
+tree without docstrings (:func:`code_digest`): an edited docstring or comment keeps the runs.
 
-A finished run is a folder ``<label>-<key[:16]>`` in the results folder
-(:func:`cpbo_lite.config.results_dir`, default ``data/results/``) holding ``days.csv``,
-``mapping.csv``, ``steps.csv.gz``, a ``config.json`` sidecar with the full key, the
-configuration, the payload and the run's metadata, and ``manifest.json``, written last: the
-sha256, size, rows and columns of every other file. Nothing read back is trusted without it:
-:func:`load_run` verifies every file against the manifest, and a run that fails is reported
-(:class:`StoredRunWarning`, naming the run and what failed) and recomputed, never used.
-
-A *saved state* (:func:`write_state`, :func:`load_state`) is stored the same way, under a key
-of its own payload: a building's serialised state and the exact arrays that go with it (e.g.
-the end of a warm-up that many runs share) in a folder ``<label>-<key[:16]>`` holding
-``state.bin``, ``arrays.npz``, ``config.json`` (key, payload) and its ``manifest.json``.
-
-Writes are safe against kills and concurrent sweeps (:mod:`cpbo_lite.files`): a run (or a
-state) is computed and written under its lock (:func:`run_lock`), so two sweeps on one results
-folder compute it once; it is written to a temporary folder and swapped into place in one
-atomic step, so a finished entry never looks missing; the temporary folders of killed writers
-are deleted by the next sweep (:func:`clean_stale`). Runs and states share this one
-mechanism (:func:`_write_entry`, :func:`_read_entry`).
+An *entry* of the store, a finished run (:func:`write_run`) or a saved state
+(:func:`write_state`: a building's serialised state and exact arrays, e.g. the end of a
+warm-up that many runs share), is a folder ``<label>-<key[:16]>`` of the results folder
+holding its files, a ``config.json`` sidecar (key, payload) and ``manifest.json``, written
+last, with the sha256 and size of every other file (and a table's rows and columns). An entry
+is read only once it passes the manifest's checks; one that fails is reported
+(:class:`StoredRunWarning`) and recomputed, never used. Entries are written under their lock
+(:func:`run_lock`) into a temporary folder that is swapped into place in one atomic step
+(:mod:`cpbo_lite.files`); :func:`clean_stale` deletes the temporary folders of killed
+writers. What this guarantees a user is in the README ("Results are cached and resumable").
 """
 
 from __future__ import annotations
@@ -44,11 +32,10 @@ import io
 import json
 import math
 import os
-import re
 import shutil
 import warnings
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -77,6 +64,28 @@ class Keyed(Protocol):
     def label(self) -> str:
         """A short human-readable name, used in the run's folder name."""
         ...
+
+
+@dataclass(frozen=True, eq=False)
+class Key:
+    """The key of an entry that is not a run (e.g. a saved state): its payload and label.
+
+    Attributes
+    ----------
+    payload : what the key hashes (:func:`run_key`).
+    name : the label, the first part of the entry's folder name.
+    """
+
+    payload: dict[str, Any]
+    name: str
+
+    def key_payload(self) -> dict[str, Any]:
+        """The payload the key hashes."""
+        return self.payload
+
+    def label(self) -> str:
+        """The entry's label."""
+        return self.name
 
 
 # --------------------------------------------------------------------------------------
@@ -218,7 +227,7 @@ def results_dir(cache_dir: str | Path | None = None) -> Path:
 
 
 def run_path(cfg: Keyed, cache_dir: str | Path | None = None) -> Path:
-    """Folder of a run in the store: ``<label>-<key[:16]>``."""
+    """Folder of a run (or saved state) in the store: ``<label>-<key[:16]>``."""
     return results_dir(cache_dir) / f"{cfg.label()}-{run_key(cfg)[:16]}"
 
 
@@ -263,28 +272,10 @@ MANIFEST: str = "manifest.json"
 MANIFEST_FORMAT: int = 1
 #: Folder of the results folder that holds one lock file per run (or saved state).
 LOCK_DIR: str = ".locks"
-#: Temporary folders of the store before it used :func:`cpbo_lite.files.temp_name`.
-_OLD_TEMP = re.compile(r"^\.(?P<name>.+-[0-9a-f]{16})\.[a-z0-9_]{8}$")
 
 
 class _Invalid(Exception):
     """A stored entry failed its verification (the message says what failed)."""
-
-
-def _sidecar(blobs: dict[str, bytes], key: str, what: str) -> dict[str, Any]:
-    """A stored entry's ``config.json``, checked: valid JSON, an object, and ``key`` its key
-    (``what`` names the kind of entry in the message)."""
-    try:
-        sidecar = json.loads(blobs["config.json"])
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise _Invalid(f"config.json is not valid JSON ({e})") from None
-    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
-        raise _Invalid(f"config.json holds another {what}'s key")
-    return sidecar
-
-
-class _Replaced(Exception):
-    """The entry's folder was swapped for a new one while it was being read."""
 
 
 def _lock_path(path: Path) -> Path:
@@ -312,41 +303,8 @@ def _csv_bytes(df: pd.DataFrame, *, gz: bool = False, **kwargs: Any) -> bytes:
     return gzip.compress(text, mtime=0) if gz else text  # the same table, the same bytes
 
 
-def _serialise(res: RunResult) -> dict[str, bytes]:
-    sidecar = {
-        "key": res.key,
-        "config": canonical(res.config),
-        "payload": res.config.key_payload(),
-        "meta": canonical(res.meta),
-    }
-    return {
-        "days.csv": _csv_bytes(res.days),
-        "mapping.csv": _csv_bytes(res.mapping),
-        "steps.csv.gz": _csv_bytes(res.steps, gz=True, float_format="%.6g"),
-        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
-    }
-
-
-def _manifest(
-    key: str, label: str, blobs: dict[str, bytes], tables: dict[str, pd.DataFrame]
-) -> dict[str, Any]:
-    """The manifest of an entry's files ``blobs``: sha256 and size of each, and the rows and
-    columns of those that hold ``tables``."""
-    entries: dict[str, Any] = {}
-    for name, blob in blobs.items():
-        entry: dict[str, Any] = {"sha256": hashlib.sha256(blob).hexdigest(), "bytes": len(blob)}
-        if name in tables:
-            table = tables[name]
-            entry.update(rows=len(table), columns=[str(c) for c in table.columns])
-        entries[name] = entry
-    return {"format": MANIFEST_FORMAT, "key": key, "label": label, "files": entries}
-
-
-def _temp_owner(name: str) -> str | None:
-    """The entry a temporary folder's ``name`` was made for (of this store or an older one),
-    or None when it is not a temporary folder's."""
-    m = _OLD_TEMP.match(name)
-    return files.temp_owner(name) or (m.group("name") if m else None)
+def _json_bytes(value: Any) -> bytes:
+    return (json.dumps(value, indent=2, sort_keys=True) + "\n").encode()
 
 
 def _remove_temps(path: Path) -> list[Path]:
@@ -354,21 +312,14 @@ def _remove_temps(path: Path) -> list[Path]:
     no live writer has one)."""
     gone = []
     for p in path.parent.iterdir():
-        if _temp_owner(p.name) == path.name and p.is_dir():
+        if files.temp_owner(p.name) == path.name and p.is_dir():
             shutil.rmtree(p, ignore_errors=True)
             gone.append(p)
     return gone
 
 
 def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
-    """Store a finished run; returns its folder.
-
-    The files are written to a temporary folder next to the run's, the manifest last (the
-    sha256, size, rows and columns of every file), and the folder is then renamed into place
-    (swapped with an older folder in one atomic step, :func:`cpbo_lite.files.replace_dir`),
-    all under the run's lock (:func:`run_lock`). A writer killed at any point leaves the
-    stored run as it was, plus a temporary folder that the next sweep deletes
-    (:func:`clean_stale`).
+    """Store a finished run (:func:`_write_entry`); returns its folder.
 
     Raises
     ------
@@ -380,29 +331,46 @@ def write_run(res: RunResult, cache_dir: str | Path | None = None) -> Path:
             f"run {res.config.label()}: its result depended on the wall clock (an MPC solve "
             "stopped at its time limit), so it is not stored"
         )
+    blobs = {
+        "days.csv": _csv_bytes(res.days),
+        "mapping.csv": _csv_bytes(res.mapping),
+        "steps.csv.gz": _csv_bytes(res.steps, gz=True, float_format="%.6g"),
+    }
+    extra = {"config": canonical(res.config), "meta": canonical(res.meta)}
     tables = {name: getattr(res, attr) for name, attr in _TABLES.items()}
-    return _write_entry(run_path(res.config, cache_dir), res.key, res.config.label(),
-                        _serialise(res), tables)  # fmt: skip
+    return _write_entry(res.config, res.key, blobs, extra, tables, cache_dir)
 
 
 def _write_entry(
-    path: Path,
+    cfg: Keyed,
     key: str,
-    label: str,
     blobs: dict[str, bytes],
-    tables: dict[str, pd.DataFrame] | None = None,
+    sidecar: dict[str, Any],
+    tables: dict[str, pd.DataFrame],
+    cache_dir: str | Path | None,
 ) -> Path:
-    """Store the files ``blobs`` (name -> bytes, in the order written) as the entry (a run or
-    a saved state) at ``path``, with their manifest written last; returns ``path``.
+    """Store the files ``blobs`` (name -> bytes, in the order written) and the sidecar
+    ``config.json`` (key, label, payload and ``sidecar``) as the entry of ``cfg`` under
+    ``key``, with their manifest written last; returns the entry's folder.
 
-    Under the entry's lock the files go to a temporary folder next to ``path``, each flushed
-    to disk, and the folder is renamed into place (swapped with an older one in one atomic
-    step, :func:`cpbo_lite.files.replace_dir`). ``tables`` gives, for the files that hold
-    one, the table (its rows and columns enter the manifest).
+    Under the entry's lock (:func:`run_lock`) the files go to a temporary folder next to it,
+    each flushed to disk, and the folder is renamed into place (swapped with an older one in
+    one atomic step, :func:`cpbo_lite.files.replace_dir`). A writer killed at any point leaves
+    the stored entry as it was, plus a temporary folder that the next writer or sweep deletes
+    (:func:`clean_stale`). ``tables`` gives, for the files that hold one, the table (its rows
+    and columns enter the manifest).
     """
+    path = run_path(cfg, cache_dir)
     path.parent.mkdir(parents=True, exist_ok=True)
-    manifest = _manifest(key, label, blobs, tables or {})
-    manifest_bytes = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    head = {"key": key, "label": cfg.label(), "payload": cfg.key_payload()}
+    blobs = {**blobs, "config.json": _json_bytes({**head, **sidecar})}
+    listed: dict[str, Any] = {}
+    for name, blob in blobs.items():
+        listed[name] = {"sha256": hashlib.sha256(blob).hexdigest(), "bytes": len(blob)}
+        if name in tables:
+            listed[name].update(rows=len(tables[name]),
+                                columns=[str(c) for c in tables[name].columns])  # fmt: skip
+    manifest = {"format": MANIFEST_FORMAT, "key": key, "label": cfg.label(), "files": listed}
     with files.lock(_lock_path(path)):
         _remove_temps(path)  # left by a killed writer of this entry
         tmp = path.with_name(files.temp_name(path.name))
@@ -410,7 +378,7 @@ def _write_entry(
         try:
             for name, blob in blobs.items():
                 files.write_synced(tmp / name, blob)
-            files.write_synced(tmp / MANIFEST, manifest_bytes)
+            files.write_synced(tmp / MANIFEST, _json_bytes(manifest))
             files.replace_dir(tmp, path)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -429,10 +397,8 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
     if not root.is_dir():
         return []
     gone: list[Path] = []
-    owners = set()
-    for p in root.iterdir():
-        if (owner := _temp_owner(p.name)) is not None and p.is_dir():
-            owners.add(owner)
+    owners = {owner for p in root.iterdir()
+              if (owner := files.temp_owner(p.name)) is not None and p.is_dir()}  # fmt: skip
     for owner in sorted(owners):
         try:
             with files.lock(_lock_path(root / owner), wait=False):
@@ -442,46 +408,45 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
     return gone
 
 
-def _read_files(
-    path: Path, key: str, names: Sequence[str] = RUN_FILES
+def _read_entry(
+    path: Path, key: str, names: Sequence[str], attempts: int = 5
 ) -> tuple[dict[str, bytes], dict[str, Any]] | None:
     """The verified bytes of a stored entry's files ``names`` (a run's :data:`RUN_FILES`, a
     state's :data:`STATE_FILES`) and its manifest; None when the entry is not stored;
     :class:`_Invalid` when it fails verification.
 
     The files are read through one handle of the entry's folder, so a concurrent swap of the
-    folder (:func:`_write_entry`) cannot mix the files of two versions.
+    folder (:func:`_write_entry`) cannot mix the files of two versions; a folder swapped for a
+    new version while it was read is read again (up to ``attempts`` times).
     """
-    try:
-        dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-    except FileNotFoundError:
-        return None
-    except NotADirectoryError:
-        raise _Invalid("it is not a folder") from None
-    try:
-        return _read_folder(dfd, key, names)
-    except _Invalid:
-        # a writer may have swapped in a new version and deleted this one meanwhile
-        opened, now = os.fstat(dfd), _stat_or_none(path)
-        if now is None or (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino):
-            raise _Replaced from None
-        raise
-    finally:
-        os.close(dfd)
+    for _ in range(attempts):
+        try:
+            dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+        except FileNotFoundError:
+            return None
+        except NotADirectoryError:
+            raise _Invalid("it is not a folder") from None
+        try:
+            return _verified(dfd, key, names)
+        except _Invalid:
+            # a writer may have swapped in a new version and deleted this one meanwhile
+            opened = os.fstat(dfd)
+            try:
+                now = os.stat(path)
+            except FileNotFoundError:
+                continue
+            if (now.st_dev, now.st_ino) == (opened.st_dev, opened.st_ino):
+                raise
+        finally:
+            os.close(dfd)
+    raise _Invalid("it was replaced again and again while being read")
 
 
-def _stat_or_none(path: Path) -> os.stat_result | None:
-    try:
-        return os.stat(path)
-    except FileNotFoundError:
-        return None
-
-
-def _read_folder(
+def _verified(
     dfd: int, key: str, names: Sequence[str]
 ) -> tuple[dict[str, bytes], dict[str, Any]]:
-    """The verified files ``names`` of the entry's folder open as ``dfd`` (see
-    :func:`_read_files`)."""
+    """The verified files ``names`` of the entry's folder open as ``dfd`` and its manifest
+    (see :func:`_read_entry`)."""
 
     def read(name: str) -> bytes:
         try:
@@ -520,63 +485,42 @@ def _read_folder(
         if hashlib.sha256(blob).hexdigest() != entry["sha256"]:
             raise _Invalid(f"{name} differs from its sha256 in {MANIFEST} (changed)")
         blobs[name] = blob
+    try:
+        sidecar = json.loads(blobs["config.json"])
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise _Invalid(f"config.json is not valid JSON ({e})") from None
+    if not isinstance(sidecar, dict) or sidecar.get("key") != key:
+        raise _Invalid("config.json holds another entry's key")
     return blobs, manifest
 
 
-def _parse(blobs: dict[str, bytes], manifest: dict[str, Any], key: str) -> dict[str, Any]:
-    """The tables and sidecar of verified files, checked against the manifest's rows and
-    columns (:class:`_Invalid` otherwise)."""
-    out: dict[str, Any] = {}
-    for name, attr in _TABLES.items():
-        entry = manifest["files"][name]
-        try:
-            df = pd.read_csv(io.BytesIO(blobs[name]),
-                             compression="gzip" if name.endswith(".gz") else None)  # fmt: skip
-        except pd.errors.EmptyDataError:
-            df = pd.DataFrame(columns=entry.get("columns", []))
-        except (ValueError, OSError, EOFError) as e:
-            raise _Invalid(f"{name} cannot be read ({e})") from None
-        if len(df) != entry.get("rows") or [str(c) for c in df.columns] != entry.get("columns"):
-            raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
-                           f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
-        out[attr] = df
-    out["meta"] = _sidecar(blobs, key, "run").get("meta", {})
-    return out
-
-
-def _read_entry(
-    path: Path, key: str, names: Sequence[str], attempts: int = 5
-) -> tuple[dict[str, bytes], dict[str, Any]] | None:
-    """:func:`_read_files`, read again (up to ``attempts`` times) when a writer swapped the
-    folder for a new version while it was read."""
-    for _ in range(attempts):
-        try:
-            return _read_files(path, key, names)
-        except _Replaced:
-            continue
-    raise _Invalid("it was replaced again and again while being read")
-
-
-def _report(cfg: Keyed, path: Path, problem: str, what: str = "run") -> None:
-    warnings.warn(
-        f"stored {what} {cfg.label()} ({path}) failed verification: {problem}; it is "
-        "recomputed, not used",
-        StoredRunWarning,
-        stacklevel=3,
-    )
+def _load(
+    cfg: Keyed,
+    cache_dir: str | Path | None,
+    names: Sequence[str],
+    parse: Callable[[dict[str, bytes], dict[str, Any]], Any],
+    what: str,
+    warn: bool,
+) -> Any:
+    """``parse`` of the verified files ``names`` and manifest of ``cfg``'s entry, or None when
+    it is not stored or fails verification (reported as a :class:`StoredRunWarning` naming
+    the ``what`` and what failed, when ``warn``)."""
+    path = run_path(cfg, cache_dir)
+    try:
+        found = _read_entry(path, run_key(cfg), names)
+        return None if found is None else parse(*found)
+    except _Invalid as e:
+        if warn:
+            warnings.warn(f"stored {what} {cfg.label()} ({path}) failed verification: {e}; it "
+                          "is recomputed, not used", StoredRunWarning, stacklevel=3)  # fmt: skip
+        return None
 
 
 def is_cached(cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True) -> bool:
     """Whether the finished run of ``cfg`` is in the store and passes the manifest's checks
     (sizes and sha256 of its files). A run that fails them is reported
     (:class:`StoredRunWarning`, when ``warn``) and counts as not cached."""
-    path = run_path(cfg, cache_dir)
-    try:
-        return _read_entry(path, run_key(cfg), RUN_FILES) is not None
-    except _Invalid as e:
-        if warn:
-            _report(cfg, path, str(e))
-        return False
+    return _load(cfg, cache_dir, RUN_FILES, lambda *_: True, "run", warn) is not None
 
 
 def load_run(
@@ -590,50 +534,45 @@ def load_run(
     (a :class:`StoredRunWarning` naming the run and what failed, when ``warn``) and None is
     returned, so that the caller recomputes it; it is never used.
     """
-    path = run_path(cfg, cache_dir)
-    key = run_key(cfg)
-    try:
-        found = _read_entry(path, key, RUN_FILES)
-        if found is None:
-            return None
-        parts = _parse(*found, key)
-    except _Invalid as e:
-        if warn:
-            _report(cfg, path, str(e))
-        return None
-    return RunResult(config=cfg, key=key, **parts)
+
+    def parse(blobs: dict[str, bytes], manifest: dict[str, Any]) -> RunResult:
+        tables: dict[str, pd.DataFrame] = {}
+        for name, attr in _TABLES.items():
+            entry = manifest["files"][name]
+            try:
+                df = pd.read_csv(io.BytesIO(blobs[name]),
+                                 compression="gzip" if name.endswith(".gz") else None)  # fmt: skip
+            except pd.errors.EmptyDataError:
+                df = pd.DataFrame(columns=entry.get("columns", []))
+            except (ValueError, OSError, EOFError) as e:
+                raise _Invalid(f"{name} cannot be read ({e})") from None
+            if len(df) != entry.get("rows") or [str(c) for c in df.columns] != entry.get("columns"):
+                raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
+                               f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
+            tables[attr] = df
+        meta = json.loads(blobs["config.json"]).get("meta", {})
+        return RunResult(config=cfg, key=manifest["key"], meta=meta, **tables)
+
+    return _load(cfg, cache_dir, RUN_FILES, parse, "run", warn)
 
 
 # --------------------------------------------------------------------------------------
 # saved states
 # --------------------------------------------------------------------------------------
-def _npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """The arrays as an ``.npz`` archive (:func:`numpy.load` reads it) without time stamps:
-    the same arrays, the same bytes."""
+def write_state(
+    cfg: Keyed, state: bytes, arrays: dict[str, np.ndarray], cache_dir: str | Path | None = None
+) -> Path:
+    """Store a saved state under ``cfg``'s key (e.g. a :class:`Key`): ``state.bin`` (the
+    bytes) and ``arrays.npz`` (exact arrays, without time stamps: the same arrays, the same
+    bytes), as a run is stored (:func:`_write_entry`). Returns its folder."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
         for name, value in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             with z.open(info, "w") as f:
                 np.lib.format.write_array(f, np.asarray(value), allow_pickle=False)
-    return buf.getvalue()
-
-
-def write_state(
-    cfg: Keyed, state: bytes, arrays: dict[str, np.ndarray], cache_dir: str | Path | None = None
-) -> Path:
-    """Store a saved state under ``cfg``'s key: ``state.bin`` (the bytes), ``arrays.npz``
-    (exact arrays) and ``config.json`` (key, payload), with their manifest, as a run is
-    stored (:func:`_write_entry`: atomically, under the state's lock, :func:`run_lock`).
-    Returns its folder."""
-    key = run_key(cfg)
-    sidecar = {"key": key, "label": cfg.label(), "payload": cfg.key_payload()}
-    blobs = {
-        "state.bin": bytes(state),
-        "arrays.npz": _npz_bytes(arrays),
-        "config.json": (json.dumps(sidecar, indent=2, sort_keys=True) + "\n").encode(),
-    }
-    return _write_entry(run_path(cfg, cache_dir), key, cfg.label(), blobs)
+    blobs = {"state.bin": bytes(state), "arrays.npz": buf.getvalue()}
+    return _write_entry(cfg, run_key(cfg), blobs, {}, {}, cache_dir)
 
 
 def load_state(
@@ -644,21 +583,12 @@ def load_state(
     file has the size and sha256 it records, the arrays can be read without pickles). One
     that fails is reported (a :class:`StoredRunWarning`, when ``warn``) and recomputed by the
     caller, never used."""
-    path = run_path(cfg, cache_dir)
-    key = run_key(cfg)
-    try:
-        found = _read_entry(path, key, STATE_FILES)
-        if found is None:
-            return None
-        blobs, _ = found
-        _sidecar(blobs, key, "entry")  # checks the entry is the one asked for
+
+    def parse(blobs: dict[str, bytes], _: dict[str, Any]) -> tuple[bytes, dict[str, np.ndarray]]:
         try:
             with np.load(io.BytesIO(blobs["arrays.npz"]), allow_pickle=False) as npz:
-                arrays = {k: npz[k] for k in npz.files}
+                return blobs["state.bin"], {k: npz[k] for k in npz.files}
         except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
             raise _Invalid(f"arrays.npz cannot be read ({e})") from None
-    except _Invalid as e:
-        if warn:
-            _report(cfg, path, str(e), "state")
-        return None
-    return blobs["state.bin"], arrays
+
+    return _load(cfg, cache_dir, STATE_FILES, parse, "state", warn)

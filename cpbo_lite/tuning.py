@@ -1,42 +1,13 @@
-"""The daily tuning loop of the paper (Secs. 2, 4.2, 5), cached runs and parallel sweeps.
+"""A run's configuration, the paper's daily tuning loop around the closed loop (Algorithm 1,
+Secs. 2, 4.2, 5), cached runs and sweeps.
 
-One *run* is a method (``"baseline"``, ``"pbo"`` or ``"cpbo"``), an occupant type, a seed and
-a protocol, simulated on the building FMU for ``n_days`` calendar days from ``start_day`` after
-a warm-up under the FMU's own (baseline) controller from ``warmup_start_day``. The protocol
-(:data:`cpbo_lite.config.PROTOCOLS`) says when the occupant is present: on weekdays 07-19 h
-(``"occupied"``, the default: BOPTEST's comfort bounds) or 07-19 h every day (``"everyday"``).
-Each calendar day t:
-
-1. the context z_t = the day's mean outdoor temperature [C] from the forecast of its 96 steps;
-2. on an occupied day (:func:`cpbo_lite.schedule.occupied_day`) the tuner proposes
-   theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t (Algorithm 1; the first occupied day uses
-   the tuner's first theta). An unoccupied day gets no proposal and records theta as NaN:
-   its MPC has no theta-dependent bound that day (15 C throughout) and keeps the last
-   proposed theta, which only shapes its look-ahead into the next occupied morning;
-3. the economic MPC runs 96 receding-horizon steps of 900 s on the FMU (the closed-loop
-   engine, :func:`cpbo_lite.engine.run_steps`), the building running every day;
-4. the day's cost c_t (every day) and discomfort d_t (over the occupied hours; NaN on an
-   unoccupied day) are computed from the realised trajectory; on an occupied day the
-   occupant's J_t = -c_t or -d_t is compared with J of the previous occupied day (Monday
-   with Friday) and the answer q_t = 1[J_t >= J_prev] is given to the tuner.
-
-The baseline run uses the FMU's controller throughout (no MPC, no tuner); it records both the
-cost and the discomfort, so one baseline trajectory serves both occupants.
-
-Every run is a pure function of its :class:`RunConfig` plus the FMU and ARX model files and the
-package's code, and is stored by :mod:`cpbo_lite.runstore` under a key that hashes all of them
-(:meth:`RunConfig.key_payload`). Nothing in a run depends on the wall clock: the MPC's solver
-stops at a deterministic iteration limit, and a run in which a solve was stopped by its
-wall-clock limit (``MPCSettings.time_limit_s``, a guard against a hung solver far above any
-solve) is returned with a warning but never cached. :func:`run` loads a finished run or simulates and stores it, under the run's lock;
-:func:`run_sweep` skips finished runs and computes the rest in worker processes, so an
-interrupted sweep resumes where it stopped (a run is written atomically when it finishes), two
-sweeps on one results folder share the work, and the workers stop when the sweep's process
-dies. The warm-up is the same for all runs on one building and span of days: its end state
-(the FMU's serialised state and the warm-up's step table) is stored once under a key of its
-own (:class:`WarmUpKey`), with the guarantees of a stored run (verified when read, written
-atomically under its lock; a sweep sends it with each run once it is stored), and every
-later run continues from it, with identical results.
+One *run* (:class:`RunConfig`) is a method (``"baseline"``, ``"pbo"`` or ``"cpbo"``), an
+occupant type, a seed and a protocol, simulated on the building FMU for ``n_days`` calendar
+days after a warm-up under the FMU's own controller. :func:`simulate` is the daily loop.
+:func:`run` loads a finished run from the run store (:mod:`cpbo_lite.runstore`) or simulates
+and stores it; :func:`run_sweep` computes many (:mod:`cpbo_lite.dispatch`) and stores each
+as it arrives. The README's "Results are cached and resumable" and "Running sweeps on a
+cluster" say what a user can rely on.
 """
 
 from __future__ import annotations
@@ -58,7 +29,7 @@ import pandas as pd
 from . import config, dispatch, engine, files, runstore
 from .arx import ARXModel, load_model
 from .building import BuildingLike, building_record, open_building, record_label
-from .mpc import MPCController, MPCSettings, mpc_theta_bounds
+from .mpc import MPCController, MPCSettings, StepRecord, mpc_theta_bounds
 from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
@@ -159,12 +130,15 @@ class RunConfig:
         value = getattr(self, name)
         return config.fmu_path() if value is None else config.resolve(value)
 
+    def fmu(self) -> Path | None:
+        """The FMU this run simulates (``fmu_path`` resolved), or None for a stand-in."""
+        return self.resolved("fmu_path") if self.building == "fmu" else None
+
     def building_record(self) -> dict[str, Any]:
         """The record of the building this run simulates
         (:func:`cpbo_lite.building.building_record`: the FMU at ``fmu_path``, checked, or
         the stand-in ``building``)."""
-        fmu = self.resolved("fmu_path") if self.building == "fmu" else None
-        return building_record(self.building, fmu_path=fmu)
+        return building_record(self.building, fmu_path=self.fmu())
 
     def controller(self, model: ARXModel, theta: Sequence[float]) -> MPCController:
         """The run's economic MPC on ``model``, starting with ``theta``: the settings ``mpc``,
@@ -179,29 +153,35 @@ class RunConfig:
         name = "baseline" if self.is_baseline else f"{self.method}-{self.occupant}-s{self.seed}"
         return name if self.protocol == config.DEFAULT_PROTOCOL else f"{name}-{self.protocol}"
 
-    def key_payload(self) -> dict[str, Any]:
-        """What the run's key hashes (:func:`cpbo_lite.runstore.run_key`): the relevant
-        settings, the input files' sha256 and the sha256 of the code a run executes.
-
-        The baseline's payload leaves out the settings it does not use (occupant, seed,
-        tuner, MPC, ARX model), so all occupants and seeds share one baseline run; the
-        protocol is in every payload (it decides which hours the baseline is scored on). The code
-        is that of every package module the tuning loop imports
-        (:func:`cpbo_lite.runstore.run_modules`), so a code fix invalidates the runs.
-        """
+    def warm_up_key(self) -> runstore.Key:
+        """The key of the end state of this run's warm-up (:func:`_warm_up`), with the input
+        files hashed now: the store's version, the two days, the building (and the FMU's
+        sha256) and the code of the run's modules, which every run on that building and
+        those days shares, whatever its method, occupant or seed."""
         payload: dict[str, Any] = {
             "cache_version": runstore.CACHE_VERSION,
-            "method": self.method,
-            "start_day": self.start_day,
-            "n_days": self.n_days,
+            "kind": "warm-up end state",
             "warmup_start_day": self.warmup_start_day,
-            "protocol": self.protocol,
-            "pmv": runstore.canonical(self.pmv),
+            "start_day": self.start_day,
+            "step_s": config.STEP_S,
             "building": self.building,
             "code_sha256": runstore.code_sha256(),
         }
-        if self.building == "fmu":
-            payload["fmu_sha256"] = files.file_sha256(self.resolved("fmu_path"))
+        if (fmu := self.fmu()) is not None:
+            payload["fmu_sha256"] = files.file_sha256(fmu)
+        return runstore.Key(payload, f"warmup-d{self.warmup_start_day}-d{self.start_day}")
+
+    def key_payload(self) -> dict[str, Any]:
+        """What the run's key hashes (:func:`cpbo_lite.runstore.run_key`): its warm-up's
+        (:meth:`warm_up_key`: the inputs and the code), and the settings of the run.
+
+        The baseline's payload leaves out the settings it does not use (occupant, seed,
+        tuner, MPC, ARX model), so all occupants and seeds share one baseline run; the
+        protocol is in every payload (it decides which hours the baseline is scored on).
+        """
+        payload = {**self.warm_up_key().payload, "kind": "closed-loop run",
+                   "method": self.method, "n_days": self.n_days, "protocol": self.protocol,
+                   "pmv": runstore.canonical(self.pmv)}  # fmt: skip
         if not self.is_baseline:
             payload.update(
                 occupant=self.occupant,
@@ -225,8 +205,137 @@ class TimingDependentWarning(UserWarning):
 
 
 # --------------------------------------------------------------------------------------
-# the closed loop
+# the daily loop
 # --------------------------------------------------------------------------------------
+def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunResult:
+    """Simulate one run (no cache of runs): the paper's Algorithm 1 around the closed loop.
+
+    After the warm-up (:func:`_warm_up`), each calendar day t of the run:
+
+    1. the context z_t = the day's mean outdoor temperature [C] from the forecast of its 96
+       steps (the occupant's T_env too, :func:`day_metrics`);
+    2. on an occupied day (:func:`cpbo_lite.schedule.occupied_day`) the tuner proposes
+       theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t, clipped to the tuner's
+       ``context_bounds``. An unoccupied day gets no proposal and records theta as NaN: its
+       MPC keeps the last theta, which only shapes its look-ahead into the next occupied
+       morning (the first occupied day's theta replaces the centre of Theta);
+    3. the economic MPC runs 96 receding-horizon steps of 900 s on the building
+       (:func:`cpbo_lite.engine.run_steps`), every day;
+    4. the day's cost c_t (every day) and discomfort d_t (over the occupied hours) are taken
+       from the realised trajectory; on an occupied day the occupant's J_t = -c_t or -d_t is
+       compared with J of the previous occupied day (Monday with Friday) and the answer
+       q_t = 1[J_t >= J_prev] is given to the tuner.
+
+    The baseline uses the FMU's own controller throughout (no MPC, no tuner) and records the
+    cost and the discomfort, so one baseline serves both occupants. Nothing depends on the
+    wall clock but the MPC's guard against a hung solver (``MPCSettings.time_limit_s``): a
+    solve it stopped is counted in ``meta["mpc_time_limited"]`` and makes the run
+    ``meta["timing_dependent"]``, which the store refuses. ``warm_up_store`` is a results
+    folder from which the warm-up's end state is reused (and to which it is saved); the result
+    is the same with or without it.
+    """
+    t_wall = time.perf_counter()
+    warm_key = cfg.warm_up_key() if warm_up_store is not None else None
+    tuned = not cfg.is_baseline
+    occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
+                        pmv=cfg.pmv)  # fmt: skip
+    with contextlib.ExitStack() as opened:
+        building = make_building(cfg)
+        if hasattr(building, "close"):
+            opened.callback(building.close)  # the FMU instance and its extracted files
+        if tuned:
+            model = load_model(cfg.resolved("arx_path"),
+                               fitted_on=building_record(cfg.building, building))  # fmt: skip
+            tuner = PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
+            ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
+            ctrl = cfg.controller(model, tuple(float(np.mean(b)) for b in cfg.pbo.theta_bounds))
+            ctrl.initialise(ys, us)
+            policy = engine.mpc_policy(ctrl)
+        else:
+            ys, _ = _warm_up(building, cfg, 1, warm_up_store, warm_key)
+            ctrl = policy = None
+        y_now = float(ys[-1])
+        reader = engine.ForecastReader(building)
+        meter = engine.EnergyMeter(building)
+        day_rows: list[dict[str, Any]] = []
+        step_rows: list[pd.DataFrame] = []
+        j_prev = math.nan  # J of the previous occupied day
+        for day in range(cfg.start_day, cfg.start_day + cfg.n_days):
+            t_day = day * config.DAY_S
+            z = float(reader(config.STEPS_PER_DAY, t_day)["TDryBul"].mean() - config.T0_K)
+            occupied = occupied_day(day, cfg.protocol)
+            theta, propose_s = (math.nan, math.nan), 0.0
+            if tuned and occupied:
+                z_in = float(np.clip(z, *cfg.pbo.context_bounds))
+                t0 = time.perf_counter()
+                theta = tuple(float(v) for v in tuner.propose(z_in))
+                propose_s = time.perf_counter() - t0
+                ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
+            n_rec0 = len(ctrl.records) if tuned else 0
+            table = engine.run_steps(building, t_day, config.STEPS_PER_DAY, policy, y_now_c=y_now,
+                                     controller="mpc" if tuned else "baseline", meter=meter)  # fmt: skip
+            y_now = engine.last_y_c(table)
+            metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
+            j = q = math.nan
+            if occupied:
+                j = occupant.utility(cost_eur=metrics["cost_eur"],
+                                     discomfort_total=metrics["discomfort"])  # fmt: skip
+                if tuned and math.isfinite(j_prev):
+                    q = occupant.feedback(j, j_prev, day=day)
+                    tuner.observe(q)
+                j_prev = j
+            day_rows.append({"day": day, "z_c": z, "theta1": theta[0], "theta2": theta[1],
+                             **metrics, "J": j if tuned else math.nan, "q": q,
+                             **_solve_stats(ctrl.records[n_rec0:] if tuned else []),
+                             "propose_s": propose_s})  # fmt: skip
+            step_rows.append(_stored_steps(table, tuned).assign(day=day))
+
+    days = pd.DataFrame(day_rows)
+    days.insert(0, "protocol", cfg.protocol)
+    days.insert(0, "seed", -1 if cfg.is_baseline else int(cfg.seed))
+    days.insert(0, "occupant", "both" if cfg.is_baseline else cfg.occupant)
+    days.insert(0, "method", cfg.method)
+    mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
+    if tuned:
+        zs = np.linspace(*cfg.pbo.context_bounds, cfg.mapping_points)
+        best = [tuner.best(float(zz)) for zz in zs]
+        mapping = pd.DataFrame(
+            {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}
+        )
+    records = ctrl.records if tuned else []
+    time_limited = int(sum(r.stopped_by == "time" for r in records))
+    meta = {
+        "wall_s": time.perf_counter() - t_wall,
+        "label": cfg.label(),
+        "numpy": np.__version__,
+        "pandas": pd.__version__,
+        "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in records)),
+        "mpc_time_limited": time_limited,
+        # a solve stopped by the wall clock makes the result depend on the machine's load
+        "timing_dependent": time_limited > 0,
+    }
+    return RunResult(config=cfg, key=runstore.run_key(cfg), days=days, mapping=mapping,
+                     steps=pd.concat(step_rows, ignore_index=True), meta=meta)  # fmt: skip
+
+
+def _solve_stats(recs: list[StepRecord]) -> dict[str, Any]:
+    """A day's statistics of its MPC solves ``recs`` (none for the baseline): their count,
+    fallbacks, solves stopped short of optimality and their iterations, solve times [ms]
+    and the largest comfort slack [K]."""
+    solve_ms = np.array([1e3 * r.solve_time_s for r in recs]) if recs else np.array([np.nan])
+    slack = np.array([r.max_slack for r in recs if r.success]) if recs else np.array([])
+    return {
+        "mpc_solves": len(recs),
+        "mpc_fallbacks": int(sum(not r.success for r in recs)),
+        "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in recs)),
+        "mpc_iterations_max": max((r.iterations for r in recs), default=-1),
+        "mpc_solve_ms_median": float(np.median(solve_ms)),
+        "mpc_solve_ms_p95": float(np.percentile(solve_ms, 95)),
+        "mpc_solve_ms_max": float(np.max(solve_ms)),
+        "mpc_max_slack_k": float(slack.max()) if slack.size else math.nan,
+    }
+
+
 def day_metrics(
     steps: pd.DataFrame,
     pmv: PMVSettings | None = None,
@@ -264,20 +373,9 @@ def day_metrics(
 
 
 def make_building(cfg: RunConfig) -> BuildingLike:
-    """The building a run simulates: the FMU wrapper, or a stand-in named by ``cfg.building``.
-
-    ``cfg.building == "fmu"`` opens :class:`cpbo_lite.building.Building` on ``cfg.fmu_path``;
-    otherwise ``cfg.building`` is ``"module:callable"`` returning an object with the same
-    interface (tests use a small linear stand-in); see
-    :func:`cpbo_lite.building.open_building`.
-    """
-    fmu = cfg.resolved("fmu_path") if cfg.building == "fmu" else None
-    return open_building(cfg.building, fmu)
-
-
-def make_tuner(cfg: RunConfig) -> PreferenceTuner:
-    """The preference tuner of a tuned run: contextual for "cpbo", static for "pbo"."""
-    return PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
+    """The building a run simulates: the FMU wrapper on ``cfg.fmu_path``, or the stand-in
+    named by ``cfg.building`` (:func:`cpbo_lite.building.open_building`)."""
+    return open_building(cfg.building, cfg.fmu())
 
 
 #: The columns of the engine's step table that a run stores (plus ``day``).
@@ -285,133 +383,6 @@ STORED_STEP_COLUMNS: tuple[str, ...] = (
     "time_s", "y_next_c", "t_out_next_c", "valve", "reaQHea_y", "q_mean_w", "price",
     "lower_c", "solve_ms", "success",
 )  # fmt: skip
-
-
-@dataclass(frozen=True)
-class WarmUpKey:
-    """What the end state of a run's warm-up depends on, as a key of the run store.
-
-    The warm-up (baseline control from ``warmup_start_day`` to ``start_day``) is the same for
-    every run on the same building and days, whatever the method, occupant or seed, so it is
-    computed once and its end state (the FMU's serialised state and the warm-up's step table)
-    stored under this key (:func:`cpbo_lite.runstore.write_state`): the store's version, the
-    two days, the building and the FMU's sha256, and the code of the run's modules. The
-    payload is taken when the key is made (:meth:`of`), before the building is opened.
-    """
-
-    payload: dict[str, Any]
-    days: tuple[int, int]
-
-    @classmethod
-    def of(cls, cfg: RunConfig) -> WarmUpKey:
-        """The key of ``cfg``'s warm-up, with the input files hashed now."""
-        payload: dict[str, Any] = {
-            "cache_version": runstore.CACHE_VERSION,
-            "kind": "warm-up end state",
-            "warmup_start_day": cfg.warmup_start_day,
-            "start_day": cfg.start_day,
-            "step_s": config.STEP_S,
-            "building": cfg.building,
-            "code_sha256": runstore.code_sha256(),
-        }
-        if cfg.building == "fmu":
-            payload["fmu_sha256"] = files.file_sha256(cfg.resolved("fmu_path"))
-        return cls(payload=payload, days=(cfg.warmup_start_day, cfg.start_day))
-
-    def key_payload(self) -> dict[str, Any]:
-        """The payload the key hashes."""
-        return self.payload
-
-    def label(self) -> str:
-        """``warmup-d<first day>-d<start day>``."""
-        return f"warmup-d{self.days[0]}-d{self.days[1]}"
-
-
-#: The columns of the warm-up's step table that its saved end state keeps (exact floats).
-WARM_UP_COLUMNS: tuple[str, ...] = ("time_s", "y_c", "y_next_c", *engine.ARX_COLUMNS)
-
-
-def _warm_up(
-    building: BuildingLike,
-    cfg: RunConfig,
-    n_hist: int,
-    store: str | Path | None = None,
-    key: WarmUpKey | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
-    temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
-    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps.
-
-    With a results folder ``store`` and a building that serialises its state, the warm-up's
-    end state is read from the store under ``key`` (default :meth:`WarmUpKey.of` ``cfg``)
-    when it is there, else computed and stored (unless an input file changed meanwhile): the
-    building then continues from exactly the state the warm-up reaches. The store treats it
-    as a run (:func:`cpbo_lite.runstore.load_state`, :func:`cpbo_lite.runstore.write_state`):
-    verified when read (a damaged one is reported and recomputed), written atomically, and
-    looked up and computed under its lock, so that the runs of a sweep compute it once.
-    """
-    t_start = cfg.warmup_start_day * config.DAY_S
-    n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
-    reuse = store is not None and bool(getattr(building, "can_serialize_state", False))
-    if reuse:
-        key = key or WarmUpKey.of(cfg)
-        # under the state's lock: runs that start together compute their warm-up once (the
-        # others wait, then read it); a run holds its own lock first, never the other way
-        with runstore.run_lock(key, store):
-            warm = _saved_warm_up(building, key, store, n_steps)
-            if warm is None:
-                warm = _baseline_warm_up(building, t_start, n_steps)
-                if WarmUpKey.of(cfg).payload == key.payload:  # no input changed meanwhile
-                    arrays = {c: warm[c].to_numpy(float) for c in WARM_UP_COLUMNS}
-                    runstore.write_state(key, building.serialize_state(), arrays, store)
-    else:
-        warm = _baseline_warm_up(building, t_start, n_steps)
-    ok = n_steps >= n_hist + 1
-    if ok:
-        ys, us = engine.arx_history(warm, n_hist)
-        ok = bool(np.all(np.isfinite(ys)))
-    if not ok:
-        raise ValueError(
-            f"the warm-up ({n_steps} steps) must cover the ARX history of {n_hist + 1} steps; "
-            "start the warm-up earlier (warmup_start_day)"
-        )
-    return ys, us
-
-
-def _baseline_warm_up(building: BuildingLike, t_start: float, n_steps: int) -> pd.DataFrame:
-    """``n_steps`` of the FMU's own control from a reset at ``t_start`` [s]: the step table."""
-    building.reset(t_start)
-    return engine.run_steps(building, t_start, n_steps)
-
-
-def _saved_warm_up(
-    building: BuildingLike, key: WarmUpKey, store: str | Path | None, n_steps: int
-) -> pd.DataFrame | None:
-    """The warm-up's step table with the building set to its end state, from the store; None
-    when it is not there (or does not fit: then the warm-up is computed afresh)."""
-    hit = runstore.load_state(key, store)
-    if hit is None:
-        return None
-    state, arrays = hit
-    t_end = key.days[1] * config.DAY_S
-    expected_t = t_end - config.STEP_S * np.arange(n_steps, 0, -1, dtype=float)
-    problem = None
-    if set(arrays) != set(WARM_UP_COLUMNS) or not np.array_equal(arrays["time_s"], expected_t):
-        problem = f"its step table does not cover the {n_steps} steps up to t = {t_end:g} s"
-    else:
-        try:
-            building.deserialize_state(state, t_end)  # type: ignore[attr-defined]
-        except ValueError as e:
-            problem = str(e)
-    if problem is not None:
-        warnings.warn(
-            f"stored state {key.label()} in {store} does not fit: {problem}; it is recomputed, "
-            "not used",
-            runstore.StoredRunWarning,
-            stacklevel=3,
-        )
-        return None
-    return pd.DataFrame({c: arrays[c] for c in WARM_UP_COLUMNS})
 
 
 def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
@@ -425,152 +396,53 @@ def _stored_steps(table: pd.DataFrame, tuned: bool) -> pd.DataFrame:
     return out.astype({"success": bool})
 
 
-def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunResult:
-    """Simulate one run (no cache of runs); see the module docstring for the daily loop.
-
-    The steps are :func:`cpbo_lite.engine.run_steps`, one call per day, under
-    :func:`cpbo_lite.engine.mpc_policy` (tuned runs) or the FMU's own control.
-    ``warm_up_store`` is a results folder from which the warm-up's end state is reused (and
-    to which it is saved) when the building can serialise its state (see :func:`_warm_up`);
-    the result is the same with or without it.
-    """
-    t_wall = time.perf_counter()
-    warm_key = WarmUpKey.of(cfg) if warm_up_store is not None else None
-    building = make_building(cfg)
-    try:
-        return _simulate(cfg, building, t_wall, warm_up_store, warm_key)
-    finally:
-        close = getattr(building, "close", None)
-        if close is not None:
-            close()  # the FMU instance and its extracted files
+#: The columns of the warm-up's step table that its saved end state keeps (exact floats).
+WARM_UP_COLUMNS: tuple[str, ...] = ("time_s", "y_c", "y_next_c", *engine.ARX_COLUMNS)
 
 
-def _simulate(
-    cfg: RunConfig,
+def _warm_up(
     building: BuildingLike,
-    t_wall: float,
-    warm_up_store: str | Path | None,
-    warm_key: WarmUpKey | None,
-) -> RunResult:
-    """:func:`simulate` on an open ``building`` (which the caller closes); ``t_wall`` is the
-    run's start [s of ``time.perf_counter``]."""
-    occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
-                        pmv=cfg.pmv)
-    tuned = not cfg.is_baseline
-    ctrl = tuner = policy = None
-    if tuned:
-        record = building_record(cfg.building, building)
-        model = load_model(cfg.resolved("arx_path"), fitted_on=record)
-        tuner = make_tuner(cfg)
-        ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
-        # the first day's theta replaces this centre of Theta before the first solve
-        centre = tuple(float(np.mean(b)) for b in cfg.pbo.theta_bounds)
-        ctrl = cfg.controller(model, centre)
-        ctrl.initialise(ys, us)
-        policy = engine.mpc_policy(ctrl)
-    else:
-        ys, _ = _warm_up(building, cfg, 1, warm_up_store, warm_key)
-    y_now = float(ys[-1])
-    reader = engine.ForecastReader(building)
-    meter = engine.EnergyMeter(building)
+    cfg: RunConfig,
+    n_hist: int,
+    store: str | Path | None = None,
+    key: runstore.Key | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Baseline control from ``warmup_start_day`` to ``start_day``; returns the last zone
+    temperatures [C] (``n_hist + 1`` of them, the last = now) and the ARX input rows (valve,
+    outdoor temperature [C], GHI [W/m2]) of the last ``n_hist`` steps.
 
-    day_rows: list[dict[str, Any]] = []
-    step_rows: list[pd.DataFrame] = []
-    j_prev = math.nan  # J of the previous occupied day
-    for d in range(cfg.n_days):
-        day = cfg.start_day + d
-        t_day = day * config.DAY_S
-        fc_day = reader(config.STEPS_PER_DAY, t_day)
-        z = float(fc_day["TDryBul"].mean() - config.T0_K)
-        occupied = occupied_day(day, cfg.protocol)
-        theta = (math.nan, math.nan)
-        propose_s = 0.0
-        if tuned and occupied:
-            z_in = float(np.clip(z, *cfg.pbo.context_bounds))
-            t0 = time.perf_counter()
-            theta = tuple(float(v) for v in tuner.propose(z_in))
-            propose_s = time.perf_counter() - t0
-            ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
-        n_rec0 = len(ctrl.records) if tuned else 0
-        table = engine.run_steps(
-            building,
-            t_day,
-            config.STEPS_PER_DAY,
-            policy,
-            y_now_c=y_now,
-            controller="mpc" if tuned else "baseline",
-            meter=meter,
-        )
-        y_now = engine.last_y_c(table)
-        metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
-        if metrics["occupied"] != occupied:  # one rule, occupied_mask, decides both
-            raise RuntimeError(f"day {day}: occupied_day and the day's occupied hours disagree")
-        steps = _stored_steps(table, tuned)
-        j = q = math.nan
-        if occupied:
-            j = occupant.utility(cost_eur=metrics["cost_eur"],
-                                 discomfort_total=metrics["discomfort"])  # fmt: skip
-            if tuned and math.isfinite(j_prev):
-                q = occupant.feedback(j, j_prev, day=day)
-                tuner.observe(q)
-            j_prev = j
-        recs = ctrl.records[n_rec0:] if tuned else []
-        solve_ms = np.array([1e3 * r.solve_time_s for r in recs]) if recs else np.array([np.nan])
-        slack = np.array([r.max_slack for r in recs if r.success]) if recs else np.array([])
-        day_rows.append(
-            {
-                "day": day,
-                "z_c": z,
-                "theta1": theta[0],
-                "theta2": theta[1],
-                **metrics,
-                "J": j if tuned else math.nan,
-                "q": q,
-                "mpc_solves": len(recs),
-                "mpc_fallbacks": int(sum(not r.success for r in recs)),
-                "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in recs)),
-                "mpc_iterations_max": max((r.iterations for r in recs), default=-1),
-                "mpc_solve_ms_median": float(np.median(solve_ms)),
-                "mpc_solve_ms_p95": float(np.percentile(solve_ms, 95)),
-                "mpc_solve_ms_max": float(np.max(solve_ms)),
-                "mpc_max_slack_k": float(slack.max()) if slack.size else math.nan,
-                "propose_s": propose_s,
-            }
-        )
-        steps["day"] = day
-        step_rows.append(steps)
-
-    days = pd.DataFrame(day_rows)
-    days.insert(0, "protocol", cfg.protocol)
-    days.insert(0, "seed", -1 if cfg.is_baseline else int(cfg.seed))
-    days.insert(0, "occupant", "both" if cfg.is_baseline else cfg.occupant)
-    days.insert(0, "method", cfg.method)
-    mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
-    if tuned:
-        zs = np.linspace(*cfg.pbo.context_bounds, cfg.mapping_points)
-        best = [tuner.best(float(zz)) for zz in zs]
-        mapping = pd.DataFrame(
-            {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}
-        )
-    records = ctrl.records if tuned else []
-    time_limited = int(sum(r.stopped_by == "time" for r in records))
-    meta = {
-        "wall_s": time.perf_counter() - t_wall,
-        "label": cfg.label(),
-        "numpy": np.__version__,
-        "pandas": pd.__version__,
-        "mpc_stopped_short": int(sum(bool(r.stopped_by) for r in records)),
-        "mpc_time_limited": time_limited,
-        # a solve stopped by the wall clock makes the result depend on the machine's load
-        "timing_dependent": time_limited > 0,
-    }
-    return RunResult(
-        config=cfg,
-        key=runstore.run_key(cfg),
-        days=days,
-        mapping=mapping,
-        steps=pd.concat(step_rows, ignore_index=True),
-        meta=meta,
+    With a results folder ``store`` and a building that serialises its state, the warm-up's
+    end state (the building's state and the step table's :data:`WARM_UP_COLUMNS`) is read
+    from the store under ``key`` (default :meth:`RunConfig.warm_up_key`, taken before the
+    building was opened) when it is there, and the building continues from exactly that
+    state; else it is computed and stored (unless an input file changed meanwhile). The store
+    treats it as a run (:func:`cpbo_lite.runstore.load_state`): verified when read (a damaged
+    one is reported and recomputed), written atomically, under its lock.
+    """
+    t_start = cfg.warmup_start_day * config.DAY_S
+    n_steps = (cfg.start_day - cfg.warmup_start_day) * config.STEPS_PER_DAY
+    reuse = store is not None and bool(getattr(building, "can_serialize_state", False))
+    key = (key or cfg.warm_up_key()) if reuse else None
+    # under the state's lock: runs that start together compute their warm-up once (the
+    # others wait, then read it); a run holds its own lock first, never the other way
+    with runstore.run_lock(key, store) if reuse else contextlib.nullcontext():
+        saved = runstore.load_state(key, store) if reuse else None
+        if saved is not None:
+            building.deserialize_state(saved[0], cfg.start_day * config.DAY_S)  # type: ignore[attr-defined]
+            table = pd.DataFrame({c: saved[1][c] for c in WARM_UP_COLUMNS})
+        else:
+            building.reset(t_start)
+            table = engine.run_steps(building, t_start, n_steps)
+            if reuse and cfg.warm_up_key().payload == key.payload:  # no input changed meanwhile
+                arrays = {c: table[c].to_numpy(float) for c in WARM_UP_COLUMNS}
+                runstore.write_state(key, building.serialize_state(), arrays, store)  # type: ignore[attr-defined]
+    if n_steps >= n_hist + 1:
+        ys, us = engine.arx_history(table, n_hist)
+        if np.all(np.isfinite(ys)):
+            return ys, us
+    raise ValueError(
+        f"the warm-up ({n_steps} steps) must cover the ARX history of {n_hist + 1} steps; "
+        "start the warm-up earlier (warmup_start_day)"
     )
 
 
@@ -644,19 +516,16 @@ def _worker(task: RunTask) -> tuple[RunResult, dict[str, Any], WarmUpState | Non
     run continues from exactly the state it would read from the results folder.
     """
     cfg = task.config
-    key = WarmUpKey.of(cfg)
+    key = cfg.warm_up_key()
     wkey = runstore.run_key(key)
     warm = task.warm_up if task.warm_up is not None and task.warm_up[0] == wkey else None
     with tempfile.TemporaryDirectory(prefix="cpbo-warm-up-") as tmp:
         if warm is not None:
             runstore.write_state(key, warm[1], warm[2], tmp)
         res = simulate(cfg, warm_up_store=tmp)
-        computed = None
-        if warm is None:
-            hit = runstore.load_state(key, tmp, warn=False)
-            if hit is not None:  # the building serialises its state
-                computed = (wkey, *hit)
-    return res, cfg.key_payload(), computed
+        # the warm-up this worker computed (when the building serialises its state)
+        hit = None if warm is not None else runstore.load_state(key, tmp, warn=False)
+    return res, cfg.key_payload(), None if hit is None else (wkey, *hit)
 
 
 def _store_returned(
@@ -688,7 +557,7 @@ def _store_returned(
 
 
 def _sweep(
-    todo: list[RunConfig], cache: Path, backend: str, n_workers: int, progress: bool,
+    todo: list[RunConfig], cache: Path, backend: str | None, n_workers: int, progress: bool,
     uncached: dict[str, RunResult],
 ) -> None:  # fmt: skip
     """Compute the runs ``todo`` where ``backend`` says; this process, which owns the results
@@ -704,7 +573,7 @@ def _sweep(
     sent: list[tuple[RunConfig, dict[str, Any], contextlib.ExitStack]] = []
 
     def stored_warm_up(c: RunConfig) -> WarmUpState | None:
-        key = WarmUpKey.of(c)
+        key = c.warm_up_key()
         wkey = runstore.run_key(key)
         if warm.get(wkey) is None:
             hit = runstore.load_state(key, cache)
@@ -731,7 +600,7 @@ def _sweep(
         ):  # fmt: skip
             c, asked, held = sent[i]
             if computed is not None and warm.get(computed[0]) is None:
-                key = WarmUpKey.of(c)
+                key = c.warm_up_key()
                 if runstore.run_key(key) == computed[0]:
                     runstore.write_state(key, computed[1], computed[2], cache)
                     warm[computed[0]] = computed
@@ -774,20 +643,12 @@ def run_sweep(
     """Run many configurations, in parallel, caching each.
 
     Finished runs are loaded from the cache; the others are computed where ``backend`` says
-    (:func:`cpbo_lite.dispatch.map_as_completed`), and each is in the cache as soon as it
-    finishes, so an interrupted sweep (Ctrl-C, a kill) keeps its finished runs and resumes.
-    Returns the results in the order of ``configs``; they are the same, to the last bit,
-    whatever computed them.
-
-    Whatever the backend, the workers (``n_workers`` spawned processes of the pool, the
-    default, or a Dask cluster's) return the runs and this process, which owns the results
-    folder, checks and stores them as they arrive (:func:`_sweep`), so the workers need not
-    see it; they need the same package and the same FMU and ARX model files (a run whose
-    worker computed it from other inputs is refused, naming what differs). A run is handed
-    out under its lock, so two sweeps on one results folder at once compute each run once
-    (runs that another sweep is computing are taken last, when they are usually stored and
-    only loaded); the pool's workers exit when this process dies. Temporary folders of
-    killed writers are deleted first (:func:`cpbo_lite.runstore.clean_stale`).
+    (:func:`cpbo_lite.dispatch.map_as_completed`, with one worker function on every backend)
+    and stored by this process as they arrive (:func:`_sweep`), so an interrupted sweep keeps
+    its finished runs and resumes. A run whose worker computed it from other inputs (FMU, ARX
+    model, code) is refused, naming what differs. Temporary folders of killed writers are
+    deleted first (:func:`cpbo_lite.runstore.clean_stale`). Returns the results in the order
+    of ``configs``; they are the same, to the last bit, whatever computed them.
 
     Parameters
     ----------
@@ -804,22 +665,15 @@ def run_sweep(
     ------
     :class:`cpbo_lite.dispatch.TaskLostError` naming the runs lost when a worker died (a
     Dask cluster first retries them on other workers);
-    :class:`cpbo_lite.dispatch.SchedulerError` when the scheduler cannot be reached. The
-    finished runs stay stored.
+    :class:`cpbo_lite.dispatch.SchedulerError` when the scheduler cannot be reached;
+    ValueError for a bad ``backend`` or ``n_workers``. The finished runs stay stored.
     """
-    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 1:
-        raise ValueError(f"n_workers must be an integer >= 1, got {n_workers!r}")
-    where = (config.check_backend(backend, "backend") if backend is not None
-             else config.dask_backend())  # fmt: skip
     configs = list(configs)
     cache = runstore.results_dir(cache_dir)
     runstore.clean_stale(cache)
     keys = [runstore.run_key(c) for c in configs]
-    todo = pending(configs, cache)
-    check_models(todo)
     uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
-    if todo:
-        _sweep(todo, cache, where, n_workers, progress, uncached)
+    _sweep(pending(configs, cache), cache, backend, n_workers, progress, uncached)
     out = []
     for c, key in zip(configs, keys, strict=True):
         if runstore.run_key(c) != key:
@@ -832,18 +686,6 @@ def run_sweep(
         # changed since (reported by load_run), or never stored: compute it here
         out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
     return out
-
-
-def check_models(configs: Iterable[RunConfig]) -> None:
-    """Refuse, before any run starts, an ARX model fitted on another building than the one
-    its tuned runs simulate (a ValueError naming both; :func:`cpbo_lite.arx.load_model`)."""
-    seen: set[tuple[Path, str]] = set()
-    for c in configs:
-        key = (c.resolved("arx_path"), c.building)
-        if c.is_baseline or key in seen:
-            continue
-        seen.add(key)
-        load_model(key[0], fitted_on=c.building_record())
 
 
 def sweep_configs(
@@ -861,8 +703,6 @@ def sweep_configs(
     cfgs = [RunConfig(method="baseline", **common)] if include_baseline else []
     for occ in occupants:
         for m in methods:
-            if m == "baseline":
-                continue
             for s in seeds:
                 cfgs.append(RunConfig(method=m, occupant=occ, seed=int(s), **common))
     return cfgs
@@ -892,19 +732,14 @@ class Sweep:
         return self.configs[0].protocol
 
     @property
-    def tuned(self) -> list[RunConfig]:
-        """The tuned runs' configurations."""
-        return [c for c in self.configs if not c.is_baseline]
-
-    @property
     def pbo(self) -> PBOSettings:
         """The tuner's settings of the first tuned run."""
-        return self.tuned[0].pbo
+        return next(c.pbo for c in self.configs if not c.is_baseline)
 
     @property
     def n_seeds(self) -> int:
         """Distinct seeds of the tuned runs."""
-        return len({c.seed for c in self.tuned})
+        return len({c.seed for c in self.configs if not c.is_baseline})
 
     @property
     def n_days(self) -> int:
