@@ -1,30 +1,16 @@
 """Where tasks run: this machine's process pool or a Dask cluster, behind one function.
 
-:func:`map_as_completed` applies a function to many items and yields ``(index, result)`` as
-the tasks finish, with a progress bar on the terminal. This module is the one place that
-knows where they run; the *backend* is
-
-- ``"process"`` (the default, ``$CPBO_DASK`` unset): a pool of spawned worker processes on
-  this machine, one BLAS thread each, which exit when the process that started them dies; one
-  worker (or one task) runs in this process;
-- ``"local"``: a Dask cluster (:class:`distributed.LocalCluster`) started on this machine for
-  the call and closed after it: worker processes with one thread each;
-- any other value: the address of a running Dask scheduler (``tcp://host:8786``), whose
-  workers need this package (the same version) and the files the tasks read.
-
-The backend comes from :func:`cpbo_lite.config.dask_backend` (``$CPBO_DASK``, or the
-pipeline's ``--dask``) unless the caller names one. A per-call local Dask cluster costs its
-start-up time (measured in ``benchmarks/bench_dispatch.py``) and on a machine of two cores
-computes nothing faster than the pool, so the pool stays the default; Dask is for running on
-more machines. Dask is imported only when a Dask backend is used.
-
-Every backend is a :class:`concurrent.futures.Executor` (Dask's is
-``distributed.Client.get_executor``; one worker is an executor that runs each task in this
-process), driven by one loop: tasks are handed out as workers become free, results are
-yielded as they finish, and a dead worker, a failed task and Ctrl-C end it the same way on
-every backend. Whatever the backend, a task's result is what the function returns in the worker, pickled
-back to this process: a task must not rely on a disk shared with this process (with Dask,
-the workers may be elsewhere).
+:func:`map_as_completed` applies a function to many items where the *backend* says and yields
+the results as the tasks finish. The backend (:func:`cpbo_lite.config.dask_backend`:
+``$CPBO_DASK`` or the pipeline's ``--dask``, unless the caller names one) is ``"process"``
+(the default: a pool of spawned worker processes, one BLAS thread each, which exit when the
+process that started them dies; one worker runs the tasks in this process), ``"local"`` (a
+Dask cluster started on this machine for the call) or the address of a running Dask
+scheduler. Each is a :class:`concurrent.futures.Executor` (Dask's is
+``distributed.Client.get_executor``) driven by one loop, so a dead worker, a failed task and
+Ctrl-C end a call the same way on every backend. A task's result is what the function returns
+in its worker, pickled back: a task must not rely on a disk shared with this process. Why the
+pool stays the default is in the README ("Running sweeps on a cluster").
 """
 
 from __future__ import annotations
@@ -99,44 +85,36 @@ def map_as_completed(
 
     Parameters
     ----------
-    fn : a function of one argument, picklable by reference: a module-level function (or a
-        :func:`functools.partial` of one), since it runs in other processes. Its argument and
-        result are pickled; the result is what this process receives.
+    fn : a module-level function of one argument (or a :func:`functools.partial` of one),
+        since it runs in other processes; its argument and result are pickled.
     items : the tasks' arguments (each picklable), taken one by one as workers become free:
         at most one task more than there are workers is handed out at a time, so an item made
         when it is taken (``items`` may be a generator) can use what earlier tasks returned.
-    backend : ``"process"`` (this machine's process pool), ``"local"`` (a Dask cluster
-        started for this call) or a Dask scheduler's address; None = ``$CPBO_DASK``
-        (:func:`cpbo_lite.config.dask_backend`). Checked by
-        :func:`cpbo_lite.config.check_backend`.
+    backend : ``"process"``, ``"local"`` or a Dask scheduler's address; None = ``$CPBO_DASK``
+        (checked by :func:`cpbo_lite.config.check_backend`).
     n_workers : worker processes of the process pool or the local Dask cluster (>= 1; None =
-        the cores of this machine, :func:`default_workers`). With ``"process"``, one worker
-        (or a single task) runs the tasks in this process, one after the other. A running
-        scheduler's cluster keeps its own size (``n_workers`` is ignored).
+        the cores of this machine, :func:`default_workers`); with ``"process"``, one worker
+        (or a single task) runs the tasks in this process. A running scheduler's cluster keeps
+        its own size.
     desc : the progress bar's label.
     progress : show a tqdm progress bar (on stderr; its postfix names the last finished task,
         :func:`task_name`).
-    total : the number of tasks, for the progress bar and messages (default ``len(items)``
-        when ``items`` has a length).
+    total : the number of tasks (default ``len(items)`` when ``items`` has a length).
 
     Yields
     ------
-    (index, result) for each task, as it finishes. Every task is yielded exactly once.
+    (index, result) for each task, as it finishes, every task exactly once.
 
     Raises
     ------
     The exception a task raised (with a note naming the task), once that task's turn comes;
-    the tasks still running are cancelled. :class:`TaskLostError` when a worker running a task
-    died (the process pool cannot go on then; a Dask cluster first retries the task on
-    other workers and gives up after ``distributed.scheduler.allowed-failures`` deaths).
-    :class:`SchedulerError` (one line) when the scheduler cannot be reached.
-    ValueError for a bad ``backend`` or ``n_workers``.
-
-    The arguments are checked when this is called; the tasks start when the first result is
-    asked for. Stopping the iteration early (``break``, an exception in the caller, Ctrl-C)
-    cancels the tasks not yet finished and stops the workers; on Ctrl-C the results of tasks
-    already finished are yielded before the KeyboardInterrupt is raised, so the caller keeps
-    them.
+    :class:`TaskLostError` when a worker running a task died (a Dask cluster first retries the
+    task on other workers, up to ``distributed.scheduler.allowed-failures`` deaths);
+    :class:`SchedulerError` (one line) when the scheduler cannot be reached; ValueError for a
+    bad ``backend`` or ``n_workers``, when this is called (the tasks start when the first
+    result is asked for). Stopping the iteration early (``break``, an exception in the caller,
+    Ctrl-C) cancels the tasks not yet finished and stops the workers; on Ctrl-C the results of
+    tasks already finished are yielded first, so the caller keeps them.
     """
     where = config.check_backend(backend, "backend") if backend is not None \
         else config.dask_backend()  # fmt: skip
@@ -302,11 +280,8 @@ def watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
 # --------------------------------------------------------------------------------------
 def _connect(where: str, n_workers: int) -> tuple[Any, Any]:
     """A Dask client for the backend (and the local cluster it started, or None)."""
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError as e:  # pragma: no cover - a dependency of the project
-        raise SchedulerError(f"the {where!r} backend needs Dask's 'distributed' package "
-                             f"({e})") from None  # fmt: skip
+    from distributed import Client, LocalCluster
+
     if where == config.BACKEND_LOCAL:
         # Ctrl-C at a terminal reaches the whole process group: the workers, started with
         # SIGINT ignored (Python keeps an ignored SIGINT), leave it to this process, which

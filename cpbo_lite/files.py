@@ -1,21 +1,14 @@
-"""Safe updates of shared files: advisory locks and atomic replacement.
+"""Safe updates of shared files: advisory locks, atomic replacement, and the one file hash.
 
 Several processes may write the project's outputs at once (two sweeps on one results folder,
-notebooks recording their numbers), and any of them may be killed at any moment. The rules:
-
-* a writer that reads, changes and writes a shared file holds its :func:`lock` for the whole
-  read-modify-write, so no update is lost;
-* a file is written to a temporary name in its own folder, flushed to disk and renamed over
-  the old one (:func:`atomic_write_bytes`), so a reader sees the old content or the new one,
-  never a mix and never nothing;
-* a folder is swapped in the same way (:func:`replace_dir`): with Linux's
-  ``renameat2(RENAME_EXCHANGE)`` the old and the new folder trade places in one step.
-
-Locks are ``flock`` locks on a lock file: the kernel releases them when their holder dies,
-so a killed writer never leaves a lock behind. Within one thread a lock is re-entrant.
-
-The project's one file hash is here too (:func:`file_sha256`): the cache keys, the inputs'
-pins and the FMU's record all call it.
+notebooks recording their numbers), and any of them may be killed at any moment. A writer
+that reads, changes and writes a shared file holds its :func:`lock` throughout, so no update
+is lost (an ``flock`` lock, which the kernel releases when its holder dies; re-entrant within
+a thread). A file is written to a temporary name in its own folder, flushed and renamed over
+the old one (:func:`atomic_write_bytes`), and a folder is swapped in one step
+(:func:`replace_dir`), so a reader sees the old content or the new one, never a mix or
+nothing. :func:`file_sha256` is the project's one file hash (the cache keys, the inputs' pins,
+the FMU's record).
 """
 
 from __future__ import annotations
@@ -109,15 +102,13 @@ def lock(path: str | Path, *, wait: bool = True) -> Iterator[Path]:
         os.close(fd)  # closing the file releases the lock
 
 
-#: What marks a temporary name (:func:`temp_name`).
-TEMP_MARK: str = ".tmp-"
 _TEMP = re.compile(r"^\.(?P<name>.+)\.tmp-(?P<pid>\d+)-[0-9a-f]+$")
 
 
 def temp_name(name: str) -> str:
     """A hidden temporary name next to ``name``: ``.<name>.tmp-<pid>-<random>``; a writer
     killed before its rename leaves such a name behind (see :func:`temp_owner`)."""
-    return f".{name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}"
+    return f".{name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
 
 
 def temp_owner(name: str) -> str | None:
@@ -135,18 +126,18 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes, *, mode: int = FILE_MODE) -> Path:
-    """Write ``data`` to ``path`` atomically with permissions ``mode`` (default 0644).
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically, readable by all (:data:`FILE_MODE`).
 
     The bytes go to a temporary file in the same folder, are flushed to disk, and the file
     is renamed over ``path``: a reader (or a crash) sees either the old file or the new one.
     """
     p = Path(path)
     tmp = p.with_name(temp_name(p.name))
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, mode)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, FILE_MODE)
     try:
         with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), mode)  # exactly ``mode``, whatever the umask
+            os.fchmod(f.fileno(), FILE_MODE)  # exactly FILE_MODE, whatever the umask
             f.write(data)
             f.flush()
             os.fsync(f.fileno())

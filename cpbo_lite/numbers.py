@@ -85,5 +85,5 @@ def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False)
         data = _read(p)
         data[section] = cleaned
         text = json.dumps(data, indent=2, sort_keys=True) + "\n"
-        files.atomic_write_bytes(p, text.encode(), mode=files.FILE_MODE)
+        files.atomic_write_bytes(p, text.encode())
     return p

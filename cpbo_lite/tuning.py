@@ -337,11 +337,7 @@ def _solve_stats(recs: list[StepRecord]) -> dict[str, Any]:
 
 
 def day_metrics(
-    steps: pd.DataFrame,
-    pmv: PMVSettings | None = None,
-    *,
-    t_env_c: float | None = None,
-    protocol: str = config.DEFAULT_PROTOCOL,
+    steps: pd.DataFrame, pmv: PMVSettings, *, t_env_c: float, protocol: str
 ) -> dict[str, float]:
     """Cost and discomfort of one day from its 96 rows of a step table (:mod:`.engine`).
 
@@ -350,22 +346,17 @@ def day_metrics(
     zone temperatures ``y_next_c`` [C], sampled at the ends of the steps t_{k+1}, in the
     occupied hours of ``protocol`` (:func:`cpbo_lite.schedule.occupied_mask` at those sample
     times); a day without occupied hours has no discomfort (NaN) and ``occupied`` False.
-    ``t_env_c`` is the day's mean outdoor temperature T_env [C]; the loop passes the context
+    ``t_env_c`` is the day's mean outdoor temperature T_env [C]: the loop passes the context
     z_t, which the paper defines as that same quantity (Sec. 4.2), so that the occupant's
-    T_env and the tuner's z_t are one number. Without it, the mean of the measured
-    ``t_out_next_c`` samples is used.
+    T_env and the tuner's z_t are one number.
     """
-    t_sample = steps["time_s"].to_numpy(float) + config.STEP_S
-    t_out = (
-        steps["t_out_next_c"].to_numpy(float) if t_env_c is None else np.array([float(t_env_c)])
-    )
-    occ = occupied_mask(t_sample, protocol)
+    occ = occupied_mask(steps["time_s"].to_numpy(float) + config.STEP_S, protocol)
     out = {"cost_eur": engine.total_cost_eur(steps), "occupied": bool(occ.any())}
     if occ.any():
-        d = discomfort(steps["y_next_c"].to_numpy(float), t_out, occ, pmv)
+        d = discomfort(steps["y_next_c"].to_numpy(float), np.array([float(t_env_c)]), occ, pmv)
         parts = (d.total, d.ppd_mean_pct, d.adaptive, d.t_ave_c, d.t_env_c)
     else:
-        parts = (math.nan,) * 4 + (float(np.mean(t_out)),)
+        parts = (math.nan,) * 4 + (float(t_env_c),)
     out.update(zip(("discomfort", "ppd_mean_pct", "adaptive", "t_ave_c", "t_env_c"), parts,
                    strict=True))  # fmt: skip
     out["energy_kwh"] = engine.total_energy_kwh(steps)
@@ -488,8 +479,9 @@ def run(
     return stored
 
 
-#: A warm-up's end state as a task carries it: (its key, the FMU state, its arrays).
-WarmUpState = tuple[str, bytes, dict[str, np.ndarray]]
+#: A warm-up's end state as a task carries it: the FMU's state and the arrays of its step
+#: table (:data:`WARM_UP_COLUMNS`), as :func:`cpbo_lite.runstore.load_state` returns them.
+WarmUpState = tuple[bytes, dict[str, np.ndarray]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -515,17 +507,14 @@ def _worker(task: RunTask) -> tuple[RunResult, dict[str, Any], WarmUpState | Non
     with the task is put in a temporary store of this worker's own (:func:`_warm_up`), so the
     run continues from exactly the state it would read from the results folder.
     """
-    cfg = task.config
-    key = cfg.warm_up_key()
-    wkey = runstore.run_key(key)
-    warm = task.warm_up if task.warm_up is not None and task.warm_up[0] == wkey else None
+    cfg, key = task.config, task.config.warm_up_key()
     with tempfile.TemporaryDirectory(prefix="cpbo-warm-up-") as tmp:
-        if warm is not None:
-            runstore.write_state(key, warm[1], warm[2], tmp)
+        if task.warm_up is not None:
+            runstore.write_state(key, *task.warm_up, tmp)
         res = simulate(cfg, warm_up_store=tmp)
         # the warm-up this worker computed (when the building serialises its state)
-        hit = None if warm is not None else runstore.load_state(key, tmp, warn=False)
-    return res, cfg.key_payload(), None if hit is None else (wkey, *hit)
+        computed = None if task.warm_up is not None else runstore.load_state(key, tmp, warn=False)
+    return res, cfg.key_payload(), computed
 
 
 def _store_returned(
@@ -557,11 +546,11 @@ def _store_returned(
 
 
 def _sweep(
-    todo: list[RunConfig], cache: Path, backend: str | None, n_workers: int, progress: bool,
-    uncached: dict[str, RunResult],
-) -> None:  # fmt: skip
+    todo: list[RunConfig], cache: Path, backend: str | None, n_workers: int, progress: bool
+) -> dict[str, RunResult]:
     """Compute the runs ``todo`` where ``backend`` says; this process, which owns the results
-    folder, stores each as it arrives (and the warm-up states the workers computed).
+    folder, stores each as it arrives (and the warm-up states the workers computed). Returns
+    the results that depended on the wall clock (not stored), by key.
 
     A run is handed out under its lock, held until it is stored, so that two sweeps on one
     results folder compute it once: a run whose lock another process holds is skipped here
@@ -570,15 +559,8 @@ def _sweep(
     (at the same time, so it costs no wall time).
     """
     warm: dict[str, WarmUpState | None] = {}  # by the warm-up's key, None = not stored
-    sent: list[tuple[RunConfig, dict[str, Any], contextlib.ExitStack]] = []
-
-    def stored_warm_up(c: RunConfig) -> WarmUpState | None:
-        key = c.warm_up_key()
-        wkey = runstore.run_key(key)
-        if warm.get(wkey) is None:
-            hit = runstore.load_state(key, cache)
-            warm[wkey] = None if hit is None else (wkey, *hit)
-        return warm[wkey]
+    sent: list[tuple[RunConfig, dict[str, Any], runstore.Key, contextlib.ExitStack]] = []
+    uncached: dict[str, RunResult] = {}
 
     def tasks() -> Iterator[RunTask]:  # made when a worker is free, so with the latest state
         for c in todo:
@@ -590,26 +572,30 @@ def _sweep(
             if runstore.is_cached(c, cache, warn=False):  # stored meanwhile by another sweep
                 held.close()
                 continue
-            sent.append((c, c.key_payload(), held))
-            yield RunTask(c, stored_warm_up(c))
+            key = c.warm_up_key()
+            wkey = runstore.run_key(key)
+            if warm.get(wkey) is None:
+                warm[wkey] = runstore.load_state(key, cache)
+            sent.append((c, c.key_payload(), key, held))
+            yield RunTask(c, warm[wkey])
 
     try:
         for i, (res, payload, computed) in dispatch.map_as_completed(
             _worker, tasks(), backend=backend, n_workers=n_workers, desc="tuning runs",
             progress=progress, total=len(todo),
         ):  # fmt: skip
-            c, asked, held = sent[i]
-            if computed is not None and warm.get(computed[0]) is None:
-                key = c.warm_up_key()
-                if runstore.run_key(key) == computed[0]:
-                    runstore.write_state(key, computed[1], computed[2], cache)
-                    warm[computed[0]] = computed
-            if not _store_returned(c, asked, res, payload, cache):
+            c, asked, key, held = sent[i]
+            if not _store_returned(c, asked, res, payload, cache):  # raises for other inputs
                 uncached[res.key] = res
+            # computed from the inputs asked for, so its warm-up is the one of ``key``
+            if computed is not None and warm.get(wkey := runstore.run_key(key)) is None:
+                runstore.write_state(key, *computed, cache)
+                warm[wkey] = computed
             held.close()
     finally:
-        for _, _, held in sent:
+        for *_, held in sent:
             held.close()
+    return uncached
 
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
@@ -624,12 +610,10 @@ def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
     return out
 
 
-def pending(
-    configs: Iterable[RunConfig], cache_dir: str | Path | None = None, *, warn: bool = True
-) -> list[RunConfig]:
+def pending(configs: Iterable[RunConfig], cache_dir: str | Path | None = None) -> list[RunConfig]:
     """The distinct configurations of ``configs`` that are not in the cache yet (a stored run
-    that fails verification is reported, when ``warn``, and counts as pending)."""
-    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir, warn=warn)]
+    that fails verification is reported and counts as pending)."""
+    return [c for c in unique_configs(configs) if not runstore.is_cached(c, cache_dir)]
 
 
 def run_sweep(
@@ -672,8 +656,7 @@ def run_sweep(
     cache = runstore.results_dir(cache_dir)
     runstore.clean_stale(cache)
     keys = [runstore.run_key(c) for c in configs]
-    uncached: dict[str, RunResult] = {}  # results that depended on the wall clock
-    _sweep(pending(configs, cache), cache, backend, n_workers, progress, uncached)
+    uncached = _sweep(pending(configs, cache), cache, backend, n_workers, progress)
     out = []
     for c, key in zip(configs, keys, strict=True):
         if runstore.run_key(c) != key:
