@@ -287,14 +287,10 @@ def _lock_path(path: Path) -> Path:
 def run_lock(
     cfg: Keyed, cache_dir: str | Path | None = None, *, wait: bool = True
 ) -> contextlib.AbstractContextManager[Path]:
-    """The lock of a run, or of a saved state when ``cfg`` is a state's key (a ``flock``
-    lock file in the results folder's ``.locks/``).
-
-    Whoever computes or writes a run holds it, so two sweeps on one results folder compute
-    each run once: the second waits and then loads what the first stored. With
-    ``wait=False`` a lock held elsewhere raises :class:`cpbo_lite.files.LockBusyError`.
-    The kernel releases the lock when its holder dies.
-    """
+    """The lock of a run, or of a saved state when ``cfg`` is a state's key (a
+    :func:`cpbo_lite.files.lock` file in the results folder's ``.locks/``), which whoever
+    computes or writes it holds. With ``wait=False`` a lock held elsewhere raises
+    :class:`cpbo_lite.files.LockBusyError`."""
     return files.lock(_lock_path(run_path(cfg, cache_dir)), wait=wait)
 
 
@@ -354,11 +350,10 @@ def _write_entry(
     ``key``, with their manifest written last; returns the entry's folder.
 
     Under the entry's lock (:func:`run_lock`) the files go to a temporary folder next to it,
-    each flushed to disk, and the folder is renamed into place (swapped with an older one in
-    one atomic step, :func:`cpbo_lite.files.replace_dir`). A writer killed at any point leaves
-    the stored entry as it was, plus a temporary folder that the next writer or sweep deletes
-    (:func:`clean_stale`). ``tables`` gives, for the files that hold one, the table (its rows
-    and columns enter the manifest).
+    each flushed to disk, and the folder is swapped into place in one atomic step
+    (:func:`cpbo_lite.files.replace_dir`): a writer killed at any point leaves the stored
+    entry as it was. ``tables`` gives, for the files that hold one, the table (its rows and
+    columns enter the manifest).
     """
     path = run_path(cfg, cache_dir)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -409,7 +404,7 @@ def clean_stale(cache_dir: str | Path | None = None) -> list[Path]:
 
 
 def _read_entry(
-    path: Path, key: str, names: Sequence[str], attempts: int = 5
+    path: Path, key: str, names: Sequence[str]
 ) -> tuple[dict[str, bytes], dict[str, Any]] | None:
     """The verified bytes of a stored entry's files ``names`` (a run's :data:`RUN_FILES`, a
     state's :data:`STATE_FILES`) and its manifest; None when the entry is not stored;
@@ -417,9 +412,9 @@ def _read_entry(
 
     The files are read through one handle of the entry's folder, so a concurrent swap of the
     folder (:func:`_write_entry`) cannot mix the files of two versions; a folder swapped for a
-    new version while it was read is read again (up to ``attempts`` times).
+    new version while it was read is read again (up to five times).
     """
-    for _ in range(attempts):
+    for _ in range(5):
         try:
             dfd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
         except FileNotFoundError:
@@ -503,8 +498,10 @@ def _load(
     warn: bool,
 ) -> Any:
     """``parse`` of the verified files ``names`` and manifest of ``cfg``'s entry, or None when
-    it is not stored or fails verification (reported as a :class:`StoredRunWarning` naming
-    the ``what`` and what failed, when ``warn``)."""
+    it is not stored or fails verification: the manifest names the entry's key and every file
+    has the size and sha256 it records (:func:`_read_entry`), and ``parse`` accepts them. One
+    that fails is reported (a :class:`StoredRunWarning` naming the ``what``, the entry and
+    what failed, when ``warn``) and never used."""
     path = run_path(cfg, cache_dir)
     try:
         found = _read_entry(path, run_key(cfg), names)
@@ -518,8 +515,7 @@ def _load(
 
 def is_cached(cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True) -> bool:
     """Whether the finished run of ``cfg`` is in the store and passes the manifest's checks
-    (sizes and sha256 of its files). A run that fails them is reported
-    (:class:`StoredRunWarning`, when ``warn``) and counts as not cached."""
+    (:func:`_load`; one that fails counts as not cached)."""
     return _load(cfg, cache_dir, RUN_FILES, lambda *_: True, "run", warn) is not None
 
 
@@ -527,13 +523,8 @@ def load_run(
     cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
 ) -> RunResult | None:
     """The stored result of ``cfg``, or None when it has not been computed or fails
-    verification.
-
-    Verification: the manifest names the run's key, every file has the size and sha256 the
-    manifest records, and the tables have its rows and columns. A run that fails is reported
-    (a :class:`StoredRunWarning` naming the run and what failed, when ``warn``) and None is
-    returned, so that the caller recomputes it; it is never used.
-    """
+    verification (:func:`_load`; its tables must also have the rows and columns the manifest
+    records), so that the caller recomputes it."""
 
     def parse(blobs: dict[str, bytes], manifest: dict[str, Any]) -> RunResult:
         tables: dict[str, pd.DataFrame] = {}
@@ -579,10 +570,8 @@ def load_state(
     cfg: Keyed, cache_dir: str | Path | None = None, *, warn: bool = True
 ) -> tuple[bytes, dict[str, np.ndarray]] | None:
     """The saved state of ``cfg`` (bytes, arrays), or None when there is none under its key
-    or it fails verification (as a run, :func:`load_run`: the manifest names its key, every
-    file has the size and sha256 it records, the arrays can be read without pickles). One
-    that fails is reported (a :class:`StoredRunWarning`, when ``warn``) and recomputed by the
-    caller, never used."""
+    or it fails verification (:func:`_load`; the arrays must also load without pickles), so
+    that the caller recomputes it."""
 
     def parse(blobs: dict[str, bytes], _: dict[str, Any]) -> tuple[bytes, dict[str, np.ndarray]]:
         try:
