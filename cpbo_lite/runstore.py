@@ -537,9 +537,10 @@ def load_run(
                 df = pd.DataFrame(columns=entry.get("columns", []))
             except (ValueError, OSError, EOFError) as e:
                 raise _Invalid(f"{name} cannot be read ({e})") from None
-            if len(df) != entry.get("rows") or [str(c) for c in df.columns] != entry.get("columns"):
+            rows, columns = entry.get("rows"), entry.get("columns")
+            if len(df) != rows or [str(c) for c in df.columns] != columns:
                 raise _Invalid(f"{name} has {len(df)} rows and columns {list(df.columns)}, its "
-                               f"manifest says {entry.get('rows')} and {entry.get('columns')}")  # fmt: skip
+                               f"manifest says {rows} and {columns}")  # fmt: skip
             tables[attr] = df
         meta = json.loads(blobs["config.json"]).get("meta", {})
         return RunResult(config=cfg, key=manifest["key"], meta=meta, **tables)

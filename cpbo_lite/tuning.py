@@ -124,9 +124,7 @@ class RunConfig:
         return self.method == "baseline"
 
     def resolved(self, name: str) -> Path:
-        """Absolute path of ``fmu_path`` or ``arx_path``."""
-        if name not in ("fmu_path", "arx_path"):
-            raise ValueError(f"name must be 'fmu_path' or 'arx_path', got {name!r}")
+        """Absolute path of ``fmu_path`` or ``arx_path`` (the ``name``)."""
         value = getattr(self, name)
         return config.fmu_path() if value is None else config.resolve(value)
 
@@ -257,6 +255,10 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
         y_now = float(ys[-1])
         reader = engine.ForecastReader(building)
         meter = engine.EnergyMeter(building)
+        run_columns = {"method": cfg.method,
+                       "occupant": "both" if cfg.is_baseline else cfg.occupant,
+                       "seed": -1 if cfg.is_baseline else int(cfg.seed),
+                       "protocol": cfg.protocol}  # fmt: skip
         day_rows: list[dict[str, Any]] = []
         step_rows: list[pd.DataFrame] = []
         j_prev = math.nan  # J of the previous occupied day
@@ -272,8 +274,9 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
                 propose_s = time.perf_counter() - t0
                 ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
             n_rec0 = len(ctrl.records) if tuned else 0
-            table = engine.run_steps(building, t_day, config.STEPS_PER_DAY, policy, y_now_c=y_now,
-                                     controller="mpc" if tuned else "baseline", meter=meter)  # fmt: skip
+            table = engine.run_steps(building, t_day, config.STEPS_PER_DAY, policy,
+                                     y_now_c=y_now, controller="mpc" if tuned else "baseline",
+                                     meter=meter)  # fmt: skip
             y_now = engine.last_y_c(table)
             metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
             j = q = math.nan
@@ -284,17 +287,13 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
                     q = occupant.feedback(j, j_prev, day=day)
                     tuner.observe(q)
                 j_prev = j
-            day_rows.append({"day": day, "z_c": z, "theta1": theta[0], "theta2": theta[1],
+            day_rows.append({**run_columns, "day": day, "z_c": z,
+                             "theta1": theta[0], "theta2": theta[1],
                              **metrics, "J": j if tuned else math.nan, "q": q,
                              **_solve_stats(ctrl.records[n_rec0:] if tuned else []),
                              "propose_s": propose_s})  # fmt: skip
             step_rows.append(_stored_steps(table, tuned).assign(day=day))
 
-    days = pd.DataFrame(day_rows)
-    days.insert(0, "protocol", cfg.protocol)
-    days.insert(0, "seed", -1 if cfg.is_baseline else int(cfg.seed))
-    days.insert(0, "occupant", "both" if cfg.is_baseline else cfg.occupant)
-    days.insert(0, "method", cfg.method)
     mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
     if tuned:
         zs = np.linspace(*cfg.pbo.context_bounds, cfg.mapping_points)
@@ -314,7 +313,8 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
         # a solve stopped by the wall clock makes the result depend on the machine's load
         "timing_dependent": time_limited > 0,
     }
-    return RunResult(config=cfg, key=runstore.run_key(cfg), days=days, mapping=mapping,
+    return RunResult(config=cfg, key=runstore.run_key(cfg), days=pd.DataFrame(day_rows),
+                     mapping=mapping,
                      steps=pd.concat(step_rows, ignore_index=True), meta=meta)  # fmt: skip
 
 
@@ -419,14 +419,16 @@ def _warm_up(
     with runstore.run_lock(key, store) if reuse else contextlib.nullcontext():
         saved = runstore.load_state(key, store) if reuse else None
         if saved is not None:
-            building.deserialize_state(saved[0], cfg.start_day * config.DAY_S)  # type: ignore[attr-defined]
+            t_end = cfg.start_day * config.DAY_S
+            building.deserialize_state(saved[0], t_end)  # type: ignore[attr-defined]
             table = pd.DataFrame({c: saved[1][c] for c in WARM_UP_COLUMNS})
         else:
             building.reset(t_start)
             table = engine.run_steps(building, t_start, n_steps)
             if reuse and cfg.warm_up_key().payload == key.payload:  # no input changed meanwhile
+                state = building.serialize_state()  # type: ignore[attr-defined]
                 arrays = {c: table[c].to_numpy(float) for c in WARM_UP_COLUMNS}
-                runstore.write_state(key, building.serialize_state(), arrays, store)  # type: ignore[attr-defined]
+                runstore.write_state(key, state, arrays, store)
     if n_steps >= n_hist + 1:
         ys, us = engine.arx_history(table, n_hist)
         if np.all(np.isfinite(ys)):
