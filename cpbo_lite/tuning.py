@@ -602,14 +602,10 @@ def _sweep(
 
 def unique_configs(configs: Iterable[RunConfig]) -> list[RunConfig]:
     """Drop configurations with the same key (e.g. one baseline per occupant), keep order."""
-    seen: set[str] = set()
-    out = []
+    first: dict[str, RunConfig] = {}
     for c in configs:
-        k = runstore.run_key(c)
-        if k not in seen:
-            seen.add(k)
-            out.append(c)
-    return out
+        first.setdefault(runstore.run_key(c), c)
+    return list(first.values())
 
 
 def pending(configs: Iterable[RunConfig], cache_dir: str | Path | None = None) -> list[RunConfig]:

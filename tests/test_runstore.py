@@ -216,12 +216,16 @@ def test_replacing_a_stored_run_never_shows_it_missing(tmp_path: Path) -> None:
 
 
 def test_stale_temporary_folders_are_removed_but_not_a_live_writers(tmp_path: Path) -> None:
+    """Of runs and of saved states alike (one writer, one cleaner)."""
     res = toy_result()
     path = runstore.write_run(res, tmp_path)
     stale = tmp_path / f".{path.name}.tmp-4242-0badcafe"  # left by a killed writer
+    key = runstore.Key({"what": "stale"}, "state")
+    state = runstore.write_state(key, b"abc", {"x": np.ones(2)}, tmp_path)
+    stale_state = tmp_path / f".{state.name}.tmp-4242-0badcafe"
     other = runstore.run_path(Toy(seed=1), tmp_path)
     live = tmp_path / f".{other.name}.tmp-{os.getpid()}-00c0ffee"
-    for d in (stale, live):
+    for d in (stale, stale_state, live):
         d.mkdir()
         (d / "days.csv").write_text("half written")
     lock = tmp_path / runstore.LOCK_DIR / f"{other.name}.lock"
@@ -234,8 +238,9 @@ def test_stale_temporary_folders_are_removed_but_not_a_live_writers(tmp_path: Pa
         gone = runstore.clean_stale(tmp_path)
     finally:
         os.close(fd)
-    assert gone == [stale] and live.is_dir()
+    assert sorted(gone) == sorted([stale, stale_state]) and live.is_dir()
     assert runstore.load_run(res.config, tmp_path) is not None
+    assert runstore.load_state(key, tmp_path)[0] == b"abc"
     assert runstore.clean_stale(tmp_path) == [live]  # its writer is gone now
 
 
@@ -265,18 +270,14 @@ def test_locks_are_reentrant_in_a_thread_and_exclusive_across_threads(tmp_path: 
 
 
 # --- saved states: the same store, the same guarantees -----------------------------------
-def state_key(payload: dict) -> runstore.Key:
-    """A saved state's key."""
-    return runstore.Key(payload, "state")
-
-
 def test_a_saved_state_is_read_back_exactly_or_not_at_all(tmp_path: Path) -> None:
-    key = state_key({"what": "test", "n": 1})
+    key = runstore.Key({"what": "test", "n": 1}, "state")
     x = np.array([0.1, 1 / 3, -2.5e-300])
     runstore.write_state(key, b"\x00state\xff", {"x": x}, tmp_path)
     state, arrays = runstore.load_state(key, tmp_path)
     assert state == b"\x00state\xff" and arrays["x"].tobytes() == x.tobytes()  # exact floats
-    assert runstore.load_state(state_key({"what": "test", "n": 2}), tmp_path) is None  # other key
+    other = runstore.Key({"what": "test", "n": 2}, "state")
+    assert runstore.load_state(other, tmp_path) is None  # another key
     folder = runstore.run_path(key, tmp_path)
     (folder / "state.bin").write_bytes(b"\x00stAte\xff")  # damaged: its sha256 no longer fits
     with pytest.warns(runstore.StoredRunWarning, match=r"stored state state .*state\.bin"):
@@ -288,7 +289,7 @@ def test_a_saved_state_is_read_back_exactly_or_not_at_all(tmp_path: Path) -> Non
 
 
 def test_a_saved_state_has_a_manifest_and_the_same_bytes_every_time(tmp_path: Path) -> None:
-    key = state_key({"what": "manifest"})
+    key = runstore.Key({"what": "manifest"}, "state")
     arrays = {"time_s": 900.0 * np.arange(5), "y_c": np.linspace(20, 21, 5)}
     path = runstore.write_state(key, b"abc", arrays, tmp_path)
     manifest = json.loads((path / runstore.MANIFEST).read_text())
@@ -314,7 +315,7 @@ def test_a_saved_state_has_a_manifest_and_the_same_bytes_every_time(tmp_path: Pa
     ids=["manifest-deleted", "arrays-deleted", "arrays-truncated", "sidecar-edited"],
 )
 def test_a_damaged_saved_state_is_reported_and_not_used(tmp_path: Path, damage, match) -> None:
-    key = state_key({"what": "damaged"})
+    key = runstore.Key({"what": "damaged"}, "state")
     path = runstore.write_state(key, b"abc", {"x": np.ones(3)}, tmp_path)
     damage(path)
     with pytest.warns(runstore.StoredRunWarning, match=match):
@@ -325,7 +326,7 @@ def test_a_damaged_saved_state_is_reported_and_not_used(tmp_path: Path, damage, 
 def test_a_saved_state_is_written_under_its_lock(tmp_path: Path) -> None:
     """A state is written as a run is: under its lock, so a held lock makes a second writer
     wait (and a writer never swaps in over another one's)."""
-    key = state_key({"what": "locked"})
+    key = runstore.Key({"what": "locked"}, "state")
     held = threading.Event()
     release = threading.Event()
 
@@ -350,14 +351,4 @@ def test_a_saved_state_is_written_under_its_lock(tmp_path: Path) -> None:
         release.set()
         t.join()
     writer.join(10)
-    assert runstore.load_state(key, tmp_path)[0] == b"abc"
-
-
-def test_stale_temporary_folders_of_a_state_are_removed(tmp_path: Path) -> None:
-    key = state_key({"what": "stale"})
-    path = runstore.write_state(key, b"abc", {"x": np.ones(2)}, tmp_path)
-    stale = tmp_path / f".{path.name}.tmp-4242-0badcafe"  # left by a killed writer
-    stale.mkdir()
-    (stale / "state.bin").write_bytes(b"half")
-    assert runstore.clean_stale(tmp_path) == [stale]
     assert runstore.load_state(key, tmp_path)[0] == b"abc"
