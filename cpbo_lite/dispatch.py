@@ -43,12 +43,11 @@ class SchedulerError(DispatchError):
 
 class TaskLostError(DispatchError):
     """A task did not finish because the worker process running it died (killed, out of
-    memory, crashed), not because the task raised. ``index`` is the task's index in the
-    items, ``names`` the names of the tasks that were lost."""
+    memory, crashed), not because the task raised. ``names`` are the names of the tasks that
+    were lost."""
 
-    def __init__(self, message: str, index: int, names: list[str]):
+    def __init__(self, message: str, names: list[str]):
         super().__init__(message)
-        self.index = index
         self.names = names
 
 
@@ -198,7 +197,7 @@ def _lost(e: BaseException, lost: list[int], taken: list[Any], where: str) -> Ta
                 f"again and again ({e})")  # fmt: skip
     return TaskLostError(f"{what} while these tasks were unfinished: {', '.join(names)}; the "
                          "tasks that finished are kept; run again to finish the others",
-                         lost[0], names)  # fmt: skip
+                         names)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------
