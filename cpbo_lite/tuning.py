@@ -672,7 +672,6 @@ def run_sweep(
 def sweep_configs(
     *,
     seeds: Sequence[int],
-    methods: Sequence[str] = TUNED_METHODS,
     occupants: Sequence[str] = OCCUPANT_KINDS,
     include_baseline: bool = True,
     **common: Any,
@@ -683,7 +682,7 @@ def sweep_configs(
     """
     cfgs = [RunConfig(method="baseline", **common)] if include_baseline else []
     for occ in occupants:
-        for m in methods:
+        for m in TUNED_METHODS:
             for s in seeds:
                 cfgs.append(RunConfig(method=m, occupant=occ, seed=int(s), **common))
     return cfgs
