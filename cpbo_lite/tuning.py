@@ -215,8 +215,8 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
     2. on an occupied day (:func:`cpbo_lite.schedule.occupied_day`) the tuner proposes
        theta_t = (theta1 [EUR/kWh], theta2 [C]) at z_t, clipped to the tuner's
        ``context_bounds``. An unoccupied day gets no proposal and records theta as NaN: its
-       MPC keeps the last theta, which only shapes its look-ahead into the next occupied
-       morning (the first occupied day's theta replaces the centre of Theta);
+       MPC keeps the last theta (before the first occupied day, the centre of Theta), which
+       only shapes its look-ahead into the next occupied morning;
     3. the economic MPC runs 96 receding-horizon steps of 900 s on the building
        (:func:`cpbo_lite.engine.run_steps`), every day;
     4. the day's cost c_t (every day) and discomfort d_t (over the occupied hours) are taken
