@@ -21,6 +21,7 @@ import contextlib
 import fcntl
 import importlib
 import io
+import json
 import math
 import os
 import shutil
@@ -44,7 +45,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Real, fmi2ValueReference
 from . import config
 from .emulator import build
 from .files import file_sha256
-from .inputs import RADIATION_SHIFT_S, Forecast, ForecastServer
+from .inputs import RADIATION_SHIFT_S, Forecast, ForecastServer, resolve_input
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,10 @@ class FMUInfo:
     forecast_files : for each of :data:`FORECAST_POINTS`, the resource file holding it.
     can_save_state : whether it saves and restores its state (``canGetAndSetFMUstate``).
     can_serialize_state : whether it also serialises a state to bytes (``canSerializeFMUstate``).
+    built_from : for our emulator, the sha256 (and whether pinned) of the weather and the
+        occupancy files it was built from (``{"weather": {...}, "occupancy": {...}}``, its
+        :data:`cpbo_lite.emulator.build.INPUTS_RESOURCE`); {} for another FMU, whose inputs
+        are its own.
     """
 
     path: Path
@@ -108,15 +113,18 @@ class FMUInfo:
     forecast_files: dict[str, str]
     can_save_state: bool = False
     can_serialize_state: bool = False
+    built_from: dict[str, Any] = field(default_factory=dict)
 
     def record(self) -> dict[str, Any]:
         """What records (ARX model files, sections of ``numbers.json``) say of this FMU: its
-        path (relative to the repository when inside it), sha256 and whether it is ours."""
+        path (relative to the repository when inside it), sha256, whether it is ours and, for
+        ours, the input files it was built from (:attr:`built_from`)."""
         try:
             shown = str(self.path.resolve().relative_to(config.repo_root()))
         except ValueError:
             shown = str(self.path)
-        return {"path": shown, "sha256": self.sha256, "ours": self.ours}
+        rec = {"path": shown, "sha256": self.sha256, "ours": self.ours}
+        return {**rec, "built_from": self.built_from} if self.built_from else rec
 
     def label(self) -> str:
         """This FMU for messages (:func:`record_label` of :meth:`record`)."""
@@ -124,7 +132,8 @@ class FMUInfo:
 
     def capabilities(self) -> list[str]:
         """What the run will do with the optional parts of this FMU, one line each (for
-        ``pipeline --check``): where the heat energy comes from, and its state handling."""
+        ``pipeline --check``): where the heat energy comes from, its state handling, and the
+        input files it was built from."""
         energy = (f"heat energy from its meter {ENERGY_METER}" if self.has_meter else
                   f"heat energy from reaQHea_y sampled every {config.ENERGY_SAMPLE_S:g} s "
                   f"(it has no meter {ENERGY_METER})")  # fmt: skip
@@ -137,7 +146,15 @@ class FMUInfo:
             state = ("state neither saved nor restored (canGetAndSetFMUstate is false): the "
                      "MPC week's baseline replays the warm-up, each run recomputes its warm-up, "
                      "and what needs a saved state of the day (the clairvoyant tuner) is skipped")  # fmt: skip
-        return [energy, state]
+        if self.built_from:
+            inputs = "built from " + " and ".join(
+                f"the {k} file sha256 {str(v.get('sha256'))[:12]}… "
+                f"({'pinned' if v.get('pinned') else 'not the pinned file'})"
+                for k in ("weather", "occupancy") if (v := self.built_from.get(k) or {}))  # fmt: skip
+        else:
+            inputs = "its weather and occupancy are its own (the files named by "\
+                     f"{config.WEATHER.env} and {config.OCCUPANCY.env} are not used)"  # fmt: skip
+        return [energy, state, inputs]
 
 
 def _fmu_error(path: Path, what: str, named_by: str | None = None) -> FMUError:
@@ -206,6 +223,7 @@ def check_fmu(
                 raise fail(f"FMI version {version}; the pipeline needs FMI 2.0 (co-simulation)")
             csvs = {n: _csv_columns(z, n) for n in sorted(names)
                     if n.startswith("resources/") and n.endswith(".csv")}  # fmt: skip
+            built_from = _built_from(z, names)
         try:
             md = read_model_description(str(p))
         except Exception as e:  # fmpy's schema validation, a broken archive member
@@ -251,7 +269,20 @@ def check_fmu(
         can_save_state=bool(md.coSimulation.canGetAndSetFMUstate),
         can_serialize_state=bool(md.coSimulation.canGetAndSetFMUstate
                                  and md.coSimulation.canSerializeFMUstate),
+        built_from=built_from if ours else {},
     )  # fmt: skip
+
+
+def _built_from(z: zipfile.ZipFile, names: set[str]) -> dict[str, Any]:
+    """The input files our emulator records it was built from (its
+    :data:`cpbo_lite.emulator.build.INPUTS_RESOURCE`), {} when the FMU has no such record."""
+    if build.INPUTS_RESOURCE not in names:
+        return {}
+    try:
+        rec = json.loads(z.read(build.INPUTS_RESOURCE))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return {}
+    return rec if isinstance(rec, dict) else {}
 
 
 #: Prefix of an extracted FMU's temporary folder (in :func:`tempfile.gettempdir`).
@@ -373,21 +404,58 @@ class BuildingLike(Protocol):
 
 def ensure_fmu(path: str | Path | None = None) -> Path:
     """Path of our emulator FMU (default :func:`cpbo_lite.config.emulator_fmu_path`),
-    building it when it is missing or its C sources changed.
+    (re)built when :func:`cpbo_lite.emulator.build.stale`: missing, its C sources changed,
+    damaged (its bytes are not those its stamp records), or built from other weather or
+    occupancy files than those :func:`cpbo_lite.inputs.resolve_input` finds now.
 
-    A changed weather file or schedule is picked up by ``make fmu`` (``python -m
-    cpbo_lite.emulator.build``), which also checks the resources.
+    A missing or unusable input file raises the kind's error (one line, e.g.
+    :class:`cpbo_lite.inputs.WeatherFileError`). A changed price schedule is picked up by
+    ``make fmu`` (``python -m cpbo_lite.emulator.build``), which regenerates the resources.
     """
     p = Path(path) if path is not None else config.emulator_fmu_path()
-    if p.is_file() and not build.sources_changed(p):
+    if build.stale(p) is None:
         return p
     return build.build_fmu(p)
 
 
+def check_inputs(info: FMUInfo, named_by: str | None = None) -> None:
+    """Refuse an FMU of ours that was built from other input files than those the user asks
+    for (``CPBO_WEATHER_FILE``, ``CPBO_OCCUPANCY_FILE`` or the cached pinned files): such an
+    FMU, named by ``CPBO_FMU``, is never rebuilt. Another FMU (its inputs are its own) and an
+    input that is asked for nowhere pass.
+
+    Raises
+    ------
+    FMUError, one line saying what differs and how to rebuild; the kind's input error (e.g.
+    :class:`cpbo_lite.inputs.WeatherFileError`) when a file the user names cannot be used.
+    """
+    for spec in (config.WEATHER, config.OCCUPANCY):
+        built = (info.built_from.get(spec.kind) or {}).get("sha256")
+        if not built:
+            continue
+        try:
+            asked = resolve_input(spec, download=False)
+        except ValueError:
+            if config.env_path(spec.env) is not None:
+                raise  # a file the user names that cannot be used
+            continue  # asked for nowhere: the FMU's own input is used
+        sha = file_sha256(asked)
+        if sha != built:
+            raise _fmu_error(info.path, (
+                f"built from a {spec.kind} file with sha256 {built[:12]}…, not from {asked} "
+                f"(sha256 {sha[:12]}…): rebuild it (python -m cpbo_lite.emulator.build --out "
+                f"{info.path}) or point {spec.env} at the file it was built from"), named_by)
+
+
 def run_fmu() -> Path:
     """The FMU the project's runs use (:func:`cpbo_lite.config.fmu_path`): the one ``CPBO_FMU``
-    names, only read; else our emulator, built when missing or stale (:func:`ensure_fmu`)."""
-    return config.fmu_path() if config.fmu_named() else ensure_fmu()
+    names, only read (refused when it is ours built from other inputs, :func:`check_inputs`);
+    else our emulator, built when missing or stale (:func:`ensure_fmu`)."""
+    if not config.fmu_named():
+        return ensure_fmu()
+    path = config.fmu_path()
+    check_inputs(check_fmu(path, named_by=config.ENV_FMU), named_by=config.ENV_FMU)
+    return path
 
 
 @dataclass(frozen=True)

@@ -399,3 +399,29 @@ def test_the_daily_loop_closes_its_building(emulator_fmu: Path, private_tmp: Pat
                            fmu_path=str(emulator_fmu))  # fmt: skip
     assert len(tuning.simulate(cfg).days) == 1
     assert extracted(private_tmp) == []
+
+
+def test_a_named_fmu_of_ours_built_from_other_inputs_is_refused_never_rebuilt(
+    emulator_fmu: Path, weather_file: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """CPBO_FMU naming a copy of our emulator while CPBO_WEATHER_FILE names another weather
+    file than it was built from: run_fmu refuses it in one line saying what differs and how to
+    rebuild, and leaves the file as it was; with the weather it was built from it is used."""
+    from test_emulator import warmer_february_day
+
+    from cpbo_lite.building import FMUError, run_fmu
+
+    user = tmp_path / "mine.fmu"
+    shutil.copy(emulator_fmu, user)
+    before = user.read_bytes()
+    monkeypatch.setenv("CPBO_FMU", str(user))
+    assert run_fmu() == user
+    warm = warmer_february_day(weather_file, tmp_path / "warm.mos")
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(warm))
+    with pytest.warns(UserWarning), pytest.raises(FMUError) as e:
+        run_fmu()
+    msg = str(e.value)
+    assert msg.startswith(f"FMU {user} (named by CPBO_FMU): built from a weather file with "
+                          f"sha256 ") and f"not from {warm}" in msg and "\n" not in msg
+    assert f"python -m cpbo_lite.emulator.build --out {user}" in msg
+    assert user.read_bytes() == before

@@ -222,4 +222,105 @@ def test_build_is_skipped_when_nothing_changed(emulator_fmu: Path) -> None:
     mtime = emulator_fmu.stat().st_mtime_ns
     assert build.build_fmu(emulator_fmu) == emulator_fmu
     assert emulator_fmu.stat().st_mtime_ns == mtime
-    assert not build.sources_changed(emulator_fmu)
+    assert build.stale(emulator_fmu) is None
+
+
+def warmer_february_day(weather: Path, dest: Path, day: int = 40, kelvin: float = 3.0) -> Path:
+    """A copy of the ``.mos`` weather file ``weather`` with the dry-bulb temperature of one
+    February day (``day`` of the year) ``kelvin`` warmer."""
+    out = []
+    for line in weather.read_text(encoding="latin-1").splitlines(keepends=True):
+        f = line.split("\t")
+        if not line.startswith(("#", "double")) and len(f) > 2 \
+                and day * DAY <= float(f[0]) < (day + 1) * DAY:  # fmt: skip
+            f[1] = f"{float(f[1]) + kelvin:.1f}"
+            line = "\t".join(f)
+        out.append(line)
+    dest.write_text("".join(out), encoding="latin-1")
+    return dest
+
+
+def copy_fmu(fmu: Path, folder: Path) -> Path:
+    """A copy of our FMU and its stamp in ``folder`` (the stamp then describes the copy)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / fmu.name
+    out.write_bytes(fmu.read_bytes())
+    build.stamp_path(out).write_bytes(build.stamp_path(fmu).read_bytes())
+    return out
+
+
+def test_a_damaged_fmu_is_rebuilt_by_the_build_and_by_ensure_fmu(
+    emulator_fmu: Path, tmp_path: Path, capsys
+) -> None:
+    """One flipped byte of the built FMU: the stamp (which covers the FMU's sha256) says so,
+    and both the build's command line and ensure_fmu rebuild it, byte for byte as before."""
+    from cpbo_lite.building import check_fmu, ensure_fmu
+    from cpbo_lite.files import file_sha256
+
+    fmu = copy_fmu(emulator_fmu, tmp_path)
+    good = file_sha256(fmu)
+    for heal in (lambda: build.main(["--out", str(fmu)]), lambda: ensure_fmu(fmu)):
+        data = bytearray(fmu.read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        fmu.write_bytes(bytes(data))
+        assert "damaged" in build.stale(fmu)
+        heal()
+        assert file_sha256(fmu) == good and build.stale(fmu) is None
+    assert capsys.readouterr().out.strip().endswith(": built")
+    assert check_fmu(fmu).sha256 == good
+    assert [p.name for p in tmp_path.iterdir() if ".tmp-" in p.name] == []  # written atomically
+
+
+def test_a_changed_weather_file_rebuilds_the_fmu_and_is_recorded(
+    emulator_fmu: Path, weather_file: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """CPBO_WEATHER_FILE pointing at a copy with one February day 3 K warmer: the FMU is stale
+    (built from another weather file), ensure_fmu rebuilds it from the new file, whose sha256
+    the FMU then records and whose warmer day its resources hold."""
+    from cpbo_lite.building import check_fmu, ensure_fmu
+    from cpbo_lite.files import file_sha256
+
+    fmu = copy_fmu(emulator_fmu, tmp_path / "fmu")
+    warm = warmer_february_day(weather_file, tmp_path / "warm.mos")
+    assert check_fmu(fmu).built_from["weather"]["sha256"] == file_sha256(weather_file)
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(warm))
+    with pytest.warns(inputs.InputFileWarning):
+        assert "another weather file" in build.stale(fmu)
+        ensure_fmu(fmu)
+    info = check_fmu(fmu)
+    assert info.built_from["weather"] == {"sha256": file_sha256(warm), "pinned": False}
+    assert info.sha256 != file_sha256(emulator_fmu) and build.stale(fmu) is None
+    extract(str(fmu), str(tmp_path / "x"))
+    extract(str(emulator_fmu), str(tmp_path / "y"))
+    new, old = (pd.read_csv(tmp_path / d / "resources" / "weather.csv", index_col="time")
+                ["TDryBul"] for d in ("x", "y"))  # fmt: skip
+    noon = 40 * DAY + 12 * 3600
+    assert new[noon] - old[noon] == pytest.approx(3.0)
+    assert new[10 * DAY] == old[10 * DAY]
+
+
+def test_a_missing_or_garbage_input_file_is_one_clear_error(
+    emulator_fmu: Path, weather_file: Path, tmp_path: Path, monkeypatch, capsys
+) -> None:
+    """A missing CPBO_WEATHER_FILE and a garbage CPBO_OCCUPANCY_FILE are refused by
+    ensure_fmu (the kind's error naming the variable or the file) and by the build's command
+    line in one line, the FMU left as it was."""
+    from cpbo_lite.building import ensure_fmu
+
+    fmu = copy_fmu(emulator_fmu, tmp_path / "fmu")
+    before = fmu.read_bytes()
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(tmp_path / "missing.mos"))
+    with pytest.raises(inputs.WeatherFileError, match=r"CPBO_WEATHER_FILE=.*missing.mos does not"):
+        ensure_fmu(fmu)
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(weather_file))
+    garbage = tmp_path / "occupancy.csv"
+    garbage.write_text("time,Occupancy[1]\n0,x\n")
+    monkeypatch.setenv(config.ENV_OCCUPANCY_FILE, str(garbage))
+    with pytest.warns(inputs.InputFileWarning), pytest.raises(inputs.OccupancyFileError,
+                                                               match=str(garbage)):  # fmt: skip
+        ensure_fmu(fmu)
+    with pytest.warns(inputs.InputFileWarning):
+        assert build.main(["--out", str(fmu)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("[build] error: occupancy file") and "\n" not in err
+    assert fmu.read_bytes() == before

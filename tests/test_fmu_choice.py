@@ -243,4 +243,6 @@ def test_our_fmu_is_known_as_ours_and_keeps_its_corrections(emulator_fmu: Path) 
     assert info.forecast_files == {"TDryBul": "resources/weather.csv",
                                    "HGloHor": "resources/weather.csv"}  # fmt: skip
     assert info.record() == {"path": "data/fmu/singlezone_commercial_hydronic.fmu",
-                             "sha256": _sha256(info.path), "ours": True}  # fmt: skip
+                             "sha256": _sha256(info.path), "ours": True,
+                             "built_from": info.built_from}  # fmt: skip
+    assert set(info.built_from) == {"weather", "occupancy"}

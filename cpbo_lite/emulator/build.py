@@ -2,8 +2,11 @@
 
 Steps: write the resources (weather, prices, occupancy CSVs) with :mod:`cpbo_lite.inputs`,
 generate ``variables.h`` and ``modelDescription.xml`` from :mod:`.variables`, compile the C
-sources with the system ``cc`` against fmpy's FMI 2 headers, and zip everything. A stamp next
-to the FMU holds the sha256 of every source and input; when nothing changed, nothing is rebuilt.
+sources with the system ``cc`` against fmpy's FMI 2 headers, and zip everything. The FMU holds
+the sha256 of the weather and occupancy files it was built from (``resources/inputs.json``,
+:data:`INPUTS_RESOURCE`). A stamp next to it holds the sha256 of every source and resource and
+of the FMU itself; when nothing changed and the FMU is intact, nothing is rebuilt. The FMU and
+its stamp are written atomically, under a lock, so a reader never sees half an FMU.
 
 Run ``python -m cpbo_lite.emulator.build [--force]``.
 """
@@ -12,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import io
+import json
 import os
 import shutil
 import subprocess
@@ -20,17 +25,20 @@ import tempfile
 import uuid
 import zipfile
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import escape
 
 import fmpy
 
-from .. import config, inputs
+from .. import config, files, inputs
 from . import variables as V
 
 MODEL_IDENTIFIER: str = "singlezone_commercial_hydronic"
 #: The ``generationTool`` of our emulator's model description: how an FMU is known as ours.
 GENERATION_TOOL: str = "cpbo_lite.emulator.build"
 HERE: Path = Path(__file__).resolve().parent
+#: The resource of our FMU that records the sha256 of the input files it was built from.
+INPUTS_RESOURCE: str = "resources/inputs.json"
 C_SOURCES: tuple[str, ...] = ("tables.c", "physics.c", "fmi2.c")
 C_HEADERS: tuple[str, ...] = ("tables.h", "physics.h", "state.h")
 CFLAGS: tuple[str, ...] = (
@@ -253,21 +261,33 @@ def compile_library(
     return out
 
 
-def write_zip(out: Path, files: dict[str, Path]) -> None:
-    """Zip ``files`` (archive name -> path) with fixed time stamps, so builds are identical."""
-    tmp = out.with_suffix(".fmu.part")
-    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(files):
+def write_zip(out: Path, files_: dict[str, Path]) -> None:
+    """Zip ``files_`` (archive name -> path) with fixed time stamps, so builds are identical;
+    the zip is written atomically (:func:`cpbo_lite.files.atomic_write_bytes`)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(files_):
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
-            zf.writestr(info, files[name].read_bytes())
-    os.replace(tmp, out)
+            zf.writestr(info, files_[name].read_bytes())
+    files.atomic_write_bytes(out, buf.getvalue())
 
 
 def stamp_path(out: Path) -> Path:
     """The stamp file next to the FMU."""
     return out.with_name(out.name + ".sha256")
+
+
+def built_inputs(
+    weather_path: str | Path | None = None, occupancy_path: str | Path | None = None
+) -> dict[str, dict[str, object]]:
+    """The input files a build reads (:func:`cpbo_lite.inputs.resolve_input` finds each unless
+    given): ``{"weather": info, "occupancy": info}`` with each file's
+    :func:`cpbo_lite.inputs.input_info` (path, sha256, pinned)."""
+    return {spec.kind: inputs.input_info(inputs.resolve_input(spec, path), spec)
+            for spec, path in ((config.WEATHER, weather_path),
+                               (config.OCCUPANCY, occupancy_path))}  # fmt: skip
 
 
 def build_fmu(
@@ -281,66 +301,101 @@ def build_fmu(
     FMU a user names in ``CPBO_FMU``) unless it is up to date.
 
     Returns the FMU path. The weather and BOPTEST's occupancy series are found as
-    :func:`cpbo_lite.inputs.resolve_input` finds them (unless given). The stamp
-    covers the sources and the bytes of the resources, so a changed weather file, price or
-    occupancy series triggers a rebuild too.
+    :func:`cpbo_lite.inputs.resolve_input` finds them (unless given). The stamp covers the
+    sources, the bytes of the resources (among them the sha256 of the input files,
+    :data:`INPUTS_RESOURCE`) and the FMU's own sha256, so a changed weather file, price or
+    occupancy series triggers a rebuild, and so does a damaged FMU.
     """
     out = Path(out) if out is not None else config.emulator_fmu_path()
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="cpbo_fmu_") as tmpd:
+    used = built_inputs(weather_path, occupancy_path)
+    with files.lock(out.with_name(f".{out.name}.lock")), \
+            tempfile.TemporaryDirectory(prefix="cpbo_fmu_") as tmpd:  # fmt: skip
         tmp = Path(tmpd)
         res_dir = tmp / "resources"
-        res = inputs.write_fmu_resources(res_dir, weather_path, occupancy_path)
+        res = inputs.write_fmu_resources(res_dir, used["weather"]["path"],
+                                         used["occupancy"]["path"])  # fmt: skip
+        record = {k: {"sha256": v["sha256"], "pinned": v["pinned"]} for k, v in used.items()}
+        (tmp / INPUTS_RESOURCE).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+        res.append(tmp / INPUTS_RESOURCE)
         src = source_digest()
         h = hashlib.sha256(src.encode())
         for p in sorted(res):
             h.update(p.name.encode())
             h.update(p.read_bytes())
         digest = h.hexdigest()
-        stamp = stamp_path(out)
-        if not force and out.is_file() and _stamp(out)[0] == digest:
+        if not force and out.is_file() and read_stamp(out).get("digest") == digest \
+                and read_stamp(out).get("fmu_sha256") == files.file_sha256(out):  # fmt: skip
             return out
         guid = guid_from_digest(src)
         (tmp / "variables.h").write_text(variables_header(guid))
         (tmp / "modelDescription.xml").write_text(model_description(guid))
         so = tmp / f"{MODEL_IDENTIFIER}.so"
         compile_library(so, tmp)
-        files = {
+        zipped = {
             "modelDescription.xml": tmp / "modelDescription.xml",
             f"binaries/linux64/{MODEL_IDENTIFIER}.so": so,
             **{f"resources/{p.name}": p for p in res},
         }
         for name in (*C_SOURCES, *C_HEADERS):
-            files[f"sources/{name}"] = HERE / name
-        files["sources/variables.h"] = tmp / "variables.h"
-        write_zip(out, files)
-        stamp.write_text(f"{digest}\n{src}\n")
+            zipped[f"sources/{name}"] = HERE / name
+        zipped["sources/variables.h"] = tmp / "variables.h"
+        write_zip(out, zipped)
+        stamp = {"digest": digest, "sources": src, "fmu_sha256": files.file_sha256(out),
+                 "inputs": used}  # fmt: skip
+        files.atomic_write_bytes(stamp_path(out), (json.dumps(stamp, indent=2) + "\n").encode())
     return out
 
 
-def _stamp(out: Path) -> tuple[str, str]:
-    """(full digest, source digest) recorded when ``out`` was built, or empty strings."""
-    p = stamp_path(out)
-    lines = p.read_text().split() if p.is_file() else []
-    return (lines[0], lines[1]) if len(lines) >= 2 else ("", "")
+def read_stamp(out: str | Path) -> dict[str, Any]:
+    """The stamp of the FMU ``out``: ``digest`` (sources and resources), ``sources`` (the
+    sources' digest), ``fmu_sha256`` (the FMU written) and ``inputs`` (:func:`built_inputs`
+    of the build); {} when there is none or it cannot be read (an older or damaged stamp)."""
+    try:
+        stamp = json.loads(stamp_path(Path(out)).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return {}
+    return stamp if isinstance(stamp, dict) else {}
 
 
-def sources_changed(out: str | Path) -> bool:
-    """True when the C sources or the variable list differ from those ``out`` was built from
-    (a cheap check that does not regenerate the resources)."""
-    return _stamp(Path(out))[1] != source_digest()
+def stale(out: str | Path, weather_path: str | Path | None = None,
+          occupancy_path: str | Path | None = None) -> str | None:  # fmt: skip
+    """Why the FMU ``out`` must be rebuilt, or None when it is current: missing, no stamp,
+    changed C sources or variable list, its bytes not those it was written with (damaged), or
+    built from other input files than those a build would read now (:func:`built_inputs`).
+    Cheaper than :func:`build_fmu`'s own check, which also regenerates the resources."""
+    out = Path(out)
+    if not out.is_file():
+        return "missing"
+    stamp = read_stamp(out)
+    if not stamp:
+        return "no stamp"
+    if stamp.get("sources") != source_digest():
+        return "its sources changed"
+    if stamp.get("fmu_sha256") != files.file_sha256(out):
+        return "its bytes differ from those it was built with (damaged)"
+    built = stamp.get("inputs") or {}
+    for kind, info in built_inputs(weather_path, occupancy_path).items():
+        if (built.get(kind) or {}).get("sha256") != info["sha256"]:
+            return f"built from another {kind} file than {info['path']}"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: build the FMU if a source or input changed."""
+    """Command line: build the FMU if a source or input changed or the FMU is damaged; an
+    input file that cannot be used is one line on stderr (exit 1)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--force", action="store_true", help="rebuild even if up to date")
     ap.add_argument("--out", default=None, help="FMU path (default data/fmu/...)")
     args = ap.parse_args(argv)
     out = Path(args.out) if args.out else config.emulator_fmu_path()
-    before = _stamp(out)
-    build_fmu(out, force=args.force)
-    print(f"{out}: {'up to date' if _stamp(out) == before and not args.force else 'built'}")
+    before = out.stat().st_mtime_ns if out.is_file() else None
+    try:
+        build_fmu(out, force=args.force)
+    except (inputs.WeatherFileError, inputs.OccupancyFileError) as e:
+        print(f"[build] error: {e}", file=sys.stderr)
+        return 1
+    print(f"{out}: {'up to date' if out.stat().st_mtime_ns == before else 'built'}")
     return 0
 
 
