@@ -20,6 +20,7 @@ internal gains). Temperatures inside the model are in degC; convert kelvin at th
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field, replace
@@ -30,6 +31,7 @@ import numpy as np
 
 from .building import record_label, same_building
 from .config import ARX_INPUTS, N_ARX
+from .files import atomic_write_bytes
 
 #: Units of the model's signals (temperatures in degC inside the model).
 SIGNAL_UNITS: dict[str, str] = {
@@ -526,8 +528,27 @@ def free_response_map(
 # --- save / load ------------------------------------------------------------------------
 
 
+#: The key of a model file that holds the sha256 of the rest of its content
+#: (:func:`content_sha256`), so that a model edited by hand is refused.
+CONTENT_KEY: str = "content_sha256"
+#: How a model file is regenerated, for messages.
+REGENERATE: str = ("rerun notebooks/01_system_identification (python -m cpbo_lite.pipeline "
+                   "--only 01, with --quick for the quick model) to regenerate it")  # fmt: skip
+
+
+def content_sha256(d: dict[str, Any]) -> str:
+    """sha256 of a model file's content without :data:`CONTENT_KEY`: its canonical JSON
+    (sorted keys, no spaces, after a JSON round trip), so that neither the layout of the
+    file nor the order of its keys matters, and any changed value does."""
+    body = json.loads(json.dumps({k: v for k, v in d.items() if k != CONTENT_KEY}))
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def save_model(model: ARXModel, path: str | Path) -> Path:
-    """Write the model as JSON, floats kept exactly (creating the folder); returns the path."""
+    """Write the model as JSON, floats kept exactly, with the sha256 of its content
+    (:data:`CONTENT_KEY`), atomically (:func:`cpbo_lite.files.atomic_write_bytes`; the folder
+    is created); returns the path."""
     d = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
@@ -553,10 +574,10 @@ def save_model(model: ARXModel, path: str | Path) -> Path:
         "info": model.info,
         "fitted_on": model.fitted_on,
     }
+    d[CONTENT_KEY] = content_sha256(d)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(d, indent=2) + "\n")
-    return p
+    return atomic_write_bytes(p, (json.dumps(d, indent=2) + "\n").encode())
 
 
 def _model_from_dict(d: dict[str, Any]) -> ARXModel:
@@ -587,7 +608,9 @@ def _model_from_dict(d: dict[str, Any]) -> ARXModel:
 
 
 def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> ARXModel:
-    """Read a model written by :func:`save_model`.
+    """Read a model written by :func:`save_model`, verified: a file whose content does not
+    match the sha256 it records (edited by hand, or damaged), or that records none, is refused
+    with a ValueError naming it and how to regenerate it.
 
     With ``fitted_on`` (the record of the building a run uses,
     :func:`cpbo_lite.building.building_record`), a model fitted on another building (another
@@ -610,6 +633,12 @@ def load_model(path: str | Path, *, fitted_on: dict[str, Any] | None = None) -> 
     except (AttributeError, KeyError, TypeError, ValueError, IndexError) as e:
         raise ValueError(f"ARX model file {p} is not a model written by save_model "
                          f"({type(e).__name__}: {e})") from e  # fmt: skip
+    if CONTENT_KEY not in data:
+        raise ValueError(f"ARX model file {p} records no sha256 of its content (an older file); "
+                         f"{REGENERATE}")  # fmt: skip
+    if data[CONTENT_KEY] != content_sha256(data):
+        raise ValueError(f"ARX model file {p} was changed after it was written (its content "
+                         f"does not match the sha256 it records); {REGENERATE}")  # fmt: skip
     if fitted_on is not None:
         if not model.fitted_on:
             raise ValueError(

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from cpbo_lite.arx import (
+    CONTENT_KEY,
     ARXSettings,
     fit_arx,
     free_response_map,
@@ -285,3 +286,51 @@ def test_a_model_is_refused_on_another_building_than_it_was_fitted_on(system, tm
     with pytest.raises(ValueError, match="does not record the building it was fitted on"):
         load_model(old, fitted_on=ours)
     assert load_model(old).fitted_on == {}  # read as such, when no check is asked for
+
+
+def test_an_edited_model_is_refused_naming_the_file_and_the_remedy(system, tmp_path):
+    """The model file records the sha256 of its content: one coefficient multiplied by 1.5 by
+    hand, or a file that records no hash, is refused with the file and how to regenerate it;
+    a file only laid out anew (indentation, key order) is the same content and is read."""
+    _, _, _, y, U = system
+    path = save_model(fit_arx(y, U), tmp_path / "arx.json")
+    d = json.loads(path.read_text())
+    (tmp_path / "relaid.json").write_text(json.dumps(dict(reversed(list(d.items())))))
+    assert load_model(tmp_path / "relaid.json").a.tolist() == load_model(path).a.tolist()
+    d["coefficients_normalised"]["a"][0] *= 1.5
+    path.write_text(json.dumps(d, indent=2))
+    with pytest.raises(ValueError, match=rf"ARX model file {path} was changed after it was "
+                       r"written .* rerun notebooks/01_system_identification \(python -m "
+                       r"cpbo_lite.pipeline --only 01"):  # fmt: skip
+        load_model(path)
+    del d[CONTENT_KEY]
+    path.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match=rf"{path} records no sha256 of its content"):
+        load_model(path)
+
+
+def test_a_model_is_written_atomically(system, tmp_path):
+    """A reader never sees a half-written model file while it is rewritten, and the writes
+    leave no temporary file behind."""
+    import threading
+
+    _, _, _, y, U = system
+    model = fit_arx(y, U)
+    path = save_model(model, tmp_path / "arx.json")
+    done = threading.Event()
+    bad: list[Exception] = []
+
+    def read() -> None:
+        while not done.is_set():
+            try:
+                json.loads(path.read_text())
+            except ValueError as e:
+                bad.append(e)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    for _ in range(100):
+        save_model(model, path)
+    done.set()
+    reader.join()
+    assert bad == [] and [p.name for p in tmp_path.iterdir()] == ["arx.json"]
