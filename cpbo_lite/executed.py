@@ -11,6 +11,7 @@ Jupyter Book and nbconvert's ``TagRemovePreprocessor`` understand.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -18,6 +19,7 @@ from typing import Any
 
 import nbformat
 
+from . import files
 from .config import repo_root
 
 #: Cell tags a rendering hides: the whole cell, or only its code.
@@ -58,22 +60,35 @@ def execute(
     should be executed: the ``python3`` kernel, no progress bar of papermill's, the kernel's
     stderr (progress bars, warnings) sent to this process's stderr as it comes, and the
     executed copy :func:`clean`-ed. ``cwd`` defaults to the notebooks' folder, ``src``'s.
+    Papermill writes to a temporary file next to ``out``; the cleaned copy replaces ``out``
+    atomically (:func:`cpbo_lite.files.atomic_write_bytes`), so ``out`` is never half written.
 
     Raises papermill's ``PapermillExecutionError`` when a cell fails (the executed copy, up to
-    the failing cell, is left at ``out`` uncleaned, as papermill wrote it).
+    the failing cell, is moved to ``out`` uncleaned, as papermill wrote it).
     """
     import papermill as pm
 
     src, out = Path(src), Path(out)
-    pm.execute_notebook(
-        str(src),
-        str(out),
-        parameters=parameters,
-        cwd=str(cwd if cwd is not None else src.parent),
-        kernel_name="python3",
-        progress_bar=False,
-        stderr_file=sys.stderr,
-    )
-    nb = nbformat.read(out, as_version=4)
-    nbformat.write(clean(nb), out)
+    tmp = out.with_name(files.temp_name(out.name) + out.suffix)  # papermill wants .ipynb
+    try:
+        try:
+            pm.execute_notebook(
+                str(src),
+                str(tmp),
+                parameters=parameters,
+                cwd=str(cwd if cwd is not None else src.parent),
+                kernel_name="python3",
+                progress_bar=False,
+                stderr_file=sys.stderr,
+            )
+        except pm.PapermillExecutionError:
+            os.replace(tmp, out)
+            raise
+        nb = nbformat.read(tmp, as_version=4)
+        nb.metadata.get("papermill", {})["output_path"] = str(out)
+        text = nbformat.writes(clean(nb))
+        files.atomic_write_bytes(out, (text if text.endswith("\n") else text + "\n").encode())
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
     return out

@@ -94,3 +94,30 @@ def test_quick_executed_notebooks_are_clean(weather_file):
         nb = nbformat.read(path, as_version=4)
         assert problems(nb, name) == []
         assert nb.metadata["papermill"]["input_path"] == f"notebooks/{name}.ipynb"
+
+
+def test_an_executed_copy_replaces_the_old_one_atomically(tmp_path, monkeypatch):
+    """Papermill writes to a temporary file; only the cleaned copy replaces ``out`` (an old
+    copy stays whole until then), and nothing temporary is left, after a failure too (the
+    failed copy is moved to ``out``)."""
+    import papermill as pm
+
+    out = tmp_path / "01.ipynb"
+    out.write_text("old")
+    seen = []
+
+    def fake(src, dest, **kw):
+        seen.append(out.read_text())  # what a reader sees while the notebook runs
+        nb = nbformat.v4.new_notebook()
+        nb.cells = [_cell(nbformat.v4.new_output("stream", name="stderr", text="bar"))]
+        nbformat.write(nb, dest)
+        if kw["parameters"].get("fail"):
+            raise pm.PapermillExecutionError(1, 1, "x", "ValueError", "boom", [])
+
+    monkeypatch.setattr(pm, "execute_notebook", fake)
+    executed.execute(tmp_path / "src.ipynb", out, parameters={})
+    assert seen == ["old"] and nbformat.read(out, as_version=4).cells[0].outputs == []
+    with pytest.raises(pm.PapermillExecutionError):
+        executed.execute(tmp_path / "src.ipynb", out, parameters={"fail": True})
+    assert nbformat.read(out, as_version=4).cells[0].outputs[0]["text"] == "bar"
+    assert [p.name for p in tmp_path.iterdir()] == ["01.ipynb"]
