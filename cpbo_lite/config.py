@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -208,7 +208,11 @@ QUICK: RunSizes = RunSizes(
 
 
 def run_sizes(quick: bool) -> RunSizes:
-    """:data:`QUICK` or :data:`FULL`."""
+    """:data:`QUICK` or :data:`FULL`. With ``$CPBO_FIGURES_DIR`` set, the quick run's ARX
+    model is in its figures folder (:func:`figures_dir`), so that quick runs into different
+    folders share no model (the full run's, ``data/arx_model.json``, is committed)."""
+    if quick and env_path(ENV_FIGURES_DIR) is not None:
+        return replace(QUICK, arx_model=str(figures_dir(True) / Path(QUICK.arx_model).name))
     return QUICK if quick else FULL
 
 
@@ -314,19 +318,29 @@ def figures_dir(quick: bool = False) -> Path:
 
 
 def build_dir(root: Path | None = None) -> Path:
-    """Where a run's build products go (``build/`` of the repository, or of ``root``)."""
+    """Where build products go (``build/`` of the repository, or of ``root``): MathJax from
+    npm, and a run's products (:func:`run_build_dir`)."""
     return (root or repo_root()) / PATHS.build
+
+
+def run_build_dir(root: Path | None = None) -> Path:
+    """Where a run's executed notebooks and site go: :func:`build_dir`, or, with
+    ``$CPBO_FIGURES_DIR`` set, its ``build/`` subfolder, so that runs into different figures
+    folders share none of them."""
+    base = env_path(ENV_FIGURES_DIR)
+    return build_dir(root) if base is None else base / PATHS.build
 
 
 def executed_dir(quick: bool, root: Path | None = None) -> Path:
     """Where the pipeline writes the executed notebooks of a full (``build/notebooks``) or
-    quick (``build/notebooks-quick``) run."""
-    return build_dir(root) / ("notebooks-quick" if quick else "notebooks")
+    quick (``build/notebooks-quick``) run (in :func:`run_build_dir`)."""
+    return run_build_dir(root) / ("notebooks-quick" if quick else "notebooks")
 
 
 def site_dir(quick: bool) -> Path:
-    """Where the site of a full (``build/site``) or quick (``build/site-quick``) run goes."""
-    return build_dir() / ("site-quick" if quick else "site")
+    """Where the site of a full (``build/site``) or quick (``build/site-quick``) run goes (in
+    :func:`run_build_dir`)."""
+    return run_build_dir() / ("site-quick" if quick else "site")
 
 
 def shared_dir() -> Path:

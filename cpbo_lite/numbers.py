@@ -1,18 +1,20 @@
 """The numbers every notebook records, in ``figures/numbers.json``, for tests to read.
 
 Each notebook writes one section (e.g. ``system_identification``); sections of other
-notebooks are kept. Quick runs write ``figures/quick/numbers.json``.
+notebooks are kept. Quick runs write ``figures/quick/numbers.json``. A section that ran on a
+building also records the hashes of what produced it (:func:`provenance`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from . import files
-from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir
+from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir, resolve
 
 
 def section_name(base: str, protocol: str) -> str:
@@ -65,7 +67,28 @@ def read_numbers(quick: bool = False) -> dict[str, Any]:
     return _read(numbers_path(quick))
 
 
-def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False) -> Path:
+def provenance(
+    fmu: Mapping[str, Any] | None, arx_model: str | Path | None = None
+) -> dict[str, str | None]:
+    """The hashes of what produced a section, read from the artifacts it used: the FMU's
+    sha256 (of ``fmu``, its :func:`cpbo_lite.building.building_record`), the sha256 of the
+    weather and occupancy files that FMU was built from (what our emulator records in itself;
+    None for another FMU, whose inputs are its own, and for a stand-in) and the sha256 of the
+    ARX model file ``arx_model`` (None when the section used none)."""
+    fmu = fmu or {}
+    built = fmu.get("built_from") or {}
+    return {
+        "fmu_sha256": fmu.get("sha256"),
+        "weather_sha256": (built.get("weather") or {}).get("sha256"),
+        "occupancy_sha256": (built.get("occupancy") or {}).get("sha256"),
+        "arx_model_sha256": None if arx_model is None else files.file_sha256(resolve(arx_model)),
+    }
+
+
+def record_numbers(
+    section: str, values: dict[str, Any], *, quick: bool = False,
+    arx_model: str | Path | None = None,
+) -> Path:  # fmt: skip
     """Replace ``section`` of the numbers file with ``values``, keeping the other sections.
 
     Safe with several writers at once (notebooks, the pipeline): the read-modify-write holds
@@ -75,12 +98,17 @@ def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False)
     Parameters
     ----------
     section : e.g. ``"system_identification"``.
-    values : flat or nested dict of JSON-able values (numpy values are converted).
+    values : flat or nested dict of JSON-able values (numpy values are converted); with an
+        ``fmu`` record (the building the section ran on) the section also gets its
+        ``provenance`` (:func:`provenance`).
     quick : write the quick-run file instead of the full-run one.
+    arx_model : the ARX model file the section's runs used (or, for notebook 01, wrote).
     """
     p = numbers_path(quick)
     p.parent.mkdir(parents=True, exist_ok=True)
     cleaned = _clean(values)
+    if isinstance(values.get("fmu"), Mapping) or arx_model is not None:
+        cleaned["provenance"] = provenance(values.get("fmu"), arx_model)
     with files.lock(p.parent / LOCK_FILE):
         data = _read(p)
         data[section] = cleaned

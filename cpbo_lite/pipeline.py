@@ -8,9 +8,12 @@ numbers to ``figures/quick/``); ``--only 03`` reruns one notebook from cached up
 ``--check`` checks the FMU (building our emulator first when it is the one used) and says what
 a run would do, running nothing else.
 
-The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing or stale); it is
-checked before anything runs, and an FMU that cannot be used stops the run with one line
-saying which FMU and what is wrong. Every figure is made by a notebook (Fig. 1 by notebook 00,
+The FMU is ``$CPBO_FMU`` (only ever read) or our emulator (built when missing, stale, damaged
+or built from other weather or occupancy files than those asked for); it is checked before
+anything runs, and an FMU that cannot be used (or ``$CPBO_FMU``, ours, built from other input
+files) stops the run with one line saying which FMU and what is wrong. Every section of
+``numbers.json`` records the hashes of the FMU, the ARX model and the input files that
+produced it (:func:`cpbo_lite.numbers.provenance`). Every figure is made by a notebook (Fig. 1 by notebook 00,
 the calibration of our emulator against BOPTEST's reference trajectories by notebook 01,
 which skips it on another FMU and says so).
 ``--dask local`` (or a Dask scheduler's address) runs the sweeps of notebooks 03-05 on Dask
@@ -37,8 +40,6 @@ from . import calibration, choices, config, executed, report, reproduction, site
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
-from .files import file_sha256
-from .inputs import OccupancyFileError, WeatherFileError, input_info, resolve_input
 from .numbers import read_numbers, record_numbers
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
@@ -116,18 +117,21 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
 def prepare_fmu() -> FMUInfo:
     """The FMU the run uses, checked (:func:`cpbo_lite.building.check_fmu`) and instantiated
     once (its binary loads): the one ``$CPBO_FMU`` names, only read; else our emulator, built
-    first when missing or stale.
+    first when missing or stale (:func:`cpbo_lite.building.run_fmu`).
 
     Raises
     ------
-    FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong.
+    FMUError naming the FMU (and ``CPBO_FMU`` when it named it) and what is wrong; the input
+    file's error (e.g. :class:`cpbo_lite.inputs.WeatherFileError`) when one cannot be used.
     """
     named_by = config.ENV_FMU if config.fmu_named() else None
     return check_fmu(run_fmu(), named_by=named_by, instantiate=True)
 
 
 def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
-    """Git commit, package versions, FMU hash, quick or full, wall time per notebook."""
+    """Git commit, package versions, the FMU (its record and hash) and the weather and
+    occupancy files it was built from (what our FMU records in itself; None for another FMU,
+    whose inputs are its own), quick or full, wall time per notebook."""
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
@@ -148,15 +152,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
             versions[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
             versions[pkg] = None
-    fmu = fmu_path()  # the FMU the notebooks ran on
-    try:  # the weather file the FMU was built from (recorded, with a warning if not pinned)
-        weather = input_info(resolve_input(config.WEATHER, download=False), config.WEATHER)
-    except WeatherFileError:
-        weather = None
-    try:  # BOPTEST's occupancy series the FMU was built from
-        occupancy = input_info(resolve_input(config.OCCUPANCY, download=False), config.OCCUPANCY)
-    except OccupancyFileError:
-        occupancy = None
+    fmu = check_fmu(fmu_path())  # the FMU the notebooks ran on, and what it was built from
     numbers = read_numbers(quick)
     # the tuning notebooks run seeds 0 .. n_seeds-1; notebook 01 records its excitation seed
     seeds = {
@@ -168,9 +164,10 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         "git_commit": commit + ("+dirty" if dirty else ""),
         "python": platform.python_version(),
         "packages": versions,
-        "fmu_sha256": file_sha256(fmu) if fmu.exists() else None,
-        "weather": weather,
-        "occupancy": occupancy,
+        "fmu": fmu.record(),
+        "fmu_sha256": fmu.sha256,
+        "weather": fmu.built_from.get("weather"),
+        "occupancy": fmu.built_from.get("occupancy"),
         "quick": quick,
         "seeds": seeds,
         "notebook_seconds": seconds,
@@ -226,7 +223,9 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     """Record run metadata, write the reports (:func:`write_reports`), return the numbers
     outside their bands (but the calibration's when it was skipped)."""
     old = read_numbers(quick).get("run", {}).get("notebook_seconds", {})
-    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick)
+    arx = config.resolve(config.run_sizes(quick).arx_model)  # notebook 01's, which 02-05 read
+    record_numbers("run", run_metadata(root, quick=quick, seconds={**old, **seconds}), quick=quick,
+                   arx_model=arx if arx.is_file() else None)  # fmt: skip
     return write_reports(root, quick=quick)
 
 

@@ -131,17 +131,24 @@ def readme_block(numbers: dict[str, Any]) -> str:
 # --- REPRODUCTION.md --------------------------------------------------------------------------
 def _weather_line(weather: dict[str, Any] | None, what: str = "weather file") -> str:
     if not weather:
-        return f"- {what}: not recorded"
+        return f"- {what}: not recorded (an FMU not ours has its own)"
     pinned = "the pinned file" if weather.get("pinned") else "**not the pinned file**"
     return f"- {what} sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
 
 
+def _hash(value: Any, missing: str = "–") -> str:
+    """A sha256 in a table: its first 12 hex digits, or ``missing``."""
+    return f"`{str(value)[:12]}…`" if value else missing
+
+
 def _sections_table(numbers: dict[str, Any]) -> list[str]:
-    """For each recorded section: its notebook, its protocol and the FMU it ran on (its
-    ``fmu`` record, :func:`cpbo_lite.building.building_record`), flagging sections that ran
-    on different FMUs or did not record theirs, and saying why a skipped section was
-    skipped."""
-    lines = ["| section | notebook | protocol | ran on |", "|---|---|---|---|"]
+    """For each recorded section: its notebook, its protocol, the FMU it ran on (its
+    ``fmu`` record, :func:`cpbo_lite.building.building_record`) and the sha256 of the ARX
+    model, weather and occupancy files that produced it (its ``provenance``,
+    :func:`cpbo_lite.numbers.provenance`), flagging sections that ran on different FMUs or
+    did not record theirs, and saying why a skipped section was skipped."""
+    lines = ["| section | notebook | protocol | ran on | ARX model | weather | occupancy |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
     keys: dict[str, list[str]] = {}
     unrecorded = []
     for name, sec in numbers.items():
@@ -163,9 +170,14 @@ def _sections_table(numbers: dict[str, Any]) -> list[str]:
         except KeyError:
             notebook, twinned = "–", False
         protocol = sec.get("protocol") or ("not recorded" if twinned else "–")
-        lines.append(f"| `{name}` | {notebook} | {protocol} | {ran_on} |")
+        prov = sec.get("provenance") or {}
+        own = "the FMU's own" if prov.get("fmu_sha256") else "–"
+        hashes = " | ".join((_hash(prov.get("arx_model_sha256")),
+                             _hash(prov.get("weather_sha256"), own),
+                             _hash(prov.get("occupancy_sha256"), own)))  # fmt: skip
+        lines.append(f"| `{name}` | {notebook} | {protocol} | {ran_on} | {hashes} |")
         if sec.get("skipped"):
-            lines.append(f"| | | | skipped: {sec['skipped']} |")
+            lines.append(f"| | | | skipped: {sec['skipped']} | | | |")
     if len(keys) > 1:
         groups = "; ".join(", ".join(v) for v in keys.values())
         lines += ["", f"**Mixed FMUs: these sections ran on different FMUs ({groups}), so their "
@@ -318,6 +330,8 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         f"- FMU sha256 `{str(run.get('fmu_sha256', '?'))[:16]}…`; seeds {run.get('seeds', '?')}",
         _weather_line(run.get("weather")),
         _weather_line(run.get("occupancy"), "BOPTEST's occupancy series (the FMU's occupants)"),
+        f"- ARX model sha256 "
+        f"{_hash((run.get('provenance') or {}).get('arx_model_sha256'), 'not recorded')}",
         "",
         "## The paper's claims",
         "",
@@ -343,7 +357,11 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         *_headline_table(numbers),
         "",
-        "## The FMU and protocol of each section",
+        "## The FMU, protocol and inputs of each section",
+        "",
+        "The sha256 of the files that produced each section, read from those used: the FMU, "
+        "the ARX model and the weather and occupancy files our FMU was built from (which it "
+        "records in itself; another FMU's are its own).",
         "",
         *_sections_table(numbers),
         "",

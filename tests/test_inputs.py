@@ -229,25 +229,21 @@ def test_occupancy_resolution_order(tmp_path, monkeypatch) -> None:
         inputs.resolve_input(config.OCCUPANCY, tmp_path / "gone.csv")
 
 
-def test_a_run_records_its_occupancy_file(tmp_path, monkeypatch) -> None:
+def test_a_run_records_the_occupancy_file_its_fmu_was_built_from(emulator_fmu, tmp_path,
+                                                                 monkeypatch) -> None:  # fmt: skip
+    """What was used, never what was asked: the file our FMU records it was built from, even
+    when CPBO_OCCUPANCY_FILE now names another (the pipeline rebuilds the FMU before a run)."""
     from cpbo_lite import pipeline
 
     src = shared_occupancy()
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
-    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(src))
     meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["occupancy"] == {"path": str(src), "sha256": config.OCCUPANCY.sha256,
-                                 "pinned": True}  # fmt: skip
+    assert meta["occupancy"] == {"sha256": config.OCCUPANCY.sha256, "pinned": True}
     other = tmp_path / "other.csv"
     other.write_bytes(src.read_bytes().replace(b"\n", b"\r\n", 1))  # same values, other bytes
     monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(other))
-    with pytest.warns(inputs.InputFileWarning, match=r"other\.csv has sha256 .*not the pinned"):
-        meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["occupancy"] == {"path": str(other), "sha256": file_sha256(other),
-                                 "pinned": False}  # fmt: skip
-    # none found (the FMU build would have failed first): recorded as not recorded
-    monkeypatch.setenv("CPBO_OCCUPANCY_FILE", str(tmp_path / "gone.csv"))
-    assert pipeline.run_metadata(tmp_path, quick=True, seconds={})["occupancy"] is None
+    meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
+    assert meta["occupancy"] == {"sha256": config.OCCUPANCY.sha256, "pinned": True}
 
 
 def test_occupancy_download_is_pinned(local_server, tmp_path) -> None:
@@ -419,10 +415,6 @@ def test_a_weather_file_that_is_not_the_pinned_one_warns_and_is_recorded(
     with pytest.warns(inputs.InputFileWarning, match=r"other\.mos has sha256 [0-9a-f]{64}, "
                                                        r"not the pinned"):  # fmt: skip
         assert len(inputs.read_weather()) == 8760  # used
-    with pytest.warns(inputs.InputFileWarning):
-        meta = pipeline.run_metadata(tmp_path, quick=True, seconds={})
-    assert meta["weather"] == {"path": str(other), "sha256": file_sha256(other),
-                               "pinned": False}  # fmt: skip
 
 
 # --- forecasts ------------------------------------------------------------------------------

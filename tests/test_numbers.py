@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from cpbo_lite import numbers
+from cpbo_lite import config, numbers
+from cpbo_lite.emulator import build
+from cpbo_lite.numbers import provenance, read_numbers, record_numbers
 
 #: Records ``N`` sections ``<tag>-<i>`` to the quick numbers file, one read-modify-write each.
 _WRITER = """
@@ -52,3 +54,27 @@ def test_a_broken_numbers_file_is_named_and_kept(tmp_path: Path, monkeypatch) ->
     p.write_text("[1, 2]")
     with pytest.raises(ValueError, match="JSON object"):
         numbers.read_numbers()
+
+
+def test_a_section_records_the_hashes_of_what_produced_it(emulator_fmu, tmp_path, monkeypatch):
+    """A section with an ``fmu`` record gets its provenance, read from the artifacts used: the
+    FMU's sha256, the weather and occupancy files our FMU records it was built from, and the
+    ARX model file's sha256; another FMU's inputs are its own (None)."""
+    from cpbo_lite.building import building_record
+    from cpbo_lite.files import file_sha256
+
+    monkeypatch.setenv(config.ENV_FIGURES_DIR, str(tmp_path))
+    rec = building_record(fmu_path=emulator_fmu)
+    arx = tmp_path / "arx.json"
+    arx.write_text("{}")
+    record_numbers("mpc_validation", {"x": 1, "fmu": rec}, arx_model=arx)
+    prov = read_numbers()["mpc_validation"]["provenance"]
+    stamp = build.read_stamp(emulator_fmu)["inputs"]
+    assert prov == {"fmu_sha256": file_sha256(emulator_fmu), "arx_model_sha256": file_sha256(arx),
+                    "weather_sha256": stamp["weather"]["sha256"],
+                    "occupancy_sha256": stamp["occupancy"]["sha256"]}  # fmt: skip
+    other = {"path": "wrapped.fmu", "sha256": "b" * 64, "ours": False}
+    assert provenance(other) == {"fmu_sha256": "b" * 64, "weather_sha256": None,
+                                 "occupancy_sha256": None, "arx_model_sha256": None}  # fmt: skip
+    record_numbers("contextual_pbo_toy", {"x": 1})  # no building: no provenance
+    assert "provenance" not in read_numbers()["contextual_pbo_toy"]

@@ -126,3 +126,87 @@ def test_replace_block_needs_both_markers_once():
         "a\n<b>\nnew\n</b>\nc\n")
     with pytest.raises(ValueError, match="README.md must hold the markers"):
         pipeline.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")
+
+
+@pytest.fixture()
+def own_emulator(emulator_fmu, tmp_path, monkeypatch):
+    """A copy of our emulator (with its stamp) where the pipeline builds ours, in ``tmp_path``."""
+    import dataclasses
+
+    from test_emulator import copy_fmu
+
+    from cpbo_lite import config
+
+    fmu = copy_fmu(emulator_fmu, tmp_path / "fmu")
+    monkeypatch.setattr(config, "PATHS", dataclasses.replace(config.PATHS, emulator_fmu=str(fmu)))
+    monkeypatch.setenv(config.ENV_FIGURES_DIR, str(tmp_path / "figures"))
+    return fmu
+
+
+def test_check_rebuilds_our_fmu_from_a_changed_weather_file(
+    own_emulator, weather_file, tmp_path, monkeypatch, capsys, no_work
+):
+    """A weather file with one February day 3 K warmer is used, never just recorded: --check
+    rebuilds our emulator from it and says so, and the run's record of the FMU (every
+    section's provenance) then holds the new file's sha256, read from the FMU."""
+    from test_emulator import warmer_february_day
+
+    from cpbo_lite import config
+    from cpbo_lite.building import check_fmu
+    from cpbo_lite.files import file_sha256
+
+    warm = warmer_february_day(weather_file, tmp_path / "warm.mos")
+    before = file_sha256(own_emulator)
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(warm))
+    with pytest.warns(UserWarning):
+        assert pipeline.main(["--quick", "--check"]) == 0
+    assert file_sha256(own_emulator) != before
+    assert f"weather file sha256 {file_sha256(warm)[:12]}… (not the pinned file)" in \
+        capsys.readouterr().out  # fmt: skip
+    meta = pipeline.run_metadata(config.repo_root(), quick=True, seconds={})
+    assert meta["weather"]["sha256"] == file_sha256(warm)
+    assert meta["fmu"] == check_fmu(own_emulator).record() and no_work == []
+
+
+def test_a_missing_input_or_a_stale_named_fmu_is_one_line_before_any_notebook(
+    own_emulator, weather_file, occupancy_file, tmp_path, monkeypatch, capsys, no_work
+):
+    """A missing CPBO_OCCUPANCY_FILE, and CPBO_FMU naming our FMU built from another weather
+    file than CPBO_WEATHER_FILE, stop the run in one line before the first notebook."""
+    from test_emulator import warmer_february_day
+
+    from cpbo_lite import config
+
+    monkeypatch.setenv(config.ENV_OCCUPANCY_FILE, str(tmp_path / "nowhere.csv"))
+    assert pipeline.main(["--quick"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == f"[pipeline] error: CPBO_OCCUPANCY_FILE={tmp_path / 'nowhere.csv'} does not exist"
+    monkeypatch.setenv(config.ENV_OCCUPANCY_FILE, str(occupancy_file))
+    monkeypatch.setenv(config.ENV_FMU, str(own_emulator))
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(warmer_february_day(weather_file,
+                                                                         tmp_path / "w.mos")))
+    before = own_emulator.read_bytes()
+    with pytest.warns(UserWarning):
+        assert pipeline.main(["--quick", "--check"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "(named by CPBO_FMU): built from a weather file" in err
+    assert own_emulator.read_bytes() == before and no_work == []
+
+
+def test_a_runs_products_follow_its_figures_folder(tmp_path, monkeypatch):
+    """With CPBO_FIGURES_DIR set, the quick run's ARX model, the executed notebooks and the
+    site go under it, so that two runs into different folders share none of them; unset,
+    they are where they always were."""
+    from cpbo_lite import config
+
+    monkeypatch.delenv(config.ENV_FIGURES_DIR, raising=False)
+    root = config.repo_root()
+    assert config.run_sizes(True).arx_model == "data/arx_model_quick.json"
+    assert config.executed_dir(True) == root / "build" / "notebooks-quick"
+    assert config.site_dir(False) == root / "build" / "site"
+    monkeypatch.setenv(config.ENV_FIGURES_DIR, str(tmp_path))
+    assert config.run_sizes(True).arx_model == str(tmp_path / "quick" / "arx_model_quick.json")
+    assert config.run_sizes(False).arx_model == "data/arx_model.json"  # committed
+    assert config.executed_dir(True) == tmp_path / "build" / "notebooks-quick"
+    assert config.executed_dir(False) == tmp_path / "build" / "notebooks"
+    assert config.site_dir(True) == tmp_path / "build" / "site-quick"
