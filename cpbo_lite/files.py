@@ -34,8 +34,9 @@ _SHA256_MEMO: dict[tuple[str, int, int], str] = {}
 
 
 def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes, memoised on its resolved path, modification time [ns]
-    and size (a file rewritten since is hashed again).
+    """Hex sha256 of a file's bytes, memoised on its resolved path, inode, modification and
+    status-change times [ns] and size (a file rewritten or replaced since is hashed again,
+    even within one tick of a coarse modification-time clock: its status change counts too).
 
     Raises
     ------
@@ -47,7 +48,7 @@ def file_sha256(path: str | Path) -> str:
     if not p.is_file():
         raise FileNotFoundError(f"{p} does not exist")
     st = p.stat()
-    memo = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    memo = (str(p.resolve()), st.st_ino, st.st_mtime_ns, st.st_ctime_ns, st.st_size)
     if memo not in _SHA256_MEMO:
         h = hashlib.sha256()
         with open(p, "rb") as f:

@@ -239,6 +239,8 @@ def lower_bounds(
     """
     s = settings or MPCSettings()
     t = np.asarray(times_s, float)
+    if t.ndim != 1:
+        raise ValueError(f"times_s must be the 1-D sample times t_1..t_n, got shape {t.shape}")
     p = np.asarray(price, float)
     if p.ndim != 1 or p.shape[0] < t.shape[0]:
         raise ValueError(f"price must have at least as many entries as times_s ({t.shape[0]}), "

@@ -115,6 +115,8 @@ class RunConfig:
         if not isinstance(self.mapping_points, int | np.integer) or self.mapping_points < 2:
             raise ValueError(f"mapping_points must be an integer >= 2, got {self.mapping_points}")
         config.check_protocol(self.protocol, "RunConfig.protocol")
+        if not isinstance(self.mpc, MPCSettings):  # leave it out for the paper's settings
+            raise ValueError(f"RunConfig.mpc must be an MPCSettings, got {self.mpc!r}")
         if not self.is_baseline:  # the MPC's check of Theta (e.g. theta2 within its bounds)
             mpc_theta_bounds(self.pbo.theta_bounds, self.mpc)
 
