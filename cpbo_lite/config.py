@@ -4,7 +4,9 @@ Every notebook parameter and every settings dataclass defaults from here: Theta 
 (:func:`check_theta`), the MPC's and the timeline's constants, the sizes of a full and a quick
 run (:class:`RunSizes`, :func:`run_sizes`), and every path the artifact reads or writes, each
 resolved when asked for (:func:`fmu_path`, :func:`emulator_fmu_path`, :func:`results_dir`,
-:func:`figures_dir`, ...); this module alone reads the ``CPBO_*`` environment variables.
+:func:`figures_dir`, ...; a folder that cannot be used is one :class:`FolderError` naming
+its variable); this module alone reads the ``CPBO_*`` environment variables. Every command
+reports a user error in one line and Ctrl-C with exit code 130 (:func:`run_command`).
 Units are in the names or the comments; temperatures are in degrees Celsius unless a name
 ends in ``_k``. Sources: the paper (``cpbo_building_mpc.tex``, Sections 4-5) and BOPTEST's
 test case facts (``../shared/docs/emulator-facts.md``).
@@ -14,7 +16,8 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+import sys
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -300,17 +303,79 @@ def fmu_named() -> bool:
     return env_path(ENV_FMU) is not None
 
 
+class FolderError(ValueError):
+    """A folder the artifact writes to cannot be used: the message names the folder, the
+    variable that named it (or that it is the default) and what to do."""
+
+
+def named_by(env: str) -> str:
+    """How an error names where a path came from: ``$ENV`` when set, else the default, with
+    the variable that chooses another."""
+    return f"${env}" if env_path(env) is not None else f"the default (set ${env} for another)"
+
+
+def checked_folder(path: Path, env: str, *, create: bool = False) -> Path:
+    """``path``, the folder ``$env`` (or its default) names, when it is usable: not a file
+    and, with ``create``, made (with its parents) and writable. Else a :class:`FolderError`
+    naming the path, the variable and what to do."""
+    what = f"{path} ({named_by(env)})"
+    if path.exists() and not path.is_dir():
+        raise FolderError(f"{what} is a file, not a folder: name a folder in ${env}")
+    if create:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise FolderError(f"{what} cannot be created ({e.strerror or e}): name a "
+                              f"folder you may write in ${env}") from None  # fmt: skip
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise FolderError(f"{what} is not writable: make it writable or name another "
+                              f"folder in ${env}")  # fmt: skip
+    return path
+
+
 def results_dir() -> Path:
     """The results folder of the closed-loop runs: ``$CPBO_RESULTS_DIR``, else
-    ``data/results/``."""
-    return env_path(ENV_RESULTS_DIR) or resolve(PATHS.results)
+    ``data/results/``; a :class:`FolderError` naming the variable when it is a file."""
+    return checked_folder(env_path(ENV_RESULTS_DIR) or resolve(PATHS.results), ENV_RESULTS_DIR)
 
 
-def figures_dir(quick: bool = False) -> Path:
+def figures_dir(quick: bool = False, *, create: bool = False) -> Path:
     """Where figures and numbers go: ``$CPBO_FIGURES_DIR`` (else ``figures/``) for full runs,
-    its ``quick/`` subfolder for quick runs (which never overwrite the full run's)."""
-    base = env_path(ENV_FIGURES_DIR) or resolve(PATHS.figures)
-    return base / "quick" if quick else base
+    its ``quick/`` subfolder for quick runs (which never overwrite the full run's). With
+    ``create`` it is made, for writing. A :class:`FolderError` naming the variable when it
+    (or ``quick/`` in it) is a file, cannot be made or is not writable."""
+    base = checked_folder(env_path(ENV_FIGURES_DIR) or resolve(PATHS.figures), ENV_FIGURES_DIR,
+                          create=create)  # fmt: skip
+    return checked_folder(base / "quick", ENV_FIGURES_DIR, create=create) if quick else base
+
+
+#: The exit code of a command stopped by Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED: int = 130
+
+
+def error_line(e: BaseException) -> str:
+    """An error as the one line a command prints for it: its message (an ``OSError``'s names
+    its path) on one line, without the traceback."""
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+def run_command(prog: str, body: Callable[[], int | None],
+                errors: tuple[type[BaseException], ...] = ()) -> int:  # fmt: skip
+    """Run a command's ``body`` as every entry point does: a user error (a ``ValueError``:
+    a bad setting, input file or folder, an ``OSError`` on a path, or one of ``errors``)
+    is one line ``[prog] error: ...`` on stderr and exit code 1, never a traceback; Ctrl-C
+    is ``[prog] interrupted`` (the message of the ``KeyboardInterrupt``, e.g. how many runs
+    a sweep stored) and :data:`EXIT_INTERRUPTED`. Returns the exit code (``body``'s, 0 for
+    None)."""
+    try:
+        return body() or 0
+    except KeyboardInterrupt as e:
+        print(f"[{prog}] {error_line(e) if str(e) else 'interrupted'}", file=sys.stderr,
+              flush=True)  # fmt: skip
+        return EXIT_INTERRUPTED
+    except (ValueError, OSError, *errors) as e:
+        print(f"[{prog}] error: {error_line(e)}", file=sys.stderr, flush=True)
+        return 1
 
 
 def build_dir(root: Path | None = None) -> Path:

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from . import files
+from . import config, files
 from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir
 
 
@@ -50,6 +50,12 @@ def _read(p: Path) -> dict[str, Any]:
         return {}
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as e:  # e.g. a folder, or not readable
+        raise ValueError(
+            f"{p} (in {config.named_by(config.ENV_FIGURES_DIR)}) cannot be read as the numbers "
+            f"file ({e.strerror or e}): remove or fix it, or name another folder in "
+            f"${config.ENV_FIGURES_DIR}"
+        ) from None
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(
             f"{p} is not valid JSON ({e}); restore it (git checkout) or delete it and rerun"
@@ -78,8 +84,8 @@ def record_numbers(section: str, values: dict[str, Any], *, quick: bool = False)
     values : flat or nested dict of JSON-able values (numpy values are converted).
     quick : write the quick-run file instead of the full-run one.
     """
+    figures_dir(quick, create=True)  # a FolderError naming the variable when unusable
     p = numbers_path(quick)
-    p.parent.mkdir(parents=True, exist_ok=True)
     cleaned = _clean(values)
     with files.lock(p.parent / LOCK_FILE):
         data = _read(p)

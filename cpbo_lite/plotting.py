@@ -48,11 +48,15 @@ def save_figure(fig: plt.Figure, name: str, *, quick: bool = False) -> list[Path
     fig : matplotlib Figure.
     name : file stem, e.g. ``"fig2_system_id"``.
     quick : write to ``figures/quick/`` instead of ``figures/``.
+
+    Raises
+    ------
+    :class:`cpbo_lite.config.FolderError` naming the folder and ``CPBO_FIGURES_DIR`` when
+    the folder is a file, cannot be made or is not writable.
     """
     if not name or "/" in name or name.endswith((".pdf", ".png")):
         raise ValueError(f"name must be a bare file stem like 'fig2_system_id', got {name!r}")
-    out = figures_dir(quick)
-    out.mkdir(parents=True, exist_ok=True)
+    out = figures_dir(quick, create=True)
     paths = []
     for ext in ("pdf", "png"):
         p = out / f"{name}.{ext}"

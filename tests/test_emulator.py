@@ -223,3 +223,30 @@ def test_build_is_skipped_when_nothing_changed(emulator_fmu: Path) -> None:
     assert build.build_fmu(emulator_fmu) == emulator_fmu
     assert emulator_fmu.stat().st_mtime_ns == mtime
     assert not build.sources_changed(emulator_fmu)
+
+
+def test_a_bad_weather_file_is_one_line_from_the_build_command(tmp_path, monkeypatch, capsys):
+    bad = tmp_path / "weather.mos"
+    bad.write_text("not a weather table\n")
+    monkeypatch.setenv(config.ENV_WEATHER_FILE, str(bad))
+    with pytest.warns(inputs.InputFileWarning):
+        assert build.main(["--out", str(tmp_path / "x.fmu")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("[build] error: ") and str(bad) in err and "\n" not in err, err
+    assert not (tmp_path / "x.fmu").exists()
+
+
+def test_a_failed_download_is_one_line_saying_how_to_provide_the_file(tmp_path, monkeypatch,
+                                                                     capsys):  # fmt: skip
+    """No CPBO_WEATHER_FILE, nothing cached and no network: one line naming the variable."""
+    monkeypatch.delenv(config.ENV_WEATHER_FILE, raising=False)
+    monkeypatch.setenv(config.ENV_DATA_DIR, str(tmp_path / "data"))
+
+    def offline(*args, **kwargs):
+        raise OSError("Network is unreachable")
+
+    monkeypatch.setattr(inputs.urllib.request, "urlopen", offline)
+    assert build.main(["--out", str(tmp_path / "x.fmu")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("[build] error: could not download the weather file") and "\n" not in err
+    assert f"{config.ENV_WEATHER_FILE}=" in err

@@ -52,3 +52,23 @@ def test_a_broken_numbers_file_is_named_and_kept(tmp_path: Path, monkeypatch) ->
     p.write_text("[1, 2]")
     with pytest.raises(ValueError, match="JSON object"):
         numbers.read_numbers()
+
+
+def test_a_numbers_file_that_is_a_folder_is_one_error_naming_the_variable(tmp_path, monkeypatch):
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
+    p = numbers.numbers_path()
+    p.mkdir(parents=True)
+    for call in (numbers.read_numbers, lambda: numbers.record_numbers("x", {"a": 1})):
+        with pytest.raises(ValueError, match=rf"^{p} \(in \$CPBO_FIGURES_DIR\) cannot be read "
+                                             r"as the numbers file.*CPBO_FIGURES_DIR$"):  # fmt: skip
+            call()
+
+
+def test_a_figures_folder_that_is_a_file_is_refused_naming_the_variable(tmp_path, monkeypatch):
+    from cpbo_lite.config import FolderError
+
+    (tmp_path / "figs").write_text("not a folder")
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figs"))
+    with pytest.raises(FolderError, match=r"figs \(\$CPBO_FIGURES_DIR\) is a file, not a folder"):
+        numbers.record_numbers("x", {"a": 1}, quick=True)
+    assert (tmp_path / "figs").read_text() == "not a folder"

@@ -338,10 +338,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="FMU path (default data/fmu/...)")
     args = ap.parse_args(argv)
     out = Path(args.out) if args.out else config.emulator_fmu_path()
-    before = _stamp(out)
-    build_fmu(out, force=args.force)
-    print(f"{out}: {'up to date' if _stamp(out) == before and not args.force else 'built'}")
-    return 0
+
+    def command() -> None:  # a bad input file or a failed download: one line
+        before = _stamp(out)
+        build_fmu(out, force=args.force)
+        print(f"{out}: {'up to date' if _stamp(out) == before and not args.force else 'built'}")
+
+    return config.run_command("build", command)
 
 
 if __name__ == "__main__":
