@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sized
@@ -228,47 +230,89 @@ def _executor(where: str, n_workers: int
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures.process import BrokenProcessPool
 
-        # the workers inherit the environment when they are spawned (at the first submit)
-        saved = {k: os.environ.get(k) for k in THREAD_VARS}
-        os.environ.update({k: "1" for k in THREAD_VARS})
+        # the workers inherit the environment when they are spawned (at the first submit),
+        # with a temporary folder of their own, removed with the pool (also when they were
+        # stopped in the middle of a task)
+        # (made before TMPDIR is set, so that this process keeps its own temporary folder)
+        scratch = tempfile.mkdtemp(prefix=WORKER_TMP_PREFIX)
+        saved = {k: os.environ.get(k) for k in (*THREAD_VARS, "TMPDIR")}
+        os.environ.update({**{k: "1" for k in THREAD_VARS}, "TMPDIR": scratch})
         pool = ProcessPoolExecutor(
             max_workers=n_workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=watch_parent, initargs=(os.getpid(),),
+            initializer=init_worker, initargs=(os.getpid(),),
         )  # fmt: skip
         try:
             yield pool, n_workers + 1, (BrokenProcessPool,)
+        except BaseException:  # Ctrl-C, a failed task, the caller stopped: stop the tasks
+            _stop_workers(pool)
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+            shutil.rmtree(scratch, ignore_errors=True)
             for k, v in saved.items():
                 if v is None:
                     os.environ.pop(k, None)
                 else:
                     os.environ[k] = v
     else:
+        import dask
         from distributed import KilledWorker
 
-        client, cluster = _connect(where, n_workers)
-        try:
-            slots = n_workers if cluster is not None else sum(client.nthreads().values())
-            # pure=False: every task runs, even two with equal arguments
-            yield client.get_executor(pure=False), max(1, slots) + 1, (KilledWorker,)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        # a local cluster's scheduler and workers keep their scratch space in a folder of
+        # their own, removed with the cluster
+        with (tempfile.TemporaryDirectory(prefix="cpbo-dask-", ignore_cleanup_errors=True) as tmp,
+              dask.config.set({"temporary-directory": tmp})):  # fmt: skip
+            client, cluster = _connect(where, n_workers)
+            try:
+                slots = n_workers if cluster is not None else sum(client.nthreads().values())
+                # pure=False: every task runs, even two with equal arguments
+                yield client.get_executor(pure=False), max(1, slots) + 1, (KilledWorker,)
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+
+
+#: The prefix of the temporary folder of a process pool's workers (their ``TMPDIR``).
+WORKER_TMP_PREFIX: str = "cpbo-pool-"
+
+
+def _stop_workers(pool: Any) -> None:
+    """Stop the workers of a process pool now, not once their tasks finish (SIGTERM, which a
+    worker does not handle: it ends at once, without a traceback)."""
+    procs = list((pool._processes or {}).values())  # no public way before Python 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(OSError):
+            p.terminate()
+    for p in procs:
+        p.join()
+
+
+def init_worker(parent_pid: int) -> None:
+    """Initialiser of a pool's worker. Ctrl-C at a terminal reaches the whole process group:
+    the worker ignores SIGINT and leaves it to the process that started the pool, which stops
+    its workers (:func:`_stop_workers`), so that no worker prints a traceback; and the worker
+    ends when that process dies (:func:`watch_parent`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent(parent_pid)
 
 
 def watch_parent(parent_pid: int, interval_s: float = 0.25) -> None:
-    """Worker initialiser: end this worker when the process that started it dies.
+    """End this worker when the process that started it dies.
 
     A killed parent (``kill -9``) cannot stop its workers; without this they would finish
     their task and then wait forever for more work. The worker polls its parent's pid and
-    exits at once when it changes; the task it was running is lost.
+    exits at once when it changes, removing the pool's temporary folder (which that parent
+    no longer can); the task it was running is lost.
     """
 
     def watch() -> None:
         while os.getppid() == parent_pid:
             time.sleep(interval_s)
+        scratch = tempfile.gettempdir()
+        if os.path.basename(scratch).startswith(WORKER_TMP_PREFIX):
+            shutil.rmtree(scratch, ignore_errors=True)
         os._exit(1)
 
     threading.Thread(target=watch, name="watch-parent", daemon=True).start()

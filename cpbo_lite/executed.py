@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -63,17 +64,22 @@ def execute(
     the failing cell, is left at ``out`` uncleaned, as papermill wrote it).
     """
     import papermill as pm
+    from traitlets.config import Config
 
     src, out = Path(src), Path(out)
-    pm.execute_notebook(
-        str(src),
-        str(out),
-        parameters=parameters,
-        cwd=str(cwd if cwd is not None else src.parent),
-        kernel_name="python3",
-        progress_bar=False,
-        stderr_file=sys.stderr,
-    )
+    # the kernel's sockets are local files in a folder of their own (ipc transport), not
+    # TCP ports, which the kernel warns about on every start (no encryption)
+    with tempfile.TemporaryDirectory(prefix="cpbo-kernel-") as sockets:
+        pm.execute_notebook(
+            str(src),
+            str(out),
+            parameters=parameters,
+            cwd=str(cwd if cwd is not None else src.parent),
+            kernel_name="python3",
+            progress_bar=False,
+            stderr_file=sys.stderr,
+            config=Config({"KernelManager": {"transport": "ipc", "ip": f"{sockets}/kernel"}}),
+        )
     nb = nbformat.read(out, as_version=4)
     nbformat.write(clean(nb), out)
     return out

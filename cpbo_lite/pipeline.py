@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import platform
 import subprocess
 import sys
@@ -32,8 +33,9 @@ from importlib import metadata
 from pathlib import Path
 
 import papermill as pm
+from nbclient.exceptions import DeadKernelError
 
-from . import calibration, choices, config, executed, report, reproduction, site
+from . import calibration, choices, config, executed, report, reproduction, site, tuning
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
@@ -110,6 +112,9 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
             f"notebook {name} failed in cell {e.exec_count} with {e.ename}: {e.evalue} "
             f"(executed copy: {out})"
         ) from e
+    except DeadKernelError as e:
+        raise PipelineError(f"notebook {name}: its kernel died (killed, e.g. out of memory); "
+                            f"the executed copy up to there: {out}") from e  # fmt: skip
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
 
 
@@ -302,7 +307,19 @@ def main(argv: list[str] | None = None) -> int:
                     help=f"run only the study beyond the paper (notebooks/{STUDY_NOTEBOOK}."
                          "ipynb; needs notebook 01's ARX model)")  # fmt: skip
     args = ap.parse_args(argv)
+    return config.run_command("pipeline", lambda: _command(args),
+                              errors=(PipelineError, SiteError, DispatchError))  # fmt: skip
 
+
+#: The errors of a notebook whose kernel was interrupted (the pipeline's Ctrl-C interrupts it).
+INTERRUPTED: tuple[str, ...] = ("KeyboardInterrupt", tuning.SweepInterrupted.__name__)
+
+
+def _command(args: argparse.Namespace) -> None:
+    """:func:`main` once its arguments are parsed. A Ctrl-C (in this process, or in a
+    notebook's kernel, which the pipeline's Ctrl-C interrupts) becomes one
+    :class:`cpbo_lite.tuning.SweepInterrupted`: how many runs the pipeline stored."""
+    before = tuning.stored_runs()  # a results folder that is a file is refused here
     try:
         # where the sweeps run, checked (and a scheduler reached) before any work
         backend = (config.dask_backend() if args.dask is None
@@ -310,14 +327,17 @@ def main(argv: list[str] | None = None) -> int:
         check_reachable(backend)
         if backend != config.BACKEND_PROCESS:
             print(f"[pipeline] sweeps run on Dask: {backend}", flush=True)
+        figures_dir(args.quick, create=not args.check)  # and a figures folder not to write in
         if args.report:
             _say_problems(write_reports(repo_root(), quick=args.quick))
-            return 0
-        run(quick=args.quick, only=args.only, check=args.check, study=args.study)
-    except (PipelineError, SiteError, DispatchError, ValueError) as e:
-        print(f"[pipeline] error: {e}", file=sys.stderr)
-        return 1
-    return 0
+        else:
+            run(quick=args.quick, only=args.only, check=args.check, study=args.study)
+    except (KeyboardInterrupt, PipelineError) as e:
+        if isinstance(e, PipelineError) and getattr(e.__cause__, "ename", "") not in INTERRUPTED:
+            raise
+        # the interrupted notebook's cell leaves a task whose error nobody asks for
+        logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+        raise tuning.SweepInterrupted(len(tuning.stored_runs() - before)) from None
 
 
 if __name__ == "__main__":

@@ -459,26 +459,33 @@ def run(
     not stored. A computed run is returned as stored (read back), so that it gives the same
     numbers as when it is loaded later.
     """
+    return _run(cfg, cache_dir, force, warn)[0]
+
+
+def _run(cfg: RunConfig, cache_dir: str | Path | None, force: bool, warn: bool
+         ) -> tuple[RunResult, bool]:  # fmt: skip
+    """:func:`run`, and whether this process computed the run (False: it was loaded, also
+    when another process computed it while this one waited for its lock)."""
     if not force:
         hit = runstore.load_run(cfg, cache_dir, warn=warn)
         if hit is not None:
-            return hit
+            return hit, False
     with runstore.run_lock(cfg, cache_dir):
         if not force:  # another process may have stored it while this one waited
             hit = runstore.load_run(cfg, cache_dir, warn=False)
             if hit is not None:
-                return hit
+                return hit, False
         cache = runstore.results_dir(cache_dir)
         asked = cfg.key_payload()
         res = simulate(cfg, warm_up_store=cache)
         if not _store_returned(cfg, asked, res, cfg.key_payload(), cache):
-            return res
+            return res, True
         # what is stored (e.g. steps at 6 significant digits), so that a run gives the same
         # numbers whether it was computed now or loaded later
         stored = runstore.load_run(cfg, cache_dir)
     if stored is None:
         raise RuntimeError(f"run {cfg.label()} was stored but cannot be read back")
-    return stored
+    return stored, True
 
 
 #: A warm-up's end state as a task carries it: the FMU's state and the arrays of its step
@@ -547,12 +554,32 @@ def _store_returned(
     return True
 
 
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a sweep; the runs it finished are stored, and running it again resumes.
+    ``n_stored`` is how many runs it stored; the message says so in one line."""
+
+    def __init__(self, n_stored: int):
+        super().__init__(f"interrupted after {n_stored} runs; rerun to resume")
+        self.n_stored = n_stored
+
+
+def stored_runs(cache_dir: str | Path | None = None) -> set[str]:
+    """The folders of the runs stored in the results folder (not the warm-up states), e.g. to
+    count the runs an interrupted command stored."""
+    root = runstore.results_dir(cache_dir)
+    if not root.is_dir():
+        return set()
+    return {p.name for p in root.iterdir() if (p / runstore.RUN_FILES[0]).is_file()}
+
+
 def _sweep(
-    todo: list[RunConfig], cache: Path, backend: str | None, n_workers: int, progress: bool
-) -> dict[str, RunResult]:
+    todo: list[RunConfig], cache: Path, backend: str | None, n_workers: int, progress: bool,
+    done: list[RunConfig],
+) -> dict[str, RunResult]:  # fmt: skip
     """Compute the runs ``todo`` where ``backend`` says; this process, which owns the results
-    folder, stores each as it arrives (and the warm-up states the workers computed). Returns
-    the results that depended on the wall clock (not stored), by key.
+    folder, stores each as it arrives (and the warm-up states the workers computed), and
+    appends each run it computed to ``done``. Returns the results that depended on the
+    wall clock (not stored), by key.
 
     A run is handed out under its lock, held until it is stored, so that two sweeps on one
     results folder compute it once: a run whose lock another process holds is skipped here
@@ -589,6 +616,7 @@ def _sweep(
             c, asked, key, held = sent[i]
             if not _store_returned(c, asked, res, payload, cache):  # raises for other inputs
                 uncached[res.key] = res
+            done.append(c)
             # computed from the inputs asked for, so its warm-up is the one of ``key``
             if computed is not None and warm.get(wkey := runstore.run_key(key)) is None:
                 runstore.write_state(key, *computed, cache)
@@ -648,25 +676,41 @@ def run_sweep(
     :class:`cpbo_lite.dispatch.TaskLostError` naming the runs lost when a worker died (a
     Dask cluster first retries them on other workers);
     :class:`cpbo_lite.dispatch.SchedulerError` when the scheduler cannot be reached;
-    ValueError for a bad ``backend`` or ``n_workers``. The finished runs stay stored.
+    ValueError for a bad ``backend`` or ``n_workers``; :class:`SweepInterrupted` (a
+    ``KeyboardInterrupt`` saying how many runs were stored) on Ctrl-C. The finished runs
+    stay stored.
     """
-    configs = list(configs)
+    return _run_sweep(list(configs), n_workers, cache_dir, progress, backend)[0]
+
+
+def _run_sweep(configs: list[RunConfig], n_workers: int, cache_dir: str | Path | None,
+               progress: bool, backend: str | None) -> tuple[list[RunResult], int]:  # fmt: skip
+    """:func:`run_sweep`, and how many runs this process computed (not those it loaded,
+    also when another sweep computed them while this one waited for their locks)."""
     cache = runstore.results_dir(cache_dir)
     runstore.clean_stale(cache)
     keys = [runstore.run_key(c) for c in configs]
-    uncached = _sweep(pending(configs, cache), cache, backend, n_workers, progress)
-    out = []
-    for c, key in zip(configs, keys, strict=True):
-        if runstore.run_key(c) != key:
-            raise InputsChangedError(
-                f"run {c.label()}: the FMU or the ARX model file changed during the sweep "
-                f"(cache {cache}); run the sweep again"
-            )
-        res = uncached.get(key) or runstore.load_run(c, cache)
-        # computed by another sweep (run waits for its lock, then loads it), stored but
-        # changed since (reported by load_run), or never stored: compute it here
-        out.append(res if res is not None else run(c, cache_dir=cache, warn=False))
-    return out
+    computed: list[RunConfig] = []
+    try:
+        uncached = _sweep(pending(configs, cache), cache, backend, n_workers, progress, computed)
+        out = []
+        for c, key in zip(configs, keys, strict=True):
+            if runstore.run_key(c) != key:
+                raise InputsChangedError(
+                    f"run {c.label()}: the FMU or the ARX model file changed during the sweep "
+                    f"(cache {cache}); run the sweep again"
+                )
+            res = uncached.get(key) or runstore.load_run(c, cache)
+            if res is None:
+                # computed by another sweep (waits for its lock, then loads it), stored but
+                # changed since (reported by load_run), or never stored: compute it here
+                res, here = _run(c, cache, False, False)
+                if here:
+                    computed.append(c)
+            out.append(res)
+    except KeyboardInterrupt:
+        raise SweepInterrupted(len(computed)) from None
+    return out, len(computed)
 
 
 def sweep_configs(
@@ -697,7 +741,8 @@ class Sweep:
     ----------
     configs : the configurations, in the order given (e.g. :func:`sweep_configs`').
     runs : their results, in the same order.
-    computed : distinct runs the sweep computed; the others were loaded from the cache.
+    computed : distinct runs the sweep computed itself; the others were loaded from the
+        cache (also those another sweep computed while this one waited for them).
     wall_s : the sweep's wall time [s].
     """
 
@@ -749,9 +794,8 @@ class Sweep:
 def sweep(configs: Sequence[RunConfig], *, n_workers: int = 2) -> Sweep:
     """:func:`run_sweep` over ``configs``, counting the runs it computes and timing it."""
     configs = list(configs)
-    computed = len(pending(configs))
     t0 = time.perf_counter()
-    runs = run_sweep(configs, n_workers=n_workers)
+    runs, computed = _run_sweep(configs, n_workers, None, True, None)
     return Sweep(configs, runs, computed, time.perf_counter() - t0)
 
 

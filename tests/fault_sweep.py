@@ -2,8 +2,10 @@
 script.
 
 ``python fault_sweep.py CACHE ARX N_WORKERS OUT`` runs :func:`configs` with
-:func:`cpbo_lite.tuning.run_sweep` (on the backend ``$CPBO_DASK`` names) on the results
-folder ``CACHE`` and writes :func:`summary` of the results to the JSON file ``OUT``. The runs
+:func:`cpbo_lite.tuning.sweep` (on the backend ``$CPBO_DASK`` names) on the results
+folder ``CACHE`` and writes :func:`summary` of the results (``runs``) and how many runs it
+computed itself (``computed``) to the JSON file ``OUT``; Ctrl-C ends it with one line and
+exit code 130. The runs
 simulate the linear stand-in building (:func:`standin`), which appends a line to ``$CPBO_TEST_BUILD_LOG`` (when
 set) each time a run creates it, so a test can count how often runs were computed, in any
 process.
@@ -25,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from standin_building import StandInBuilding, standin_arx  # noqa: E402
 
-from cpbo_lite import tuning  # noqa: E402
+from cpbo_lite import config, tuning  # noqa: E402
 from cpbo_lite.arx import ARXModel  # noqa: E402
 from cpbo_lite.pbo import PBOSettings  # noqa: E402
 
@@ -87,10 +89,13 @@ def computed(log: Path) -> int:
 
 def main(argv: list[str]) -> int:
     cache, arx, n_workers, out = argv
-    results = tuning.run_sweep(configs(arx), n_workers=int(n_workers), cache_dir=cache,
-                               progress=False)  # fmt: skip
-    Path(out).write_text(json.dumps(summary(results)))
-    return 0
+    os.environ[config.ENV_RESULTS_DIR] = cache  # the results folder of tuning.sweep
+
+    def command() -> None:
+        s = tuning.sweep(configs(arx), n_workers=int(n_workers))
+        Path(out).write_text(json.dumps({"runs": summary(s.runs), "computed": s.computed}))
+
+    return config.run_command("fault_sweep", command)  # as the package's commands do
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import tempfile
+import time
 
 import dask
 import pytest
@@ -136,6 +138,27 @@ def test_stopping_early_stops_the_workers():
         next(it)
         it.close()
         assert multiprocessing.active_children() == [], backend
+
+
+def sleep_unless_zero(x: int) -> int:
+    """A task that takes a minute, but for x == 0."""
+    if x:
+        time.sleep(60)
+    return x
+
+
+def test_stopping_early_stops_running_tasks_at_once(tmp_path, monkeypatch):
+    """A caller that stops (Ctrl-C, an error, a break) does not wait for the running tasks:
+    their workers are stopped, and their temporary folder is gone."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    it = dispatch.map_as_completed(sleep_unless_zero, range(3), backend="process",
+                                   n_workers=2, progress=False)  # fmt: skip
+    assert next(it) == (0, 0)
+    t0 = time.monotonic()
+    it.close()
+    assert time.monotonic() - t0 < 30
+    assert multiprocessing.active_children() == []
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.slow

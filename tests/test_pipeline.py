@@ -8,12 +8,23 @@ its band fails with the number, its band and the notebook that made it.
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import nbformat
 import pytest
 from conftest import finish_quick_run, quick_run_calibration
 from test_report import all_in_band
 
-from cpbo_lite import pipeline
+from cpbo_lite import config, pipeline, tuning
 from cpbo_lite.config import figures_dir
+
+TESTS = Path(__file__).resolve().parent
 
 
 @pytest.mark.slow
@@ -70,8 +81,6 @@ def test_only_selects_and_rejects_unknown_notebooks() -> None:
 
 def test_a_failing_notebook_is_named_with_its_cell_and_error(tmp_path) -> None:
     """The pipeline stops at the first failing notebook and says which cell raised what."""
-    import nbformat
-
     nb = nbformat.v4.new_notebook()
     params = nbformat.v4.new_code_cell("QUICK = False")
     params.metadata["tags"] = ["parameters"]
@@ -126,3 +135,139 @@ def test_replace_block_needs_both_markers_once():
         "a\n<b>\nnew\n</b>\nc\n")
     with pytest.raises(ValueError, match="README.md must hold the markers"):
         pipeline.replace_block("a\n<b>\n", "x", "<b>", "</b>", what="README.md")
+
+
+# --- one line for every user error, and a clean Ctrl-C -----------------------------------------
+def one_line(err: str) -> str:
+    """The one line a command printed on stderr (failing when it printed more)."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_a_figures_folder_that_is_a_file_is_one_line_before_any_work(no_work, tmp_path,
+                                                                    monkeypatch, capsys):  # fmt: skip
+    (tmp_path / "figs").write_text("a file")
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figs"))
+    assert pipeline.main(["--quick", "--only", "03"]) == 1
+    assert one_line(capsys.readouterr().err) == (
+        f"[pipeline] error: {tmp_path / 'figs'} ($CPBO_FIGURES_DIR) is a file, not a folder: "
+        "name a folder in $CPBO_FIGURES_DIR")
+    assert no_work == []
+
+
+def test_a_numbers_file_that_is_a_folder_is_one_line_before_any_work(no_work, tmp_path,
+                                                                    monkeypatch, capsys):  # fmt: skip
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path))
+    (tmp_path / "quick" / "numbers.json").mkdir(parents=True)
+    assert pipeline.main(["--quick", "--only", "03"]) == 1
+    line = one_line(capsys.readouterr().err)
+    assert f"{tmp_path / 'quick' / 'numbers.json'} (in $CPBO_FIGURES_DIR) cannot be read" in line
+    assert no_work == []
+
+
+def test_a_results_folder_that_is_a_file_is_one_line_naming_the_variable(no_work, tmp_path,
+                                                                        monkeypatch, capsys):  # fmt: skip
+    (tmp_path / "results").write_text("a file")
+    monkeypatch.setenv(config.ENV_RESULTS_DIR, str(tmp_path / "results"))
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figs"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "recomputed" before the error
+        assert pipeline.main(["--quick", "--only", "03"]) == 1
+    assert one_line(capsys.readouterr().err) == (
+        f"[pipeline] error: {tmp_path / 'results'} ($CPBO_RESULTS_DIR) is a file, not a "
+        "folder: name a folder in $CPBO_RESULTS_DIR")
+    assert no_work == []
+
+
+def write_notebook(root: Path, name: str, code: str) -> Path:
+    """``root/notebooks/NAME.ipynb`` with a parameters cell and one cell of ``code``."""
+    nb = nbformat.v4.new_notebook()
+    params = nbformat.v4.new_code_cell("QUICK = False")
+    params.metadata["tags"] = ["parameters"]
+    nb.cells = [params, nbformat.v4.new_code_cell(code)]
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    (root / "notebooks").mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, root / "notebooks" / f"{name}.ipynb")
+    return root / "notebooks" / f"{name}.ipynb"
+
+
+def test_a_kernel_that_dies_is_one_line_naming_the_notebook(tmp_path, monkeypatch, capfd):
+    """A kernel killed (as by the out-of-memory killer) is one line: the notebook, what
+    happened and the executed copy; the kernel's start prints no warning about TCP."""
+    write_notebook(tmp_path, "03_energy_occupant",
+                   "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)")  # fmt: skip
+    monkeypatch.setattr(pipeline, "repo_root", lambda: tmp_path)
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    assert pipeline.main(["--quick", "--only", "03"]) == 1
+    err = capfd.readouterr().err
+    assert "without encryption" not in err
+    line = one_line(err)
+    assert line.startswith("[pipeline] error: notebook 03_energy_occupant: its kernel died"), line
+    assert str(tmp_path / "build" / "notebooks-quick" / "03_energy_occupant.ipynb") in line
+
+
+#: The pipeline on one notebook, ``03_energy_occupant`` of the repository ``argv[1]``.
+_PIPELINE = """
+import sys
+from pathlib import Path
+from cpbo_lite import pipeline
+pipeline.repo_root = lambda: Path(sys.argv[1])
+sys.exit(pipeline.main(["--quick", "--only", "03"]))
+"""
+
+
+def processes_in(folder: Path) -> list[int]:
+    """Live processes whose working directory is ``folder`` (a notebook's kernel and its
+    workers)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        try:
+            if d.name.isdigit() and Path(os.readlink(d / "cwd")) == folder:
+                pids.append(int(d.name))
+        except OSError:
+            continue
+    return pids
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs Linux's /proc")
+def test_ctrl_c_during_a_notebooks_sweep_is_one_line_and_exit_code_130(tmp_path):
+    """Ctrl-C at a terminal (SIGINT to the pipeline's process group) while a notebook's sweep
+    runs on two workers: one line saying how many runs were stored, exit code 130, no
+    traceback of any worker, and nothing left running."""
+    from fault_sweep import arx
+
+    from cpbo_lite.arx import save_model
+
+    arx_file = save_model(arx(), tmp_path / "arx.json")
+    cache = tmp_path / "results"
+    write_notebook(tmp_path / "repo", "03_energy_occupant",
+                   f"import sys; sys.path.insert(0, {str(TESTS)!r})\n"
+                   "from fault_sweep import configs\nfrom cpbo_lite import tuning\n"
+                   f"tuning.sweep(configs({str(arx_file)!r}), n_workers=2)")  # fmt: skip
+    path = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "PYTHONPATH": path, config.ENV_RESULTS_DIR: str(cache),
+           config.ENV_FIGURES_DIR: str(tmp_path / "figures")}  # fmt: skip
+    env.pop(config.ENV_DASK, None)
+    proc = subprocess.Popen([sys.executable, "-c", _PIPELINE, str(tmp_path / "repo")], env=env,
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)  # fmt: skip
+    try:
+        t_end = time.monotonic() + 180
+        while proc.poll() is None and not tuning.stored_runs(cache):
+            assert time.monotonic() < t_end, "no run was stored"
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()[0]
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    n = len(tuning.stored_runs(cache))
+    assert proc.returncode == config.EXIT_INTERRUPTED, out
+    assert out.splitlines()[-1] == f"[pipeline] interrupted after {n} runs; rerun to resume", out
+    assert "Traceback" not in out and "without encryption" not in out, out
+    t_end = time.monotonic() + 30
+    while processes_in(tmp_path / "repo" / "notebooks"):  # the kernel and its workers end
+        assert time.monotonic() < t_end, "the interrupted notebook's kernel or workers run on"
+        time.sleep(0.05)

@@ -22,6 +22,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -127,9 +128,13 @@ def test_every_backend_gives_the_same_numbers(backend, n_workers, arx_file, refe
     real = runstore.write_run
     monkeypatch.setattr(runstore, "write_run",
                         lambda res, d=None: (writes.append(res.config.label()), real(res, d))[1])
+    scratch = tmp_path / "tmp"  # the temporary folder of this process and its workers
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
     res = tuning.run_sweep(configs(arx_file), n_workers=n_workers, cache_dir=cache,
                            progress=False, backend=backend)  # fmt: skip
     assert summary(res) == reference[1]
+    assert list(scratch.iterdir()) == []  # no leftovers (e.g. Dask's dask-scratch-space)
     # written by this process (the patched writer), every run once, and read back the same
     assert sorted(writes) == sorted(c.label() for c in configs(arx_file))
     again = [runstore.load_run(c, cache) for c in configs(arx_file)]
@@ -164,7 +169,12 @@ def test_an_interrupted_sweep_keeps_its_finished_runs_and_resumes_to_the_same_nu
         if fault == "ctrl-c":
             os.killpg(proc.pid, signal.SIGINT)
             text, _ = proc.communicate(timeout=60)
-            assert proc.returncode != 0 and "KeyboardInterrupt" in text, text
+            # one line, how many runs it stored, and no worker's traceback
+            n = len(tuning.stored_runs(cache))
+            assert proc.returncode == config.EXIT_INTERRUPTED, text
+            assert text.splitlines()[-1] == (f"[fault_sweep] interrupted after {n} runs; "
+                                             "rerun to resume"), text  # fmt: skip
+            assert "Traceback" not in text and "KeyboardInterrupt" not in text, text
         elif fault == "kill-group":
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(10)
@@ -232,8 +242,11 @@ def test_two_sweeps_at_once_compute_each_run_once(arx_file, reference, tmp_path)
              for out, n in zip(outs, (1, 2), strict=True)]  # fmt: skip
     for p in procs:
         finish(p)
-    assert [json.loads(o.read_text()) for o in outs] == [reference[1]] * 2
+    got = [json.loads(o.read_text()) for o in outs]
+    assert [g["runs"] for g in got] == [reference[1]] * 2
     assert computed(log) == len(configs(arx_file))
+    # each counts the runs it computed itself, not those it waited for and loaded
+    assert sum(g["computed"] for g in got) == len(configs(arx_file))
     assert temps(cache) == []
 
 
@@ -258,7 +271,7 @@ def test_a_suspended_sweep_gives_the_same_numbers(arx_file, reference, tmp_path)
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGCONT)
     finish(proc)
-    assert json.loads(out.read_text()) == reference[1]
+    assert json.loads(out.read_text())["runs"] == reference[1]
 
 
 @pytest.mark.slow
