@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -67,23 +68,29 @@ def execute(
     the failing cell, is moved to ``out`` uncleaned, as papermill wrote it).
     """
     import papermill as pm
+    from traitlets.config import Config
 
     src, out = Path(src), Path(out)
     tmp = out.with_name(files.temp_name(out.name) + out.suffix)  # papermill wants .ipynb
+    # the kernel's sockets are local files in a folder of their own (ipc transport), not
+    # TCP ports, which the kernel warns about on every start (no encryption)
     try:
-        try:
-            pm.execute_notebook(
-                str(src),
-                str(tmp),
-                parameters=parameters,
-                cwd=str(cwd if cwd is not None else src.parent),
-                kernel_name="python3",
-                progress_bar=False,
-                stderr_file=sys.stderr,
-            )
-        except pm.PapermillExecutionError:
-            os.replace(tmp, out)
-            raise
+        with tempfile.TemporaryDirectory(prefix="cpbo-kernel-") as sockets:
+            try:
+                pm.execute_notebook(
+                    str(src),
+                    str(tmp),
+                    parameters=parameters,
+                    cwd=str(cwd if cwd is not None else src.parent),
+                    kernel_name="python3",
+                    progress_bar=False,
+                    stderr_file=sys.stderr,
+                    config=Config({"KernelManager": {"transport": "ipc",
+                                                     "ip": f"{sockets}/kernel"}}),
+                )
+            except pm.PapermillExecutionError:
+                os.replace(tmp, out)
+                raise
         nb = nbformat.read(tmp, as_version=4)
         nb.metadata.get("papermill", {})["output_path"] = str(out)
         text = nbformat.writes(clean(nb))

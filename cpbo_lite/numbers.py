@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from . import files
+from . import config, files
 from .config import DEFAULT_PROTOCOL, check_protocol, figures_dir, resolve
 
 
@@ -52,6 +52,12 @@ def _read(p: Path) -> dict[str, Any]:
         return {}
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
+    except OSError as e:  # e.g. a folder, or not readable
+        raise ValueError(
+            f"{p} (in {config.named_by(config.ENV_FIGURES_DIR)}) cannot be read as the numbers "
+            f"file ({e.strerror or e}): remove or fix it, or name another folder in "
+            f"${config.ENV_FIGURES_DIR}"
+        ) from None
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise ValueError(
             f"{p} is not valid JSON ({e}); restore it (git checkout) or delete it and rerun"
@@ -104,8 +110,8 @@ def record_numbers(
     quick : write the quick-run file instead of the full-run one.
     arx_model : the ARX model file the section's runs used (or, for notebook 01, wrote).
     """
+    figures_dir(quick, create=True)  # a FolderError naming the variable when unusable
     p = numbers_path(quick)
-    p.parent.mkdir(parents=True, exist_ok=True)
     cleaned = _clean(values)
     if isinstance(values.get("fmu"), Mapping) or arx_model is not None:
         cleaned["provenance"] = provenance(values.get("fmu"), arx_model)

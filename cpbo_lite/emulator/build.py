@@ -389,14 +389,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="FMU path (default data/fmu/...)")
     args = ap.parse_args(argv)
     out = Path(args.out) if args.out else config.emulator_fmu_path()
-    before = out.stat().st_mtime_ns if out.is_file() else None
-    try:
+
+    def command() -> None:  # a bad input file or a failed download: one line
+        before = out.stat().st_mtime_ns if out.is_file() else None
         build_fmu(out, force=args.force)
-    except (inputs.WeatherFileError, inputs.OccupancyFileError) as e:
-        print(f"[build] error: {e}", file=sys.stderr)
-        return 1
-    print(f"{out}: {'up to date' if out.stat().st_mtime_ns == before else 'built'}")
-    return 0
+        print(f"{out}: {'up to date' if out.stat().st_mtime_ns == before else 'built'}")
+
+    return config.run_command("build", command)
 
 
 if __name__ == "__main__":
