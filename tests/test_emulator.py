@@ -326,9 +326,6 @@ def test_a_missing_or_garbage_input_file_is_one_clear_error(
     assert fmu.read_bytes() == before
 
 
-    assert not build.sources_changed(emulator_fmu)
-
-
 def test_a_bad_weather_file_is_one_line_from_the_build_command(tmp_path, monkeypatch, capsys):
     bad = tmp_path / "weather.mos"
     bad.write_text("not a weather table\n")

@@ -288,7 +288,8 @@ def test_a_kernel_that_dies_is_one_line_naming_the_notebook(tmp_path, monkeypatc
     assert "without encryption" not in err
     line = one_line(err)
     assert line.startswith("[pipeline] error: notebook 03_energy_occupant: its kernel died"), line
-    assert str(tmp_path / "build" / "notebooks-quick" / "03_energy_occupant.ipynb") in line
+    # the executed copy is where the run's products go (under the figures folder it names)
+    assert str(config.executed_dir(True, tmp_path) / "03_energy_occupant.ipynb") in line
 
 
 #: The pipeline on one notebook, ``03_energy_occupant`` of the repository ``argv[1]``.
