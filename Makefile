@@ -25,9 +25,7 @@ $(STAMP): environment.lock pyproject.toml
 	@$(PY) -c 'import sys; assert sys.version_info[:2] == (3, 11), f"cpbo-lite needs Python 3.11, found {sys.version.split()[0]}: set PY=/path/to/python3.11"'
 	rm -rf $(VENV)
 	$(PY) -m venv $(VENV)
-	@# --no-compile: Python compiles the modules a run imports when it first imports them;
-	@# compiling every installed file up front cost 26 s of the 68 s install here
-	$(BIN)/pip install --quiet --no-compile --require-hashes --no-deps -r environment.lock
+	$(BIN)/pip install --quiet --require-hashes --no-deps -r environment.lock
 	$(BIN)/pip install --quiet --no-deps --no-build-isolation -e .
 	@# pythermalcomfort compiles its PMV with numba at the first call (about 30 s, cached in
 	@# the venv afterwards): pay it here once, not in the first run's sweep workers.
