@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cpbo_lite import config
+from cpbo_lite import config, runstore
 
 PACKAGE = config.repo_root() / "cpbo_lite"
 #: Modules that draw figures (and so import matplotlib); every other module computes.
@@ -29,25 +29,13 @@ def package_modules() -> list[str]:
 
 
 def package_imports() -> dict[str, set[str]]:
-    """For each module, the package modules it imports, at its top or inside a function
-    (read from its syntax tree, so that an import hidden in a function counts too)."""
-    mods = set(package_modules())
-    graph: dict[str, set[str]] = {}
-    for p in sorted(PACKAGE.rglob("*.py")):
-        name = package_modules()[sorted(PACKAGE.rglob("*.py")).index(p)]
-        pkg = name if p.name == "__init__.py" else name.rpartition(".")[0]
-        found: set[str] = set()
-        for node in ast.walk(ast.parse(p.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Import):
-                found |= {a.name for a in node.names}
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    parts = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
-                    base = ".".join([*parts, base] if base else parts)
-                found |= {base} | {f"{base}.{a.name}" for a in node.names}
-        graph[name] = {m for m in found if m in mods and m != name}
-    return graph
+    """For each module, the package modules it imports, at its top or inside a function:
+    the run store's reading of a module's imports (:func:`cpbo_lite.runstore._imported_modules`,
+    the one that decides which modules a run key hashes)."""
+    mods = package_modules()
+    paths = sorted(PACKAGE.rglob("*.py"))  # the same order as package_modules()
+    return {name: {m for m in runstore._imported_modules(name, p) if m in mods and m != name}
+            for name, p in zip(mods, paths, strict=True)}
 
 
 def test_no_import_cycles_in_the_package() -> None:
