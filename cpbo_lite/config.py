@@ -119,6 +119,17 @@ DAYTIME_END_H: float = 19.0  # cpbo_lite.schedule)
 PROTOCOLS: tuple[str, ...] = ("occupied", "everyday")
 DEFAULT_PROTOCOL: str = "occupied"
 
+# --- The baseline's zone setpoint (emulator facts: BOPTEST's own schedule) ----------------
+# BOPTEST's baseline controller heats to 22 C on Monday 03:00-19:00 and Tuesday-Friday
+# 05:00-19:00 (a 2 h pre-heat before the 07:00 occupancy, 4 h after a weekend) and sets back
+# to 19 C at all other times, weekends included. Under the "everyday" protocol a fair
+# baseline heats the weekends the occupant is now scored on: its setpoint override
+# (oveTZonSet_u) follows the Tuesday-Friday schedule on Saturdays and Sundays too
+# (:func:`cpbo_lite.schedule.baseline_setpoint_c`).
+BASELINE_OCCUPIED_SETPOINT_C: float = 22.0
+BASELINE_SETBACK_SETPOINT_C: float = 19.0
+BASELINE_PREHEAT_START_H: float = 5.0  # Tuesday-Friday: 2 h before the 07:00 occupancy
+
 
 def check_protocol(protocol: Any, name: str = "protocol") -> str:
     """``protocol`` if it is one of :data:`PROTOCOLS`, else a ValueError naming ``name``."""
@@ -144,6 +155,9 @@ FIG3_DAYS: int = 7
 # --- The sweep of Sec. 5 --------------------------------------------------------------------
 N_SEEDS: int = 8  # seeds per tuner and occupant (paper, Sec. 5.2: eight)
 PBO_GRID_SIZE: int = 20  # grid points per theta axis of Algorithm 1's search (20 x 20)
+#: The reference policies' scan of a constant theta2 at theta1 = max Theta1 [degC]: the best
+#: constant theta in hindsight is the best of these (:func:`cpbo_lite.tuning.reference_configs`).
+REFERENCE_THETA2_C: tuple[float, ...] = (20.0, 21.0, 22.0, 23.0, 24.0, 25.0, 26.0)
 #: Ridge weights notebook 01 selects the ARX's lambda from (:func:`cpbo_lite.arx.fit_arx`).
 ARX_RIDGE_GRID: tuple[float, ...] = (1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0)
 
@@ -165,6 +179,7 @@ class RunSizes:
         the start of its baseline warm-up [day of year, days, day of year].
     tuning_start_day, n_days, n_seeds, grid_size : notebooks 03-05's sweep: first tuning
         day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
+    reference_theta2_c : the constant theta2 values [degC] the reference policies scan.
     arx_model : notebook 01's ARX model file that notebooks 02-05 read.
     toy_n_seeds, toy_n_days : notebook 00's comparison of contextual and static PBO on the
         toy problem: seeds per tuner, days T per run.
@@ -184,6 +199,7 @@ class RunSizes:
     n_days: int
     n_seeds: int
     grid_size: int
+    reference_theta2_c: tuple[float, ...] = REFERENCE_THETA2_C
     arx_model: str
     toy_n_seeds: int
     toy_n_days: int
@@ -200,12 +216,13 @@ FULL: RunSizes = RunSizes(
 )  # fmt: skip
 #: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
 #: three-day test span, one closed-loop day, seven tuning days (Monday to Sunday, so that a
-#: weekend's unoccupied days are in it), two seeds, an 8 x 8 grid; the toy problem's
+#: weekend's unoccupied days are in it), two seeds, an 8 x 8 grid, three constant theta2 of
+#: the reference policies; the toy problem's
 #: comparison on three seeds of 30 days, its settings on one seed of 20 days.
 QUICK: RunSizes = RunSizes(
     quick=True, sysid_warmup_start_day=33, sysid_test_end_day=45, week_days=1,
     week_warmup_start_day=FIG3_START_DAY - 2, n_days=7, n_seeds=2, grid_size=8,
-    arx_model="data/arx_model_quick.json",
+    reference_theta2_c=(20.0, 23.0, 26.0), arx_model="data/arx_model_quick.json",
     toy_n_seeds=3, toy_n_days=30, toy_settings_n_seeds=1, toy_settings_n_days=20,
 )  # fmt: skip
 

@@ -93,6 +93,16 @@ class ForecastReader:
         fc = self(config.STEPS_PER_DAY, day * config.DAY_S)
         return float(fc["TDryBul"].mean() - config.T0_K)
 
+    def day_context_ahead_c(self, day: int, time_s: float) -> float:
+        """The context z_t of a later ``day`` [degC] read now, at ``time_s``: the same 96
+        forecast values as :meth:`day_context_c` reads at that day's start (a perfect
+        forecast), for a tuner that proposes a day's theta before the day begins."""
+        first = round((day * config.DAY_S - time_s) / config.STEP_S)
+        if first < 0:
+            raise ValueError(f"day {day} starts before now ({time_s} s)")
+        fc = self(first + config.STEPS_PER_DAY, time_s)
+        return float(fc["TDryBul"][first:].mean() - config.T0_K)
+
 
 # --- the step loop ----------------------------------------------------------------------
 
@@ -106,6 +116,7 @@ def run_steps(
     y_now_c: float = math.nan,
     controller: str = "baseline",
     meter: EnergyMeter | None = None,
+    setpoint_c: Callable[[float], float] | None = None,
 ) -> pd.DataFrame:
     """Step the building ``n_steps`` times under ``policy`` and return the step table.
 
@@ -120,6 +131,10 @@ def run_steps(
     controller : label written to the ``controller`` column.
     meter : the :class:`EnergyMeter` to continue (default: a new one at the building's
         current reading).
+    setpoint_c : with no ``policy``: ``setpoint_c(time_s)`` is the zone setpoint [degC] the
+        baseline controller is given over the step from ``time_s`` (BOPTEST's override
+        ``oveTZonSet_u``), NaN for its own schedule (e.g.
+        :func:`cpbo_lite.schedule.baseline_setpoint_c`).
 
     A long run may be split into several calls (e.g. one per day): pass the previous
     table's :func:`last_y_c` as ``y_now_c`` and the same ``meter`` (which saves re-reading
@@ -138,7 +153,12 @@ def run_steps(
         t = float(start_time_s) + k * step_s
         fc = reader(n_fc, t)
         valve, extra = (None, {}) if policy is None else policy(t, y, fc)
-        out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
+        if valve is not None:
+            out = building.step({"oveValRad_u": float(valve)})
+        elif setpoint_c is not None and math.isfinite(sp := float(setpoint_c(t))):
+            out = building.step({"oveTZonSet_u": sp + t0_k})
+        else:
+            out = building.step(None)
         y_next = float(out["reaTZon_y"]) - t0_k
         cols["time_s"].append(t)
         cols["y_c"].append(y)

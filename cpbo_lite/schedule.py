@@ -78,6 +78,30 @@ def occupied_day(
     return bool(occ) if np.ndim(day) == 0 else occ
 
 
+def baseline_setpoint_c(times_s: np.ndarray | float, protocol: str) -> np.ndarray:
+    """The zone setpoint [degC] the baseline controller is given at ``times_s`` [s of the
+    year], NaN where it keeps BOPTEST's own schedule (no override).
+
+    Under ``"occupied"`` NaN everywhere: BOPTEST's schedule already heats the occupied
+    weekdays. Under ``"everyday"`` the occupant is present on Saturdays and Sundays too, so
+    those days get the Tuesday-Friday setpoint
+    (:data:`cpbo_lite.config.BASELINE_OCCUPIED_SETPOINT_C` from
+    :data:`~cpbo_lite.config.BASELINE_PREHEAT_START_H` to the end of the occupied hours,
+    the setback setpoint otherwise); weekdays keep BOPTEST's schedule, so that the baseline's
+    weekdays are the same under both protocols.
+    """
+    config.check_protocol(protocol)
+    t = np.asarray(times_s, dtype=float)
+    out = np.full(t.shape, np.nan)
+    if protocol == "everyday":
+        h = np.mod(t, config.DAY_S) / 3600.0
+        heated = (h >= config.BASELINE_PREHEAT_START_H) & (h < config.DAYTIME_END_H)
+        weekend = ~weekday_mask(t)
+        out[weekend] = np.where(heated[weekend], config.BASELINE_OCCUPIED_SETPOINT_C,
+                                config.BASELINE_SETBACK_SETPOINT_C)  # fmt: skip
+    return out
+
+
 # --------------------------------------------------------------------------------------
 # the lower-bound rule
 # --------------------------------------------------------------------------------------

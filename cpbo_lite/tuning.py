@@ -30,13 +30,27 @@ from . import config, dispatch, engine, files, runstore
 from .arx import ARXModel, load_model
 from .building import BuildingLike, building_record, open_building, record_label
 from .mpc import MPCController, MPCSettings, StepRecord, mpc_theta_bounds
-from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
+from .occupants import ADAPTIVE_OFFSET_C, OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
-from .schedule import occupied_day, occupied_mask
+from .schedule import baseline_setpoint_c, occupied_day, occupied_mask
 
-METHODS: tuple[str, ...] = ("baseline", "pbo", "cpbo")
+METHODS: tuple[str, ...] = ("baseline", "pbo", "cpbo", "fixed", "rule")
+#: The tuners: the occupant's answers choose theta.
 TUNED_METHODS: tuple[str, ...] = ("pbo", "cpbo")
+#: The reference policies: the same MPC with a theta that learns nothing (``"fixed"``: the
+#: run's ``theta`` on every occupied day) or that knows the comfort utility (``"rule"``:
+#: theta1 = max Theta1 and theta2 = clip(z + 20, Theta2), :func:`rule_theta`).
+REFERENCE_METHODS: tuple[str, ...] = ("fixed", "rule")
+#: The baseline's setpoints: "protocol" (BOPTEST's schedule, with the weekends heated
+#: under the every-day protocol, :func:`cpbo_lite.schedule.baseline_setpoint_c`) or
+#: "boptest" (BOPTEST's schedule on every protocol: its weekend setback).
+BASELINE_SCHEDULES: tuple[str, ...] = ("protocol", "boptest")
+#: When theta is proposed: "morning" (at the start of each occupied day, the paper's
+#: Algorithm 1) or "evening" (at the end of the occupied hours of the previous occupied
+#: day, so that the MPC's look-ahead into a day, e.g. Sunday night's into Monday, already
+#: uses that day's theta).
+THETA_TIMINGS: tuple[str, ...] = ("morning", "evening")
 
 
 # --------------------------------------------------------------------------------------
@@ -48,9 +62,12 @@ class RunConfig:
 
     Attributes
     ----------
-    method : "baseline" (the FMU's own controller), "pbo" (static) or "cpbo" (contextual).
-    occupant : "energy" or "comfort"; ignored by the baseline (both are recorded).
-    seed : seed of the tuner's random choices (and of noisy answers); ignored by the baseline.
+    method : "baseline" (the FMU's own controller), "pbo" (static) or "cpbo" (contextual)
+        PBO, or a reference policy: "fixed" (``theta`` every day) or "rule" (:func:`rule_theta`).
+    occupant : "energy" or "comfort"; ignored by the baseline and the reference policies,
+        whose trajectories do not depend on it (both are recorded).
+    seed : seed of the tuner's random choices (and of noisy answers); ignored by the baseline
+        and the reference policies.
     start_day : first tuning day of the year (config: 42).
     n_days : number of tuning days T (config: 60).
     warmup_start_day : start of the warm-up under the baseline controller (config: 28).
@@ -73,6 +90,10 @@ class RunConfig:
         content enters the key.
     building : "fmu" (the FMU at ``fmu_path``) or ``"module:callable"`` making a stand-in with
         the same interface (for tests; then ``fmu_path`` is not read).
+    theta : the fixed policy's theta (theta1 [EUR/kWh], theta2 [degC]), in the tuner's Theta;
+        required by "fixed", None for every other method.
+    baseline_schedule : the baseline's setpoints, one of :data:`BASELINE_SCHEDULES`.
+    theta_timing : when theta is proposed, one of :data:`THETA_TIMINGS`.
     """
 
     method: str
@@ -90,6 +111,9 @@ class RunConfig:
     fmu_path: str | None = None
     arx_path: str = config.FULL.arx_model
     building: str = "fmu"
+    theta: tuple[float, float] | None = None
+    baseline_schedule: str = "protocol"
+    theta_timing: str = "morning"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -119,11 +143,42 @@ class RunConfig:
             raise ValueError(f"RunConfig.mpc must be an MPCSettings, got {self.mpc!r}")
         if not self.is_baseline:  # the MPC's check of Theta (e.g. theta2 within its bounds)
             mpc_theta_bounds(self.pbo.theta_bounds, self.mpc)
+        if (self.method == "fixed") != (self.theta is not None):
+            raise ValueError(f"RunConfig.theta is required by method 'fixed' and only by it, "
+                             f"got theta={self.theta!r} for method {self.method!r}")  # fmt: skip
+        if self.theta is not None:
+            object.__setattr__(self, "theta", config.check_theta(
+                self.theta, self.pbo.theta_bounds, name="RunConfig.theta"))  # fmt: skip
+        if self.baseline_schedule not in BASELINE_SCHEDULES:
+            raise ValueError(f"RunConfig.baseline_schedule must be one of {BASELINE_SCHEDULES}, "
+                             f"got {self.baseline_schedule!r}")  # fmt: skip
+        if self.theta_timing not in THETA_TIMINGS:
+            raise ValueError(f"RunConfig.theta_timing must be one of {THETA_TIMINGS}, got "
+                             f"{self.theta_timing!r}")  # fmt: skip
 
     @property
     def is_baseline(self) -> bool:
         """Whether this is the FMU's own controller (no MPC, no tuner)."""
         return self.method == "baseline"
+
+    @property
+    def learns(self) -> bool:
+        """Whether a tuner chooses theta from the occupant's answers (PBO or contextual PBO)."""
+        return self.method in TUNED_METHODS
+
+    @property
+    def setback(self) -> bool:
+        """Whether this baseline keeps BOPTEST's weekend setback on days the protocol
+        scores (the "boptest" schedule under the every-day protocol)."""
+        return (self.is_baseline and self.protocol == "everyday"
+                and self.baseline_schedule == "boptest")  # fmt: skip
+
+    def policy(self) -> str:
+        """The run's policy as the tables name it: ``baseline`` (``baseline-setback`` for
+        :attr:`setback`), ``pbo``, ``cpbo``, ``fixed-<theta1>-<theta2>`` or ``rule``."""
+        if self.method == "fixed":
+            return f"fixed-{self.theta[0]:g}-{self.theta[1]:g}"
+        return "baseline-setback" if self.setback else self.method
 
     def resolved(self, name: str) -> Path:
         """Absolute path of ``fmu_path`` or ``arx_path`` (the ``name``)."""
@@ -150,7 +205,9 @@ class RunConfig:
     def label(self) -> str:
         """Short human-readable name, e.g. ``cpbo-comfort-s3`` or ``baseline`` (with
         ``-everyday`` appended under a protocol other than the default)."""
-        name = "baseline" if self.is_baseline else f"{self.method}-{self.occupant}-s{self.seed}"
+        name = f"{self.method}-{self.occupant}-s{self.seed}" if self.learns else self.policy()
+        if self.theta_timing != "morning":
+            name = f"{name}-{self.theta_timing}"
         return name if self.protocol == config.DEFAULT_PROTOCOL else f"{name}-{self.protocol}"
 
     def warm_up_key(self) -> runstore.Key:
@@ -176,22 +233,25 @@ class RunConfig:
         (:meth:`warm_up_key`: the inputs and the code), and the settings of the run.
 
         The baseline's payload leaves out the settings it does not use (occupant, seed,
-        tuner, MPC, ARX model), so all occupants and seeds share one baseline run; the
-        protocol is in every payload (it decides which hours the baseline is scored on).
+        tuner, MPC, ARX model), so all occupants and seeds share one baseline run; a
+        reference policy's leaves out the occupant, the seed and the tuner (but Theta), which
+        it does not use either; the protocol is in every payload (it decides which hours are
+        scored, and the baseline's weekend setpoints).
         """
         payload = {**self.warm_up_key().payload, "kind": "closed-loop run",
                    "method": self.method, "n_days": self.n_days, "protocol": self.protocol,
                    "pmv": runstore.canonical(self.pmv)}  # fmt: skip
-        if not self.is_baseline:
-            payload.update(
-                occupant=self.occupant,
-                seed=int(self.seed),
-                pbo=runstore.canonical(self.pbo),
-                mpc=runstore.canonical(self.mpc),
-                noise_scale=self.noise_scale,
-                mapping_points=self.mapping_points,
-                arx_sha256=files.file_sha256(self.resolved("arx_path")),
-            )
+        if self.is_baseline:
+            payload["setback"] = self.setback
+            return payload
+        payload.update(mpc=runstore.canonical(self.mpc), theta_timing=self.theta_timing,
+                       arx_sha256=files.file_sha256(self.resolved("arx_path")))  # fmt: skip
+        if self.learns:
+            payload.update(occupant=self.occupant, seed=int(self.seed),
+                           pbo=runstore.canonical(self.pbo), noise_scale=self.noise_scale,
+                           mapping_points=self.mapping_points)  # fmt: skip
+        else:
+            payload.update(theta=self.theta, theta_bounds=self.pbo.theta_bounds)
         return payload
 
 
@@ -202,6 +262,14 @@ class InputsChangedError(RuntimeError):
 class TimingDependentWarning(UserWarning):
     """A run's result depended on the wall clock (an MPC solve stopped by its time limit), so
     it was not cached."""
+
+
+def rule_theta(z_c: float, theta_bounds: config.ThetaBounds) -> tuple[float, float]:
+    """The rule that knows the comfort utility: theta1 = max Theta1 (theta2 acts at every
+    daytime price) and theta2 = clip(z + 20, Theta2) [degC], the comfort occupant's adaptive
+    target T_env + 20 C at the day's context ``z_c`` [degC] (paper, Sec. 4.2)."""
+    (_, hi1), (lo2, hi2) = theta_bounds
+    return float(hi1), float(np.clip(z_c + ADAPTIVE_OFFSET_C, lo2, hi2))
 
 
 # --------------------------------------------------------------------------------------
@@ -236,17 +304,22 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
     """
     t_wall = time.perf_counter()
     warm_key = cfg.warm_up_key() if warm_up_store is not None else None
-    tuned = not cfg.is_baseline
+    mpc_run, learns = not cfg.is_baseline, cfg.learns
     occupant = Occupant(kind=cfg.occupant, noise_scale=cfg.noise_scale, seed=cfg.seed,
                         pmv=cfg.pmv)  # fmt: skip
+    days = range(cfg.start_day, cfg.start_day + cfg.n_days)
+    occupied = {day: occupied_day(day, cfg.protocol) for day in days}
     with contextlib.ExitStack() as opened:
         building = make_building(cfg)
         if hasattr(building, "close"):
             opened.callback(building.close)  # the FMU instance and its extracted files
-        if tuned:
+        tuner = None
+        if mpc_run:
             model = load_model(cfg.resolved("arx_path"),
                                fitted_on=building_record(cfg.building, building))  # fmt: skip
-            tuner = PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo", seed=int(cfg.seed))
+            if learns:
+                tuner = PreferenceTuner(cfg.pbo, contextual=cfg.method == "cpbo",
+                                        seed=int(cfg.seed))  # fmt: skip
             ys, us = _warm_up(building, cfg, model.n, warm_up_store, warm_key)
             ctrl = cfg.controller(model, tuple(float(np.mean(b)) for b in cfg.pbo.theta_bounds))
             ctrl.initialise(ys, us)
@@ -257,53 +330,96 @@ def simulate(cfg: RunConfig, *, warm_up_store: str | Path | None = None) -> RunR
         y_now = float(ys[-1])
         reader = engine.ForecastReader(building)
         meter = engine.EnergyMeter(building)
-        run_columns = {"method": cfg.method,
-                       "occupant": "both" if cfg.is_baseline else cfg.occupant,
-                       "seed": -1 if cfg.is_baseline else int(cfg.seed),
+        setpoint = None if policy is not None else (
+            lambda t: float(baseline_setpoint_c(t, "occupied" if cfg.setback else cfg.protocol)))
+        run_columns = {"method": cfg.method, "policy": cfg.policy(),
+                       "occupant": cfg.occupant if learns else "both",
+                       "seed": int(cfg.seed) if learns else -1,
                        "protocol": cfg.protocol}  # fmt: skip
+        proposed: dict[int, tuple[tuple[float, float], float]] = {}  # day: (theta, seconds)
+
+        def propose(day: int, z: float) -> None:
+            """Choose ``day``'s theta at its context ``z`` and give it to the MPC."""
+            t0 = time.perf_counter()
+            if learns:
+                z_in = float(np.clip(z, *cfg.pbo.context_bounds))
+                theta = tuple(float(v) for v in tuner.propose(z_in))
+            else:
+                theta = cfg.theta if cfg.method == "fixed" else rule_theta(z, cfg.pbo.theta_bounds)
+            proposed[day] = (theta, time.perf_counter() - t0)
+            ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
+
+        def steps(t_s: float, n: int) -> pd.DataFrame:
+            nonlocal y_now
+            table = engine.run_steps(building, t_s, n, policy, y_now_c=y_now, meter=meter,
+                                     controller="mpc" if mpc_run else "baseline",
+                                     setpoint_c=setpoint)  # fmt: skip
+            y_now = engine.last_y_c(table)
+            return table
+
+        evening = mpc_run and cfg.theta_timing == "evening"
+        if evening and (first := next((d for d in days if occupied[d]), None)) is not None:
+            propose(first, reader.day_context_ahead_c(first, cfg.start_day * config.DAY_S))
         day_rows: list[dict[str, Any]] = []
         step_rows: list[pd.DataFrame] = []
         j_prev = math.nan  # J of the previous occupied day
-        for day in range(cfg.start_day, cfg.start_day + cfg.n_days):
+
+        def answer(j: float, day: int) -> float:
+            """The occupant's answer on ``day`` (NaN without a previous occupied day)."""
+            nonlocal j_prev
+            q = math.nan
+            if learns and math.isfinite(j_prev):
+                q = occupant.feedback(j, j_prev, day=day)
+                tuner.observe(q)
+            j_prev = j
+            return q
+
+        for day in days:
             t_day = day * config.DAY_S
             z = reader.day_context_c(day)
-            occupied = occupied_day(day, cfg.protocol)
-            theta, propose_s = (math.nan, math.nan), 0.0
-            if tuned and occupied:
-                z_in = float(np.clip(z, *cfg.pbo.context_bounds))
-                t0 = time.perf_counter()
-                theta = tuple(float(v) for v in tuner.propose(z_in))
-                propose_s = time.perf_counter() - t0
-                ctrl.set_theta(theta)  # checked against the MPC's Theta, which is the tuner's
-            n_rec0 = len(ctrl.records) if tuned else 0
-            table = engine.run_steps(building, t_day, config.STEPS_PER_DAY, policy,
-                                     y_now_c=y_now, controller="mpc" if tuned else "baseline",
-                                     meter=meter)  # fmt: skip
-            y_now = engine.last_y_c(table)
-            metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
+            if mpc_run and occupied[day] and not evening:
+                propose(day, z)
+            theta, propose_s = proposed.get(day, ((math.nan, math.nan), 0.0))
+            n_rec0 = len(ctrl.records) if mpc_run else 0
             j = q = math.nan
-            if occupied:
+            if evening and occupied[day]:
+                # the answer at the end of the occupied hours, on what is known by then (the
+                # occupied hours' discomfort, the cost since midnight), then the next
+                # occupied day's theta, which the MPC's look-ahead uses from now on
+                n_day = round(config.DAYTIME_END_H * 3600 / config.STEP_S)
+                part = steps(t_day, n_day)
+                known = day_metrics(part, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
+                j = occupant.utility(cost_eur=known["cost_eur"],
+                                     discomfort_total=known["discomfort"])  # fmt: skip
+                q = answer(j, day)
+                t_now = t_day + n_day * config.STEP_S
+                later = next((d for d in days if d > day and occupied[d]), None)
+                if later is not None:
+                    propose(later, reader.day_context_ahead_c(later, t_now))
+                table = pd.concat([part, steps(t_now, config.STEPS_PER_DAY - n_day)],
+                                  ignore_index=True)  # fmt: skip
+            else:
+                table = steps(t_day, config.STEPS_PER_DAY)
+            metrics = day_metrics(table, cfg.pmv, t_env_c=z, protocol=cfg.protocol)
+            if occupied[day] and not evening:
                 j = occupant.utility(cost_eur=metrics["cost_eur"],
                                      discomfort_total=metrics["discomfort"])  # fmt: skip
-                if tuned and math.isfinite(j_prev):
-                    q = occupant.feedback(j, j_prev, day=day)
-                    tuner.observe(q)
-                j_prev = j
+                q = answer(j, day)
             day_rows.append({**run_columns, "day": day, "z_c": z,
                              "theta1": theta[0], "theta2": theta[1],
-                             **metrics, "J": j if tuned else math.nan, "q": q,
-                             **_solve_stats(ctrl.records[n_rec0:] if tuned else []),
+                             **metrics, "J": j if learns else math.nan, "q": q,
+                             **_solve_stats(ctrl.records[n_rec0:] if mpc_run else []),
                              "propose_s": propose_s})  # fmt: skip
-            step_rows.append(_stored_steps(table, tuned).assign(day=day))
+            step_rows.append(_stored_steps(table, mpc_run).assign(day=day))
 
     mapping = pd.DataFrame(columns=["z", "theta1", "theta2"])
-    if tuned:
+    if learns:
         zs = np.linspace(*cfg.pbo.context_bounds, cfg.mapping_points)
         best = [tuner.best(float(zz)) for zz in zs]
         mapping = pd.DataFrame(
             {"z": zs, "theta1": [b[0] for b in best], "theta2": [b[1] for b in best]}
         )
-    records = ctrl.records if tuned else []
+    records = ctrl.records if mpc_run else []
     time_limited = int(sum(r.stopped_by == "time" for r in records))
     meta = {
         "wall_s": time.perf_counter() - t_wall,
@@ -734,6 +850,26 @@ def sweep_configs(
     return cfgs
 
 
+def reference_configs(
+    *, protocol: str, theta2_c: Sequence[float] = config.REFERENCE_THETA2_C, **common: Any
+) -> list[RunConfig]:
+    """The runs beside the tuners, on the same schedule: a fixed theta = (max Theta1,
+    theta2) for each of ``theta2_c`` [degC] (their best is the best constant theta in
+    hindsight), the rule (:func:`rule_theta`) and, under the every-day protocol, the baseline
+    with BOPTEST's weekend setback (what a study scoring weekends against BOPTEST's own
+    schedule compares with). ``common`` goes to every :class:`RunConfig`; the tuner's Theta
+    (``common["pbo"].theta_bounds``) is the references' Theta."""
+    theta_bounds = common.get("pbo", PBOSettings()).theta_bounds
+    hi1 = theta_bounds[0][1]
+    cfgs = [RunConfig(method="fixed", theta=(hi1, float(t2)), protocol=protocol, **common)
+            for t2 in theta2_c]  # fmt: skip
+    cfgs.append(RunConfig(method="rule", protocol=protocol, **common))
+    if protocol == "everyday":
+        cfgs.append(RunConfig(method="baseline", baseline_schedule="boptest", protocol=protocol,
+                              **common))  # fmt: skip
+    return cfgs
+
+
 @dataclass(frozen=True)
 class Sweep:
     """A sweep's configurations and runs, as a notebook reads and records them
@@ -761,12 +897,12 @@ class Sweep:
     @property
     def pbo(self) -> PBOSettings:
         """The tuner's settings of the first tuned run."""
-        return next(c.pbo for c in self.configs if not c.is_baseline)
+        return next(c.pbo for c in self.configs if c.learns)
 
     @property
     def n_seeds(self) -> int:
         """Distinct seeds of the tuned runs."""
-        return len({c.seed for c in self.configs if not c.is_baseline})
+        return len({c.seed for c in self.configs if c.learns})
 
     @property
     def n_days(self) -> int:
@@ -775,8 +911,22 @@ class Sweep:
 
     @functools.cached_property
     def days(self) -> pd.DataFrame:
-        """All runs' days (:func:`days_table`)."""
-        return days_table(self.runs)
+        """The days of the paper's comparison: the baseline (on the protocol's schedule) and
+        the tuners (:func:`days_table`)."""
+        return days_table(r for r in self.runs if r.config.learns
+                          or (r.config.is_baseline and not r.config.setback))  # fmt: skip
+
+    @functools.cached_property
+    def reference_days(self) -> pd.DataFrame:
+        """The days of the reference policies (:func:`reference_configs`): ``method``
+        "fixed" or "rule", ``policy`` naming each; empty without them."""
+        return days_table(r for r in self.runs if r.config.method in REFERENCE_METHODS)
+
+    @functools.cached_property
+    def setback_days(self) -> pd.DataFrame:
+        """The days of the baseline with BOPTEST's weekend setback under the every-day
+        protocol (``policy`` "baseline-setback"); empty without it."""
+        return days_table(r for r in self.runs if r.config.setback)
 
     @functools.cached_property
     def mapping(self) -> pd.DataFrame:
@@ -784,8 +934,9 @@ class Sweep:
         return mapping_table(self.runs)
 
     def run(self, method: str, seed: int) -> RunResult:
-        """The first run of ``method`` with ``seed``."""
-        return next(r for r in self.runs if r.config.method == method and r.config.seed == seed)
+        """The first tuned run of ``method`` with ``seed``."""
+        return next(r for r in self.runs if r.config.method == method and r.config.learns
+                    and r.config.seed == seed)  # fmt: skip
 
     def record(self) -> dict[str, Any]:
         """What a notebook records of its sweep: ``runs_computed`` and ``fmu`` (the
@@ -812,10 +963,12 @@ def notebook_sweeps(
     building: str = "fmu",
     protocols: Sequence[str] | None = None,
     pbo: PBOSettings | None = None,
+    references: bool = True,
     n_workers: int = 2,
 ) -> dict[str, Sweep]:
     """The sweep of notebooks 03-06: one baseline and every tuner x ``occupants`` x seed
-    (:func:`sweep_configs`), one :func:`sweep` per protocol, each printed as it finishes.
+    (:func:`sweep_configs`) and, with ``references``, the reference policies
+    (:func:`reference_configs`), one :func:`sweep` per protocol, each printed as it finishes.
 
     Parameters
     ----------
@@ -826,6 +979,8 @@ def notebook_sweeps(
     building : "fmu" or ``"module:callable"`` of a stand-in (:class:`RunConfig`).
     protocols : the protocols, one sweep each; None: :data:`cpbo_lite.config.PROTOCOLS`.
     pbo : the tuner's settings; None: the defaults on a ``grid_size`` grid.
+    references : whether the reference policies run too (the run size's
+        ``reference_theta2_c``); they do not depend on the tuner's settings but Theta.
     n_workers : worker processes (:func:`run_sweep`).
 
     Returns
@@ -844,9 +999,11 @@ def notebook_sweeps(
           f"protocols {protocols}")  # fmt: skip
     out = {}
     for p in protocols:
-        out[p] = s = sweep(sweep_configs(seeds=range(n_seeds), occupants=occupants, n_days=n_days,
-                                         arx_path=arx_path, building=building, protocol=p, pbo=pbo),
-                           n_workers=n_workers)  # fmt: skip
+        common = dict(n_days=n_days, arx_path=arx_path, building=building, protocol=p, pbo=pbo)
+        cfgs = sweep_configs(seeds=range(n_seeds), occupants=occupants, **common)
+        if references:
+            cfgs += reference_configs(theta2_c=size.reference_theta2_c, **common)
+        out[p] = s = sweep(cfgs, n_workers=n_workers)
         print(f"{p}: {len(unique_configs(s.configs))} runs: {s.computed} computed, the rest "
               f"loaded from the cache, in {s.wall_s:.1f} s")
     print("building:", record_label(s.configs[0].building_record()))

@@ -317,13 +317,22 @@ def test_notebook_sweeps_run_each_protocol_once_and_then_load_it(arx_file, tmp_p
               building=STANDIN, n_workers=1)  # fmt: skip
     sweeps = tuning.notebook_sweeps(("energy",), **kw)
     assert list(sweeps) == list(config.PROTOCOLS)
+    n_scan = len(config.QUICK.reference_theta2_c)
     for p, s in sweeps.items():
-        assert s.protocol == p and s.computed == 3 and s.wall_s > 0  # the baseline and 2 tuners
+        # the baseline, 2 tuners, the scan of fixed theta2, the rule (and the setback baseline)
+        n_runs = 3 + n_scan + 1 + (p == "everyday")
+        assert s.protocol == p and s.computed == n_runs and s.wall_s > 0
         assert (s.n_seeds, s.n_days, s.pbo.grid_size) == (1, 1, 4)
         assert [c.label() for c in s.configs] == [r.config.label() for r in s.runs]
-        assert s.run("cpbo", 0) is s.runs[-1]
-        assert set(s.days["method"]) == set(tuning.METHODS) and set(s.mapping["method"]) == {"pbo", "cpbo"}
-        assert s.record() == {"runs_computed": 3, "fmu": {"stand_in": STANDIN}}
+        assert s.run("cpbo", 0).config.label() == f"cpbo-energy-s0{'-everyday' * (p == 'everyday')}"
+        assert set(s.days["method"]) == {"baseline", *tuning.TUNED_METHODS}
+        assert set(s.days["policy"]) == {"baseline", *tuning.TUNED_METHODS}  # never the setback
+        assert set(s.mapping["method"]) == {"pbo", "cpbo"}
+        assert set(s.reference_days["method"]) == set(tuning.REFERENCE_METHODS)
+        assert s.reference_days["policy"].nunique() == n_scan + 1
+        setback = s.setback_days
+        assert set(setback["policy"]) == {"baseline-setback"} if p == "everyday" else setback.empty
+        assert s.record() == {"runs_computed": n_runs, "fmu": {"stand_in": STANDIN}}
     again = tuning.notebook_sweeps(("energy",), protocols=("everyday",), **kw)["everyday"]
     assert again.computed == 0
     pd.testing.assert_frame_equal(again.days, sweeps["everyday"].days)
