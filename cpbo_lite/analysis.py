@@ -109,6 +109,29 @@ def relative_improvement_pct(baseline_total: float, totals: pd.Series | np.ndarr
     return 100.0 * (base - vals) / base
 
 
+def learning_share(
+    tuner_loss: float | np.ndarray, constant_loss: float, reference_loss: float
+) -> float | np.ndarray:
+    """Where a tuner's loss lies between the best constant policy's and a reference's:
+    (tuner - constant) / (reference - constant), on the losses (-R_T^sum). 1 is as good as
+    the reference (the rule that knows the utility, or the clairvoyant), 0 as good as the
+    best constant policy, < 0 worse than it.
+
+    Raises a ValueError when a loss is not finite or when the reference and the best
+    constant have the same loss (the share is undefined: there is nothing to learn).
+    """
+    t = np.asarray(tuner_loss, dtype=float)
+    c, r = float(constant_loss), float(reference_loss)
+    if not (np.all(np.isfinite(t)) and math.isfinite(c) and math.isfinite(r)):
+        raise ValueError(f"learning_share needs finite losses, got tuner_loss={tuner_loss}, "
+                         f"constant_loss={constant_loss}, reference_loss={reference_loss}")
+    if r == c:
+        raise ValueError(f"learning_share is undefined: reference_loss equals constant_loss "
+                         f"({r}); the reference gains nothing over the best constant")
+    share = (t - c) / (r - c)
+    return float(share) if share.ndim == 0 else share
+
+
 def summarize_improvement(pct: np.ndarray) -> dict[str, float]:
     """Mean, median, min and max of per-seed improvements [%]."""
     v = np.asarray(pct, dtype=float)
