@@ -200,7 +200,7 @@ def run_tuner(
     occupant: Occupant | None = None,
 ) -> TunerRun:  # fmt: skip
     """Algorithm 1 on the stand-in, day by day as the tuning loop runs it
-    (:func:`cpbo_lite.tuning.run_one`): propose theta_t at z_t (clipped to the tuner's
+    (:func:`cpbo_lite.tuning.run`): propose theta_t at z_t (clipped to the tuner's
     context bounds), live the day, answer q_t against the previous occupied day.
 
     ``occupant`` defaults to the noiseless comfort occupant; any comfort occupant answers
