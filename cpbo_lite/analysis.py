@@ -194,10 +194,13 @@ def context_window(z: np.ndarray | pd.Series, z_range: tuple[float, float]) -> n
     return (zz >= grid[i]) & (zz <= grid[j])
 
 
-def theta2_target_c(z_c: float | np.ndarray | pd.Series) -> np.ndarray | pd.Series:
+def theta2_target_c(
+    z_c: float | np.ndarray | pd.Series, bounds: tuple[float, float] = THETA2_BOUNDS_C
+) -> np.ndarray | pd.Series:
     """The comfort occupant's preferred daytime mean indoor temperature z + 20 C, clipped to
-    Theta's theta2 range [C]: the theta2 that tracks the adaptive term's target."""
-    return np.clip(z_c + ADAPTIVE_OFFSET_C, *THETA2_BOUNDS_C)
+    Theta's theta2 range ``bounds`` [C]: the theta2 that tracks the adaptive term's target
+    (the rule of the reference policy, :func:`cpbo_lite.tuning.rule_theta`)."""
+    return np.clip(z_c + ADAPTIVE_OFFSET_C, *bounds)
 
 
 def theta2_tracking_error(days: pd.DataFrame, occupant: str = "comfort") -> pd.Series:

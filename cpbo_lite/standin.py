@@ -20,7 +20,7 @@ everything but the learner and the rule that maps theta to a daytime bound:
   only (:func:`cpbo_lite.schedule.occupied_day`).
 
 A tuner's loss is the sum of d over the occupied days. Beside it, on the same stand-in:
-the best constant theta2 of a scan (:data:`THETA2_SCAN_C`) at theta1 = max Theta1, the rule
+the best constant theta2 of a scan (:data:`cpbo_lite.config.REFERENCE_THETA2_C`) at theta1 = max Theta1, the rule
 theta2 = clip(z + 20, 20, 26) degC at theta1 = max Theta1 (:func:`cpbo_lite.analysis.theta2_target_c`,
 which knows the utility), and BOPTEST's baseline day at :data:`BASELINE_SETPOINT_C`. The
 learning share (:func:`cpbo_lite.analysis.learning_share`) places the tuner between the best
@@ -50,12 +50,7 @@ from .schedule import day_sample_times_s, lower_bound_c, occupied_day, occupied_
 
 #: BOPTEST's baseline controller's occupied heating setpoint [degC]: the stand-in's baseline
 #: day holds it over the occupied hours.
-BASELINE_SETPOINT_C: float = 22.0
-#: The constant theta2 values [degC] scanned for the best constant policy (1 K apart over
-#: Theta's theta2 range).
-THETA2_SCAN_C: tuple[float, ...] = tuple(
-    float(v) for v in np.arange(config.THETA2_BOUNDS_C[0], config.THETA2_BOUNDS_C[1] + 0.5, 1.0)
-)
+BASELINE_SETPOINT_C: float = config.BASELINE_OCCUPIED_SETPOINT_C
 
 
 # --------------------------------------------------------------------------------------
@@ -250,7 +245,7 @@ class References:
 
 def references(
     ctx: Contexts, *, masking: bool = True, theta1: float | None = None,
-    scan_c: Sequence[float] = THETA2_SCAN_C,
+    scan_c: Sequence[float] = config.REFERENCE_THETA2_C,
 ) -> References:  # fmt: skip
     """The best constant theta2 of ``scan_c``, the rule and the baseline on ``ctx``;
     ``theta1`` defaults to the top of Theta1 (:data:`config.THETA1_BOUNDS_EUR_PER_KWH`)."""

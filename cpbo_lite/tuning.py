@@ -27,10 +27,11 @@ import numpy as np
 import pandas as pd
 
 from . import config, dispatch, engine, files, runstore
+from .analysis import theta2_target_c
 from .arx import ARXModel, load_model
 from .building import BuildingLike, building_record, open_building, record_label
 from .mpc import MPCController, MPCSettings, StepRecord, mpc_theta_bounds
-from .occupants import ADAPTIVE_OFFSET_C, OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
+from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
 from .schedule import baseline_setpoint_c, occupied_day, occupied_mask
@@ -268,8 +269,7 @@ def rule_theta(z_c: float, theta_bounds: config.ThetaBounds) -> tuple[float, flo
     """The rule that knows the comfort utility: theta1 = max Theta1 (theta2 acts at every
     daytime price) and theta2 = clip(z + 20, Theta2) [degC], the comfort occupant's adaptive
     target T_env + 20 C at the day's context ``z_c`` [degC] (paper, Sec. 4.2)."""
-    (_, hi1), (lo2, hi2) = theta_bounds
-    return float(hi1), float(np.clip(z_c + ADAPTIVE_OFFSET_C, lo2, hi2))
+    return float(theta_bounds[0][1]), float(theta2_target_c(z_c, theta_bounds[1]))
 
 
 # --------------------------------------------------------------------------------------
