@@ -266,7 +266,7 @@ class Paths:
     results: str = "data/results"
     inputs_cache: str = "data"
     figures: str = "figures"
-    #: Build products of a run: executed notebooks, the site, MathJax from npm.
+    #: Build products of a run: executed notebooks, the site.
     build: str = "build"
 
 
@@ -383,8 +383,8 @@ def run_command(prog: str, body: Callable[[], int | None],
 
 
 def build_dir(root: Path | None = None) -> Path:
-    """Where build products go (``build/`` of the repository, or of ``root``): MathJax from
-    npm, and a run's products (:func:`run_build_dir`)."""
+    """Where build products go (``build/`` of the repository, or of ``root``): a run's
+    products (:func:`run_build_dir`)."""
     return (root or repo_root()) / PATHS.build
 
 

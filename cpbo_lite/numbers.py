@@ -2,13 +2,15 @@
 
 Each notebook writes one section (e.g. ``system_identification``); sections of other
 notebooks are kept. Quick runs write ``figures/quick/numbers.json``. A section that ran on a
-building also records the hashes of what produced it (:func:`provenance`).
+building also records the hashes of what produced it (:func:`provenance`), and every
+section the commit of the code that recorded it (``git_commit``, :func:`source_commit`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,24 @@ def section_name(base: str, protocol: str) -> str:
     ``energy_occupant_everyday``)."""
     check_protocol(protocol)
     return base if protocol == DEFAULT_PROTOCOL else f"{base}_{protocol}"
+
+
+def source_commit(root: Path | None = None) -> str:
+    """The git commit of the code in ``root`` (default: the repository), with ``+dirty`` when
+    a tracked file outside ``figures/`` and ``data/`` (a run's own products) is modified;
+    ``"unknown"`` outside a git checkout."""
+    root = root or config.repo_root()
+    try:
+        def git(*args: str) -> str:
+            return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True,
+                                  check=True).stdout.strip()  # fmt: skip
+
+        commit = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".", ":!figures",
+                    ":!data")  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
 
 
 #: The lock file of the numbers files' read-modify-write, next to them (not committed).
@@ -106,7 +126,8 @@ def record_numbers(
     section : e.g. ``"system_identification"``.
     values : flat or nested dict of JSON-able values (numpy values are converted); with an
         ``fmu`` record (the building the section ran on) the section also gets its
-        ``provenance`` (:func:`provenance`).
+        ``provenance`` (:func:`provenance`). Every section gets ``git_commit``
+        (:func:`source_commit`).
     quick : write the quick-run file instead of the full-run one.
     arx_model : the ARX model file the section's runs used (or, for notebook 01, wrote).
     """
@@ -115,6 +136,7 @@ def record_numbers(
     cleaned = _clean(values)
     if isinstance(values.get("fmu"), Mapping) or arx_model is not None:
         cleaned["provenance"] = provenance(values.get("fmu"), arx_model)
+    cleaned.setdefault("git_commit", source_commit())
     with files.lock(p.parent / LOCK_FILE):
         data = _read(p)
         data[section] = cleaned

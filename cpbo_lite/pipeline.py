@@ -28,7 +28,6 @@ import argparse
 import json
 import logging
 import platform
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ from . import calibration, choices, config, executed, report, reproduction, site
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
-from .numbers import read_numbers, record_numbers
+from .numbers import read_numbers, record_numbers, source_commit
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
 
@@ -137,20 +136,6 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
     """Git commit, package versions, the FMU (its record and hash) and the weather and
     occupancy files it was built from (what our FMU records in itself; None for another FMU,
     whose inputs are its own), quick or full, wall time per notebook."""
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
-        ).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                # the run's own products (figures/, data/) do not make the source dirty
-                ["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
-                 ":!figures", ":!data"],
-                cwd=root, capture_output=True, text=True, check=True,
-            ).stdout.strip()
-        )  # fmt: skip
-    except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", False
     versions = {}
     for pkg in RECORDED_PACKAGES:
         try:
@@ -166,7 +151,7 @@ def run_metadata(root: Path, *, quick: bool, seconds: dict[str, float]) -> dict:
         if isinstance(sec, dict) and ("n_seeds" in sec or "seed" in sec.get("settings", {}))
     }
     return {
-        "git_commit": commit + ("+dirty" if dirty else ""),
+        "git_commit": source_commit(root),
         "python": platform.python_version(),
         "packages": versions,
         "fmu": fmu.record(),

@@ -7,6 +7,7 @@ verdicts on the paper's findings (:func:`findings_lines`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +38,9 @@ PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "every
 
 
 def cell(text: str) -> str:
-    """``text`` as one cell of a Markdown table (its ``|`` escaped, on one line)."""
-    return text.replace("|", "\\|").replace("\n", " ")
+    """``text`` as one cell of a Markdown table: its ``|`` and ``*`` escaped (the paper's
+    θ2* is an asterisk, not emphasis), on one line."""
+    return text.replace("|", "\\|").replace("*", "\\*").replace("\n", " ")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -55,15 +57,15 @@ def _verdict_text(v: Verdict) -> str:
 
 def claims_table(numbers: dict[str, Any], *, full: bool = True,
                  keys: tuple[str, ...] | None = None) -> str:  # fmt: skip
-    """The claims (those of ``keys``, default all) as a Markdown table: the paper, the
-    criterion (with the tolerance when ``full``), what we measured and the verdict under
-    both protocols."""
+    """The claims (those of ``keys``, default all) as a Markdown table: the paper's claim,
+    the verdict (second, so that a reader sees it first), what we measured, the criterion
+    (with the tolerance when ``full``) and the verdict under the every-day protocol."""
     every = {v.claim.key: v for v in evaluate(numbers, "everyday")}
     if full:
-        head = ["| claim | paper | criterion | tolerance and why | measured (default protocol) "
-                "| verdict | every-day protocol |", "|---|---|---|---|---|---|---|"]
+        head = ["| claim | verdict | paper | criterion | tolerance and why | measured (default "
+                "protocol) | every-day protocol |", "|---|---|---|---|---|---|---|"]
     else:
-        head = ["| paper | measured (default protocol) | verdict | every-day protocol |",
+        head = ["| paper | verdict | measured (default protocol) | every-day protocol |",
                 "|---|---|---|---|"]
     rows = []
     for v in evaluate(numbers, "occupied"):
@@ -71,14 +73,15 @@ def claims_table(numbers: dict[str, Any], *, full: bool = True,
         if keys is not None and c.key not in keys:
             continue
         e = every[c.key]
-        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
+        e_text = _verdict_text(e) + (f": {cell(e.measured)}" if e.verdict in (FAILS, UNDECIDED)
+                                     else "")  # fmt: skip
         if full:
-            rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {cell(c.statement)} | "
-                        f"{cell(c.criterion)} | {cell(c.tolerance)} | {cell(v.measured)} | "
-                        f"{_verdict_text(v)} | {cell(e_text)} |")  # fmt: skip
+            rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {_verdict_text(v)} | "
+                        f"{cell(c.statement)} | {cell(c.criterion)} | {cell(c.tolerance)} | "
+                        f"{cell(v.measured)} | {e_text} |")  # fmt: skip
         else:
-            rows.append(f"| {cell(c.statement)} ({c.where}) | {cell(v.measured)} | "
-                        f"{_verdict_text(v)} | {cell(e_text)} |")
+            rows.append(f"| {cell(c.statement)} ({c.where}) | {_verdict_text(v)} | "
+                        f"{cell(v.measured)} | {e_text} |")
     return "\n".join(head + rows)
 
 
@@ -102,8 +105,90 @@ def summary_sentence(numbers: dict[str, Any], protocol: str = config.DEFAULT_PRO
     for verdict, title in ((FAILS, "Not holding"), (UNDECIDED, "Undecided")):
         these = [v for v in vs if v.verdict == verdict]
         if these:
-            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({v.measured})" for v in these)
+            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({cell(v.measured)})"
+                                               for v in these)  # fmt: skip
     return text + "."
+
+
+# --- the summary: the answer first -----------------------------------------------------------
+def _statement(v: Verdict) -> str:
+    return cell(v.claim.statement).rstrip(".")
+
+
+def _items(title: str, items: list[str]) -> str:
+    """One bullet: a bold title and its items as a nested list."""
+    return f"**{title}**:\n" + "\n".join(f"  - {i}" for i in items)
+
+
+def _bullet_counts(numbers: dict[str, Any]) -> str:
+    occ = counts(evaluate(numbers, "occupied"))
+    return (f"**{occ[HOLDS]} of the paper's {len(CLAIMS)} claims hold** on our building under "
+            f"the default protocol (occupied hours), {occ[FAILS]} "
+            f"{_verb(occ[FAILS], 'does', 'do')} not, {occ[UNDECIDED]} "
+            f"{_verb(occ[UNDECIDED], 'is', 'are')} undecided and {occ[NOT_EVALUATED]} not "
+            f"evaluated; under the every-day protocol {_holds_every(numbers)} hold.")
+
+
+def _holds_every(numbers: dict[str, Any]) -> int:
+    """Claims that hold under the every-day protocol (a claim with no every-day reading, SAME,
+    counts with its default verdict)."""
+    occ = {v.claim.key: v.verdict for v in evaluate(numbers, "occupied")}
+    return sum((occ[v.claim.key] if v.verdict == SAME else v.verdict) == HOLDS
+               for v in evaluate(numbers, "everyday"))  # fmt: skip
+
+
+#: The claims the summary names as what reproduces, when they hold: the model, the MPC, the
+#: energy occupant's costs and the comfort occupant's learned mapping.
+SUMMARY_REPRODUCES: tuple[str, ...] = ("arx_train_mae", "mpc_cheaper", "tuners_below_baseline",
+                                       "theta2_rises_comfort")  # fmt: skip
+
+
+def _bullet_reproduces(numbers: dict[str, Any]) -> str | None:
+    holds = [v for v in evaluate(numbers, "occupied")
+             if v.claim.key in SUMMARY_REPRODUCES and v.verdict == HOLDS]  # fmt: skip
+    if not holds:
+        return None
+    return _items("What reproduces", [f"{_statement(v)}: {cell(v.measured)}." for v in holds])
+
+
+def _bullet_verdict(numbers: dict[str, Any], verdict: str, title: str) -> str | None:
+    these = [v for v in evaluate(numbers, "occupied") if v.verdict == verdict]
+    if not these:
+        return None
+    return _items(title, [f"{_statement(v)}: measured {cell(v.measured)}." for v in these])
+
+
+def _bullet_protocol(numbers: dict[str, Any]) -> str:
+    occ = {v.claim.key: v for v in evaluate(numbers, "occupied")}
+    changed = [(occ[e.claim.key], e) for e in evaluate(numbers, "everyday")
+               if e.verdict != SAME and e.verdict != occ[e.claim.key].verdict]  # fmt: skip
+    title = ("Why some verdicts depend on the protocol: the paper does not say on which days the "
+             "occupant is present, and reading it as every day changes "
+             f"{len(changed) or 'no'} {_verb(len(changed), 'verdict', 'verdicts')}")
+    if not changed:
+        return f"**{title}**."
+    return _items(title, [f"{_statement(o)}: {_verdict_text(o)} on occupied days, "
+                          f"{_verdict_text(e)} every day." for o, e in changed])  # fmt: skip
+
+
+#: The summary's bullets, in order: each a function of the recorded numbers that gives one
+#: Markdown bullet (without its ``- ``), or None when it has nothing to say. A new finding is
+#: one more function here.
+SUMMARY_BULLETS: tuple[Callable[[dict[str, Any]], str | None], ...] = (
+    _bullet_counts,
+    _bullet_reproduces,
+    lambda numbers: _bullet_verdict(numbers, FAILS, "What does not reproduce"),
+    lambda numbers: _bullet_verdict(numbers, UNDECIDED,
+                                    "Undecided (the seeds spread more than the claimed number)"),
+    _bullet_protocol,
+)  # fmt: skip
+
+
+def summary_bullets(numbers: dict[str, Any]) -> list[str]:
+    """The summary of the run, one Markdown bullet each (without its ``- ``): what
+    reproduces, what does not and why, every number from ``numbers`` and the claims'
+    verdicts (:data:`SUMMARY_BULLETS`)."""
+    return [b for f in SUMMARY_BULLETS if (b := f(numbers))]
 
 
 def notebook_markdown(numbers: dict[str, Any], notebook: str) -> str:
@@ -136,6 +221,15 @@ def _weather_line(weather: dict[str, Any] | None, what: str = "weather file") ->
     return f"- {what} sha256 `{str(weather.get('sha256'))[:16]}…` ({pinned})"
 
 
+def section_commit(sec: dict[str, Any]) -> str:
+    """The commit that recorded a section (its ``git_commit``, first 12 hex digits, "+dirty"
+    kept), or "–" for a section recorded before sections named their commit."""
+    commit = sec.get("git_commit")
+    if not commit:
+        return "–"
+    return f"`{commit[:12]}{'+dirty' if str(commit).endswith('+dirty') else ''}`"
+
+
 def _hash(value: Any, missing: str = "–") -> str:
     """A sha256 in a table: its first 12 hex digits, or ``missing``."""
     return f"`{str(value)[:12]}…`" if value else missing
@@ -145,10 +239,11 @@ def _sections_table(numbers: dict[str, Any]) -> list[str]:
     """For each recorded section: its notebook, its protocol, the FMU it ran on (its
     ``fmu`` record, :func:`cpbo_lite.building.building_record`) and the sha256 of the ARX
     model, weather and occupancy files that produced it (its ``provenance``,
-    :func:`cpbo_lite.numbers.provenance`), flagging sections that ran on different FMUs or
-    did not record theirs, and saying why a skipped section was skipped."""
-    lines = ["| section | notebook | protocol | ran on | ARX model | weather | occupancy |",
-             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    :func:`cpbo_lite.numbers.provenance`) and the commit that recorded it, flagging sections
+    that ran on different FMUs or did not record theirs, and saying why a skipped section was
+    skipped."""
+    lines = ["| section | notebook | protocol | ran on | ARX model | weather | occupancy | "
+             "commit |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     keys: dict[str, list[str]] = {}
     unrecorded = []
     for name, sec in numbers.items():
@@ -175,9 +270,10 @@ def _sections_table(numbers: dict[str, Any]) -> list[str]:
         hashes = " | ".join((_hash(prov.get("arx_model_sha256")),
                              _hash(prov.get("weather_sha256"), own),
                              _hash(prov.get("occupancy_sha256"), own)))  # fmt: skip
-        lines.append(f"| `{name}` | {notebook} | {protocol} | {ran_on} | {hashes} |")
+        lines.append(f"| `{name}` | {notebook} | {protocol} | {ran_on} | {hashes} | "
+                     f"{section_commit(sec)} |")  # fmt: skip
         if sec.get("skipped"):
-            lines.append(f"| | | | skipped: {sec['skipped']} | | | |")
+            lines.append(f"| | | | skipped: {sec['skipped']} | | | | |")
     if len(keys) > 1:
         groups = "; ".join(", ".join(v) for v in keys.values())
         lines += ["", f"**Mixed FMUs: these sections ran on different FMUs ({groups}), so their "
@@ -357,11 +453,13 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         *_headline_table(numbers),
         "",
-        "## The FMU, protocol and inputs of each section",
+        "## The FMU, protocol, inputs and commit of each section",
         "",
         "The sha256 of the files that produced each section, read from those used: the FMU, "
         "the ARX model and the weather and occupancy files our FMU was built from (which it "
-        "records in itself; another FMU's are its own).",
+        "records in itself; another FMU's are its own), and the commit of the code that "
+        "recorded the section (sections can come from different commits: the study, for "
+        "one, is run apart).",
         "",
         *_sections_table(numbers),
         "",
