@@ -25,9 +25,12 @@ table) from the recorded ``numbers.json``.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import logging
+import os
 import platform
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -41,6 +44,7 @@ from . import calibration, choices, config, executed, report, reproduction, site
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
 from .dispatch import DispatchError, check_reachable
+from .emulator import build as emulator_build
 from .numbers import read_numbers, record_numbers, source_commit
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
@@ -116,6 +120,45 @@ def run_notebook(name: str, *, quick: bool, root: Path | None = None) -> Noteboo
         raise PipelineError(f"notebook {name}: its kernel died (killed, e.g. out of memory); "
                             f"the executed copy up to there: {out}") from e  # fmt: skip
     return NotebookRun(name=name, seconds=time.perf_counter() - t0, output=out)
+
+
+class PreflightError(ValueError):
+    """Something a run needs is missing: one line saying what and how to get it."""
+
+
+def preflight(names: list[str], *, quick: bool) -> None:
+    """Check what a run of the notebooks ``names`` needs before the first one starts, so that
+    no run fails after its work is done: a C compiler when our emulator must be (re)built
+    (resolving the weather and occupancy files it is built from, whose own errors say what is
+    wrong with them), notebook 01's ARX model when 01 is not run, the site's TeX-to-MathML
+    converter (``latex2mathml``), and writable figures and build folders.
+
+    Raises
+    ------
+    PreflightError (or the input file's error, e.g. :class:`cpbo_lite.inputs.WeatherFileError`),
+    one line.
+    """
+    if not config.fmu_named():
+        why = emulator_build.stale(config.emulator_fmu_path())
+        if why and shutil.which(os.environ.get("CC", "cc")) is None:
+            raise PreflightError(f"our FMU must be built ({why}) and there is no C compiler: "
+                                 "install one providing cc (Debian: apt-get install gcc) or set "
+                                 "CC")  # fmt: skip
+    arx = config.resolve(config.run_sizes(quick).arx_model)
+    readers = [n for n in names if n not in NOTEBOOKS[:2]]  # 00 needs none, 01 writes it
+    if readers and NOTEBOOKS[1] not in names and not arx.is_file():
+        raise PreflightError(f"{', '.join(readers)} read notebook 01's ARX model "
+                             f"{executed.shown_path(arx)}, which is not there: run "
+                             f"{'make quick' if quick else 'make reproduce'} first")  # fmt: skip
+    if importlib.util.find_spec("latex2mathml") is None:
+        raise PreflightError("the site's equations need the Python package latex2mathml "
+                             "(environment.lock): run make venv")  # fmt: skip
+    for folder in (figures_dir(quick, create=True), config.executed_dir(quick),
+                   config.site_dir(quick).parent):  # fmt: skip
+        folder.mkdir(parents=True, exist_ok=True)
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise PreflightError(f"{executed.shown_path(folder)} is not writable: the run "
+                                 "writes its figures, executed notebooks and site there")  # fmt: skip
 
 
 def prepare_fmu() -> FMUInfo:
@@ -242,6 +285,8 @@ def run(
     read_numbers(quick)  # so is a numbers file that cannot be read
     for name in names:  # and a notebook that is not valid JSON
         check_notebook(root / "notebooks" / f"{name}.ipynb")
+    if not check:  # and anything else the run needs (compiler, inputs, folders, the site's)
+        preflight(names, quick=quick)
     fmu = prepare_fmu()
     print(f"[pipeline] {fmu.label()}", flush=True)
     if check:

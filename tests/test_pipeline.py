@@ -72,6 +72,36 @@ def test_a_broken_notebook_is_named_before_any_work(no_work, tmp_path, monkeypat
     assert no_work == []
 
 
+def test_what_a_run_needs_is_one_line_before_any_notebook(no_work, tmp_path, monkeypatch,
+                                                            capsys):
+    """Preflight: no C compiler for an FMU that must be built, no ARX model for notebooks that
+    read it, no latex2mathml for the site: each stops the run in one line before any work."""
+    import importlib.util
+
+    monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    monkeypatch.delenv(config.ENV_FMU, raising=False)
+    monkeypatch.setattr(pipeline.emulator_build, "stale", lambda path: "missing")
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    assert pipeline.main(["--quick"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err == ("[pipeline] error: our FMU must be built (missing) and there is no C "
+                   "compiler: install one providing cc (Debian: apt-get install gcc) or set CC")
+    monkeypatch.setattr(pipeline.emulator_build, "stale", lambda path: None)  # built and current
+    assert pipeline.main(["--quick", "--only", "03", "05"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(
+        "[pipeline] error: 03_energy_occupant, 05_context_theta_mapping read notebook 01's ARX "
+        "model") and err.endswith("which is not there: run make quick first")
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "latex2mathml" else find_spec(name, *a))
+    assert pipeline.main(["--quick", "--only", "00"]) == 1
+    assert capsys.readouterr().err.strip() == (
+        "[pipeline] error: the site's equations need the Python package latex2mathml "
+        "(environment.lock): run make venv")
+    assert no_work == []
+
+
 def test_only_selects_and_rejects_unknown_notebooks() -> None:
     assert pipeline.select(["03"]) == ["03_energy_occupant"]
     assert pipeline.select(None) == list(pipeline.NOTEBOOKS)
@@ -283,6 +313,9 @@ def test_a_kernel_that_dies_is_one_line_naming_the_notebook(tmp_path, monkeypatc
                    "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)")  # fmt: skip
     monkeypatch.setattr(pipeline, "repo_root", lambda: tmp_path)
     monkeypatch.setenv("CPBO_FIGURES_DIR", str(tmp_path / "figures"))
+    arx = config.resolve(config.run_sizes(True).arx_model)  # 03 reads 01's (checked first)
+    arx.parent.mkdir(parents=True)
+    arx.write_text("{}")
     assert pipeline.main(["--quick", "--only", "03"]) == 1
     err = capfd.readouterr().err
     assert "without encryption" not in err
@@ -325,7 +358,9 @@ def test_ctrl_c_during_a_notebooks_sweep_is_one_line_and_exit_code_130(tmp_path)
 
     from cpbo_lite.arx import save_model
 
-    arx_file = save_model(arx(), tmp_path / "arx.json")
+    # where the quick run's notebook 03 finds notebook 01's model (checked before it runs)
+    (tmp_path / "figures" / "quick").mkdir(parents=True)
+    arx_file = save_model(arx(), tmp_path / "figures" / "quick" / "arx_model_quick.json")
     cache = tmp_path / "results"
     write_notebook(tmp_path / "repo", "03_energy_occupant",
                    f"import sys; sys.path.insert(0, {str(TESTS)!r})\n"
