@@ -3,12 +3,17 @@
 Full runs go to ``build/site/``, quick runs to ``build/site-quick/``; without ``--quick`` or
 ``--full`` the site is built for the run whose executed notebooks are newest. A site holds:
 
-* ``index.html``: the run's figures, each with its caption and a link to the notebook that
-  makes it (the table of figures, :data:`cpbo_lite.report.FIGURES`), the reproduction table
-  (``REPRODUCTION.md``) and the list of notebooks;
+* ``index.html``: a summary box first (what reproduces, what does not and why:
+  :func:`cpbo_lite.reproduction.summary_bullets`), the paper's claims with their verdicts,
+  the run's figures, each with its caption, the notebook that makes it and the commit that
+  recorded its numbers (the table of figures, :data:`cpbo_lite.report.FIGURES`; the study's
+  Figs. 7-8 say that ``make study`` makes them when its notebook is not in the run), and the
+  list of notebooks;
+* ``reproduction.html``: the run's ``REPRODUCTION.md``;
 * one page per executed notebook, rendered by nbconvert's HTML exporter with the template in
   ``cpbo_lite/site_template/`` (JupyterLab's, plus navigation), without the cells tagged as
-  plumbing (``executed.HIDE_CELL_TAGS``, ``executed.HIDE_INPUT_TAGS``) and without prompts;
+  plumbing (``executed.HIDE_CELL_TAGS``, ``executed.HIDE_INPUT_TAGS``) and without prompts,
+  titled in plain text and naming the commit(s) that recorded its numbers;
 * ``figures/`` (the run's PNG figures and ``numbers.json``).
 
 Equations are converted from TeX to MathML when the site is built (:func:`tex_to_mathml`,

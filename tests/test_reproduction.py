@@ -57,3 +57,45 @@ def test_readme_and_report_are_generated_from_the_committed_numbers():
     expected = reproduction.write_markdown(numbers, repo_root() / "build" / "REPRODUCTION.md")
     assert committed == expected.read_text(encoding="utf-8"), (
         "figures/REPRODUCTION.md is stale: run python -m cpbo_lite.pipeline --report")
+
+
+def test_the_claims_tables_put_the_verdict_second_and_keep_asterisks():
+    from test_claims import holding
+
+    numbers = holding()
+    for full in (True, False):
+        head, rule, *rows = reproduction.claims_table(numbers, full=full).splitlines()
+        assert head.split("|")[2].strip() == "verdict", head
+        assert all(r.split("|")[2].strip() == "holds" for r in rows), rows
+    # the paper's θ2* keeps its asterisk (escaped, not read as emphasis)
+    assert "θ2\\* does not depend on z" in reproduction.claims_table(numbers, full=False)
+
+
+def test_the_summary_says_what_reproduces_and_what_does_not_from_the_run():
+    """The summary's bullets follow the verdicts and quote the run's numbers: a claim that
+    stops holding moves from "what reproduces" to "what does not", with what was measured;
+    one that is undecided gets its bullet; the counts are the evaluation's."""
+    from test_claims import FAILING, UNDECIDED, holding
+
+    from cpbo_lite import claims
+
+    numbers = holding()
+    bullets = reproduction.summary_bullets(numbers)
+    n = len(report.CLAIMS)
+    assert bullets[0].startswith(f"**{n} of the paper's {n} claims hold**"), bullets[0]
+    assert bullets[1].startswith("**What reproduces**:") and "MPC" in bullets[1]
+    assert not any("does not reproduce" in b or "Undecided" in b for b in bullets)
+    assert bullets[-1].startswith("**Why some verdicts depend on the protocol")
+    FAILING["mpc_cheaper"][0](numbers)  # the MPC's week now costs more than the baseline's
+    UNDECIDED["comfort_up_to_23"][0](numbers)
+    verdicts = {v.claim.key: v for v in claims.evaluate(numbers, "occupied")}
+    bullets = reproduction.summary_bullets(numbers)
+    assert len(bullets) == 5, bullets
+    assert bullets[0].startswith(f"**{n - 2} of the paper's {n} claims hold**")
+    assert "1 does not, 1 is undecided" in bullets[0]
+    fails, undecided = bullets[2], bullets[3]
+    assert fails.startswith("**What does not reproduce**:")
+    assert reproduction.cell(verdicts["mpc_cheaper"].measured) in fails
+    assert "economic MPC" not in bullets[1]  # no longer listed as reproducing
+    assert undecided.startswith("**Undecided") and "up to 23 %" in undecided
+    assert reproduction.cell(verdicts["comfort_up_to_23"].measured) in undecided

@@ -175,8 +175,8 @@ def _layout_problems(href: str, state: dict, width: int) -> list[str]:
                 break
         if state["claims"] and state["claims"]["scroll"] > state["claims"]["client"]:
             bad.append(f"the claims table scrolls sideways: {state['claims']}")
-        if state["scroll_width"] > width:
-            bad.append(f"the page is {state['scroll_width']} px wide at {width} px")
+    if state["scroll_width"] > width:
+        bad.append(f"the page is {state['scroll_width']} px wide at {width} px")
     return bad
 
 
