@@ -10,7 +10,7 @@ scheduler. Each is a :class:`concurrent.futures.Executor` (Dask's is
 ``distributed.Client.get_executor``) driven by one loop, so a dead worker, a failed task and
 Ctrl-C end a call the same way on every backend. A task's result is what the function returns
 in its worker, pickled back: a task must not rely on a disk shared with this process. Why the
-pool stays the default is in the README ("Running sweeps on a cluster").
+pool stays the default is in DEVELOPING.md ("Running sweeps on a cluster").
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ is read only once it passes the manifest's checks; one that fails is reported
 (:class:`StoredRunWarning`) and recomputed, never used. Entries are written under their lock
 (:func:`run_lock`) into a temporary folder that is swapped into place in one atomic step
 (:mod:`cpbo_lite.files`); :func:`clean_stale` deletes the temporary folders of killed
-writers. What this guarantees a user is in the README ("Results are cached and resumable").
+writers. What this guarantees a user is in DEVELOPING.md ("Results are cached and resumable").
 """
 
 from __future__ import annotations

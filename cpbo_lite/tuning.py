@@ -6,7 +6,7 @@ occupant type, a seed and a protocol, simulated on the building FMU for ``n_days
 days after a warm-up under the FMU's own controller. :func:`simulate` is the daily loop.
 :func:`run` loads a finished run from the run store (:mod:`cpbo_lite.runstore`) or simulates
 and stores it; :func:`run_sweep` computes many (:mod:`cpbo_lite.dispatch`) and stores each
-as it arrives. The README's "Results are cached and resumable" and "Running sweeps on a
+as it arrives. DEVELOPING.md's "Results are cached and resumable" and "Running sweeps on a
 cluster" say what a user can rely on.
 """
 

@@ -1,6 +1,6 @@
 """The package's structure: imports that form no cycle, computing modules that load no
-plotting, comfort model or Dask, one owner for the environment, and a README that lists every
-module."""
+plotting, comfort model or Dask, one owner for the environment, and a module map (DEVELOPING.md) that lists
+every module."""
 
 from __future__ import annotations
 
@@ -120,21 +120,25 @@ def test_every_cpbo_environment_variable_is_read_in_config() -> None:
     assert names and all(n.startswith("CPBO_") for n in names)
 
 
-def _readme_modules() -> list[str]:
-    """The modules the README's "What is where" lists, in its order."""
-    text = (config.repo_root() / "README.md").read_text(encoding="utf-8")
+#: The developer document whose "What is where" lists the package's modules.
+MODULE_MAP = "DEVELOPING.md"
+
+
+def _listed_modules() -> list[str]:
+    """The modules the developer document's "What is where" lists, in its order."""
+    text = (config.repo_root() / MODULE_MAP).read_text(encoding="utf-8")
     section = text.split("## What is where", 1)[1].split("\n## ", 1)[0]
     rows = [line.split("|")[1].strip() for line in section.splitlines() if line.startswith("| `")]
     return [r.strip("`") for r in rows if r.startswith("`cpbo_lite/") and r.endswith(".py`")]
 
 
-def test_readme_lists_every_module_exactly() -> None:
-    listed = _readme_modules()
+def test_the_module_map_lists_every_module_exactly() -> None:
+    listed = _listed_modules()
     assert len(listed) == len(set(listed)), "a module is listed twice"
     on_disk = {str(p.relative_to(PACKAGE.parent)) for p in PACKAGE.rglob("*.py")
                if p.name != "__init__.py"}  # fmt: skip
-    assert set(listed) - on_disk == set(), "README lists modules that do not exist"
-    assert on_disk - set(listed) == set(), "modules missing from README's What is where"
+    assert set(listed) - on_disk == set(), f"{MODULE_MAP} lists modules that do not exist"
+    assert on_disk - set(listed) == set(), f"modules missing from {MODULE_MAP}'s What is where"
 
 
 def test_every_test_of_the_quick_run_shares_its_worker() -> None:
