@@ -167,7 +167,9 @@ class RunSizes:
         day, tuning days T, seeds per tuner and occupant, grid points per theta axis.
     arx_model : notebook 01's ARX model file that notebooks 02-05 read.
     toy_n_seeds, toy_n_days : notebook 00's comparison of contextual and static PBO on the
-        toy problem: seeds per tuner, days T per run.
+        toy problem: seeds per tuner, days T per run (full run: 150, enough for contextual
+        PBO's last quarter to fall below the best fixed theta's regret; a run's cost grows
+        about as T^2.5).
     toy_settings_n_seeds, toy_settings_n_days : notebook 00's runs per setting of B, beta0
         and the lengthscale: seeds, days per run.
     """
@@ -196,7 +198,7 @@ FULL: RunSizes = RunSizes(
     quick=False, sysid_warmup_start_day=WARMUP_START_DAY, sysid_test_end_day=TEST_END_DAY,
     week_days=FIG3_DAYS, week_warmup_start_day=WARMUP_START_DAY, n_days=TUNING_DAYS,
     n_seeds=N_SEEDS, grid_size=PBO_GRID_SIZE, arx_model="data/arx_model.json",
-    toy_n_seeds=5, toy_n_days=40, toy_settings_n_seeds=2, toy_settings_n_days=40,
+    toy_n_seeds=5, toy_n_days=150, toy_settings_n_seeds=2, toy_settings_n_days=40,
 )  # fmt: skip
 #: The CI-sized run (``make quick``): the same excitation week after a shorter warm-up, a
 #: three-day test span, one closed-loop day, seven tuning days (Monday to Sunday, so that a

@@ -20,10 +20,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
+from . import dispatch
 from .kernels import kernel_matrix
 from .pbo import PBOSettings, mle, optimistic_improvement
 
@@ -49,6 +51,17 @@ def utility(theta: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
 def regret(theta: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
     """max over theta of J(., z) minus J(theta, z): what a day at theta loses at context z."""
     return utility(best_theta(z), z) - utility(theta, z)
+
+
+def best_fixed_theta(z: np.ndarray) -> float:
+    """The best constant theta in hindsight over the days' contexts ``z``: the theta in
+    [0, 1] that minimises the summed regret ``sum_t CURVATURE (theta - theta*(z_t))^2``,
+    i.e. the mean of ``theta*(z_t)`` (clipped to [0, 1]). No tuner that keeps one theta for
+    every day can lose less over these days."""
+    z = np.asarray(z, dtype=float).reshape(-1)
+    if z.size == 0:
+        raise ValueError("z must hold the contexts of at least one day")
+    return float(np.clip(best_theta(z).mean(), 0.0, 1.0))
 
 
 def answers(theta: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -249,23 +262,99 @@ def run(
     return Run(th, z, utility(th, z), regret(th, z), bool(contextual), int(seed))
 
 
-def compare(settings: ToySettings, *, seeds: Iterable[int], n_days: int) -> dict[str, object]:
-    """Contextual against static PBO over ``seeds``: cumulative regret after ``n_days``.
+def _run_task(task: tuple[str, int], settings: ToySettings, n_days: int) -> Run:
+    method, seed = task
+    return run(settings, contextual=(method == "cpbo"), seed=seed, n_days=n_days)
 
-    Returns the mean cumulative regret of each (``cpbo``, ``pbo``), the per-seed values,
-    the mean regret of the last quarter of the days, and the ratio cpbo / pbo.
+
+def late_days(n_days: int) -> int:
+    """The days of a run's last quarter (at least one), over which the late regret is taken."""
+    return max(1, n_days // 4)
+
+
+def compare(settings: ToySettings, *, seeds: Iterable[int], n_days: int,
+            n_workers: int = 1) -> dict[str, object]:  # fmt: skip
+    """Contextual PBO, static PBO and the best fixed theta over ``seeds``.
+
+    The best fixed theta of a seed is :func:`best_fixed_theta` of its contexts (the same for
+    both tuners): the best a tuner that ignores the context could do, known only in
+    hindsight. The runs are computed by ``n_workers`` worker processes
+    (:func:`cpbo_lite.dispatch.map_as_completed`; 1: in this process), with the same result.
+
+    Returns
+    -------
+    For each of ``cpbo``, ``pbo`` and ``fixed``: ``cumulative_regret_<m>`` (mean over the
+    seeds of the regret summed over the ``n_days``), its ``_per_seed`` values, and
+    ``late_regret_<m>`` (mean regret per day over the last quarter of the days,
+    :func:`late_days`) with its ``_per_seed`` values; ``fixed_theta_per_seed``; the ratio
+    ``regret_ratio`` = cpbo / pbo of the cumulative regrets; ``runs`` (the tuners' runs per
+    method, in the order of ``seeds``), ``n_days`` and ``seeds``.
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("seeds must name at least one seed")
-    runs = {m: [run(settings, contextual=(m == "cpbo"), seed=s, n_days=n_days) for s in seeds]
-            for m in ("cpbo", "pbo")}  # fmt: skip
-    tail = max(1, n_days // 4)
-    out: dict[str, object] = {"runs": runs, "n_days": n_days, "seeds": seeds}
-    for m, rs in runs.items():
-        cum = np.array([r.cumulative_regret[-1] for r in rs])
+    tasks = [(m, s) for m in ("cpbo", "pbo") for s in seeds]
+    done: dict[tuple[str, int], Run] = {}
+    for i, r in dispatch.map_as_completed(partial(_run_task, settings=settings, n_days=n_days),
+                                          tasks, n_workers=n_workers, progress=False):
+        done[tasks[i]] = r
+    runs = {m: [done[(m, s)] for s in seeds] for m in ("cpbo", "pbo")}
+    tail = late_days(n_days)
+    z = [r.z for r in runs["cpbo"]]
+    fixed = [regret(best_fixed_theta(zs), zs) for zs in z]
+    regrets = {**{m: [r.regret for r in rs] for m, rs in runs.items()}, "fixed": fixed}
+    out: dict[str, object] = {"runs": runs, "n_days": n_days, "seeds": seeds,
+                              "fixed_theta_per_seed": [best_fixed_theta(zs) for zs in z]}
+    for m, rs in regrets.items():
+        cum = np.array([r.sum() for r in rs])
+        late = np.array([r[-tail:].mean() for r in rs])
         out[f"cumulative_regret_{m}"] = float(cum.mean())
         out[f"cumulative_regret_{m}_per_seed"] = cum.tolist()
-        out[f"late_regret_{m}"] = float(np.mean([r.regret[-tail:].mean() for r in rs]))
+        out[f"late_regret_{m}"] = float(late.mean())
+        out[f"late_regret_{m}_per_seed"] = late.tolist()
     out["regret_ratio"] = out["cumulative_regret_cpbo"] / out["cumulative_regret_pbo"]
     return out
+
+
+def findings(c: dict[str, object]) -> list[str]:
+    """What a comparison (:func:`compare`) shows, in sentences chosen by its numbers: the
+    cumulative and the last quarter's regret of contextual PBO, static PBO and the best fixed
+    theta, and on how many seeds each comparison holds. Markdown bullets, one per line."""
+    n, k = int(c["n_days"]), len(c["seeds"])  # type: ignore[arg-type]
+    tail = late_days(n)
+
+    def seeds_below(a: str, b: str, what: str) -> int:
+        return sum(x < y for x, y in zip(c[f"{what}_{a}_per_seed"], c[f"{what}_{b}_per_seed"],
+                                         strict=True))  # fmt: skip
+
+    cum = {m: float(c[f"cumulative_regret_{m}"]) for m in ("cpbo", "pbo", "fixed")}
+    late = {m: float(c[f"late_regret_{m}"]) for m in ("cpbo", "pbo", "fixed")}
+    lines = [f"* Over {n} days and {k} seeds (mean over the seeds), the cumulative regret is "
+             f"{cum['cpbo']:.2f} for contextual PBO, {cum['pbo']:.2f} for static PBO and "
+             f"{cum['fixed']:.2f} for the best fixed θ in hindsight; in the last {tail} days "
+             f"they lose {late['cpbo']:.3f}, {late['pbo']:.3f} and {late['fixed']:.3f} a day."]
+    below = seeds_below("cpbo", "fixed", "late_regret")
+    if late["cpbo"] < late["fixed"]:
+        lines.append(f"* Contextual PBO ends below the best fixed θ: in the last {tail} days it "
+                     f"loses {100 * late['cpbo'] / late['fixed']:.0f} % of what the best compromise "
+                     f"loses a day (less on {below} of {k} seeds), so it proposes closer to "
+                     "θ*(z_t) than any single θ can be. "
+                     + (f"Over all {n} days it has lost less than the best fixed θ too."
+                        if cum["cpbo"] < cum["fixed"] else
+                        f"Over all {n} days it has not yet lost less than the best fixed θ: its "
+                        "first days' exploration still costs more than it has gained since."))
+    else:
+        lines.append(f"* After {n} days contextual PBO still loses as much a day as the best "
+                     f"fixed θ ({late['cpbo']:.3f} against {late['fixed']:.3f}; less on {below} "
+                     f"of {k} seeds): this run is too short to show it learning θ*(z_t).")
+    if late["pbo"] >= late["fixed"]:
+        lines.append(f"* Static PBO stays above the best fixed θ ({late['pbo']:.3f} against "
+                     f"{late['fixed']:.3f} a day in the last {tail} days): a tuner that ignores "
+                     "the context cannot do better than the best compromise on average, and "
+                     "this one, its answers confused by the moving optimum, does not reach it.")
+    else:
+        lines.append(f"* In the last {tail} days static PBO lost {late['pbo']:.3f} a day, "
+                     f"less than the best fixed θ over the whole run ({late['fixed']:.3f}): "
+                     "by chance of those days' contexts, since over the run no single θ does "
+                     "better than the best fixed one.")
+    return lines

@@ -109,6 +109,70 @@ def test_contextual_pbo_has_less_regret_than_static_on_the_toy():
     assert res["regret_ratio"] < 1.0
 
 
+def test_best_fixed_theta_is_the_best_constant_in_hindsight():
+    """Against a brute-force search over 10,001 constants: none loses less over the days'
+    contexts (the grid's step 1e-4 leaves a gap of at most CURVATURE * 1e-8 per day)."""
+    z = toy.contexts(50, 3)
+    best = toy.best_fixed_theta(z)
+    thetas = np.linspace(0.0, 1.0, 10_001)
+    summed = toy.regret(thetas[:, None], z[None, :]).sum(axis=1)
+    assert toy.regret(best, z).sum() <= summed.min() + 1e-12
+    assert best == pytest.approx(thetas[np.argmin(summed)], abs=1e-4)
+    # an optimum that leaves [0, 1] is clipped: contexts far above 1 want theta* > 1
+    assert toy.best_fixed_theta(np.full(3, 5.0)) == 1.0
+    with pytest.raises(ValueError, match="z"):
+        toy.best_fixed_theta(np.array([]))
+
+
+def test_compare_holds_the_best_fixed_theta_of_each_seeds_contexts():
+    res = toy.compare(toy.ToySettings(), seeds=[2, 5], n_days=12)
+    tail = toy.late_days(12)
+    for i, s in enumerate((2, 5)):
+        z = toy.contexts(12, s)
+        np.testing.assert_array_equal(res["runs"]["cpbo"][i].z, z)
+        r = toy.regret(toy.best_fixed_theta(z), z)
+        assert res["fixed_theta_per_seed"][i] == toy.best_fixed_theta(z)
+        assert res["cumulative_regret_fixed_per_seed"][i] == pytest.approx(r.sum(), rel=1e-12)
+        assert res["late_regret_fixed_per_seed"][i] == pytest.approx(r[-tail:].mean(), rel=1e-12)
+        for m in ("cpbo", "pbo"):
+            assert res[f"late_regret_{m}_per_seed"][i] == pytest.approx(
+                res["runs"][m][i].regret[-tail:].mean(), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_compare_on_two_workers_gives_the_same_numbers():
+    a = toy.compare(toy.ToySettings(), seeds=[0, 1], n_days=10)
+    b = toy.compare(toy.ToySettings(), seeds=[0, 1], n_days=10, n_workers=2)
+    for m in ("cpbo", "pbo"):
+        for ra, rb in zip(a["runs"][m], b["runs"][m], strict=True):
+            np.testing.assert_array_equal(ra.theta, rb.theta)
+    assert a["cumulative_regret_cpbo"] == b["cumulative_regret_cpbo"]
+
+
+def _comparison(cum: dict[str, float], late: dict[str, float]) -> dict:
+    c: dict = {"n_days": 40, "seeds": [0, 1]}
+    for m in ("cpbo", "pbo", "fixed"):
+        c[f"cumulative_regret_{m}"], c[f"late_regret_{m}"] = cum[m], late[m]
+        c[f"cumulative_regret_{m}_per_seed"] = [cum[m]] * 2
+        c[f"late_regret_{m}_per_seed"] = [late[m]] * 2
+    return c
+
+
+def test_findings_say_only_what_the_numbers_show():
+    learned = toy.findings(_comparison({"cpbo": 3.0, "pbo": 9.0, "fixed": 4.0},
+                                       {"cpbo": 0.02, "pbo": 0.2, "fixed": 0.1}))
+    assert "ends below the best fixed" in learned[1] and "lost less than the best" in learned[1]
+    assert "20 %" in learned[1] and "2 of 2 seeds" in learned[1]
+    assert "Static PBO stays above" in learned[2]
+    early = toy.findings(_comparison({"cpbo": 5.0, "pbo": 9.0, "fixed": 4.0},
+                                     {"cpbo": 0.05, "pbo": 0.2, "fixed": 0.1}))
+    assert "has not yet lost less" in early[1]
+    short = toy.findings(_comparison({"cpbo": 5.0, "pbo": 3.0, "fixed": 4.0},
+                                     {"cpbo": 0.15, "pbo": 0.05, "fixed": 0.1}))
+    assert "too short" in short[1] and "by chance" in short[2]
+    assert "5.00 for contextual PBO, 3.00 for static PBO and 4.00" in short[0]
+
+
 def test_bad_settings_name_the_parameter():
     with pytest.raises(ValueError, match="lengthscales"):
         toy.ToySettings(lengthscales=(0.3,))
