@@ -41,3 +41,16 @@ def test_full_run_numbers_meet_targets():
         lo, hi = report.band("system_identification", key).full
         assert lo <= nums[key] <= hi
         assert nums[f"paper_{key}"] == report.paper_value("system_identification", key)
+
+
+def test_notebook_01_prints_the_lambda_it_chooses(weather_file):
+    """The settings it prints say that lambda is chosen from the grid, and the lambda printed
+    as chosen is the model's: the ARX settings' fixed ``ridge`` (unused with a grid) is not
+    shown as if it were the fit's."""
+    nums = quick_notebook_section("01", "fig2_system_id", "system_identification")
+    executed = json.loads((config.executed_dir(True) / "01_system_identification.ipynb")
+                          .read_text(encoding="utf-8"))  # fmt: skip
+    text = "".join("".join(o.get("text", "")) for c in executed["cells"] if c["cell_type"] == "code"
+                   for o in c.get("outputs", []))  # fmt: skip
+    assert "lambda chosen from" in text and "ridge=" not in text
+    assert f"chosen lambda = {nums['ridge']:g}\n" in text
