@@ -26,7 +26,15 @@ from typing import Any
 
 from . import config
 from .numbers import section_name
-from .report import CLAIMS, SEVERAL, SLOPE_FRACTION, TWINNED_SECTIONS, Claim, paper_value
+from .report import (
+    CLAIMS,
+    SEVERAL,
+    SLOPE_FRACTION,
+    TWINNED_SECTIONS,
+    Claim,
+    paper_value,
+    with_sign,
+)
 
 HOLDS = "holds"
 FAILS = "does not hold"
@@ -130,7 +138,7 @@ def _arx_mae(key: str) -> Criterion:
         paper = paper_value("system_identification", key)
         tol = r.get("calibration", "rmse_tzon_29_37_k")
         diff = ours - paper
-        return abs(diff) <= tol, (f"ours {ours:.2f} °C, paper {paper:.2f} °C: {diff:+.2f} °C "
+        return abs(diff) <= tol, (f"ours {ours:.2f} °C, paper {paper:.2f} °C: {with_sign(diff, 2)} °C "
                                   f"against a tolerance of ±{tol:.2f} °C")  # fmt: skip
 
     return decide
@@ -189,7 +197,7 @@ def _up_to_18_6(r: Reader) -> tuple[bool | None, str]:
     for m, name in (("pbo", "static PBO"), ("cpbo", "contextual PBO")):
         hi, lo, spread = _seed_spread(r, "energy_occupant", f"cost_reduction_{m}")
         oks.append(_near(hi, paper, spread))
-        parts.append(f"{name} up to {_pct(hi)} ({hi - paper:+.1f} points; seed spread "
+        parts.append(f"{name} up to {_pct(hi)} ({with_sign(hi - paper, 1)} points; seed spread "
                      f"{spread:.1f}){_undecided_note(oks[-1], spread, paper)}")  # fmt: skip
     return _all(oks), "; ".join(parts) + f"; paper {paper:g} %"
 
@@ -200,7 +208,7 @@ def _close(r: Reader) -> tuple[bool, str]:
                for m in ("pbo", "cpbo")}  # fmt: skip
     diff, tol = mean["pbo"] - mean["cpbo"], min(spreads.values())
     return abs(diff) <= tol, (f"mean reduction static {_pct(mean['pbo'])}, contextual "
-                              f"{_pct(mean['cpbo'])}: {diff:+.1f} points against the smaller "
+                              f"{_pct(mean['cpbo'])}: {with_sign(diff, 1)} points against the smaller "
                               f"seed spread {tol:.1f}")  # fmt: skip
 
 
@@ -229,7 +237,7 @@ def _up_to_23(r: Reader) -> tuple[bool | None, str]:
     ok = _near(hi, paper, spread)
     against = _undecided_note(ok, spread, paper) or f" against the seed spread {spread:.1f}"
     return ok, (f"contextual PBO up to {_pct(hi)} (seeds {_pct(lo)} to {_pct(hi)}): "
-                f"{hi - paper:+.1f} points{against}")
+                f"{with_sign(hi - paper, 1)} points{against}")
 
 
 def _beats_baseline(r: Reader) -> tuple[bool, str]:
@@ -266,7 +274,7 @@ def _beats_pbo(r: Reader) -> tuple[bool, str]:
 
 
 def _slope_text(r: Reader, occ: str, slope: float, threshold: float) -> str:
-    text = f"dθ2*/dz = {slope:+.2f} °C/°C against {threshold:.2f}"
+    text = f"dθ2*/dz = {with_sign(slope, 2)} °C/°C against {threshold:.2f}"
     share = r.optional("context_mapping", f"theta2_active_share_{occ}")
     if share is not None:
         text += f" (θ2 acts at {100 * share:.0f} % of the mapping's points)"

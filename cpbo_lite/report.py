@@ -166,8 +166,19 @@ BOPTEST_MAR_MWH: float = 37.4
 
 
 def signed(v: float) -> str:
-    """``v`` as ``:g`` with a typographic minus (U+2212), as the paper writes it."""
-    return f"{v:g}".replace("-", "−")
+    """``v`` as ``:g`` with a typographic minus (U+2212), as the paper writes it; a zero
+    (also ``-0.0``) has no sign."""
+    return f"{v + 0.0:g}".replace("-", "−")
+
+
+def with_sign(v: float, decimals: int) -> str:
+    """``v`` with ``decimals`` decimals and its sign, ``+`` or ``-`` (a difference, a slope);
+    a value that rounds to zero at those decimals is printed without a sign (``0.00``, never
+    ``-0.00`` or ``+0.00``)."""
+    if not (isinstance(decimals, int) and 0 <= decimals <= 12):
+        raise ValueError(f"decimals must be an integer in [0, 12], got {decimals!r}")
+    text = f"{v:+.{decimals}f}"
+    return text[1:] if float(text) == 0.0 else text
 
 
 # --- the recorded numbers and their bands --------------------------------------------------

@@ -36,9 +36,16 @@ PROTOCOL_TEXT: dict[str, str] = {
 PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
 
 
+def literal(text: str) -> str:
+    """``text`` as literal Markdown: its ``*`` escaped, so that the stars of θ2* and dθ2*/dz
+    print as stars instead of pairing up into emphasis."""
+    return text.replace("*", "\\*")
+
+
 def cell(text: str) -> str:
-    """``text`` as one cell of a Markdown table (its ``|`` escaped, on one line)."""
-    return text.replace("|", "\\|").replace("\n", " ")
+    """``text`` as one cell of a Markdown table: literal (:func:`literal`), its ``|``
+    escaped, on one line."""
+    return literal(text).replace("|", "\\|").replace("\n", " ")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -71,14 +78,15 @@ def claims_table(numbers: dict[str, Any], *, full: bool = True,
         if keys is not None and c.key not in keys:
             continue
         e = every[c.key]
-        e_text = _verdict_text(e) + (f": {e.measured}" if e.verdict in (FAILS, UNDECIDED) else "")
+        e_text = _verdict_text(e) + (cell(f": {e.measured}") if e.verdict in (FAILS, UNDECIDED)
+                                     else "")  # fmt: skip
         if full:
             rows.append(f"| `{c.key}` ({c.where}; {c.kind}) | {cell(c.statement)} | "
                         f"{cell(c.criterion)} | {cell(c.tolerance)} | {cell(v.measured)} | "
-                        f"{_verdict_text(v)} | {cell(e_text)} |")  # fmt: skip
+                        f"{_verdict_text(v)} | {e_text} |")  # fmt: skip
         else:
             rows.append(f"| {cell(c.statement)} ({c.where}) | {cell(v.measured)} | "
-                        f"{_verdict_text(v)} | {cell(e_text)} |")
+                        f"{_verdict_text(v)} | {e_text} |")
     return "\n".join(head + rows)
 
 
@@ -102,7 +110,8 @@ def summary_sentence(numbers: dict[str, Any], protocol: str = config.DEFAULT_PRO
     for verdict, title in ((FAILS, "Not holding"), (UNDECIDED, "Undecided")):
         these = [v for v in vs if v.verdict == verdict]
         if these:
-            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({v.measured})" for v in these)
+            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({literal(v.measured)})"
+                                               for v in these)  # fmt: skip
     return text + "."
 
 

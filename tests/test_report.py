@@ -166,3 +166,25 @@ def test_sections_claims_and_findings_name_what_exists() -> None:
     assert [h.key for h in report.HEADLINE][:2] == ["cost_reduction_pbo_pct",
                                                     "cost_reduction_cpbo_pct"]  # fmt: skip
     assert len(report.FINDINGS) == 7 and report.SEVERAL == 2
+
+
+def test_a_value_that_rounds_to_zero_prints_without_a_sign() -> None:
+    assert report.with_sign(-0.001, 2) == "0.00" and report.with_sign(0.004, 2) == "0.00"
+    assert report.with_sign(-0.0, 1) == "0.0" and report.with_sign(0.0, 0) == "0"
+    assert report.with_sign(-0.005001, 2) == "-0.01" and report.with_sign(0.33, 2) == "+0.33"
+    assert report.with_sign(5.94, 1) == "+5.9" and report.with_sign(-5.2, 1) == "-5.2"
+    assert report.signed(-0.0) == "0" and report.signed(-10.0) == "−10"
+    with pytest.raises(ValueError, match="decimals"):
+        report.with_sign(1.0, -1)
+
+
+def test_a_flat_slope_is_judged_and_printed_without_a_sign() -> None:
+    """The claims' text of a slope of -0.001 °C/°C (what a flat energy mapping gives) says
+    0.00, not -0.00."""
+    from cpbo_lite import claims
+
+    nums = read_numbers(quick=False)
+    mapping = dict(nums["context_mapping"], theta2_slope_energy=-0.001)
+    verdicts = {v.claim.key: v for v in claims.evaluate({**nums, "context_mapping": mapping},
+                                                        "occupied")}  # fmt: skip
+    assert "dθ2*/dz = 0.00 °C/°C" in verdicts["theta2_flat_energy"].measured

@@ -57,3 +57,14 @@ def test_readme_and_report_are_generated_from_the_committed_numbers():
     expected = reproduction.write_markdown(numbers, repo_root() / "build" / "REPRODUCTION.md")
     assert committed == expected.read_text(encoding="utf-8"), (
         "figures/REPRODUCTION.md is stale: run python -m cpbo_lite.pipeline --report")
+
+
+def test_stars_in_the_claims_print_as_stars() -> None:
+    """θ2* in a claim and dθ2*/dz in its measurement are escaped, so no Markdown renderer
+    pairs them into emphasis (which would drop both stars)."""
+    from nbconvert.filters.markdown_mistune import markdown2html_mistune
+
+    md = reproduction.notebook_markdown(read_numbers(quick=False), "05_context_theta_mapping")
+    html = markdown2html_mistune(md)
+    assert "<em>" not in html and "θ2* does not depend on z" in html and "dθ2*/dz" in html
+    assert reproduction.cell("a*b | c*") == "a\\*b \\| c\\*"
