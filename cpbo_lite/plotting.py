@@ -12,8 +12,11 @@ from pathlib import Path
 import matplotlib.pyplot as plt  # headless runs fall back to Agg by themselves
 import numpy as np
 import pandas as pd
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-from .config import DAY_S, STEP_S, figures_dir
+from . import analysis
+from .config import CONTEXT_BOUNDS_C, DAY_S, STEP_S, THETA2_BOUNDS_C, figures_dir
 
 #: Method colours of the paper's Fig. 4: baseline blue, static PBO orange, contextual green.
 COLORS: dict[str, str] = {
@@ -91,12 +94,13 @@ def week_figure(
 ) -> plt.Figure:
     """Fig. 3 (either reading): a closed-loop week in the paper's style (Sec. 5.1).
 
-    Upper panel: the realised zone temperature (blue), the lower bound (solid black) and
-    the upper bound (dotted black) at the ends of the steps; on a second axis the heating
-    price (blue shaded) and the price threshold theta1 (thin dotted; absent where NaN), and
-    grey where ``above`` (the price is above theta1 in the occupied hours, so the lower
-    bound is 20 C instead of theta2). Lower panel: each day's heating cost, with the answer
-    q_t written on the bar where ``q`` has one.
+    Top panel: the realised zone temperature (blue), the lower bound (solid black) and the
+    upper bound (dotted black) at the ends of the steps, grey where ``above`` (the price is
+    above theta1 in the occupied hours, so the lower bound is 20 C instead of theta2).
+    Middle panel, on its own price axis: the heating price (blue shaded) and the price
+    threshold theta1 (navy; absent where NaN), so that theta1 is never read on the
+    temperature axis; grey where ``above`` as above. Bottom panel: each day's heating cost,
+    with the answer q_t written on the bar where ``q`` has one.
 
     Parameters
     ----------
@@ -108,24 +112,20 @@ def week_figure(
     q : the answer per day of the year (NaN: none), written on the cost bars.
     baseline, baseline_cost : the baseline's step table and daily costs, drawn thin (Fig. 3a).
     day_text : a short label per day of the year written at the top of the upper panel.
-    title : the upper panel's title.
+    title : the figure's title.
     """
     t_start = steps["time_s"].to_numpy(float) / DAY_S
     t_end = t_start + STEP_S / DAY_S
     price = steps["price"].to_numpy(float)
-    fig, (ax, axc) = plt.subplots(
-        2, 1, figsize=(7.5, 5.0), gridspec_kw={"height_ratios": [2.2, 1]}, constrained_layout=True
-    )
-    axp = ax.twinx()
-    axp.fill_between(t_start, price, step="post", color="tab:blue", alpha=0.15, lw=0,
-                     label="price")  # fmt: skip
-    axp.step(t_start, theta1, where="post", color="navy", lw=0.7, ls=":",
-             label="price threshold θ1")  # fmt: skip
-    axp.set_ylim(0.08, 0.104)
-    axp.set_ylabel("price [EUR/kWh]")
-    axp.grid(False)
-    for i, j in _spans(above):
-        ax.axvspan(t_start[i], t_end[j], color="0.85", lw=0)
+    fig, (ax, axp, axc) = plt.subplots(
+        3, 1, figsize=(7.5, 5.8), gridspec_kw={"height_ratios": [2.2, 0.9, 1]},
+        constrained_layout=True,
+    )  # fmt: skip
+    axp.sharex(ax)  # the cost panel keeps its own ticks, one under each day's middle
+    ax.tick_params(axis="x", labelbottom=False)
+    for a in (ax, axp):
+        for i, j in _spans(above):
+            a.axvspan(t_start[i], t_end[j], color="0.85", lw=0)
     if baseline is not None:
         ax.plot(baseline["time_s"].to_numpy(float) / DAY_S + STEP_S / DAY_S,
                 baseline["y_next_c"], color="0.5", lw=0.7, label="baseline")  # fmt: skip
@@ -136,16 +136,20 @@ def week_figure(
     ax.set_ylabel("zone temperature [°C]")
     ax.set_xlim(t_start[0], t_end[-1])
     ax.set_ylim(14.0, 28.0)
-    ax.set_zorder(axp.get_zorder() + 1)
-    ax.patch.set_visible(False)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = axp.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4,
-              fontsize=6.5)  # fmt: skip
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=7)
     for d, text in (day_text or {}).items():
         ax.text(d + 0.5, 27.7, text, ha="center", va="top", fontsize=6)
     if title:
         fig.suptitle(title, fontsize=9)
+    axp.fill_between(t_start, price, step="post", color="tab:blue", alpha=0.25, lw=0,
+                     label="heating price")  # fmt: skip
+    axp.step(t_start, theta1, where="post", color="navy", lw=1.1,
+             label="price threshold θ1")  # fmt: skip
+    lo, hi = np.nanmin(np.r_[price, theta1]), np.nanmax(np.r_[price, theta1])
+    pad = 0.08 * (hi - lo) if hi > lo else 0.001
+    axp.set_ylim(lo - pad, hi + pad)
+    axp.set_ylabel("price\n[EUR/kWh]")
+    axp.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=7)
     days = daily_cost.index.to_numpy()
     x = days + 0.5  # a day's bar under the middle of that day in the upper panel
     if baseline_cost is not None:
@@ -164,4 +168,70 @@ def week_figure(
     axc.set_xlim(t_start[0], t_end[-1])
     axc.set_xlabel("day of the year")
     axc.set_ylabel("daily cost [EUR]")
+    return fig
+
+
+#: Occupant colours of Fig. 6.
+OCCUPANT_COLORS: dict[str, str] = {"comfort": "tab:orange", "energy": "tab:blue"}
+
+
+def context_theta2_figure(
+    mapping: pd.DataFrame,
+    z_seen: tuple[float, float],
+    cheapest_eur_per_kwh: float,
+    *,
+    title: str = "",
+) -> plt.Figure:
+    """Fig. 6: per occupant, the learned best daytime lower bound theta2*(z) and the bound
+    that acts, against the context z.
+
+    Upper panel, per occupant (colour): the effective daytime lower bound (theta2* where it
+    acts, else 20 C; solid: median over seeds, band: interquartile range) and theta2*
+    itself (dashed: median over seeds, acting or not), with the comfort occupant's target
+    z + 20 C clipped to Theta (dotted) and the contexts seen in tuning (grey). Lower panel:
+    the share of seeds whose theta2* acts at each z. No fitted line is drawn: the curves are
+    steps, and the slope the claims judge is the notebook's number. Five legend entries.
+
+    Parameters
+    ----------
+    mapping : the contextual runs' mapping (columns ``occupant``, ``seed``, ``z``,
+        ``theta1``, ``theta2``; :attr:`cpbo_lite.tuning.Sweep.mapping` of method cpbo) [C].
+    z_seen : the range of contexts seen in tuning [C].
+    cheapest_eur_per_kwh : the cheapest daytime price: theta2* acts where theta1* >= it.
+    title : the figure's title.
+    """
+    centre, (band_lo, band_hi) = analysis.SPREAD_CENTRE, analysis.SPREAD_BAND
+    fig, (ax, axs) = plt.subplots(2, 1, figsize=(5.6, 6.0), sharex=True, layout="constrained",
+                                  gridspec_kw={"height_ratios": [2.4, 1]})  # fmt: skip
+    for a in (ax, axs):
+        a.axvspan(*z_seen, color="0.9", lw=0)
+    for occ, g in mapping.groupby("occupant"):
+        col = OCCUPANT_COLORS[str(occ)]
+        cur = analysis.mapping_curves(g, cheapest_eur_per_kwh)
+        theta2 = analysis.spread(g.pivot_table(index="z", columns="seed", values="theta2"))
+        ax.fill_between(cur.index, cur[band_lo], cur[band_hi], color=col, alpha=0.22, lw=0)
+        ax.plot(cur.index, cur[centre], color=col, lw=1.6)
+        ax.plot(theta2.index, theta2[centre], color=col, lw=1.0, ls="--")
+        axs.plot(cur.index, 100 * cur["active_share"], color=col, lw=1.4)
+    zz = np.linspace(*CONTEXT_BOUNDS_C, 101)
+    ax.plot(zz, analysis.theta2_target_c(zz), color="black", lw=0.9, ls=":")
+    ax.text(float(np.mean(z_seen)), THETA2_BOUNDS_C[1] + 0.25, "contexts seen in tuning",
+            ha="center", va="bottom", fontsize=8, color="0.35")  # fmt: skip
+    ax.set(ylabel="daytime lower bound [°C]",
+           ylim=(THETA2_BOUNDS_C[0] - 0.3, THETA2_BOUNDS_C[1] + 0.8))  # fmt: skip
+    handles = [
+        Patch(color=OCCUPANT_COLORS["comfort"], label="comfort occupant"),
+        Patch(color=OCCUPANT_COLORS["energy"], label="energy occupant"),
+        (Patch(color="0.6", alpha=0.4, lw=0), Line2D([], [], color="0.2", lw=1.6)),
+        Line2D([], [], color="0.2", lw=1.0, ls="--"),
+        Line2D([], [], color="black", lw=0.9, ls=":"),
+    ]
+    labels = ["comfort occupant", "energy occupant",
+              "bound that acts: median, IQR over seeds", "θ2* learned: median over seeds",
+              "z + 20 °C clipped to Θ (comfort target)"]  # fmt: skip
+    fig.legend(handles, labels, loc="outside lower center", ncol=2, fontsize=8)
+    axs.set(xlabel="context z: daily mean outdoor temperature [°C]",
+            ylabel="θ2* acts\n[% of seeds]", ylim=(-5, 105))  # fmt: skip
+    if title:
+        fig.suptitle(title, fontsize=9)
     return fig

@@ -87,8 +87,8 @@ FIGURES: tuple[Figure, ...] = (
            "eight days.", "00_contextual_pbo"),
     Figure("toy_confidence", "Toy problem: the confidence set and the optimistic improvement "
            "at today's context.", "00_contextual_pbo"),
-    Figure("toy_regret", "Toy problem: Algorithm 1, contextual against static PBO, and their "
-           "cumulative regret.", "00_contextual_pbo"),
+    Figure("toy_regret", "Toy problem: Algorithm 1, contextual against static PBO and the best "
+           "fixed θ in hindsight, and their cumulative regret.", "00_contextual_pbo"),
     Figure("toy_settings", "Toy problem: what B, β and the lengthscale do.", "00_contextual_pbo"),
     Figure("calibration", "Our building FMU against BOPTEST's reference trajectories "
            "(calibration).", "01_system_identification"),
