@@ -87,8 +87,8 @@ FIGURES: tuple[Figure, ...] = (
            "eight days.", "00_contextual_pbo"),
     Figure("toy_confidence", "Toy problem: the confidence set and the optimistic improvement "
            "at today's context.", "00_contextual_pbo"),
-    Figure("toy_regret", "Toy problem: Algorithm 1, contextual against static PBO, and their "
-           "cumulative regret.", "00_contextual_pbo"),
+    Figure("toy_regret", "Toy problem: Algorithm 1, contextual against static PBO and the best "
+           "fixed θ in hindsight, and their cumulative regret.", "00_contextual_pbo"),
     Figure("toy_settings", "Toy problem: what B, β and the lengthscale do.", "00_contextual_pbo"),
     Figure("calibration", "Our building FMU against BOPTEST's reference trajectories "
            "(calibration).", "01_system_identification"),
@@ -166,8 +166,19 @@ BOPTEST_MAR_MWH: float = 37.4
 
 
 def signed(v: float) -> str:
-    """``v`` as ``:g`` with a typographic minus (U+2212), as the paper writes it."""
-    return f"{v:g}".replace("-", "−")
+    """``v`` as ``:g`` with a typographic minus (U+2212), as the paper writes it; a zero
+    (also ``-0.0``) has no sign."""
+    return f"{v + 0.0:g}".replace("-", "−")
+
+
+def with_sign(v: float, decimals: int) -> str:
+    """``v`` with ``decimals`` decimals and its sign, ``+`` or ``-`` (a difference, a slope);
+    a value that rounds to zero at those decimals is printed without a sign (``0.00``, never
+    ``-0.00`` or ``+0.00``)."""
+    if not (isinstance(decimals, int) and 0 <= decimals <= 12):
+        raise ValueError(f"decimals must be an integer in [0, 12], got {decimals!r}")
+    text = f"{v:+.{decimals}f}"
+    return text[1:] if float(text) == 0.0 else text
 
 
 # --- the recorded numbers and their bands --------------------------------------------------

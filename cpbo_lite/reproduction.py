@@ -37,10 +37,16 @@ PROTOCOL_TEXT: dict[str, str] = {
 PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
 
 
+def literal(text: str) -> str:
+    """``text`` as literal Markdown: its ``*`` escaped, so that the stars of θ2* and dθ2*/dz
+    print as stars instead of pairing up into emphasis."""
+    return text.replace("*", "\\*")
+
+
 def cell(text: str) -> str:
-    """``text`` as one cell of a Markdown table: its ``|`` and ``*`` escaped (the paper's
-    θ2* is an asterisk, not emphasis), on one line."""
-    return text.replace("|", "\\|").replace("*", "\\*").replace("\n", " ")
+    """``text`` as one cell of a Markdown table: literal (:func:`literal`), its ``|``
+    escaped, on one line."""
+    return literal(text).replace("|", "\\|").replace("\n", " ")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -105,7 +111,7 @@ def summary_sentence(numbers: dict[str, Any], protocol: str = config.DEFAULT_PRO
     for verdict, title in ((FAILS, "Not holding"), (UNDECIDED, "Undecided")):
         these = [v for v in vs if v.verdict == verdict]
         if these:
-            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({cell(v.measured)})"
+            text += f". {title}: " + "; ".join(f"`{v.claim.key}` ({literal(v.measured)})"
                                                for v in these)  # fmt: skip
     return text + "."
 

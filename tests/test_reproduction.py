@@ -99,3 +99,14 @@ def test_the_summary_says_what_reproduces_and_what_does_not_from_the_run():
     assert "economic MPC" not in bullets[1]  # no longer listed as reproducing
     assert undecided.startswith("**Undecided") and "up to 23 %" in undecided
     assert reproduction.cell(verdicts["comfort_up_to_23"].measured) in undecided
+
+
+def test_stars_in_the_claims_print_as_stars() -> None:
+    """θ2* in a claim and dθ2*/dz in its measurement are escaped, so no Markdown renderer
+    pairs them into emphasis (which would drop both stars)."""
+    from nbconvert.filters.markdown_mistune import markdown2html_mistune
+
+    md = reproduction.notebook_markdown(read_numbers(quick=False), "05_context_theta_mapping")
+    html = markdown2html_mistune(md)
+    assert "<em>" not in html and "θ2* does not depend on z" in html and "dθ2*/dz" in html
+    assert reproduction.cell("a*b | c*") == "a\\*b \\| c\\*"
