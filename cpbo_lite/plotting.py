@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # headless runs fall back to Agg by themselves
 import numpy as np
 import pandas as pd
 
+from . import analysis
 from .config import DAY_S, STEP_S, figures_dir
 
 #: Method colours of the paper's Fig. 4: baseline blue, static PBO orange, contextual green.
@@ -164,4 +165,170 @@ def week_figure(
     axc.set_xlim(t_start[0], t_end[-1])
     axc.set_xlabel("day of the year")
     axc.set_ylabel("daily cost [EUR]")
+    return fig
+
+
+# --------------------------------------------------------------------------------------
+# the tuners beside the reference policies (Figs. 4-5) and the comfort mechanism
+# --------------------------------------------------------------------------------------
+#: How the reference policies are drawn beside the tuners: the best constant theta in
+#: hindsight and the rule that knows the comfort utility (:mod:`cpbo_lite.mechanism`).
+REFERENCE_STYLE: dict[str, dict[str, object]] = {
+    "best_constant": {"color": "0.25", "ls": "--", "marker": "D"},
+    "rule": {"color": "tab:purple", "ls": (0, (1, 1.5)), "marker": "s"},
+}
+#: Width and height [in] of the figures of Secs. 5.1-5.2 (Figs. 4, 5 and the mechanism).
+WIDE_FIGSIZE: tuple[float, float] = (7.2, 2.8)
+
+
+def energy_figure(
+    days: pd.DataFrame,
+    references: dict[str, tuple[str, pd.DataFrame]] | None = None,
+    *,
+    methods: tuple[str, ...] = ("baseline", "pbo", "cpbo"),
+    title: str = "",
+) -> plt.Figure:
+    """Fig. 4: cumulative cost [kEUR] (left) and running-average cost [EUR/day] (right) of
+    ``methods`` (median over seeds, interquartile band; :data:`cpbo_lite.analysis.SPREAD_TEXT`)
+    and of the reference policies.
+
+    Parameters
+    ----------
+    days : per-day rows of the baseline and the energy occupant's tuned runs.
+    references : key of :data:`REFERENCE_STYLE` -> (legend label, that policy's day rows).
+    methods : the methods drawn with their spread, in :data:`COLORS`.
+    title : the figure's title.
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=WIDE_FIGSIZE)
+    centre, (band_lo, band_hi) = analysis.SPREAD_CENTRE, analysis.SPREAD_BAND
+    for m in methods:
+        sel = days[days["method"] == m]
+        for ax, tab, scale in ((ax1, analysis.cumulative_loss(sel, "energy"), 1e-3),
+                               (ax2, analysis.running_average_loss(sel, "energy"), 1.0)):
+            s = analysis.spread(tab) * scale
+            ax.plot(s.index, s[centre], color=COLORS[m], label=LABELS[m])
+            if tab.shape[1] > 1:
+                ax.fill_between(s.index, s[band_lo], s[band_hi], color=COLORS[m], alpha=0.2,
+                                lw=0, label=f"{LABELS[m]}: IQR over seeds")  # fmt: skip
+    for key, (label, ref) in (references or {}).items():
+        style = REFERENCE_STYLE[key]
+        for ax, tab, scale in ((ax1, analysis.cumulative_loss(ref, "energy"), 1e-3),
+                               (ax2, analysis.running_average_loss(ref, "energy"), 1.0)):
+            ax.plot(tab.index, tab.iloc[:, 0] * scale, color=style["color"], ls=style["ls"],
+                    lw=1.2, label=label)  # fmt: skip
+    ax1.set(xlabel="day of the year", ylabel="cumulative cost [kEUR]")
+    ax2.set(xlabel="day of the year", ylabel="running average cost [EUR/day]")
+    ax1.legend(fontsize=6.5)
+    if title:
+        fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def improvement_boxplot(
+    improvement: pd.DataFrame,
+    references: dict[str, tuple[str, float]] | None = None,
+    *,
+    methods: tuple[str, ...] = ("pbo", "cpbo"),
+    ylabel: str = "improvement of $-R_T^{sum}$ vs baseline [%]",
+    title: str = "",
+) -> plt.Figure:
+    """Fig. 5: the tuners' improvement over the baseline per seed (box and points) and, to
+    their right, each reference policy's (one run: a marker, and a line across the axes).
+
+    Parameters
+    ----------
+    improvement : :func:`cpbo_lite.analysis.improvement_table`'s rows (``method``,
+        ``improvement_pct``).
+    references : key of :data:`REFERENCE_STYLE` -> (tick label, improvement [%]).
+    methods : the tuners, one box each.
+    ylabel, title : the axis label and the figure's title.
+    """
+    refs = references or {}
+    groups = [improvement.loc[improvement["method"] == m, "improvement_pct"].to_numpy()
+              for m in methods]  # fmt: skip
+    fig, ax = plt.subplots(figsize=WIDE_FIGSIZE)
+    bp = ax.boxplot(groups, patch_artist=True, widths=0.5,
+                    medianprops={"color": "black", "lw": 1.6})  # visible on every box colour
+    for patch, m in zip(bp["boxes"], methods, strict=True):
+        patch.set_facecolor(COLORS[m])
+        patch.set_alpha(0.5)
+    for i, g in enumerate(groups, start=1):
+        ax.plot(np.full(len(g), i), g, "k.", ms=4)
+    ticks = [LABELS[m] for m in methods]
+    for i, (key, (label, pct)) in enumerate(refs.items(), start=len(methods) + 1):
+        style = REFERENCE_STYLE[key]
+        ax.axhline(pct, color=style["color"], ls=style["ls"], lw=0.9)
+        ax.plot([i], [pct], marker=style["marker"], color=style["color"], ms=7, ls="none")
+        ticks.append(label)
+    ax.set_xticks(range(1, len(ticks) + 1), ticks, fontsize=8)
+    ax.set_xlim(0.4, len(ticks) + 0.6)
+    ax.axhline(0.0, color="k", lw=0.8, ls=":")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def comfort_mechanism_figure(
+    days: pd.DataFrame,
+    residuals: pd.DataFrame,
+    *,
+    methods: tuple[str, ...] = ("pbo", "cpbo"),
+    theta2_bounds_c: tuple[float, float] = (20.0, 26.0),
+    cheapest_eur_per_kwh: float,
+    offset_k: float | None = None,
+    title: str = "",
+) -> plt.Figure:
+    """What drives the comfort result, in two panels.
+
+    Left: each occupied day's theta2 [degC] chosen by each tuner (every seed) against the
+    day's context z [degC], filled where theta2 acts (theta1 at or above the cheapest
+    daytime price ``cheapest_eur_per_kwh`` [EUR/kWh]) and hollow where theta1 masks it (the
+    bound is then 20 degC whatever theta2), with the occupant's target clip(z + 20,
+    ``theta2_bounds_c``). Right: the MPC runs' daytime mean indoor temperature minus the
+    Tuesday-Friday trend in (bound, z) (``residuals`` from
+    :func:`cpbo_lite.mechanism.weekday_trend_residuals`) by day of the week, with the
+    Mondays' mean ``offset_k`` [K].
+    """
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=WIDE_FIGSIZE)
+    lo, hi = theta2_bounds_c
+    for k, m in enumerate(methods):
+        sel = days[(days["method"] == m) & days["occupied"].astype(bool)]
+        sel = sel[np.isfinite(sel["theta2"])]
+        acts = sel["theta1"].to_numpy(float) >= cheapest_eur_per_kwh
+        dx = 0.08 * (k - (len(methods) - 1) / 2)  # the tuners side by side at one z
+        ax1.plot(sel["z_c"][acts] + dx, sel["theta2"][acts], "o", color=COLORS[m], ms=3.5,
+                 label=f"{LABELS[m]}: θ2 acts")  # fmt: skip
+        ax1.plot(sel["z_c"][~acts] + dx, sel["theta2"][~acts], "o", mfc="none", mec=COLORS[m],
+                 ms=3.5, mew=0.8, label=f"{LABELS[m]}: masked by θ1")  # fmt: skip
+    z = np.sort(days.loc[days["occupied"].astype(bool), "z_c"].unique())
+    if z.size:
+        zz = np.linspace(z.min(), z.max(), 50)
+        ax1.plot(zz, np.clip(zz + 20.0, lo, hi), color=REFERENCE_STYLE["rule"]["color"],
+                 lw=1.2, label="target clip(z + 20 °C)")  # fmt: skip
+    ax1.set(xlabel="context z (daily mean outdoor temperature) [°C]",
+            ylabel="θ2 chosen [°C]", ylim=(lo - 0.5, hi + 0.5))  # fmt: skip
+    ax1.legend(fontsize=6, loc="upper left")
+    names = ("Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun")
+    present = sorted(residuals["weekday"].unique()) if len(residuals) else []
+    data = [residuals.loc[residuals["weekday"] == d, "residual"].dropna().to_numpy()
+            for d in present]  # fmt: skip
+    if any(len(v) for v in data):
+        ax2.boxplot([v if len(v) else [np.nan] for v in data], widths=0.5,
+                    medianprops={"color": "black"})  # fmt: skip
+    for i, v in enumerate(data, start=1):
+        ax2.plot(np.full(len(v), i), v, "k.", ms=2.5, alpha=0.6)
+    ax2.set_xticks(range(1, len(present) + 1), [names[d] for d in present])
+    ax2.axhline(0.0, color="k", lw=0.8, ls=":")
+    if offset_k is not None and np.isfinite(offset_k):
+        ax2.axhline(offset_k, color="tab:red", lw=1.0, ls="--",
+                    label=f"Mondays' mean: {offset_k:+.2f} K")  # fmt: skip
+        ax2.legend(fontsize=6.5, loc="lower right")
+    ax2.set(xlabel="day of the week",
+            ylabel="daytime mean − Tue-Fri trend [K]")  # fmt: skip
+    if title:
+        fig.suptitle(title, fontsize=8)
+    fig.tight_layout()
     return fig
