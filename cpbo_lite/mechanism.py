@@ -333,8 +333,10 @@ def reference_runs(reference_days: pd.DataFrame, theta2_c: float) -> dict[str, p
     """The day rows of the fixed theta with ``theta2_c`` [degC] (``"best_constant"``, e.g.
     :func:`reference_numbers`' ``best_constant_theta2_c``) and of the rule (``"rule"``), the
     keys of :data:`cpbo_lite.plotting.REFERENCE_STYLE`."""
-    fixed = reference_days[(reference_days["method"] == "fixed")
-                           & np.isclose(reference_days["theta2"], theta2_c)]  # fmt: skip
+    chosen = reference_days[(reference_days["method"] == "fixed")
+                            & np.isclose(reference_days["theta2"], theta2_c)]  # fmt: skip
+    # every day of that run, also those without a proposal (weekends: theta NaN)
+    fixed = reference_days[reference_days["policy"].isin(set(chosen["policy"]))]
     rule = reference_days[reference_days["method"] == "rule"]
     if fixed.empty or rule.empty:
         raise ValueError(f"reference_days has no fixed theta2 = {theta2_c} degC or no rule")
@@ -360,3 +362,124 @@ def mechanism_numbers(
     monday = monday_effect(pd.concat([own, reference_days], ignore_index=True))
     out.update({f"monday_{k}": v for k, v in monday.items()})
     return out
+
+
+# --------------------------------------------------------------------------------------
+# the text notebooks 03 and 04 show, built from the recorded numbers
+# --------------------------------------------------------------------------------------
+TUNER_NAMES: dict[str, str] = {"pbo": "static PBO", "cpbo": "contextual PBO"}
+
+
+def _f(v: Any, fmt: str = ".1f", unit: str = " %") -> str:
+    """``v`` formatted with ``unit``, or "not recorded" (None or NaN)."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "not recorded"
+    return f"{v:{fmt}}{unit}"
+
+
+def _share(v: Any) -> str:
+    return _f(None if v is None else 100 * v, ".0f")
+
+
+def _reference_lines(n: dict[str, Any], occupant: str, improvement: str) -> list[str]:
+    """The references and the learning share of one protocol's numbers ``n``."""
+    scan = ", ".join(f"{t} °C: {_f(v)}" for t, v in n["reference_improvement_pct"].items())
+    lines = [
+        f"the best constant θ in hindsight, θ2 = {_f(n['best_constant_theta2_c'], 'g', ' °C')} "
+        f"at max Θ1, improves on the baseline by {_f(n['best_constant_improvement_pct'])} "
+        f"(constant θ2 {scan}); the rule θ2 = clip(z + 20 °C) by "
+        f"{_f(n['rule_improvement_pct'])}; {improvement}",
+    ]
+    if n.get("learning_share_cpbo_median") is None:
+        lines.append(f"no learning share: {n.get('learning_share_note', 'not recorded')}")
+    else:
+        lines.append(
+            "learning share (tuner − best constant) / (rule − best constant) on −R_T^sum, 1 = "
+            "as good as the rule, 0 = no better than the best constant: "
+            + "; ".join(f"{TUNER_NAMES[m]} median {_f(n[f'learning_share_{m}_median'], '.2f', '')}"
+                        f" (seeds {_f(n[f'learning_share_{m}_min'], '.2f', '')} to "
+                        f"{_f(n[f'learning_share_{m}_max'], '.2f', '')})" for m in TUNERS))
+    return lines
+
+
+def _masking_line(n: dict[str, Any]) -> str:
+    return (f"θ1 below the cheapest daytime price "
+            f"({_f(n['cheapest_daytime_price_eur_per_kwh'], '.4f', ' EUR/kWh')}, the lower "
+            f"{_share(n['theta1_masked_range_share'])} of Θ1) switches θ2 off: the daytime bound "
+            f"is 20 °C whatever θ2. The tuners proposed such a θ1 on "
+            + " and ".join(f"{_share(n[f'theta1_masked_days_share_{m}'])} ({TUNER_NAMES[m]})"
+                           for m in TUNERS) + " of their occupied days")  # fmt: skip
+
+
+def _monday_line(n: dict[str, Any], protocol: str) -> str:
+    after = ("a weekend of setback (15 °C)" if protocol == "occupied"
+             else "a weekend heated like any day")  # fmt: skip
+    line = (f"Mondays after {after}: the daytime mean sits {_f(n['monday_offset_k'], '+.2f', ' K')}"
+            f" from the Tuesday-Friday trend in (bound that acts, z) "
+            f"({n['monday_n_mondays']} Mondays of the MPC runs)")
+    if n["monday_own_k_per_k"] is None:
+        return line + (f"; {n['monday_n_mondays_with_previous']} Mondays follow an occupied day "
+                       "of the run, too few to separate Monday's own bound from the previous "
+                       "day's")  # fmt: skip
+    return line + (f"; Monday's daytime mean moves {_f(n['monday_own_k_per_k'], '.2f', ' K')} per "
+                   f"K of its own bound and {_f(n['monday_previous_k_per_k'], '.2f', ' K')} per K"
+                   f" of the previous occupied day's ({n['monday_n_mondays_with_previous']} "
+                   "Mondays)")  # fmt: skip
+
+
+def comfort_markdown(by_protocol: dict[str, dict[str, Any]]) -> str:
+    """Notebook 04's account of the comfort result from its recorded sections, by protocol
+    (``comfort_occupant`` and ``comfort_occupant_everyday``)."""
+    lines = []
+    for p, n in by_protocol.items():
+        lines.append(f"**{p} protocol** (comfort occupant, {n['n_seeds']} seeds, "
+                     f"{n['n_occupied_days']} occupied days):")
+        tuned = ", ".join(f"{TUNER_NAMES[m]}'s median {_f(n[f'improvement_{m}_median_pct'])}"
+                          for m in reversed(TUNERS))  # fmt: skip
+        lines += [f"* {s}." for s in _reference_lines(n, "comfort", tuned)]
+        lines.append("* weekdays only: " + ", ".join(
+            f"{TUNER_NAMES[m]} median {_f(n[f'weekday_improvement_{m}_median_pct'])}"
+            for m in reversed(TUNERS)) + f"; the rule {_f(n['weekday_improvement_rule_pct'])}, "
+            f"the best constant θ2 on weekdays ({_f(n['weekday_best_constant_theta2_c'], 'g', ' °C')})"
+            f" {_f(n['weekday_improvement_best_constant_pct'])}.")  # fmt: skip
+        if "setback_weekend_share" in n:
+            lines.append(
+                f"* weekends: they carry {_share(n['baseline_weekend_share'])} of the (fair) "
+                f"baseline's discomfort, which heats them like weekdays. Against BOPTEST's "
+                f"baseline with its weekend setback instead, which carries "
+                f"{_share(n['setback_weekend_share'])} of its discomfort on weekends — what a "
+                f"study scoring the weekends against BOPTEST's own schedule would report, not "
+                f"the comparison above — contextual PBO's median improvement would be "
+                f"{_f(n['setback_improvement_cpbo_median_pct'])} (static PBO "
+                f"{_f(n['setback_improvement_pbo_median_pct'])}).")  # fmt: skip
+        lines.append(f"* {_masking_line(n)}.")
+        lines.append(f"* {_monday_line(n, p)}.")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def energy_markdown(by_protocol: dict[str, dict[str, Any]]) -> str:
+    """Notebook 03's references and weekday scores from its recorded sections, by protocol
+    (``energy_occupant`` and ``energy_occupant_everyday``)."""
+    lines = []
+    for p, n in by_protocol.items():
+        lines.append(f"**{p} protocol** (energy occupant, {n['n_seeds']} seeds):")
+        tuned = ", ".join(f"{TUNER_NAMES[m]}'s mean {_f(n[f'cost_reduction_{m}_pct'])}"
+                          for m in reversed(TUNERS))  # fmt: skip
+        lines += [f"* {s}." for s in _reference_lines(n, "energy", tuned)]
+        lines.append("* weekdays only: " + ", ".join(
+            f"{TUNER_NAMES[m]} median {_f(n[f'weekday_improvement_{m}_median_pct'])}"
+            for m in reversed(TUNERS)) + f"; the best constant θ2 "
+            f"({_f(n['weekday_best_constant_theta2_c'], 'g', ' °C')}) "
+            f"{_f(n['weekday_improvement_best_constant_pct'])}.")  # fmt: skip
+        if "setback_weekend_share" in n:
+            lines.append(
+                f"* against BOPTEST's baseline with its weekend setback (what a study scoring "
+                f"the weekends against BOPTEST's own schedule would report; it spends "
+                f"{_share(n['setback_weekend_share'])} of its cost on weekends, the fair "
+                f"baseline {_share(n['baseline_weekend_share'])}): contextual PBO's median "
+                f"reduction would be {_f(n['setback_improvement_cpbo_median_pct'])}, static "
+                f"PBO's {_f(n['setback_improvement_pbo_median_pct'])}.")  # fmt: skip
+        lines.append(f"* {_masking_line(n)}.")
+        lines.append("")
+    return "\n".join(lines)

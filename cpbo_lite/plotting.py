@@ -218,7 +218,7 @@ def energy_figure(
                     lw=1.2, label=label)  # fmt: skip
     ax1.set(xlabel="day of the year", ylabel="cumulative cost [kEUR]")
     ax2.set(xlabel="day of the year", ylabel="running average cost [EUR/day]")
-    ax1.legend(fontsize=6.5)
+    ax1.legend(fontsize=6.5, loc="upper left")  # the cumulative costs rise to the right
     if title:
         fig.suptitle(title, fontsize=8)
     fig.tight_layout()
@@ -292,7 +292,7 @@ def comfort_mechanism_figure(
     :func:`cpbo_lite.mechanism.weekday_trend_residuals`) by day of the week, with the
     Mondays' mean ``offset_k`` [K].
     """
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=WIDE_FIGSIZE)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=WIDE_FIGSIZE, layout="constrained")
     lo, hi = theta2_bounds_c
     for k, m in enumerate(methods):
         sel = days[(days["method"] == m) & days["occupied"].astype(bool)]
@@ -309,15 +309,15 @@ def comfort_mechanism_figure(
         ax1.plot(zz, np.clip(zz + 20.0, lo, hi), color=REFERENCE_STYLE["rule"]["color"],
                  lw=1.2, label="target clip(z + 20 °C)")  # fmt: skip
     ax1.set(xlabel="context z (daily mean outdoor temperature) [°C]",
-            ylabel="θ2 chosen [°C]", ylim=(lo - 0.5, hi + 0.5))  # fmt: skip
-    ax1.legend(fontsize=6, loc="upper left")
+            ylabel="θ2 [°C]", ylim=(lo - 0.5, hi + 0.5))  # fmt: skip
+    ax1.set_title("θ2 chosen per occupied day", fontsize=8)
     names = ("Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun")
     present = sorted(residuals["weekday"].unique()) if len(residuals) else []
     data = [residuals.loc[residuals["weekday"] == d, "residual"].dropna().to_numpy()
             for d in present]  # fmt: skip
     if any(len(v) for v in data):
-        ax2.boxplot([v if len(v) else [np.nan] for v in data], widths=0.5,
-                    medianprops={"color": "black"})  # fmt: skip
+        ax2.boxplot([v if len(v) else [np.nan] for v in data], widths=0.5, showfliers=False,
+                    medianprops={"color": "black"})  # the points are drawn below  # fmt: skip
     for i, v in enumerate(data, start=1):
         ax2.plot(np.full(len(v), i), v, "k.", ms=2.5, alpha=0.6)
     ax2.set_xticks(range(1, len(present) + 1), [names[d] for d in present])
@@ -325,10 +325,11 @@ def comfort_mechanism_figure(
     if offset_k is not None and np.isfinite(offset_k):
         ax2.axhline(offset_k, color="tab:red", lw=1.0, ls="--",
                     label=f"Mondays' mean: {offset_k:+.2f} K")  # fmt: skip
-        ax2.legend(fontsize=6.5, loc="lower right")
-    ax2.set(xlabel="day of the week",
-            ylabel="daytime mean − Tue-Fri trend [K]")  # fmt: skip
+    ax2.set(xlabel="day of the week", ylabel="residual [K]")
+    ax2.set_title("daytime mean minus the Tue-Fri trend in (bound, z)", fontsize=8)
+    handles, labels = ax1.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    fig.legend(handles + h2, labels + l2, loc="outside lower center", ncol=3, fontsize=6.5)
     if title:
         fig.suptitle(title, fontsize=8)
-    fig.tight_layout()
     return fig

@@ -75,9 +75,15 @@ FIGURES: tuple[Figure, ...] = (
            "energy-focused occupant, θ chosen daily, with each day's cost and answer (the "
            "paper's Sec. 5.1).", "03_energy_occupant"),
     Figure("fig4_energy_occupant", "Fig. 4. Energy-focused occupant: cumulative and "
-           "running-average cost of the baseline, PBO and contextual PBO.", "03_energy_occupant"),
+           "running-average cost of the baseline, PBO and contextual PBO, beside the best "
+           "constant θ in hindsight and the rule θ2 = clip(z + 20 °C).", "03_energy_occupant"),
     Figure("fig5_comfort_boxplot", "Fig. 5. Comfort-focused occupant: improvement over the "
-           "baseline, per seed.", "04_comfort_occupant"),
+           "baseline, per seed, beside the best constant θ in hindsight and the rule θ2 = "
+           "clip(z + 20 °C).", "04_comfort_occupant"),
+    Figure("comfort_mechanism", "Why the comfort result holds or fails: θ2 chosen per day "
+           "against z + 20 °C (hollow where θ1 masks θ2), and the daytime mean's departure "
+           "from the Tuesday-Friday trend by day of the week (Mondays after the weekend).",
+           "04_comfort_occupant"),
     Figure("fig6_context_theta2", "Fig. 6. What contextual PBO learned: the best daytime lower "
            "bound θ2* against the context z.", "05_context_theta_mapping"),
     Figure("price_day", "One day of the heating price (BOPTEST's DK1 shape mapped onto Θ1), "

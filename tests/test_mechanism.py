@@ -260,3 +260,6 @@ def test_reference_runs_are_the_best_constant_and_the_rule():
     assert set(r["rule"]["method"]) == {"rule"}
     with pytest.raises(ValueError, match="no fixed theta2 = 21"):
         mechanism.reference_runs(refs, 21.0)
+    # every day of the chosen run, also the weekends without a proposal (occupied protocol)
+    _, refs = comfort_sweep()
+    assert sorted(mechanism.reference_runs(refs, 23.0)["best_constant"]["day"]) == DAYS
