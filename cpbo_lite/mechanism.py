@@ -370,15 +370,19 @@ def mechanism_numbers(
 TUNER_NAMES: dict[str, str] = {"pbo": "static PBO", "cpbo": "contextual PBO"}
 
 
+def _missing(v: Any) -> bool:
+    """Whether a recorded number is missing (None in numbers.json, NaN before)."""
+    return v is None or (isinstance(v, float) and not math.isfinite(v))
+
+
 def _f(v: Any, fmt: str = ".1f", unit: str = " %") -> str:
     """``v`` formatted with ``unit``, or "not recorded" (None or NaN)."""
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "not recorded"
-    return f"{v:{fmt}}{unit}"
+    return "not recorded" if _missing(v) else f"{v:{fmt}}{unit}"
 
 
 def _share(v: Any) -> str:
-    return _f(None if v is None else 100 * v, ".0f")
+    """A share in [0, 1] as a whole percentage."""
+    return _f(None if _missing(v) else 100 * v, ".0f")
 
 
 def _reference_lines(n: dict[str, Any], occupant: str, improvement: str) -> list[str]:
@@ -390,7 +394,7 @@ def _reference_lines(n: dict[str, Any], occupant: str, improvement: str) -> list
         f"(constant θ2 {scan}); the rule θ2 = clip(z + 20 °C) by "
         f"{_f(n['rule_improvement_pct'])}; {improvement}",
     ]
-    if n.get("learning_share_cpbo_median") is None:
+    if _missing(n.get("learning_share_cpbo_median")):
         lines.append(f"no learning share: {n.get('learning_share_note', 'not recorded')}")
     else:
         lines.append(
@@ -417,7 +421,7 @@ def _monday_line(n: dict[str, Any], protocol: str) -> str:
     line = (f"Mondays after {after}: the daytime mean sits {_f(n['monday_offset_k'], '+.2f', ' K')}"
             f" from the Tuesday-Friday trend in (bound that acts, z) "
             f"({n['monday_n_mondays']} Mondays of the MPC runs)")
-    if n["monday_own_k_per_k"] is None:
+    if _missing(n["monday_own_k_per_k"]):
         return line + (f"; {n['monday_n_mondays_with_previous']} Mondays follow an occupied day "
                        "of the run, too few to separate Monday's own bound from the previous "
                        "day's")  # fmt: skip

@@ -263,3 +263,21 @@ def test_reference_runs_are_the_best_constant_and_the_rule():
     # every day of the chosen run, also the weekends without a proposal (occupied protocol)
     _, refs = comfort_sweep()
     assert sorted(mechanism.reference_runs(refs, 23.0)["best_constant"]["day"]) == DAYS
+
+
+def test_the_texts_are_built_from_the_numbers_and_name_what_is_missing():
+    days, refs, setback = everyday_sweep()
+    n = mechanism.mechanism_numbers(days, refs, setback, "comfort", methods=("cpbo",))
+    # the texts name both tuners: give static PBO the same numbers as contextual PBO
+    n.update({k.replace("cpbo", "pbo"): v for k, v in n.items() if "cpbo" in k})
+    n.update(n_seeds=2, n_occupied_days=28, improvement_cpbo_median_pct=12.34,
+             improvement_pbo_median_pct=-5.0)  # fmt: skip
+    text = mechanism.comfort_markdown({"everyday": n})
+    assert "θ2 = 20 °C at max Θ1" in text and "contextual PBO's median 12.3 %" in text
+    assert f"{n['setback_improvement_cpbo_median_pct']:.1f} %" in text
+    assert f"the lower {100 * n['theta1_masked_range_share']:.0f} % of Θ1" in text
+    assert "Mondays after a weekend heated like any day" in text
+    n["learning_share_cpbo_median"], n["learning_share_note"] = None, "the rule is no better"
+    n["monday_offset_k"] = None
+    text = mechanism.comfort_markdown({"everyday": n})
+    assert "no learning share: the rule is no better" in text and "not recorded" in text

@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import run_quick_notebooks
 
-from cpbo_lite import analysis, config, tuning
+from cpbo_lite import analysis, config, mechanism, tuning
 from cpbo_lite.config import figures_dir
 from cpbo_lite.numbers import section_name
 from cpbo_lite.pbo import PBOSettings
@@ -28,17 +29,24 @@ def numbers(weather_file):
     return run_quick_notebooks("05")
 
 
-def quick_runs(occupants, protocol=config.DEFAULT_PROTOCOL):
-    """The runs of the notebooks' quick sweep, through the notebooks' own helper."""
+def quick_sweep(occupants, protocol=config.DEFAULT_PROTOCOL):
+    """The notebooks' quick sweep of one protocol, through the notebooks' own helper."""
     sweep = tuning.notebook_sweeps(occupants, quick=True, protocols=(protocol,), n_workers=1)[protocol]
     assert sweep.computed == 0, "the notebooks should have cached every quick run"
     assert (sweep.n_seeds, sweep.n_days, sweep.pbo) == (SIZE.n_seeds, SIZE.n_days,
                                                         PBOSettings(grid_size=SIZE.grid_size))
-    return sweep.runs
+    return sweep
+
+
+def quick_runs(occupants, protocol=config.DEFAULT_PROTOCOL):
+    """The runs of the notebooks' quick sweep."""
+    return quick_sweep(occupants, protocol).runs
 
 
 def quick_results(occupants, protocol=config.DEFAULT_PROTOCOL):
-    return tuning.days_table(quick_runs(occupants, protocol))
+    """The day rows of the paper's comparison (the fair baseline and the tuners), without
+    the reference policies and the setback baseline."""
+    return quick_sweep(occupants, protocol).days
 
 
 def section(numbers, base, protocol):
@@ -50,7 +58,7 @@ def section(numbers, base, protocol):
 
 def test_figures_written(numbers):
     stems = ("fig3b_online_week", "fig4_energy_occupant", "fig5_comfort_boxplot",
-             "fig6_context_theta2")  # fmt: skip
+             "comfort_mechanism", "fig6_context_theta2")  # fmt: skip
     for stem in stems:
         for ext in ("pdf", "png"):
             p = figures_dir(quick=True) / f"{stem}.{ext}"
@@ -79,22 +87,24 @@ def test_energy_numbers_are_those_of_the_cached_runs(numbers, protocol):
 
 
 def test_the_protocols_differ_where_they_should(numbers):
-    """Costs count every day under both protocols, so the baseline's bill is the same; the
-    weekend is where they differ: the every-day protocol holds theta's daytime bounds on
-    Saturday and Sunday, the occupied one sets back to 15 C. Holding >= 20 C all weekend day
-    costs more than the baseline's setback (< 0 %), and more than the occupied protocol's
-    weekend. The occupied protocol's weekend is not held to a band of its own: its MPC may
-    still cost more than the baseline there (on the full run contextual PBO's weekend days
-    cost about 13 % more, against 25 % less on weekdays): from Sunday evening its horizon
-    reaches Monday's 07:00 bound and it pre-heats in Sunday's cheap hours, what the baseline
-    spends on Monday morning (seed 0: 87 against 16 EUR on Sunday 20-24 h, 154 against 280 EUR
-    on Monday). So what is asserted is that the weekdays' savings outweigh it on the bill."""
+    """Costs count every day under both protocols; the weekend is where they differ. Under
+    the every-day protocol the baseline heats Saturday and Sunday as the occupant is there
+    (BOPTEST's Tuesday-Friday setpoint), so its bill is above the occupied protocol's, whose
+    baseline sets back; the every-day sweep's setback baseline is that same setback run, to
+    the cent. Against a heated weekend the MPC, holding theta's daytime bounds, saves more
+    than against the setback weekend of the occupied protocol (where both set back and the
+    MPC may even cost more: from Sunday evening its horizon reaches Monday's 07:00 bound and
+    it pre-heats in Sunday's cheap hours, what the baseline spends on Monday morning). What
+    is asserted for the occupied protocol is that the weekdays' savings (20/15 C instead of
+    22/19 C) carry the bill."""
     occ, every = (section(numbers, "energy_occupant", p) for p in ("occupied", "everyday"))
-    assert occ["baseline_cost_eur"] == pytest.approx(every["baseline_cost_eur"])
+    assert every["baseline_cost_eur"] > occ["baseline_cost_eur"]
+    setback = quick_sweep(("energy",), "everyday").setback_days
+    assert set(setback["policy"]) == {"baseline-setback"}
+    assert setback["cost_eur"].sum() == pytest.approx(occ["baseline_cost_eur"])
     for m in ("pbo", "cpbo"):
         assert occ[f"cost_reduction_{m}_pct"] > 0.0
-        assert every[f"cost_reduction_weekends_{m}_pct"] < 0.0
-        assert every[f"cost_reduction_weekends_{m}_pct"] < occ[f"cost_reduction_weekends_{m}_pct"]
+        assert every[f"cost_reduction_weekends_{m}_pct"] > occ[f"cost_reduction_weekends_{m}_pct"]
         assert occ[f"cost_reduction_weekdays_{m}_pct"] > 0.0  # 20/15 C instead of 22/19 C
     c_occ, c_every = (section(numbers, "comfort_occupant", p) for p in ("occupied", "everyday"))
     assert c_occ["n_occupied_days"] == 5 and c_every["n_occupied_days"] == SIZE.n_days
@@ -142,6 +152,54 @@ def test_comfort_numbers_are_those_of_the_cached_runs(numbers, protocol):
     # -R_T^sum sums the occupied days only
     base = days[days["method"] == "baseline"]
     assert c["baseline_discomfort_sum"] == pytest.approx(base.loc[base["occupied"], "discomfort"].sum())
+
+
+@pytest.mark.parametrize("occupant", ("energy", "comfort"))
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+def test_the_mechanism_numbers_are_those_of_the_cached_runs(numbers, protocol, occupant):
+    """The references, weekday and setback scores, masking and Monday effect that notebooks
+    03 and 04 record, checked against the cached runs' rows directly where that is short."""
+    rec = section(numbers, f"{occupant}_occupant", protocol)
+    s = quick_sweep((occupant,), protocol)
+    for k, v in mechanism.mechanism_numbers(s.days, s.reference_days, s.setback_days,
+                                            occupant).items():  # fmt: skip
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            assert rec[k] is None, k  # recorded as missing
+        elif isinstance(v, str):
+            assert rec[k] == v, k
+        else:
+            assert rec[k] == pytest.approx(v), k
+    col = analysis.LOSS_COLUMN[occupant]
+    scored = (lambda d: d[d["occupied"]]) if occupant == "comfort" else (lambda d: d)
+
+    def loss(rows):
+        return float(scored(rows)[col].sum())
+
+    base = loss(s.days[s.days["method"] == "baseline"])
+    refs = s.reference_days
+    scan = {f"{t:g}": loss(refs[refs["policy"] == f"fixed-{refs['theta1'].max():g}-{t:g}"])
+            for t in SIZE.reference_theta2_c}  # fmt: skip
+    assert rec["reference_loss"] == pytest.approx(scan)
+    best = min(scan, key=scan.get)
+    assert rec["best_constant_theta2_c"] == float(best)
+    assert rec["best_constant_improvement_pct"] == pytest.approx(100 * (1 - scan[best] / base))
+    rule = loss(refs[refs["method"] == "rule"])
+    assert rec["rule_improvement_pct"] == pytest.approx(100 * (1 - rule / base))
+    if rule < scan[best]:  # the learning share is (tuner - best) / (rule - best)
+        tuned = s.days[s.days["method"] == "cpbo"]
+        shares = [(loss(g) - scan[best]) / (rule - scan[best]) for _, g in tuned.groupby("seed")]
+        assert rec["learning_share_cpbo_median"] == pytest.approx(np.median(shares))
+    else:
+        assert rec["learning_share_cpbo_median"] is None and rec["learning_share_note"]
+    assert ("setback_weekend_share" in rec) == (protocol == "everyday")
+    if occupant == "comfort" and protocol == "occupied":  # every occupied day is a weekday
+        assert rec["weekday_improvement_cpbo_median_pct"] == pytest.approx(
+            rec["improvement_cpbo_median_pct"])
+    p = cheapest_daytime_price()
+    occ = s.days[(s.days["method"] == "cpbo") & s.days["occupied"]]
+    assert rec["theta1_masked_days_share_cpbo"] == pytest.approx(float((occ["theta1"] < p).mean()))
+    mpc_mondays = pd.concat([s.days, refs]).query("method != 'baseline' and occupied")
+    assert rec["monday_n_mondays"] == int((mpc_mondays["day"] % 7 == 0).sum())
 
 
 @pytest.mark.parametrize("protocol", config.PROTOCOLS)
