@@ -1,5 +1,5 @@
 """The learner on the stand-in utility (:mod:`cpbo_lite.standin`) and the learning share
-(:func:`cpbo_lite.analysis.learning_share`), on synthetic contexts of a few days."""
+(:func:`cpbo_lite.mechanism.learning_share`), on synthetic contexts of a few days."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cpbo_lite import analysis, config, standin
+from cpbo_lite import analysis, config, mechanism, standin
 from cpbo_lite.inputs import price_shape_mapped
 from cpbo_lite.occupants import ADAPTIVE_WEIGHT, ppd_percent
 from cpbo_lite.pbo import PBOSettings
@@ -71,7 +71,7 @@ def test_rule_beats_every_constant_and_the_shares_of_the_references_are_one_and_
     assert refs.rule_loss < refs.best_constant_loss  # the rule tracks z + 20, a constant cannot
     rule_days = standin.policy_losses(T1_MAX, analysis.theta2_target_c(ctx.z_c), ctx)
     const_days = standin.policy_losses(T1_MAX, np.full(5, refs.best_constant_c), ctx)
-    share = analysis.learning_share
+    share = mechanism.learning_share
     assert share(rule_days.sum(), refs.best_constant_loss, refs.rule_loss) == pytest.approx(1.0)
     assert share(const_days.sum(), refs.best_constant_loss, refs.rule_loss) == pytest.approx(0.0)
     half = 0.5 * (refs.rule_loss + refs.best_constant_loss)
@@ -89,9 +89,9 @@ def test_rule_beats_every_constant_and_the_shares_of_the_references_are_one_and_
 
 def test_learning_share_with_a_zero_denominator_is_a_clear_error():
     with pytest.raises(ValueError, match="reference_loss equals constant_loss"):
-        analysis.learning_share(5.0, 3.0, 3.0)
+        mechanism.learning_share(5.0, 3.0, 3.0)
     with pytest.raises(ValueError, match="finite"):
-        analysis.learning_share(np.nan, 3.0, 1.0)
+        mechanism.learning_share(np.nan, 3.0, 1.0)
 
 
 def test_the_answers_are_the_true_comparisons_of_j():
