@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from . import config
+from . import config, mechanism
 from .building import record_key, record_label
 from .claims import FAILS, HOLDS, NOT_EVALUATED, SAME, UNDECIDED, Verdict, counts, evaluate
 from .numbers import section_name
@@ -332,6 +332,73 @@ def _variant_table(numbers: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _num(numbers: dict[str, Any], base: str, protocol: str, key: str) -> Any:
+    """A recorded number of ``base``'s section under ``protocol`` (None when missing)."""
+    sec = numbers.get(section_name(base, protocol))
+    return sec.get(key) if isinstance(sec, dict) else None
+
+
+def _why_intro(numbers: dict[str, Any]) -> list[str]:
+    """The reasons behind the comfort verdicts, in a few sentences built from the numbers
+    notebook 04 records (:func:`cpbo_lite.mechanism.mechanism_numbers`); a sentence whose
+    numbers are missing is left out."""
+    f, share = mechanism._f, mechanism._share  # the mechanism's own formats
+    c = {p: (lambda k, p=p: _num(numbers, "comfort_occupant", p, k)) for p in config.PROTOCOLS}
+    occ, every = c["occupied"], c["everyday"]
+    out = []
+    if occ("best_constant_improvement_pct") is not None:
+        out.append(
+            "- **How much of the achievable is learned.** Under the default protocol the "
+            f"comfort occupant's contextual PBO improves on the baseline by a median of "
+            f"{f(occ('improvement_cpbo_median_pct'))}; the best constant θ in hindsight gets "
+            f"{f(occ('best_constant_improvement_pct'))} and the rule θ2 = clip(z + 20 °C), "
+            f"which knows the utility, {f(occ('rule_improvement_pct'))}: a learning share of "
+            f"{f(occ('learning_share_cpbo_median'), '.2f', '')} (1 = the rule, 0 = the best "
+            "constant). The verdicts on the comfort claims follow from where the tuner lands "
+            "between these two, not from the building's limits.")
+    if every("setback_improvement_cpbo_median_pct") is not None:
+        out.append(
+            "- **Why the protocols differ.** Under the every-day protocol the occupant is "
+            "scored on weekends too and the baseline heats them (BOPTEST's weekday setpoint "
+            f"on Saturdays and Sundays): contextual PBO's median is "
+            f"{f(every('improvement_cpbo_median_pct'))}, on weekdays alone "
+            f"{f(every('weekday_improvement_cpbo_median_pct'))} (default protocol: "
+            f"{f(occ('weekday_improvement_cpbo_median_pct'))}). Against BOPTEST's baseline "
+            f"with its weekend setback, whose weekends carry "
+            f"{share(every('setback_weekend_share'))} of its discomfort, it would be "
+            f"{f(every('setback_improvement_cpbo_median_pct'))}: what a study scoring "
+            "weekends against BOPTEST's own schedule would report.")
+    if occ("theta1_masked_days_share_cpbo") is not None:
+        out.append(
+            "- **θ1 masks θ2.** θ2 acts only in daytime hours priced at or below θ1, and every "
+            "daytime price is above the lower "
+            f"{share(occ('theta1_masked_range_share'))} of Θ1: contextual PBO proposed such "
+            f"a θ1 on {share(occ('theta1_masked_days_share_cpbo'))} of its occupied days, "
+            "days on which its θ2 changed nothing.")
+    if occ("monday_offset_k") is not None:
+        out.append(
+            "- **Mondays.** After a weekend at the 15 °C night bound, Monday's daytime mean "
+            f"sits {f(occ('monday_offset_k'), '+.2f', ' K')} from the Tuesday-Friday trend "
+            "(same bound, same z); with weekends heated (every-day protocol) "
+            f"{f(every('monday_offset_k'), '+.2f', ' K')}. A comparison of Monday with Friday "
+            "therefore mixes the weekend into the answer.")
+    return out
+
+
+def _why_lines(numbers: dict[str, Any]) -> list[str]:
+    """Why the verdicts are what they are: :func:`_why_intro`, then notebooks 03-04's
+    accounts by occupant and protocol (:func:`cpbo_lite.mechanism.comfort_markdown`,
+    :func:`~cpbo_lite.mechanism.energy_markdown`) from their recorded sections."""
+    out = _why_intro(numbers)
+    for base, who, writer in (("comfort_occupant", "comfort", mechanism.comfort_markdown),
+                              ("energy_occupant", "energy", mechanism.energy_markdown)):
+        by = {p: numbers[section_name(base, p)] for p in config.PROTOCOLS
+              if _num(numbers, base, p, "best_constant_improvement_pct") is not None}
+        if by:
+            out += ["", f"### The {who} occupant, by protocol", "", writer(by)]
+    return out or ["Not recorded: notebooks 03-04 record the reference policies."]
+
+
 def _bands_table(numbers: dict[str, Any], quick: bool) -> list[str]:
     lines = ["| figure / notebook | number | paper | ours | band | holds | why this band |",
              "|---|---|---|---|---|---|---|"]
@@ -458,6 +525,16 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "readings and reports their headline numbers (– : not recorded).",
         "",
         *_headline_table(numbers),
+        "",
+        "## Why the verdicts are what they are",
+        "",
+        "The same MPC run with a θ that learns nothing (the best constant θ2 at θ1 = max Θ1 "
+        "of a scan) and with the rule that knows the comfort utility, on the tuners' "
+        "schedule, bound what a tuner can get; the scores on weekdays alone, against "
+        "BOPTEST's setback baseline, and the masking of θ2 by θ1 say where the rest goes "
+        "(`cpbo_lite/mechanism.py`, notebooks 03-04).",
+        "",
+        *_why_lines(numbers),
         "",
         "## The FMU, protocol, inputs and commit of each section",
         "",
