@@ -23,6 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -34,6 +35,7 @@ from pbo_utilities import HI, LO, context_utility, rkhs_utility, run_days  # noq
 
 from cpbo_lite.config import CONTEXT_BOUNDS_C  # noqa: E402
 from cpbo_lite.pbo import (  # noqa: E402
+    SQRT_BETA0,
     PBOSettings,
     PreferenceTuner,
     log_likelihood,
@@ -139,45 +141,128 @@ def bench(n_ref: int, n_ipopt: int, repeats: int) -> None:
           f"{'met' if t_prop <= 0.1 else 'NOT met'} ({1e3 * t_prop:.1f} ms)")
 
 
-def defaults_sweep(seeds: int) -> None:
-    """Mean simple regret (static, RKHS utilities, 40 days) and cumulative regret
-    (contextual and static, moving optimum, 60 days) per (B, beta0, lengthscale)."""
+#: The sqrt(t) sweep's grid: B [logit units], beta0 [nats], lengthscale (scaled units).
+SQRT_GRID: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] = (
+    (1.0, 3.0, 10.0), (0.5, 1.0, 2.0), (0.2, 0.3, 0.5))
+#: The constant widths beta [nats] swept at the defaults' B and lengthscale.
+CONSTANT_BETAS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+#: B and lengthscale checked around the defaults at the chosen constant beta.
+CHECK_B: tuple[float, ...] = (1.0, 10.0)
+CHECK_LS: tuple[float, ...] = (0.2, 0.5)
+
+
+def regrets(s: PBOSettings, seeds: int) -> dict[str, np.ndarray]:
+    """Per seed: simple regret of static PBO at day 40 on the RKHS utility ``rkhs_utility(seed)``
+    (fraction of the utility's range over a 60 x 60 grid), and the cumulative regret over 60
+    days of contextual and static PBO on ``context_utility`` (sum of max - utility, unitless),
+    with noiseless preferences."""
     g = np.linspace(0.0, 1.0, 60)
     fine = LO + np.array(np.meshgrid(g, g)).reshape(2, -1).T * (HI - LO)
-    print(f"{'B':>5s} {'beta0':>6s} {'ls':>5s} {'simple@40':>10s} {'hits<5%':>8s} "
-          f"{'cum ctx':>8s} {'cum static':>10s}")
-    for B in (1.0, 3.0, 10.0):
-        for beta0 in (0.5, 1.0, 2.0):
-            for ls in (0.2, 0.3, 0.5):
-                s = PBOSettings(B=B, beta0=beta0, lengthscales=(ls, ls, ls))
-                simple, cum = [], {True: [], False: []}
-                for seed in range(seeds):
-                    f = rkhs_utility(seed)
-                    fg = f(fine)
-                    u = run_days(PreferenceTuner(s, contextual=False, seed=seed),
-                                 lambda th, z, f=f: f(th), np.zeros(40))
-                    simple.append((fg.max() - max(u)) / (fg.max() - fg.min()))
-                    zs = np.random.default_rng(500 + seed).uniform(*CONTEXT_BOUNDS_C, 60)
-                    zsc = (zs - CONTEXT_BOUNDS_C[0]) / (CONTEXT_BOUNDS_C[1] - CONTEXT_BOUNDS_C[0])
-                    for ctx in (True, False):
-                        u = np.array(run_days(PreferenceTuner(s, contextual=ctx, seed=seed),
-                                              context_utility, zs))
-                        cum[ctx].append(np.sum(0.5 * zsc - u))
-                print(f"{B:5.1f} {beta0:6.2f} {ls:5.2f} {np.mean(simple):10.4f} "
-                      f"{np.sum(np.array(simple) < 0.05):8d} {np.mean(cum[True]):8.2f} "
-                      f"{np.mean(cum[False]):10.2f}", flush=True)
+    simple, cum = [], {True: [], False: []}
+    for seed in range(seeds):
+        f = rkhs_utility(seed)
+        fg = f(fine)
+        u = run_days(PreferenceTuner(s, contextual=False, seed=seed),
+                     lambda th, z, f=f: f(th), np.zeros(40))
+        simple.append((fg.max() - max(u)) / (fg.max() - fg.min()))
+        zs = np.random.default_rng(500 + seed).uniform(*CONTEXT_BOUNDS_C, 60)
+        zsc = (zs - CONTEXT_BOUNDS_C[0]) / (CONTEXT_BOUNDS_C[1] - CONTEXT_BOUNDS_C[0])
+        for ctx in (True, False):
+            u = np.array(run_days(PreferenceTuner(s, contextual=ctx, seed=seed),
+                                  context_utility, zs))
+            cum[ctx].append(np.sum(0.5 * zsc - u))
+    return {"simple": np.array(simple), "cum_ctx": np.array(cum[True]),
+            "cum_static": np.array(cum[False])}
+
+
+_HEADER = (f"{'growth':>8s} {'B':>5s} {'beta':>6s} {'ls':>5s} {'simple@40':>10s} "
+           f"{'hits<5%':>8s} {'cum ctx':>8s} {'(se)':>6s} {'cum static':>10s}")
+
+
+def _print_row(s: PBOSettings, r: dict[str, np.ndarray]) -> None:
+    se = np.std(r["cum_ctx"], ddof=1) / np.sqrt(len(r["cum_ctx"])) if len(r["cum_ctx"]) > 1 else 0
+    print(f"{s.beta_growth:>8s} {s.B:5.1f} {s.beta0:6.2f} {s.lengthscales[0]:5.2f} "
+          f"{np.mean(r['simple']):10.4f} {np.sum(r['simple'] < 0.05):8d} "
+          f"{np.mean(r['cum_ctx']):8.2f} {se:6.2f} {np.mean(r['cum_static']):10.2f}", flush=True)
+
+
+def select_constant_beta(results: dict[float, dict[str, np.ndarray]]) -> float:
+    """The selection rule of the constant beta, fixed before the sweep was run.
+
+    The lowest mean cumulative regret of contextual PBO over 60 days wins; a width whose
+    mean is within one standard error of the best (the standard error over seeds of its
+    paired difference from the best, as every width runs the same seeds) is tied with it,
+    and among the tied the lowest mean simple regret of static PBO at day 40 wins (then the
+    smaller beta).
+    """
+    if not results:
+        raise ValueError("results must hold at least one beta")
+    best = min(results, key=lambda b: (np.mean(results[b]["cum_ctx"]), b))
+    tied = []
+    for b, r in results.items():
+        d = r["cum_ctx"] - results[best]["cum_ctx"]
+        se = np.std(d, ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
+        if np.mean(d) <= se:
+            tied.append(b)
+    return min(tied, key=lambda b: (np.mean(results[b]["simple"]), b))
+
+
+def defaults_sweep(seeds: int, part: str = "all") -> float | None:
+    """Mean simple regret (static, RKHS utilities, 40 days) and cumulative regret (contextual
+    and static, moving optimum, 60 days) per setting (:func:`regrets`).
+
+    ``part`` "sqrt" or "all": beta(t) = beta0 sqrt(t + 1) over :data:`SQRT_GRID` of
+    (B, beta0, lengthscale). ``part`` "constant" or "all": the sqrt(t) defaults' row again,
+    then one constant beta over :data:`CONSTANT_BETAS` at the defaults' B and lengthscale,
+    the width chosen by :func:`select_constant_beta`, and B (:data:`CHECK_B`) and the
+    lengthscale (:data:`CHECK_LS`) varied at that width. Returns the chosen constant beta
+    (None for ``part`` "sqrt").
+    """
+    if part not in ("all", "sqrt", "constant"):
+        raise ValueError(f"part must be 'all', 'sqrt' or 'constant', got {part!r}")
+    base = PBOSettings()
+    ls0 = base.lengthscales[0]
+    print(_HEADER)
+    if part in ("all", "sqrt"):
+        for B in SQRT_GRID[0]:
+            for beta0 in SQRT_GRID[1]:
+                for ls in SQRT_GRID[2]:
+                    s = dataclasses.replace(base, B=B, beta0=beta0, beta_growth="sqrt",
+                                            lengthscales=(ls, ls, ls))
+                    _print_row(s, regrets(s, seeds))
+    if part == "sqrt":
+        return None
+    sq = dataclasses.replace(base, beta0=SQRT_BETA0, beta_growth="sqrt")
+    _print_row(sq, regrets(sq, seeds))
+    results = {}
+    for b in CONSTANT_BETAS:
+        s = dataclasses.replace(base, beta0=b, beta_growth="constant")
+        results[b] = regrets(s, seeds)
+        _print_row(s, results[b])
+    chosen = select_constant_beta(results)
+    print(f"chosen constant beta = {chosen:g} nats (B = {base.B:g}, lengthscale {ls0:g})")
+    for B in CHECK_B:
+        s = dataclasses.replace(base, B=B, beta0=chosen, beta_growth="constant")
+        _print_row(s, regrets(s, seeds))
+    for ls in CHECK_LS:
+        s = dataclasses.replace(base, beta0=chosen, beta_growth="constant",
+                                lengthscales=(ls, ls, ls))
+        _print_row(s, regrets(s, seeds))
+    return chosen
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--defaults", action="store_true", help="run the defaults sweep instead")
+    ap.add_argument("--part", choices=("all", "sqrt", "constant"), default="all",
+                    help="which part of the defaults sweep (sqrt(t) grid, constant beta)")
     ap.add_argument("--seeds", type=int, default=5, help="seeds per setting in the sweep")
     ap.add_argument("--n-ref", type=int, default=20, help="candidates for the cvxpy reference")
     ap.add_argument("--n-ipopt", type=int, default=40, help="candidates for IPOPT")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the fast timings")
     args = ap.parse_args()
     if args.defaults:
-        defaults_sweep(args.seeds)
+        defaults_sweep(args.seeds, args.part)
     else:
         bench(args.n_ref, args.n_ipopt, args.repeats)
 

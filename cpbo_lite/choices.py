@@ -7,7 +7,8 @@ z_t is known on the morning of day t. :func:`tuner_choices` lists the tuner's se
 from :class:`cpbo_lite.pbo.PBOSettings` itself (a field without a row is an error, so the
 table cannot fall behind the code); :func:`other_choices` lists the rest, with the values
 read from the code that uses them; :func:`markdown` formats a list for the README and the
-notebooks. :func:`constant_beta_variant` is the paper's constant beta as a variant of ours.
+notebooks. :func:`sqrt_beta_variant` is the variant whose width grows as sqrt(t), reported
+beside the paper's constant beta.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ import numpy as np
 from . import config
 from .inputs import heating_price, price_shape_mapped
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
-from .pbo import PBOSettings
-from .report import signed
+from .pbo import SQRT_BETA0, PBOSettings
+from .report import SQRT_BETA_SECTION, signed
 from .reproduction import cell
 from .schedule import cheapest_daytime_price, daytime_mask
 from .tuning import RunConfig
@@ -62,9 +63,11 @@ _TUNER: dict[str, tuple[str, str, str]] = {
           f"{_MEASURED}: B = 1 gave more regret at every lengthscale"),
     "beta0": ("confidence-set width β [nats]",
               "one constant β (Sec. 3 and Algorithm 1); no value",
-              "the likelihood-ratio confidence sets of Xu et al. (2024) widen as √t with the "
-              f"comparisons; β0 is {_MEASURED}. The paper's constant β is run as a variant "
-              "(notebook 04, section `comfort_occupant_constant_beta`)"),
+              "the paper's one constant β; its value is the lowest mean cumulative regret of "
+              f"contextual PBO over 60 days among constant widths, {_MEASURED}. The "
+              "likelihood-ratio sets of Xu et al. (2024) widen as √t with the comparisons: "
+              f"β(t) = {SQRT_BETA0:g} √(t + 1) (β0 from the same sweep) is reported beside "
+              f"it (notebook 04, section `{SQRT_BETA_SECTION}`)"),
     "grid_size": ("grid of Θ searched by Algorithm 1",
                   "a grid search over Θ (Sec. 3); no resolution",
                   "θ2 in steps of {d2:.2f} °C and θ1 in steps of {d1:.4f} EUR/kWh; each "
@@ -197,14 +200,10 @@ def readme_block() -> str:
                       markdown(other_choices()), "", README_END])  # fmt: skip
 
 
-def constant_beta_variant(settings: PBOSettings, n_days: int) -> PBOSettings:
-    """The paper's choice, one constant β (Algorithm 1), as a variant of ``settings``: β
-    held at the mean of ``settings.beta(t)`` over a run's comparisons t = 0 .. n_days - 2,
-    so that the variant differs from ours only in that β does not grow.
-
-    Raises a ValueError when ``n_days`` < 2 (a run without comparisons).
-    """
-    if n_days < 2:
-        raise ValueError(f"n_days must be >= 2 (a run with comparisons), got {n_days}")
-    beta0 = float(np.mean([settings.beta(t) for t in range(n_days - 1)]))
-    return dataclasses.replace(settings, beta_growth="constant", beta0=beta0)
+def sqrt_beta_variant(settings: PBOSettings) -> PBOSettings:
+    """The variant of ``settings`` whose confidence-set width grows with the comparisons,
+    beta(t) = SQRT_BETA0 * sqrt(t + 1) nats (:data:`cpbo_lite.pbo.SQRT_BETA0`), the growth
+    of the likelihood-ratio sets of Xu et al. (2024); every other setting is kept."""
+    if not isinstance(settings, PBOSettings):
+        raise TypeError(f"settings must be a PBOSettings, got {type(settings).__name__}")
+    return dataclasses.replace(settings, beta_growth="sqrt", beta0=SQRT_BETA0)

@@ -113,8 +113,9 @@ class Section:
     twinned: bool = False  #: True: recorded once per protocol (suffix ``_everyday``)
 
 
-#: The section of the paper's constant-beta variant (notebook 04).
-CONSTANT_BETA_SECTION = "comfort_occupant_constant_beta"
+#: The section of the variant whose beta grows as sqrt(t) (notebook 04), beside the
+#: default's constant beta.
+SQRT_BETA_SECTION = "comfort_occupant_sqrt_beta"
 
 SECTIONS: tuple[Section, ...] = (
     Section(name="contextual_pbo_toy", notebook="00_contextual_pbo", figure="toy_regret",
@@ -128,7 +129,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(name="online_week", notebook="03_energy_occupant", figure="fig3b_online_week"),
     Section(name="comfort_occupant", notebook="04_comfort_occupant",
             figure="fig5_comfort_boxplot", twinned=True),
-    Section(name=CONSTANT_BETA_SECTION, notebook="04_comfort_occupant", figure=None),
+    Section(name=SQRT_BETA_SECTION, notebook="04_comfort_occupant", figure=None),
     Section(name="context_mapping", notebook="05_context_theta_mapping",
             figure="fig6_context_theta2", twinned=True),
     Section(name="study", notebook=STUDY_NOTEBOOK, figure="fig7_clairvoyant"),

@@ -17,10 +17,10 @@ from .numbers import section_name
 from .report import (
     BANDS,
     CLAIMS,
-    CONSTANT_BETA_SECTION,
     HEADLINE,
     KINDS,
     NO_FMU_SECTIONS,
+    SQRT_BETA_SECTION,
     lookup,
     section,
 )
@@ -213,20 +213,24 @@ def _headline_table(numbers: dict[str, Any]) -> list[str]:
 
 
 def _variant_table(numbers: dict[str, Any]) -> list[str]:
-    """Ours against the paper's constant beta (comfort occupant), when it was run."""
-    var = numbers.get(CONSTANT_BETA_SECTION)
+    """The paper's constant beta (ours, the default) against the sqrt(t) variant (comfort
+    occupant), when the variant was run."""
+    var = numbers.get(SQRT_BETA_SECTION)
     if not isinstance(var, dict):
         return ["Not run (notebook 04 records it)."]
-    beta = lookup(numbers, CONSTANT_BETA_SECTION, "beta")
-    lines = [f"Comfort occupant, improvement over the baseline [%]; constant β = {_fmt(beta, '')} "
-             "(the mean of our schedule over the run).", "",
-             "| | ours, β(t) = β0 √(t + 1) | the paper's constant β |", "|---|---|---|"]
+    beta = _fmt(lookup(numbers, SQRT_BETA_SECTION, "beta_default"), "")
+    beta0 = _fmt(lookup(numbers, SQRT_BETA_SECTION, "beta0"), "")
+    lines = ["Comfort occupant, improvement over the baseline [%]; the default is the paper's "
+             f"one constant β = {beta}, the variant's width grows as β(t) = {beta0} √(t + 1) "
+             "after t comparisons.", "",
+             f"| | default, constant β = {beta} | variant, β(t) = {beta0} √(t + 1) |",
+             "|---|---|---|"]
     for m, name in (("pbo", "static PBO"), ("cpbo", "contextual PBO")):
         for k in ("median", "min", "max"):
             key = f"improvement_{m}_{k}_pct"
             ours = _fmt(lookup(numbers, "comfort_occupant", key), "%")
             lines.append(f"| {name}, {k} over seeds | {ours} | "
-                         f"{_fmt(lookup(numbers, CONSTANT_BETA_SECTION, key), '%')} |")
+                         f"{_fmt(lookup(numbers, SQRT_BETA_SECTION, key), '%')} |")
     return lines
 
 
@@ -365,7 +369,7 @@ def write_markdown(numbers: dict[str, Any], path: str | Path, *, quick: bool = F
         "",
         *_sections_table(numbers),
         "",
-        "## The paper's constant β, as a variant",
+        "## The paper's constant β and the √t variant",
         "",
         *_variant_table(numbers),
         "",

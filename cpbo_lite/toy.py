@@ -70,13 +70,14 @@ class ToySettings:
 
     ``B``, ``beta0``, ``kernel`` and ``jitter`` default to the building tuner's
     (:class:`cpbo_lite.pbo.PBOSettings`), whose rule also sets the confidence-set width
-    ``beta(t) = beta0 sqrt(t + 1)`` nats after ``t`` comparisons. ``lengthscales`` are
-    those of (theta, z), by default the tuner's (theta2, z) ones; static PBO uses the first.
+    (by default one constant ``beta = beta0`` nats, the paper's Algorithm 1).
+    ``lengthscales`` are those of (theta, z), by default the tuner's (theta2, z) ones; static
+    PBO uses the first.
     """
 
     #: RKHS norm bound of the utility model (logit units).
     B: float = _PBO_DEFAULTS.B
-    #: Confidence-set width at t = 0 comparisons (nats).
+    #: Confidence-set width (nats): the constant beta of the default rule.
     beta0: float = _PBO_DEFAULTS.beta0
     #: Lengthscales of (theta, z), in the [0, 1] units of both.
     lengthscales: tuple[float, float] = (

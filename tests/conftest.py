@@ -174,7 +174,7 @@ def emulator_arx(emulator_fmu: Path, tmp_path_factory: pytest.TempPathFactory) -
 #: run is made once, in order, and never by two processes at a time; every other test works
 #: in folders of its own and runs on either worker.
 QUICK_RUN_MODULES: frozenset[str] = frozenset({
-    "test_constant_beta", "test_executed", "test_notebook_00", "test_notebook_01",
+    "test_sqrt_beta", "test_executed", "test_notebook_00", "test_notebook_01",
     "test_notebook_02", "test_notebook_06", "test_notebooks_03_05", "test_pipeline",
     "test_site", "test_site_build",
 })  # fmt: skip

@@ -7,7 +7,8 @@ import dataclasses
 import pytest
 
 from cpbo_lite import choices
-from cpbo_lite.pbo import PBOSettings
+from cpbo_lite.pbo import SQRT_BETA0, PBOSettings
+from cpbo_lite.report import SQRT_BETA_SECTION
 
 
 def test_the_tuner_table_lists_every_setting_from_the_dataclass():
@@ -16,16 +17,20 @@ def test_the_tuner_table_lists_every_setting_from_the_dataclass():
     assert {r.key for r in rows} == fields
     ours = {r.key: r.ours for r in rows}
     assert ours["grid_size"].startswith("8 × 8") and ours["beta0"] == "β = 2, constant"
-    assert "√(t + 1)" in {r.key: r.ours for r in choices.tuner_choices()}["beta0"]
+    default = {r.key: r for r in choices.tuner_choices()}["beta0"]
+    assert default.ours == f"β = {PBOSettings().beta0:g}, constant"
+    assert SQRT_BETA_SECTION in default.why and f"{SQRT_BETA0:g} √(t + 1)" in default.why
+    sqrt_row = {r.key: r.ours for r in choices.tuner_choices(PBOSettings(beta_growth="sqrt"))}
+    assert "√(t + 1)" in sqrt_row["beta0"]
     with pytest.raises(KeyError, match="no choice"):
         choices.markdown(rows, keys=("nothing",))
 
 
-def test_the_constant_beta_variant_keeps_the_mean_width():
-    s = PBOSettings()
-    v = choices.constant_beta_variant(s, 60)
-    assert v.beta_growth == "constant" and v.beta(0) == v.beta(58) == pytest.approx(
-        sum(s.beta(t) for t in range(59)) / 59)
-    assert s.beta(3) == pytest.approx(0.5 * 2.0)
-    with pytest.raises(ValueError, match="beta_growth"):
-        PBOSettings(beta_growth="linear")
+def test_the_sqrt_beta_variant_changes_only_the_width():
+    s = PBOSettings(grid_size=7, B=2.0, lengthscales=(0.2, 0.4, 0.5))
+    v = choices.sqrt_beta_variant(s)
+    assert v.beta_growth == "sqrt" and v.beta0 == SQRT_BETA0
+    assert v.beta(0) == pytest.approx(SQRT_BETA0) and v.beta(8) == pytest.approx(3 * SQRT_BETA0)
+    assert dataclasses.replace(v, beta_growth=s.beta_growth, beta0=s.beta0) == s
+    with pytest.raises(TypeError, match="settings"):
+        choices.sqrt_beta_variant({"beta0": 0.5})

@@ -12,6 +12,7 @@ from pbo_utilities import HI, LO, context_utility, rkhs_utility, run_days
 from cpbo_lite.config import CONTEXT_BOUNDS_C
 from cpbo_lite.kernels import kernel_matrix
 from cpbo_lite.pbo import (
+    SQRT_BETA0,
     Day,
     PBOSettings,
     PreferenceTuner,
@@ -168,6 +169,28 @@ def test_bad_inputs_raise_clear_errors() -> None:
 
 
 # --- the tuner --------------------------------------------------------------------------
+
+
+def test_the_default_width_is_one_constant_beta_and_sqrt_growth_is_a_choice() -> None:
+    # the paper's Algorithm 1: one beta for every t; "sqrt" widens as beta0 sqrt(t + 1)
+    s = PBOSettings()
+    assert s.beta_growth == "constant" and s.beta(0) == s.beta(59) == s.beta0
+    sq = PBOSettings(beta_growth="sqrt", beta0=SQRT_BETA0)
+    assert sq.beta(0) == SQRT_BETA0 and sq.beta(3) == pytest.approx(2.0 * SQRT_BETA0)
+    with pytest.raises(ValueError, match="beta_growth"):
+        PBOSettings(beta_growth="linear")
+    with pytest.raises(ValueError, match="beta0"):
+        PBOSettings(beta0=0.0)
+    # the tuner searches with the width of its settings: the two widths part ways
+    zs = np.random.default_rng(2).uniform(*CONTEXT_BOUNDS_C, 20)
+    paths = []
+    for settings in (PBOSettings(grid_size=10), PBOSettings(grid_size=10, beta_growth="sqrt",
+                                                           beta0=SQRT_BETA0)):
+        tuner = PreferenceTuner(settings, contextual=True, seed=4)
+        run_days(tuner, context_utility, zs)
+        paths.append(np.array([d.theta for d in tuner.history]))
+    assert not np.array_equal(*paths)
+
 
 
 def test_protocol_first_day_has_no_comparison() -> None:

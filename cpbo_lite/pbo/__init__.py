@@ -27,10 +27,11 @@ Every public name is importable from ``cpbo_lite.pbo``.
 from .algebra import DEFAULT_JITTER, log_likelihood
 from .fast import mle, optimistic_improvement
 from .reference import mle_reference, optimistic_improvement_reference
-from .tuner import Day, PBOSettings, PreferenceTuner
+from .tuner import SQRT_BETA0, Day, PBOSettings, PreferenceTuner
 
 __all__ = [
     "DEFAULT_JITTER",
+    "SQRT_BETA0",
     "Day",
     "PBOSettings",
     "PreferenceTuner",

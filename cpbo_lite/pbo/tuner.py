@@ -29,32 +29,53 @@ from .fast import mle_alpha, solve_candidates
 
 #: How the confidence-set width grows with the comparisons (:attr:`PBOSettings.beta_growth`).
 BETA_GROWTHS: tuple[str, ...] = ("sqrt", "constant")
+#: beta0 [nats] of the sqrt(t) variant, beta(t) = SQRT_BETA0 * sqrt(t + 1), chosen by the
+#: sqrt(t) sweep of ``benchmarks/bench_pbo.py --defaults`` (see :class:`PBOSettings`).
+SQRT_BETA0: float = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
 class PBOSettings:
     """Settings of (contextual) preferential BO. Inputs are scaled to [0, 1] by the bounds.
 
-    The defaults of ``B``, ``beta0`` and ``lengthscales`` were chosen by measurement on the
-    synthetic problems of ``tests/test_pbo.py`` (RKHS utilities, and a utility whose optimum
-    moves with z), with noiseless preferences; ``python benchmarks/bench_pbo.py --defaults``
-    reruns that sweep and prints mean simple and cumulative regret per setting. With 3 seeds
-    (B, beta0, lengthscale) = (3, 0.5, 0.3) gave mean simple regret 0.3 % of the range at
-    day 40 and cumulative regrets 24.0 (contextual) / 28.7 (static) over 60 days, against
-    1.4 % and 28.5 / 34.1 for beta0 = 1 and worse for B = 1 or beta0 = 2 at every
-    lengthscale; lengthscale 0.2 was about as good, 0.5 worse.
+    The confidence-set width is, by default, the one constant beta of the paper's Sec. 3 and
+    Algorithm 1 (``beta_growth="constant"``, beta = ``beta0`` at every t); the width that
+    grows as ``SQRT_BETA0 * sqrt(t + 1)`` (the likelihood-ratio sets of Xu et al., 2024) is
+    a variant (:func:`cpbo_lite.choices.sqrt_beta_variant`).
+
+    ``B``, ``beta0``, ``lengthscales`` and :data:`SQRT_BETA0` were chosen by measurement on
+    the synthetic problems of ``tests/test_pbo.py`` (RKHS utilities, and a utility whose
+    optimum moves with z), with noiseless preferences, never on the building;
+    ``python benchmarks/bench_pbo.py --defaults`` reruns both sweeps and prints mean simple
+    regret (static PBO, day 40, fraction of the range) and cumulative regret (60 days,
+    contextual / static) per setting.
+
+    * The sqrt(t) sweep (3 seeds) chose (B, beta0, lengthscale) = (3, 0.5, 0.3): simple
+      regret 0.3 %, cumulative 24.0 / 28.7, against 1.4 % and 28.5 / 34.1 for beta0 = 1 and
+      worse for B = 1 or beta0 = 2 at every lengthscale; lengthscale 0.2 was about as good,
+      0.5 worse.
+    * The constant-beta sweep (20 seeds, B = 3, lengthscale 0.3, ``--part constant``; rule
+      fixed before the run: lowest mean contextual cumulative regret, a width within one
+      paired standard error of the best tied, ties broken by simple regret) chose beta = 0.5
+      nats: cumulative 19.0 (standard error 0.6) / 23.5, simple 0.6 %; beta = 1: 20.7 /
+      24.4, 0.3 %; 2: 23.2 / 25.9; 3: 25.3 / 29.4; 4: 27.6 / 31.6; 6: 33.7 / 35.2; 8: 36.2 /
+      39.4; the sqrt(t) rule above on the same 20 seeds: 23.8 / 29.9, 0.6 %. As 0.5 was the
+      grid's end the grid was extended below it: beta = 0.25 gave 18.4 / 26.6, 0.7 %, tied
+      with 0.5 (paired difference -0.63, standard error 0.64) and losing the tie on simple
+      regret.
     """
 
     #: RKHS norm bound of the utility, in logit units (the likelihood's scale). Measured
     #: choice; Xu et al. (2024) treat B as a known prior bound.
     B: float = 3.0
-    #: Confidence-set width beta(t) = beta0 * sqrt(t + 1) nats, t = number of comparisons
-    #: so far; the sqrt(t) growth follows the likelihood-ratio confidence sets of Xu et al.
-    #: (2024), the constant beta0 is a measured choice.
+    #: Confidence-set width in nats: beta(t) = beta0 at every t with the default constant
+    #: growth (the paper's one beta, a measured value), beta(t) = beta0 * sqrt(t + 1) with
+    #: ``beta_growth="sqrt"``; t = number of comparisons so far.
     beta0: float = 0.5
-    #: "sqrt": beta(t) = beta0 * sqrt(t + 1) (ours); "constant": beta(t) = beta0, the one
-    #: fixed beta that the paper's Algorithm 1 writes (run as a variant in notebook 04).
-    beta_growth: str = "sqrt"
+    #: "constant": beta(t) = beta0, the one fixed beta of the paper's Algorithm 1 (the
+    #: default); "sqrt": beta(t) = beta0 * sqrt(t + 1), the variant reported beside it
+    #: (notebook 04).
+    beta_growth: str = "constant"
     #: "se" (squared exponential) or "matern52".
     kernel: str = "se"
     #: Lengthscales of (theta1, theta2, z) in scaled [0, 1] units (static PBO uses the first
