@@ -144,8 +144,9 @@ def bench(n_ref: int, n_ipopt: int, repeats: int) -> None:
 #: The sqrt(t) sweep's grid: B [logit units], beta0 [nats], lengthscale (scaled units).
 SQRT_GRID: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] = (
     (1.0, 3.0, 10.0), (0.5, 1.0, 2.0), (0.2, 0.3, 0.5))
-#: The constant widths beta [nats] swept at the defaults' B and lengthscale.
-CONSTANT_BETAS: tuple[float, ...] = (0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
+#: The constant widths beta [nats] swept at the defaults' B and lengthscale: 0.5-8 as first
+#: run, and 0.125, 0.25 added after 0.5 came out at the grid's end.
+CONSTANT_BETAS: tuple[float, ...] = (0.125, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0)
 #: B and lengthscale checked around the defaults at the chosen constant beta.
 CHECK_B: tuple[float, ...] = (1.0, 10.0)
 CHECK_LS: tuple[float, ...] = (0.2, 0.5)

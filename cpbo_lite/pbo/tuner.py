@@ -61,8 +61,11 @@ class PBOSettings:
       24.4, 0.3 %; 2: 23.2 / 25.9; 3: 25.3 / 29.4; 4: 27.6 / 31.6; 6: 33.7 / 35.2; 8: 36.2 /
       39.4; the sqrt(t) rule above on the same 20 seeds: 23.8 / 29.9, 0.6 %. As 0.5 was the
       grid's end the grid was extended below it: beta = 0.25 gave 18.4 / 26.6, 0.7 %, tied
-      with 0.5 (paired difference -0.63, standard error 0.64) and losing the tie on simple
-      regret.
+      with 0.5 (paired difference -0.63, standard error 0.64, so the two are equal within
+      the seeds' noise) and losing the tie on simple regret; 0.125 gave 19.1 / 26.5, 4.0 %.
+      At beta = 0.5, B = 1 gave 24.9 / 24.5, 1.2 %; B = 10 gave 18.1 / 26.2, 0.1 % (lower
+      contextual, higher static regret than B = 3); lengthscale 0.2 gave 19.9 / 22.4, 0.1 %,
+      0.5 gave 21.8 / 26.8, 1.4 %. B and the lengthscale keep the sqrt(t) sweep's values.
     """
 
     #: RKHS norm bound of the utility, in logit units (the likelihood's scale). Measured
