@@ -305,22 +305,23 @@ class Variant:
 
 
 def standard_variants(n_days: int, base: PBOSettings | None = None) -> list[Variant]:
-    """The table's rows for a run of ``n_days`` occupied days, each with and without
-    masking: the tuner's settings as they come (``base``, default ``PBOSettings()``),
-    contextual and static; beta0 sqrt(t + 1) with beta0 = 0.5; the paper's constant beta
-    held at that growth's mean over the run's comparisons
-    (:func:`cpbo_lite.choices.constant_beta_variant`); and the default with a z lengthscale
-    halved and doubled."""
-    from .choices import constant_beta_variant  # the variants' one owner; heavy imports
+    """The table's rows, each with and without masking: the tuner's settings as they come
+    (``base``, default ``PBOSettings()``: the paper's constant beta), contextual and static;
+    the beta0 sqrt(t + 1) variant (:func:`cpbo_lite.choices.sqrt_beta_variant`); the constant
+    beta doubled; and the default with a z lengthscale halved and doubled. ``n_days`` (the
+    occupied days of a run) is kept for callers and checked to hold comparisons."""
+    from .choices import sqrt_beta_variant  # the variants' one owner; heavy imports
 
+    if n_days < 2:
+        raise ValueError(f"n_days must be >= 2 (a run with comparisons), got {n_days}")
     s0 = PBOSettings() if base is None else base
-    sqrt = dataclasses.replace(s0, beta_growth="sqrt", beta0=0.5)
+    sqrt = sqrt_beta_variant(s0)
     ls = s0.lengthscales
     kinds = [
         ("default", s0, True),
         ("default, static", s0, False),
-        ("beta 0.5 sqrt(t+1)", sqrt, True),
-        ("beta constant (mean of 0.5 sqrt(t+1))", constant_beta_variant(sqrt, n_days), True),
+        (f"beta {sqrt.beta0:g} sqrt(t+1)", sqrt, True),
+        (f"beta constant {2 * s0.beta0:g}", dataclasses.replace(s0, beta0=2 * s0.beta0), True),
         (f"default, z lengthscale {ls[2] / 2:g}",
          dataclasses.replace(s0, lengthscales=(ls[0], ls[1], ls[2] / 2)), True),
         (f"default, z lengthscale {ls[2] * 2:g}",
