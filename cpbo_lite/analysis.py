@@ -5,7 +5,7 @@ run and day, with columns ``method``, ``occupant``, ``seed``, ``protocol``, ``da
 ``occupied``, ``cost_eur``, ``discomfort``, ...) and return plain numbers or frames, so
 notebooks only plot. The numbers each notebook records are assembled here too
 (:func:`energy_numbers`, :func:`comfort_numbers`, :func:`mapping_numbers`,
-:func:`online_week_numbers`).
+:func:`online_week_numbers`, :func:`exploration_numbers`).
 
 Which days count: the energy occupant's cost counts every calendar day (the building runs
 and is paid for every day); the comfort occupant's discomfort only the occupied days of the
@@ -527,3 +527,75 @@ def active_line(
     act = m[m["active"]]
     z = np.asarray(z_range, dtype=float)
     return z, np.polyval(np.polyfit(act["z"], act["theta2"], 1), z)
+
+
+#: The day of the paper's example of the answer (Sec. 5.1): q_45 = 1 after day 44 explored a
+#: larger lower bound and cost more.
+EXAMPLE_DAY: int = 45
+
+
+def exploration_answers(days: pd.DataFrame) -> pd.DataFrame:
+    """Each answer q_t of tuned runs beside the day it compared with, and whether it shows
+    the paper's day-45 mechanism (Sec. 5.1).
+
+    Parameters
+    ----------
+    days : per-day rows of tuned runs (``method``, ``seed``, ``day``, ``occupied``, ``q``,
+        ``theta1``, ``theta2``, ``cost_eur``).
+
+    Returns
+    -------
+    One row per answered day t (``q`` defined) of each run: ``method``, ``seed``, ``day``,
+    ``previous_day`` (the previous occupied day, the one the occupant compared with: Friday
+    for a Monday under the default protocol), ``q``, ``lower_c``/``previous_lower_c`` (the
+    effective daytime lower bounds, :func:`cpbo_lite.schedule.effective_daytime_lower_c`)
+    [degC], ``cost_eur``/``previous_cost_eur`` [EUR] and ``mechanism``: q_t = 1, the previous
+    day's effective bound above day t's and its cost above day t's.
+    """
+    frames = []
+    for _, run in days.groupby(["method", "seed"], sort=True):
+        occ = run[run["occupied"].astype(bool)].sort_values("day")
+        prev = occ.shift(1)
+        out = pd.DataFrame({
+            "method": occ["method"], "seed": occ["seed"], "day": occ["day"],
+            "previous_day": prev["day"], "q": occ["q"],
+            "lower_c": effective_daytime_lower_c(occ["theta1"], occ["theta2"]),
+            "previous_lower_c": effective_daytime_lower_c(prev["theta1"], prev["theta2"]),
+            "cost_eur": occ["cost_eur"], "previous_cost_eur": prev["cost_eur"],
+        })  # fmt: skip
+        frames.append(out[np.isfinite(out["q"].to_numpy(float))])
+    if not frames:
+        raise ValueError("days holds no run")
+    out = pd.concat(frames, ignore_index=True)
+    out["previous_day"] = out["previous_day"].astype(int)
+    out["mechanism"] = ((out["q"] == 1) & (out["previous_lower_c"] > out["lower_c"])
+                        & (out["previous_cost_eur"] > out["cost_eur"]))  # fmt: skip
+    return out
+
+
+def exploration_numbers(answers: pd.DataFrame, day: int = EXAMPLE_DAY) -> dict[str, Any]:
+    """What notebook 03 records of :func:`exploration_answers` (one method's runs): how
+    often the day-45 mechanism occurs over the seeds, and on ``day`` itself.
+
+    Returns
+    -------
+    ``n_seeds``, ``answered_days`` (answers over all seeds), ``prefer_today_days`` (q = 1),
+    ``mechanism_days``, ``seeds_with_mechanism`` (list), ``example_day``, and on that day:
+    ``example_day_answered`` (seeds that answered it), ``example_day_prefer_today`` (seeds
+    with q = 1) and ``example_day_seeds`` (seeds where it shows the mechanism).
+    """
+    if answers["method"].nunique() != 1:
+        raise ValueError("exploration_numbers takes the answers of one method's runs")
+    mech = answers[answers["mechanism"]]
+    on_day = answers[answers["day"] == day]
+    return {
+        "n_seeds": int(answers["seed"].nunique()),
+        "answered_days": len(answers),
+        "prefer_today_days": int((answers["q"] == 1).sum()),
+        "mechanism_days": len(mech),
+        "seeds_with_mechanism": sorted(int(s) for s in mech["seed"].unique()),
+        "example_day": int(day),
+        "example_day_answered": int(on_day["seed"].nunique()),
+        "example_day_prefer_today": int((on_day["q"] == 1).sum()),
+        "example_day_seeds": sorted(int(s) for s in on_day.loc[on_day["mechanism"], "seed"]),
+    }

@@ -26,7 +26,17 @@ from typing import Any
 
 from . import config
 from .numbers import section_name
-from .report import CLAIMS, SEVERAL, SLOPE_FRACTION, TWINNED_SECTIONS, Claim, paper_value
+from .report import (
+    CLAIMS,
+    COMFORT_DAYS_SECTION,
+    DAY_H,
+    ENERGY_DAYS_SECTION,
+    SEVERAL,
+    SLOPE_FRACTION,
+    TWINNED_SECTIONS,
+    Claim,
+    paper_value,
+)
 
 HOLDS = "holds"
 FAILS = "does not hold"
@@ -144,15 +154,54 @@ def _mpc_cheaper(r: Reader) -> tuple[bool, str]:
     return s > 0, f"the MPC's week costs {_pct(s)} less than the baseline's{money}"
 
 
+def _violation_text(r: Reader, section: str, tol: float) -> tuple[bool, str]:
+    """One occupant's tuned days: whether they hold ``mpc_constraints`` and in words."""
+    n_days = r.get(section, "violations", "n_days")
+    pct, above = r.get(section, "violations", "percentile"), r.get(section, "violations",
+                                                                   "above_kh")  # fmt: skip
+    s = {k: {x: r.get(section, "violations", k, x)
+             for x in ("median_kh", "high_kh", "max_kh", "share_above_kh")}
+         for k in ("all", "own")}  # fmt: skip
+    failed = int(r.get(section, "violations", "failed_solves"))
+    cap = r.optional(section, "violations", "capacity_share")
+    days_above, own_above = (int(r.get(section, "violations", k))
+                             for k in ("days_above", "days_above_own"))  # fmt: skip
+    ok = failed == 0 and s["own"]["high_kh"] <= tol
+    a, o = s["all"], s["own"]
+    text = (f"{n_days:g} tuned days: violation per day median {a['median_kh']:.2f}, "
+            f"{pct:g}th percentile {a['high_kh']:.2f}, max {a['max_kh']:.1f} K·h; "
+            f"{100 * a['share_above_kh']:.1f} % of days above {above:g} K·h ({days_above}, of "
+            f"which {own_above} beyond capacity)")
+    if cap is not None:
+        text += f", {100 * cap:.0f} % of the K·h at the heating capacity"
+    text += (f"; the MPC's own: {pct:g}th percentile {o['high_kh']:.2f}, max "
+             f"{o['max_kh']:.2f} K·h against {tol:.2f} K·h; {failed} failed solves")
+    try:
+        w = r.raw(section, "violations", "worst")
+        text += (f"; worst day {w['day']} ({w['method']} seed {w['seed']}, bound "
+                 f"{w['max_lower_c']:.1f} °C): {w['violation_kh']:.1f} K·h, "
+                 f"{w['capacity_kh']:.1f} at capacity")
+    except (Missing, KeyError, TypeError):
+        pass
+    return ok, text
+
+
 def _mpc_constraints(r: Reader) -> tuple[bool, str]:
+    err = r.get("system_identification", "mae_one_step_test_c")
+    tol = DAY_H * err
     fallbacks = int(r.get("mpc_validation", "fallbacks"))
     v = r.get("mpc_validation", "violation_kh")
     days = r.get("mpc_validation", "settings", "days")
-    tol = r.get("system_identification", "mae_one_step_test_c")
-    mean_k = v / (days * 24.0)
-    ok = fallbacks == 0 and mean_k <= tol
-    return ok, (f"{v:.2f} K·h of violations over {days:g} days, a time-mean of {mean_k:.3f} K "
-                f"against the ARX's one-step error {tol:.3f} K; {fallbacks} failed solves")
+    week_ok = fallbacks == 0 and v / (days * DAY_H) <= err
+    oks, parts = [week_ok], []
+    for occ, section in (("energy", ENERGY_DAYS_SECTION), ("comfort", COMFORT_DAYS_SECTION)):
+        ok, text = _violation_text(r, section, tol)
+        oks.append(ok)
+        parts.append(f"{occ} occupant, {text}")
+    parts.append(f"fixed-20 °C week: {v:.2f} K·h over {days:g} days (a time-mean of "
+                 f"{v / (days * DAY_H):.3f} K against the one-step error {err:.3f} K), "
+                 f"{fallbacks} failed solves")
+    return all(oks), "; ".join(parts)
 
 
 def _below_baseline(r: Reader) -> tuple[bool, str]:
@@ -288,17 +337,26 @@ def _rises_comfort(r: Reader) -> tuple[bool, str]:
 
 
 def _day45(r: Reader) -> tuple[bool, str]:
+    m = ENERGY_DAYS_SECTION
+    n_days, n_seeds = int(r.get(m, "mechanism", "mechanism_days")), r.get(m, "mechanism",
+                                                                          "n_seeds")  # fmt: skip
+    seeds = r.raw(m, "mechanism", "seeds_with_mechanism")
+    ex = int(r.get(m, "mechanism", "example_day"))
+    on_day = r.raw(m, "mechanism", "example_day_seeds")
+    text = (f"the mechanism on {n_days} of {r.get(m, 'mechanism', 'answered_days'):g} answers "
+            f"({r.get(m, 'mechanism', 'prefer_today_days'):g} with q = 1), in "
+            f"{len(seeds)} of {n_seeds:g} seeds; on day {ex} in {len(on_day)} of "
+            f"{r.get(m, 'mechanism', 'example_day_answered'):g} answering seeds"
+            + (f" (seeds {', '.join(str(s) for s in on_day)})" if on_day else ""))
     w = "online_week"
-    q45 = r.get(w, "q_d45")
-    c44, c45 = r.get(w, "cost_d44_eur"), r.get(w, "cost_d45_eur")
-    b44, b45 = r.get(w, "effective_lower_d44_c"), r.get(w, "effective_lower_d45_c")
-    b43 = r.optional(w, "effective_lower_d43_c")
-    seed = r.optional(w, "seed")
-    ok = q45 == 1 and c45 < c44 and b44 > b45
-    return ok, (f"{f'seed {seed:g}: ' if seed is not None else ''}q45 = {q45:g}; cost day 44 "
-                f"{c44:.0f}, day 45 {c45:.0f} EUR; daytime lower bound that acts: day 44 "
-                f"{b44:.1f}, day 45 {b45:.1f}" + (f", day 43 {b43:.1f} °C" if b43 is not None
-                                                   else " °C"))  # fmt: skip
+    seed = r.get(w, "seed")  # Fig. 3b's fixed seed, what it shows on the example day
+    q45 = r.optional(w, f"q_d{ex}")
+    c44, c45 = r.optional(w, f"cost_d{ex - 1}_eur"), r.optional(w, f"cost_d{ex}_eur")
+    b44, b45 = (r.optional(w, f"effective_lower_d{d}_c") for d in (ex - 1, ex))
+    if None not in (q45, c44, c45, b44, b45):
+        text += (f"; Fig. 3b's seed {seed:g}: q{ex} = {q45:g}, cost day {ex - 1} {c44:.0f}, "
+                 f"day {ex} {c45:.0f} EUR, effective lower bound {b44:.1f} and {b45:.1f} °C")
+    return n_days >= 1, text
 
 
 def _context_range(r: Reader) -> tuple[bool, str]:

@@ -86,13 +86,24 @@ def _verb(n: int, one: str, many: str) -> str:
     return one if n == 1 else many
 
 
+def kind_counts(verdicts: list[Verdict]) -> str:
+    """How many claims of each kind (:data:`cpbo_lite.report.KINDS`) hold, each kind apart,
+    e.g. "findings: 9 of 16 hold; setup checks: 2 of 2; illustrations: 1 of 1"."""
+    parts = []
+    for kind in KINDS:
+        mine = [v for v in verdicts if v.claim.kind == kind]
+        if mine:
+            held = sum(v.verdict == HOLDS for v in mine)
+            parts.append(f"{kind}s: {held} of {len(mine)} {_verb(held, 'holds', 'hold')}")
+    return "; ".join(parts)
+
+
 def summary_sentence(numbers: dict[str, Any], protocol: str = config.DEFAULT_PROTOCOL) -> str:
     """One sentence: how many claims hold, which do not and why (measured)."""
     vs = evaluate(numbers, protocol)
     n = counts(vs)
-    kinds = ", ".join(f"{k} {kind}{'' if k == 1 else 's'}" for kind in KINDS
-                      if (k := sum(v.claim.kind == kind for v in vs)))  # fmt: skip
-    text = (f"Of the paper's {len(vs)} claims ({kinds}), {n[HOLDS]} {_verb(n[HOLDS], 'holds', 'hold')} "
+    text = (f"Of the paper's {len(vs)} claims ({kind_counts(vs)}), {n[HOLDS]} "
+            f"{_verb(n[HOLDS], 'holds', 'hold')} "
             f"on our building under the {PROTOCOL_LABEL[protocol]} protocol, {n[FAILS]} "
             f"{_verb(n[FAILS], 'does', 'do')} not, {n[UNDECIDED]} "
             f"{_verb(n[UNDECIDED], 'is', 'are')} undecided (the seeds spread more than the "

@@ -181,3 +181,31 @@ def test_week_threshold_bites_in_the_occupied_hours_only():
     np.testing.assert_array_equal(above[day == 43], (hour[day == 43] >= 7) & (hour[day == 43] < 19))
     th, above = analysis.week_threshold(steps, 0.09, "everyday")
     assert above[day == 47].sum() == 48  # every day's 12 occupied hours
+
+
+def test_the_day45_mechanism_is_found_on_the_day_compared_with():
+    """q_t = 1 after a previous occupied day with a higher effective bound and a higher cost;
+    a Monday compares with Friday (the weekend has no answer)."""
+    hi, lo = 0.1019, 0.09  # theta1: theta2 acts at hi (above the cheapest daytime price)
+    run = pd.DataFrame({"method": "cpbo", "seed": 3, "day": [44, 45, 46, 47, 48, 49],
+                        "occupied": [True, True, True, False, False, True],
+                        "theta1": [hi, lo, hi, np.nan, np.nan, lo],
+                        "theta2": [25.0, 25.0, 24.0, np.nan, np.nan, 21.0],
+                        "cost_eur": [200.0, 150.0, 180.0, 50.0, 50.0, 170.0],
+                        "q": [np.nan, 1.0, 0.0, np.nan, np.nan, 1.0]})  # fmt: skip
+    other = run.assign(seed=4, q=[np.nan, 0.0, 0.0, np.nan, np.nan, 0.0])
+    a = analysis.exploration_answers(pd.concat([run, other]))
+    mine = a[a["seed"] == 3].set_index("day")
+    assert list(mine.index) == [45, 46, 49] and mine.loc[49, "previous_day"] == 46
+    assert mine.loc[45, "previous_lower_c"] == 25.0 and mine.loc[45, "lower_c"] == 20.0
+    assert list(mine["mechanism"]) == [True, False, True]  # 49: 24 C, 180 EUR on day 46
+    assert not a.loc[a["seed"] == 4, "mechanism"].any()  # q = 0 everywhere
+    n = analysis.exploration_numbers(a)
+    assert n == {"n_seeds": 2, "answered_days": 6, "prefer_today_days": 2, "mechanism_days": 2,
+                 "seeds_with_mechanism": [3], "example_day": 45, "example_day_answered": 2,
+                 "example_day_prefer_today": 1, "example_day_seeds": [3]}  # fmt: skip
+    # a higher bound that did not cost more is not the mechanism
+    cheap = run.assign(cost_eur=[100.0, 150.0, 180.0, 50.0, 50.0, 170.0])
+    assert analysis.exploration_numbers(analysis.exploration_answers(cheap))["example_day_seeds"] == []
+    with pytest.raises(ValueError, match="one method"):
+        analysis.exploration_numbers(pd.concat([a, a.assign(method="pbo")]))

@@ -11,6 +11,18 @@ import pytest
 from cpbo_lite import claims, report, reproduction
 
 
+def _violations() -> dict:
+    """A violations record (cpbo_lite.violations.violation_numbers) of tuned days on which the
+    MPC's own violations are small: large ones all at the heating capacity."""
+    return {"n_runs": 16, "n_days": 960, "above_kh": 1.0, "percentile": 95.0,
+            "all": {"median_kh": 0.02, "high_kh": 20.0, "max_kh": 50.0, "share_above_kh": 0.2},
+            "own": {"median_kh": 0.01, "high_kh": 0.4, "max_kh": 1.5, "share_above_kh": 0.01},
+            "capacity_share": 0.95, "days_above": 192, "days_above_own": 10,
+            "failed_solves": 0,
+            "worst": {"method": "cpbo", "seed": 4, "day": 57, "violation_kh": 50.0,
+                      "capacity_kh": 50.0, "max_lower_c": 26.0}}  # fmt: skip
+
+
 def holding() -> dict:
     """A synthetic numbers.json on which every claim holds."""
     return {
@@ -44,6 +56,13 @@ def holding() -> dict:
             "theta2_slope_energy": 0.05, "z_seen_c": [-4.0, 9.0],
             "theta2_active_share_energy": 0.1, "theta2_active_share_comfort": 0.6,
         },
+        "energy_occupant_days": {"protocol": "occupied", "violations": _violations(),
+                                 "mechanism": {
+                                     "n_seeds": 8, "answered_days": 300, "prefer_today_days": 150,
+                                     "mechanism_days": 2, "seeds_with_mechanism": [1, 5],
+                                     "example_day": 45, "example_day_answered": 8,
+                                     "example_day_prefer_today": 4, "example_day_seeds": []}},
+        "comfort_occupant_days": {"protocol": "occupied", "violations": _violations()},
         "online_week": {"seed": 0, "start_day": 43, "q_d45": 1, "cost_d44_eur": 150.0,
                         "cost_d45_eur": 120.0, "effective_lower_d43_c": 20.0,
                         "effective_lower_d44_c": 23.0, "effective_lower_d45_c": 20.0},
@@ -80,7 +99,11 @@ FAILING: dict[str, list[Callable[[dict], None]]] = {
                      _set("calibration", "rmse_tzon_29_37_k", 0.05)],
     "mpc_cheaper": [_set("mpc_validation", "cost_saving_pct", -1.0)],
     "mpc_constraints": [_set("mpc_validation", "violation_kh", 7 * 24 * 0.05),
-                        _set("mpc_validation", "fallbacks", 1)],
+                        _set("mpc_validation", "fallbacks", 1),
+                        # the MPC's own violation on one day in twenty beyond 24 h x 0.03 K
+                        _set("energy_occupant_days", "high_kh", 0.8, "violations", "own"),
+                        _set("comfort_occupant_days", "failed_solves", 2, "violations"),
+                        _set("system_identification", "mae_one_step_test_c", 0.01)],
     "tuners_below_baseline": [_set("energy_occupant", "cost_reduction_cpbo_min_pct", -0.5)],
     "energy_up_to_18_6": [_both(_set("energy_occupant", "cost_reduction_pbo_max_pct", 25.0),
                                 _set("energy_occupant", "cost_reduction_pbo_min_pct", 24.0)),
@@ -100,9 +123,7 @@ FAILING: dict[str, list[Callable[[dict], None]]] = {
     "theta2_flat_energy": [_set("context_mapping", "theta2_slope_energy", -0.2)],
     "theta2_rises_comfort": [_set("context_mapping", "theta2_slope_comfort", 0.1),
                              _set("context_mapping", "adaptive_target_slope", 2.0)],
-    "day45_example": [_set("online_week", "q_d45", 0),
-                      _set("online_week", "cost_d45_eur", 160.0),
-                      _set("online_week", "effective_lower_d44_c", 20.0)],
+    "day45_example": [_set("energy_occupant_days", "mechanism_days", 0, "mechanism")],
     "context_range": [_set("context_mapping", "z_seen_c", [-12.0, 9.0])],
     "eight_runs_two_months": [_set("comfort_occupant", "n_seeds", 2)],
 }  # fmt: skip
@@ -181,7 +202,10 @@ def test_the_every_day_protocol_reads_the_twins():
     assert verdicts(n)["pbo_worse_in_several"].verdict == claims.HOLDS
     # claims on protocol-independent sections are the same under both
     assert every["arx_test_mae"].verdict == claims.SAME
-    assert every["day45_example"].verdict == claims.SAME
+    # the mechanism is searched in each protocol's runs
+    n["energy_occupant_days_everyday"]["mechanism"]["mechanism_days"] = 0
+    assert every["day45_example"].verdict == claims.HOLDS
+    assert verdicts(n, "everyday")["day45_example"].verdict == claims.FAILS
     del n["energy_occupant_everyday"]
     assert verdicts(n, "everyday")["energy_tuners_close"].verdict == claims.NOT_EVALUATED
 
@@ -193,7 +217,8 @@ def test_reports_read_the_one_evaluation(tmp_path):
     assert text.count("**does not hold**") == 1 and "`comfort_up_to_23`" in text
     assert "1 does not" in reproduction.summary_sentence(n)
     nb = reproduction.notebook_markdown(n, "04_comfort_occupant")
-    assert "up to 23 %" in nb and claims.FAILS in nb and "ARX" not in nb
+    assert "up to 23 %" in nb and claims.FAILS in nb and "`arx_train_mae`" not in nb
+    assert "`mpc_constraints`" in nb  # judged on notebook 04's tuned days too
     with pytest.raises(ValueError, match="no claim"):
         reproduction.notebook_markdown(n, "99_nothing")
     p = reproduction.write_markdown(n, tmp_path / "R.md")

@@ -155,7 +155,9 @@ def test_sections_claims_and_findings_name_what_exists() -> None:
         assert t.kind in report.KINDS and t.notebook in ALL_NOTEBOOKS, t
         assert (t.full is None) <= (t.quick is None), t  # a quick band only with a full one
     assert report.section("energy_occupant_everyday").twinned
-    assert report.TWINNED_SECTIONS == ("energy_occupant", "comfort_occupant", "context_mapping")
+    assert report.TWINNED_SECTIONS == ("energy_occupant", "comfort_occupant",
+                                       "energy_occupant_days", "comfort_occupant_days",
+                                       "context_mapping")  # fmt: skip
     assert report.NO_FMU_SECTIONS == {"contextual_pbo_toy"}
     for c in report.CLAIMS:
         assert c.kind in report.KINDS and (c.figure is None or c.figure in stems), c.key
