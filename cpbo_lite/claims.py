@@ -170,8 +170,8 @@ def _violation_text(r: Reader, section: str, tol: float) -> tuple[bool, str]:
     a, o = s["all"], s["own"]
     text = (f"{n_days:g} tuned days: violation per day median {a['median_kh']:.2f}, "
             f"{pct:g}th percentile {a['high_kh']:.2f}, max {a['max_kh']:.1f} K·h; "
-            f"{100 * a['share_above_kh']:.1f} % of days above {above:g} K·h ({days_above}, of "
-            f"which {own_above} beyond capacity)")
+            f"{100 * a['share_above_kh']:.1f} % of days above {above:g} K·h ({days_above} days, "
+            f"{own_above} of them with the MPC's own part alone above it)")
     if cap is not None:
         text += f", {100 * cap:.0f} % of the K·h at the heating capacity"
     text += (f"; the MPC's own: {pct:g}th percentile {o['high_kh']:.2f}, max "
@@ -347,7 +347,8 @@ def _day45(r: Reader) -> tuple[bool, str]:
             f"({r.get(m, 'mechanism', 'prefer_today_days'):g} with q = 1), in "
             f"{len(seeds)} of {n_seeds:g} seeds; on day {ex} in {len(on_day)} of "
             f"{r.get(m, 'mechanism', 'example_day_answered'):g} answering seeds"
-            + (f" (seeds {', '.join(str(s) for s in on_day)})" if on_day else ""))
+            + (f" (seed{'s' if len(on_day) > 1 else ''} {', '.join(str(s) for s in on_day)})"
+               if on_day else ""))  # fmt: skip
     w = "online_week"
     seed = r.get(w, "seed")  # Fig. 3b's fixed seed, what it shows on the example day
     q45 = r.optional(w, f"q_d{ex}")

@@ -422,6 +422,10 @@ SLOPE_FRACTION: float = 0.25
 _SEED_WHY = ("the seed spread (max − min over the seeds) of the same number: a claim about "
              "the best of a handful of runs moves by about that much when the seeds change")
 _ORDER = "none: an ordering of two recorded numbers"
+#: The highest price of Θ1 [EUR/kWh] and how many steps of a fully open valve at it cost as
+#: much as 1 K·h of slack (3600 / 900 steps of 1 K, each weighted SLACK_WEIGHT).
+_P_MAX = config.THETA1_BOUNDS_EUR_PER_KWH[1]
+_WORTH_STEPS = 3600.0 / config.STEP_S * config.SLACK_WEIGHT / _P_MAX
 _LO_Z, _HI_Z = config.CONTEXT_BOUNDS_C
 
 CLAIMS: tuple[Claim, ...] = (
@@ -461,9 +465,10 @@ CLAIMS: tuple[Claim, ...] = (
                     "(rare: at most one day in twenty) and in the week's mean. Violations the "
                     "building's capacity explains are reported apart and do not count",
           tolerance=f"{DAY_H:g} h × the ARX's one-step prediction error on the test data "
-                    "per day. The weight 1000 per K and step against a price of at most "
-                    "0.1019 EUR/kWh per step of a fully open valve means that avoiding 1 K·h "
-                    "of violation is worth a fully open valve for ~39,000 steps: the MPC plans "
+                    f"per day. The weight {config.SLACK_WEIGHT:g} per K and step against a "
+                    f"price of at most {_P_MAX:g} EUR/kWh per step of a fully open valve means "
+                    "that avoiding 1 K·h of violation is worth a fully open valve for "
+                    f"~{_WORTH_STEPS:,.0f} steps: the MPC plans "
                     "no violation it can avoid, so what remains beside capacity is the model "
                     "missing its plan by about its one-step error at each re-plan (every 900 s),"
                     " at most every step of the day; more than that is a violation the MPC "

@@ -6,17 +6,19 @@ per session, figures and numbers to ``figures/quick/``). Needs the FMU and the w
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
 from conftest import run_quick_notebooks
 
-from cpbo_lite import analysis, config, tuning
+from cpbo_lite import analysis, config, tuning, violations
 from cpbo_lite.config import figures_dir
+from cpbo_lite.engine import violation_kh
 from cpbo_lite.numbers import section_name
 from cpbo_lite.pbo import PBOSettings
-from cpbo_lite.schedule import cheapest_daytime_price
+from cpbo_lite.schedule import cheapest_daytime_price, effective_daytime_lower_c
 
 pytestmark = pytest.mark.slow  # the quick pipeline: a few minutes for 03-05 on 2 cores
 
@@ -121,6 +123,42 @@ def test_online_week_is_the_cached_runs_week(numbers):
         if prev is not None:  # q_t = 1 iff the day cost no more than the previous occupied day
             assert w[f"q_d{day}"] == int(w[f"cost_d{day}_eur"] <= prev)
         prev = w[f"cost_d{day}_eur"]
+
+
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+@pytest.mark.parametrize("occupant", ("energy", "comfort"))
+def test_every_tuned_days_violations_are_recorded(numbers, protocol, occupant):
+    """The violations of every day of every tuned run, recomputed from the cached steps with
+    engine.violation_kh; the capacity part never exceeds the whole."""
+    v = section(numbers, f"{occupant}_occupant_days", protocol)["violations"]
+    runs = [r for r in quick_runs((occupant,), protocol) if r.config.learns]
+    daily = []
+    for r in runs:
+        for _, g in r.steps.groupby("day"):
+            daily.append(violation_kh(g["y_next_c"], g["lower_c"],
+                                      np.full(len(g), r.config.mpc.upper_c)))  # fmt: skip
+    assert v["n_days"] == len(daily) == len(runs) * SIZE.n_days and v["n_runs"] == len(runs)
+    assert v["all"]["max_kh"] == pytest.approx(max(daily))
+    assert v["all"]["median_kh"] == pytest.approx(np.median(daily))
+    assert v["own"]["max_kh"] <= v["all"]["max_kh"] + 1e-9  # 1e-9: K h summed in floats
+    assert v["days_above_own"] <= v["days_above"] and v["failed_solves"] == 0
+    # the same computation on the same cached steps, through JSON as the notebook records it
+    again = json.loads(json.dumps(violations.violation_numbers(violations.run_violations(runs))))
+    assert v == again
+
+
+@pytest.mark.parametrize("protocol", config.PROTOCOLS)
+def test_the_day45_mechanism_is_searched_over_every_seed(numbers, protocol):
+    m = section(numbers, "energy_occupant_days", protocol)["mechanism"]
+    days = quick_results(("energy",), protocol)
+    cpbo = days[days["method"] == "cpbo"]
+    answers = analysis.exploration_answers(cpbo)
+    assert m == analysis.exploration_numbers(answers)
+    assert m["n_seeds"] == SIZE.n_seeds and m["answered_days"] == int(cpbo["q"].notna().sum())
+    for _, a in answers[answers["mechanism"]].iterrows():  # the days it names show it
+        prev = cpbo[(cpbo["seed"] == a["seed"]) & (cpbo["day"] == a["previous_day"])].iloc[0]
+        assert a["q"] == 1 and prev["cost_eur"] > a["cost_eur"]
+        assert effective_daytime_lower_c(prev["theta1"], prev["theta2"]) > a["lower_c"]
 
 
 @pytest.mark.parametrize("protocol", config.PROTOCOLS)
