@@ -188,6 +188,21 @@ def _bullet_protocol(numbers: dict[str, Any]) -> str:
                           f"{_verdict_text(e)} every day." for o, e in changed])  # fmt: skip
 
 
+def _bullet_why(numbers: dict[str, Any]) -> str | None:
+    """Why the comfort result is what it is (:func:`_why_intro`'s numbers), when recorded."""
+    n = numbers.get(section_name("comfort_occupant", config.DEFAULT_PROTOCOL))
+    if not isinstance(n, dict) or n.get("best_constant_improvement_pct") is None:
+        return None
+    f, share = mechanism._f, mechanism._share
+    return ("**Why the comfort result is what it is**: contextual PBO's median improvement "
+            f"({f(n.get('improvement_cpbo_median_pct'))}) lies between the best constant θ in "
+            f"hindsight ({f(n['best_constant_improvement_pct'])}) and the rule θ2 = clip(z + "
+            f"20 °C) that knows the utility ({f(n.get('rule_improvement_pct'))}): a learning "
+            f"share of {f(n.get('learning_share_cpbo_median'), '.2f', '')}; θ1 switched θ2 off "
+            f"on {share(n.get('theta1_masked_days_share_cpbo'))} of its occupied days "
+            "(`REPRODUCTION.md`, \"Why the verdicts are what they are\").")
+
+
 #: The summary's bullets, in order: each a function of the recorded numbers that gives one
 #: Markdown bullet (without its ``- ``), or None when it has nothing to say. A new finding is
 #: one more function here.
@@ -197,6 +212,7 @@ SUMMARY_BULLETS: tuple[Callable[[dict[str, Any]], str | None], ...] = (
     lambda numbers: _bullet_verdict(numbers, FAILS, "What does not reproduce"),
     lambda numbers: _bullet_verdict(numbers, UNDECIDED,
                                     "Undecided (the seeds spread more than the claimed number)"),
+    _bullet_why,
     _bullet_protocol,
 )  # fmt: skip
 
