@@ -458,6 +458,39 @@ def run_fmu() -> Path:
     return path
 
 
+class StepOutputs(Mapping[str, float]):
+    """The outputs of one step by name (BOPTEST units): a read-only view of the step's row of
+    the history, so that no dictionary of all the FMU's outputs is built every step.
+
+    Parameters
+    ----------
+    index : each output's position in ``values``.
+    values : the outputs' values, never changed afterwards.
+    """
+
+    __slots__ = ("_index", "_values")
+
+    def __init__(self, index: Mapping[str, int], values: list[float]) -> None:
+        self._index = index
+        self._values = values
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[self._index[name]]
+
+    def get(self, name: str, default: Any = None) -> Any:
+        i = self._index.get(name)
+        return default if i is None else self._values[i]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._index)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __repr__(self) -> str:
+        return f"StepOutputs({dict(self)})"
+
+
 @dataclass(frozen=True)
 class BuildingState:
     """A saved state of a :class:`Building` (FMU state, time, history length, and the heat
@@ -523,11 +556,17 @@ class Building:
             f"reaQHea_y every {config.ENERGY_SAMPLE_S:g} s")  # fmt: skip
         self._q_vr = self._vars["reaQHea_y"].valueReference
         self._q_pos = self.outputs.index("reaQHea_y")
+        #: the meter's place among the outputs (None: the heat energy is integrated)
+        self._meter_pos = (self.outputs.index(ENERGY_METER)
+                           if self.energy_source == ENERGY_METER else None)  # fmt: skip
+        self._out_index = {n: i for i, n in enumerate(self.outputs)}
         # the step's FMI calls reuse these ctypes arrays (fmpy's getReal builds new ones)
         self._out_vr_c = (fmi2ValueReference * len(self._out_vr))(*self._out_vr)
         self._out_buf = (fmi2Real * len(self._out_vr))()
         self._act_vr_c = (fmi2ValueReference * len(self._act))(*self._act.values())
         self._act_flags: dict[frozenset[str], Any] = {}
+        # the value references of each set of overridden inputs, as a ctypes array
+        self._set_vr: dict[tuple[str, ...], Any] = {}
         self._in_range = {
             n: (-math.inf if v.min is None else float(v.min),
                 math.inf if v.max is None else float(v.max))
@@ -573,8 +612,8 @@ class Building:
         BOPTEST's KPIs integrate it. NaN before :meth:`reset`. Differences are what count."""
         if not self._t_hist:
             return math.nan
-        if self.energy_source == ENERGY_METER:
-            return float(self._out_hist[-1][self.outputs.index(ENERGY_METER)])
+        if self._meter_pos is not None:
+            return float(self._out_hist[-1][self._meter_pos])
         return self._energy_j
 
     # ------------------------------------------------------------------------------------
@@ -619,11 +658,12 @@ class Building:
         self._energy_j = 0.0
         return dict(zip(self.outputs, values, strict=True))
 
-    def step(self, overrides: dict[str, float] | None = None) -> dict[str, float]:
+    def step(self, overrides: Mapping[str, float] | None = None) -> StepOutputs:
         """Advance one communication step with ``overrides`` (``{"oveValRad_u": 0.3}``).
 
         Each overridden input has its ``_activate`` set for this step only; every other input
-        follows the FMU's baseline control. Returns the outputs at the end of the step.
+        follows the FMU's baseline control. Returns the outputs at the end of the step, by
+        name (:class:`StepOutputs`).
         """
         self._check_ready()
         values = self._validate(overrides) if overrides else {}
@@ -633,13 +673,19 @@ class Building:
             )
         applied = self._no_overrides
         if values:
-            self._fmu.setReal([self._in_vr[n] for n in values], list(values.values()))
+            names = tuple(values)
+            vr = self._set_vr.get(names)
+            if vr is None:
+                vr = (fmi2ValueReference * len(names))(*(self._in_vr[n] for n in names))
+                self._set_vr[names] = vr
+            self._fmu.fmi2SetReal(self._fmu.component, vr, len(names),
+                                  (fmi2Real * len(names))(*values.values()))  # fmt: skip
             row = list(applied)
             for n, v in values.items():
                 row[self._in_pos[n]] = v
             applied = tuple(row)
         self._set_activations(values)
-        if self.energy_source == ENERGY_METER:
+        if self._meter_pos is not None:
             self._fmu.doStep(currentCommunicationPoint=self._time,
                              communicationStepSize=self.step_s)  # fmt: skip
         else:
@@ -650,7 +696,7 @@ class Building:
         self._t_hist.append(self._time)
         self._out_hist.append(out)
         self._history_cache = None
-        return dict(zip(self.outputs, out, strict=True))
+        return StepOutputs(self._out_index, out)
 
     def _step_sampling_heat(self, q_start_w: float) -> float:
         """One communication step in sub-steps of at most ``config.ENERGY_SAMPLE_S``; returns

@@ -131,33 +131,31 @@ def run_steps(
     reader = ForecastReader(building)
     meter = meter or EnergyMeter(building)
     n_fc = int(getattr(policy, "forecast_steps", 1))
-    t0_k, step_s = config.T0_K, config.STEP_S
-    cols: dict[str, list[Any]] = {c: [] for c in _STEP_COLUMNS}
+    t0_k, step_s, start = config.T0_K, config.STEP_S, float(start_time_s)
+    rows: list[tuple[float, ...]] = []  # one per step, in the order of _STEP_COLUMNS
     extra_cols: dict[str, list[Any]] = {}
     for k in range(n_steps):
-        t = float(start_time_s) + k * step_s
+        t = start + k * step_s
         fc = reader(n_fc, t)
         valve, extra = (None, {}) if policy is None else policy(t, y, fc)
         out = building.step(None if valve is None else {"oveValRad_u": float(valve)})
         y_next = float(out["reaTZon_y"]) - t0_k
-        cols["time_s"].append(t)
-        cols["y_c"].append(y)
-        cols["valve"].append(float(out["oveValRad_y"]) if valve is None else float(valve))
-        cols["TDryBul_c"].append(float(fc["TDryBul"][0]) - t0_k)
-        cols["HGloHor"].append(float(fc["HGloHor"][0]))
-        cols["price"].append(float(fc["PriceDistrictHeatingPower"][0]))
-        cols["reaQHea_y"].append(float(out["reaQHea_y"]))
-        cols["q_mean_w"].append(meter.mean_power_w(out))
-        cols["y_next_c"].append(y_next)
-        cols["t_out_next_c"].append(float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - t0_k)
+        rows.append((
+            t, y, float(out["oveValRad_y"]) if valve is None else float(valve),
+            float(fc["TDryBul"][0]) - t0_k, float(fc["HGloHor"][0]),
+            float(fc["PriceDistrictHeatingPower"][0]), float(out["reaQHea_y"]),
+            meter.mean_power_w(out), y_next,
+            float(out.get("weaSta_reaWeaTDryBul_y", math.nan)) - t0_k,
+        ))  # fmt: skip
         for name, v in extra.items():
             extra_cols.setdefault(name, []).append(v)
         y = y_next
-    table = pd.DataFrame(cols)
-    table["controller"] = controller
-    for name, col in extra_cols.items():
-        table[name] = col
-    return table
+    # the table in one construction (a column added to a frame costs as much as the frame)
+    values = np.array(rows, dtype=float).reshape(n_steps, len(_STEP_COLUMNS))
+    data: dict[str, Any] = {c: values[:, i] for i, c in enumerate(_STEP_COLUMNS)}
+    data["controller"] = [controller] * n_steps
+    data.update(extra_cols)
+    return pd.DataFrame(data)
 
 
 #: The columns of every step table, in order (then ``controller`` and a policy's extras).

@@ -375,6 +375,9 @@ class EconomicMPC:
         self._z[parts["one"]] = 1.0
         self._z_y, self._z_u = parts["y"], parts["u"]
         self._z_in = {name: parts[name] for name in self._free.exo_names}
+        #: (column, its part of z, whether it is in kelvin) of each exogenous input
+        self._exo = tuple((name, parts[name], name in KELVIN_COLUMNS)
+                          for name in self._free.exo_names)  # fmt: skip
         # the ranged rows' bounds: lower - y_free <= G u + e+ - e- <= upper - y_free
         self._row_lo = np.empty(N)
         self._row_up = np.empty(N)
@@ -445,6 +448,49 @@ class EconomicMPC:
             status = h.run()
         return status
 
+    def _fill_z(self, y_hist: Any, u_hist: Any, forecast: Mapping[str, Any]) -> np.ndarray:
+        """Lay the measured history and the forecast out in the free response's input ``z``
+        (model units) and return the prices p_0..p_N [EUR/kWh].
+
+        The checks are those of :func:`horizon_inputs` and :func:`arx_window`, made here in
+        one pass over the buffer for a forecast of float arrays (the closed loop's
+        :class:`cpbo_lite.inputs.Forecast`): the values are finite when the sums of ``z``
+        and of the prices are. When any check fails (or a sum overflows), those functions
+        lay the inputs out again and raise their own errors (or find none).
+        """
+        N, z = self._N, self._z
+        price = _float_column(forecast.get(PRICE_COLUMN), N)
+        ok = price is not None
+        for name, part, kelvin in self._exo if ok else ():
+            v = _float_column(forecast.get(name), N)
+            if v is None:
+                ok = False
+                break
+            v = v[:N]
+            if kelvin:
+                if not v.min() >= KELVIN_MIN:  # (NaN too)
+                    ok = False
+                    break
+                np.subtract(v, T0_K, out=z[part])
+            else:
+                z[part] = v
+        if ok:
+            yh, uh = arx_window(self.model, y_hist, u_hist)
+            z[self._z_y] = yh
+            z[self._z_u] = uh.ravel()
+            price = price[: N + 1]
+            if math.isfinite(np.add.reduce(z)) and math.isfinite(np.add.reduce(price)):
+                return price
+        cols, price = horizon_inputs(self.model, forecast, self.settings)
+        yh, uh = arx_window(self.model, y_hist, u_hist)
+        z[self._z_y] = yh
+        z[self._z_u] = uh.ravel()
+        if not np.isfinite(z[: self._z_u.stop]).all():
+            raise ValueError("y_hist or u_hist contains NaN/inf")
+        for name, v in cols:
+            z[self._z_in[name]] = v
+        return price
+
     def solve(
         self,
         y_hist: Any,
@@ -474,16 +520,8 @@ class EconomicMPC:
         if theta is not self._theta:  # (the controller's theta is checked once, when set)
             theta = self.check_theta(theta)
         t1, t2 = theta
-        cols, price = horizon_inputs(self.model, forecast, s)
-        yh, uh = arx_window(self.model, y_hist, u_hist)
-        z = self._z
-        z[self._z_y] = yh
-        z[self._z_u] = uh.ravel()
-        if not np.isfinite(z[: self._z_u.stop]).all():
-            raise ValueError("y_hist or u_hist contains NaN/inf")
-        for name, v in cols:
-            z[self._z_in[name]] = v
-        y_free = self._free.matrix @ z
+        price = self._fill_z(y_hist, u_hist, forecast)
+        y_free = self._free.matrix @ self._z
         lo = bounds_ahead(self._occupied_ahead(time_s), price, t1, t2, s.high_price_lower_c,
                           s.night_lower_c)  # fmt: skip
         h = self._h
@@ -508,7 +546,7 @@ class EconomicMPC:
         except Exception as exc:  # noqa: BLE001 - a solver crash is a failed solve
             status, ok = f"error: {exc}", False
         if ok:
-            x = np.asarray(h.getSolution().col_value, float)
+            x = np.fromiter(h.getSolution().col_value, float, 3 * N)
             u = np.clip(x[:N], 0.0, 1.0)
             # the violation: at most one of e+, e- is > 0
             eps = np.maximum(x[N : 2 * N], 0.0) + np.maximum(x[2 * N :], 0.0)
@@ -535,6 +573,13 @@ class EconomicMPC:
             stopped_by=stopped_by,
             iterations=iterations,
         )
+
+
+def _float_column(v: Any, n: int) -> np.ndarray | None:
+    """``v`` when it is a 1-D float64 array of at least ``n`` entries, else None."""
+    if isinstance(v, np.ndarray) and v.dtype == np.float64 and v.ndim == 1 and v.shape[0] >= n:
+        return v
+    return None
 
 
 #: HiGHS's statuses of a solve stopped short by a limit.

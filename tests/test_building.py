@@ -50,6 +50,23 @@ def test_reset_warmup_and_steps(bld: Building) -> None:
     assert (h["reaQHea_y"] >= 0).all()
 
 
+def test_a_steps_outputs_are_its_row_of_the_history(bld: Building) -> None:
+    """What step() returns is the step's row of the history by output name, a mapping that
+    later steps do not change."""
+    first = bld.step({"oveValRad_u": 0.3})
+    kept = dict(first)
+    second = bld.step()
+    h = bld.history
+    assert list(first) == bld.outputs and len(first) == len(bld.outputs)
+    for out, row in ((first, h.iloc[-2]), (second, h.iloc[-1])):
+        assert {n: out[n] for n in bld.outputs} == {n: float(row[n]) for n in bld.outputs}
+    assert dict(first) == kept and first != second
+    assert "reaTZon_y" in first and "oveValRad_u" not in first
+    assert first.get("oveValRad_u", -1.0) == -1.0 and first.get("reaTZon_y") == kept["reaTZon_y"]
+    with pytest.raises(KeyError):
+        first["oveValRad_u"]
+
+
 def test_override_applies_for_one_step_and_is_recorded(bld: Building) -> None:
     bld.step({"oveValRad_u": 0.7})
     bld.step()

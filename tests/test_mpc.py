@@ -278,6 +278,34 @@ def test_theta_and_forecast_errors(model):
         MPCSettings(horizon=0)
 
 
+def test_the_inputs_are_laid_out_and_checked_alike_for_any_forecast(model):
+    """The MPC checks a forecast of float arrays in one pass and any other mapping column by
+    column: both give the same LP (the same optimum, bit for bit), and a non-finite value
+    anywhere, an infinity that passes the kelvin check included, is refused by name."""
+    y_hist, u_hist, fc, theta, time_s = random_case(np.random.default_rng(4))
+    arrays = EconomicMPC(model).solve(y_hist, u_hist, fc, theta, time_s)
+    lists = EconomicMPC(model).solve(y_hist, u_hist, {k: list(v) for k, v in fc.items()},
+                                     theta, time_s)  # fmt: skip
+    assert arrays.success and lists.success
+    for name in ("u", "y", "lower", "slack"):
+        assert np.array_equal(getattr(arrays, name), getattr(lists, name)), name
+    assert arrays.cost == lists.cost
+    mpc = EconomicMPC(model)
+    hot = dict(fc, TDryBul=np.where(np.arange(N) == 5, np.inf, fc["TDryBul"]))
+    with pytest.raises(ValueError, match="NaN/inf.*TDryBul"):
+        mpc.solve(y_hist, u_hist, hot, theta, time_s)
+    price = dict(fc, PriceDistrictHeatingPower=np.where(np.arange(N + 1) == 7, np.nan,
+                                                         fc["PriceDistrictHeatingPower"]))
+    with pytest.raises(ValueError, match="NaN/inf.*PriceDistrictHeatingPower"):
+        mpc.solve(y_hist, u_hist, price, theta, time_s)
+    for y_bad, u_bad in ((np.where(np.arange(12) == 11, np.nan, y_hist), u_hist),
+                         (y_hist, np.where(np.arange(33).reshape(11, 3) == 31, np.inf, u_hist))):
+        with pytest.raises(ValueError, match="y_hist or u_hist contains NaN/inf"):
+            mpc.solve(y_bad, u_bad, fc, theta, time_s)
+    # after refusing, the same MPC solves the good problem to the same optimum
+    assert np.array_equal(mpc.solve(y_hist, u_hist, fc, theta, time_s).u, arrays.u)
+
+
 def run_closed_loop(model, theta, steps=96, fail_at=()):
     b = StandInBuilding()
     b.reset(43 * DAY_S, 3 * DAY_S)
