@@ -18,6 +18,11 @@ last, to show how much the machine's load drifted). The start-up cost is measure
 task per worker on each backend (a local cluster's start and shutdown against the pool's).
 The runs' numbers are compared across backends too (they must be identical).
 
+Printed last: the core-seconds per run of the process pool's sweep against the same runs in
+this process (target: at most :data:`TARGET_SWEEP_RATIO` times), by wall time x workers
+and by CPU time, with what a worker pays once per sweep apart from its runs: its start-up
+(spawn, imports) and the first PPD of its process (pythermalcomfort's import).
+
 Usage::
 
     make bench                                                 # all benchmarks
@@ -55,6 +60,8 @@ BACKENDS: tuple[tuple[str, str, int], ...] = (
     ("local Dask cluster, 2 workers", "local", 2),
     ("process pool, 2 workers (again)", "process", 2),  # the load's drift during the run
 )
+#: Core-seconds per run in a sweep over those of the same run in this process, at most.
+TARGET_SWEEP_RATIO = 1.15
 TIMING = ("mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max", "propose_s")
 
 
@@ -69,11 +76,19 @@ def cpu_s() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def startup(backend: str, n_workers: int) -> tuple[float, float]:
-    """Wall and CPU time of one trivial task per worker: the backend's start and shutdown
+def first_ppd(x: int) -> int:
+    """The task that measures a worker's first PPD (which imports pythermalcomfort)."""
+    from cpbo_lite.occupants import ppd_percent
+
+    ppd_percent(22.0)
+    return x
+
+
+def startup(backend: str, n_workers: int, task=nothing) -> tuple[float, float]:
+    """Wall and CPU time of one trivial ``task`` per worker: the backend's start and shutdown
     [s]."""
     t0, c0 = time.perf_counter(), cpu_s()
-    list(dispatch.map_as_completed(nothing, range(n_workers), backend=backend,
+    list(dispatch.map_as_completed(task, range(n_workers), backend=backend,
                                    n_workers=n_workers, progress=False))  # fmt: skip
     return time.perf_counter() - t0, cpu_s() - c0
 
@@ -142,6 +157,17 @@ def main() -> None:
           f"(2 workers) {pw:.2f} / {pc:.2f}, local Dask cluster (1 worker) {l1w:.2f} / {l1c:.2f},"
           f" (2 workers) {l2w:.2f} / {l2c:.2f}: a 2-worker local cluster costs {l2w - pw:+.2f} s"
           f" wall and {l2c - pc:+.2f} CPU s more than the pool per sweep")  # fmt: skip
+    (_, n_pool, w_pool, c_pool, _), (_, _, w_here, c_here, _) = rows[0], rows[1]
+    n_runs = len(tuning.unique_configs(configs))
+    ppd_w, ppd_c = startup("process", 2, first_ppd)
+    core, core_here = w_pool * n_pool / n_runs, w_here / n_runs
+    ratio = core / core_here
+    print(f"core-seconds per run ({n_runs} runs): sweep on the process pool {core:.2f} "
+          f"(wall x {n_pool} workers), CPU {c_pool / n_runs:.2f}; the same runs in this process "
+          f"{core_here:.2f}, CPU {c_here / n_runs:.2f}; ratio {ratio:.2f} by wall x workers, "
+          f"{c_pool / c_here:.2f} by CPU (target <= {TARGET_SWEEP_RATIO}: "
+          f"{'met' if ratio <= TARGET_SWEEP_RATIO else 'MISSED'}); once per sweep and worker: "
+          f"start-up {pc / 2:.2f} CPU s, the first PPD {max(ppd_c - pc, 0.0) / 2:.2f} CPU s")
     if not all(r[4] for r in rows):
         raise SystemExit("the backends' numbers differ")
 

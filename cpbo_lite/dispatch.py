@@ -16,6 +16,7 @@ pool stays the default is in the README ("Running sweeps on a cluster").
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import signal
@@ -33,6 +34,10 @@ from . import config
 THREAD_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: How long to try to reach a Dask scheduler before giving up [s].
 CONNECT_TIMEOUT_S: float = 10.0
+#: When set, the file to which every :func:`map_as_completed` call appends one JSON line
+#: when it ends: its label, tasks, workers, backend and its start and end [s since the
+#: epoch] (the pipeline's record of the sweeps inside each notebook).
+ENV_SWEEP_LOG: str = "CPBO_SWEEP_LOG"
 
 
 class DispatchError(RuntimeError):
@@ -142,6 +147,7 @@ def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_worke
     taken: list[Any] = []  # the items handed out, by index
     running: dict[Future[Any], int] = {}
     bar = tqdm(total=total, desc=desc, disable=not progress)
+    started = time.time()
     try:
         with _executor(where, n_workers) as (pool, window, lost_types):
             try:
@@ -174,6 +180,17 @@ def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_worke
                     fut.cancel()
     finally:
         bar.close()
+        _log_call(desc, len(taken), n_workers, where, started)
+
+
+def _log_call(desc: str | None, tasks: int, n_workers: int, where: str, started: float) -> None:
+    """Append a call's line to the file :data:`ENV_SWEEP_LOG` names (nothing when unset)."""
+    path = os.environ.get(ENV_SWEEP_LOG)
+    if path:
+        line = {"desc": desc or "", "tasks": tasks, "workers": n_workers, "backend": where,
+                "start": started, "end": time.time()}  # fmt: skip
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(json.dumps(line) + "\n")
 
 
 _END = object()

@@ -121,3 +121,20 @@ def record_numbers(
         text = json.dumps(data, indent=2, sort_keys=True) + "\n"
         files.atomic_write_bytes(p, text.encode())
     return p
+
+
+def record_in_section(section: str, key: str, value: Any, *, quick: bool = False) -> Path:
+    """Set ``key`` of ``section`` (made when missing) to ``value``, keeping everything else
+    of the numbers file as it is (e.g. the pipeline's timeline in its ``run`` section, known
+    only once the site is built); under the same lock as :func:`record_numbers`."""
+    figures_dir(quick, create=True)
+    p = numbers_path(quick)
+    with files.lock(p.parent / LOCK_FILE):
+        data = _read(p)
+        sec = data.setdefault(section, {})
+        if not isinstance(sec, dict):
+            raise ValueError(f"{p}: section {section!r} is not a JSON object")
+        sec[key] = _clean(value)
+        text = json.dumps(data, indent=2, sort_keys=True) + "\n"
+        files.atomic_write_bytes(p, text.encode())
+    return p

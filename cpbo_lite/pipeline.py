@@ -25,15 +25,21 @@ table) from the recorded ``numbers.json``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import math
+import os
 import platform
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
+from datetime import datetime
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import papermill as pm
 from nbclient.exceptions import DeadKernelError
@@ -41,8 +47,8 @@ from nbclient.exceptions import DeadKernelError
 from . import calibration, choices, config, executed, report, reproduction, site, tuning
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
-from .dispatch import DispatchError, check_reachable
-from .numbers import read_numbers, record_numbers
+from .dispatch import ENV_SWEEP_LOG, DispatchError, check_reachable
+from .numbers import read_numbers, record_in_section, record_numbers
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
 
@@ -234,6 +240,54 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     return write_reports(root, quick=quick)
 
 
+@contextlib.contextmanager
+def _logging_sweeps(path: Path) -> Iterator[None]:
+    """Name ``path`` in :data:`cpbo_lite.dispatch.ENV_SWEEP_LOG` meanwhile (a notebook's
+    kernel inherits it)."""
+    saved = os.environ.get(ENV_SWEEP_LOG)
+    os.environ[ENV_SWEEP_LOG] = str(path)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(ENV_SWEEP_LOG, None)
+        else:
+            os.environ[ENV_SWEEP_LOG] = saved
+
+
+def timeline(runs: list[NotebookRun], sweep_log: Path, *, site_s: float, total_s: float
+             ) -> dict[str, Any]:  # fmt: skip
+    """Where the run's wall time went [s], printed one line a notebook: each notebook's wall
+    time, its cells' (papermill's record in the executed copy), its kernel's (the rest: the
+    kernel's start and stop, papermill) and the sweeps inside it (the lines that
+    :func:`cpbo_lite.dispatch.map_as_completed` appended to ``sweep_log``, a notebook's being
+    those that started while it ran); then the site and the rest (checks, reports)."""
+    calls = ([json.loads(line) for line in sweep_log.read_text().splitlines() if line.strip()]
+             if sweep_log.is_file() else [])  # fmt: skip
+    notebooks = {}
+    for r in runs:
+        nb = json.loads(r.output.read_text(encoding="utf-8"))
+        meta = nb.get("metadata", {}).get("papermill", {})
+        t0, t1 = (datetime.fromisoformat(meta[k]).timestamp() if meta.get(k) else math.nan
+                  for k in ("start_time", "end_time"))  # fmt: skip
+        cells = sum(c.get("metadata", {}).get("papermill", {}).get("duration") or 0.0
+                    for c in nb.get("cells", []))  # fmt: skip
+        sweeps = [{"desc": c["desc"], "tasks": c["tasks"], "workers": c["workers"],
+                   "seconds": round(c["end"] - c["start"], 1)}
+                  for c in calls if t0 <= c["start"] <= t1]  # fmt: skip
+        notebooks[r.name] = {"seconds": round(r.seconds, 1), "cells_s": round(cells, 1),
+                             "kernel_s": round(r.seconds - cells, 1), "sweeps": sweeps}  # fmt: skip
+        said = ", ".join(f"{c['desc'] or 'tasks'} {c['tasks']} on {c['workers']} worker(s) "
+                         f"{c['seconds']:.1f} s" for c in sweeps) or "no sweep"  # fmt: skip
+        print(f"[pipeline] time: {r.name} {r.seconds:.1f} s = cells {cells:.1f} s (sweeps: "
+              f"{said}) + kernel {r.seconds - cells:.1f} s", flush=True)
+    rest = total_s - site_s - sum(r.seconds for r in runs)
+    print(f"[pipeline] time: site {site_s:.1f} s, the rest (checks, reports) {rest:.1f} s",
+          flush=True)  # fmt: skip
+    return {"notebooks": notebooks, "site_s": round(site_s, 1), "rest_s": round(rest, 1),
+            "total_s": round(total_s, 1)}
+
+
 def _say_problems(problems: list[str]) -> None:
     for msg in problems:
         print(f"[pipeline] outside its band: {msg}", flush=True)
@@ -268,12 +322,16 @@ def run(
               flush=True)  # fmt: skip
         return []
     runs: list[NotebookRun] = []
+    sweep_log = config.executed_dir(quick, root) / "sweeps.jsonl"  # (timeline's record)
+    sweep_log.parent.mkdir(parents=True, exist_ok=True)
+    sweep_log.write_text("")
     for name in names:
         if not (root / "notebooks" / f"{name}.ipynb").exists():
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
             continue
         print(f"[pipeline] {name} ({'quick' if quick else 'full'}) ...", flush=True)
-        r = run_notebook(name, quick=quick, root=root)
+        with _logging_sweeps(sweep_log):
+            r = run_notebook(name, quick=quick, root=root)
         print(f"[pipeline] {name}: {r.seconds:.1f} s", flush=True)
         runs.append(r)
     if study:
@@ -281,8 +339,13 @@ def run(
     else:
         seconds = {r.name: round(r.seconds, 1) for r in runs}
         _say_problems(finish(root, quick=quick, seconds=seconds))
+    t_site = time.perf_counter()
     index = site.build(quick=quick)
     print(f"[pipeline] site: {executed.shown_path(index)} (open it in a browser)", flush=True)
+    now = time.perf_counter()
+    times = timeline(runs, sweep_log, site_s=now - t_site, total_s=now - t_start)
+    if not study:
+        record_in_section("run", "timeline", times, quick=quick)
     print(f"[pipeline] done in {time.perf_counter() - t_start:.1f} s wall ({len(runs)} "
           "notebooks and the site)", flush=True)
     return runs

@@ -4,6 +4,7 @@ clear error, and a bad backend is refused before anything runs."""
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import tempfile
@@ -47,6 +48,24 @@ def test_every_task_runs_once_and_returns_its_result(backend, n, monkeypatch):
     threads = {r[1] for _, r in out}
     # workers get one BLAS thread each; one worker of the pool is this process
     assert threads == ({"7"} if (backend, n) == ("process", 1) else {"1"})
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_each_call_is_logged_in_the_named_file_and_only_then(n, tmp_path, monkeypatch):
+    log = tmp_path / "calls.jsonl"
+    monkeypatch.delenv(dispatch.ENV_SWEEP_LOG, raising=False)
+    list(dispatch.map_as_completed(square, range(3), backend="process", n_workers=n,
+                                   progress=False))  # fmt: skip
+    assert not log.exists()
+    monkeypatch.setenv(dispatch.ENV_SWEEP_LOG, str(log))
+    t0 = time.time()
+    for desc, items in (("first", range(3)), ("second", range(5))):
+        list(dispatch.map_as_completed(square, items, backend="process", n_workers=n,
+                                       desc=desc, progress=False))  # fmt: skip
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [(c["desc"], c["tasks"], c["workers"], c["backend"]) for c in lines] == [
+        ("first", 3, n, "process"), ("second", 5, n, "process")]
+    assert t0 <= lines[0]["start"] <= lines[0]["end"] <= lines[1]["start"] <= lines[1]["end"]
 
 
 @pytest.mark.parametrize("n", [1, 2])

@@ -98,3 +98,16 @@ def test_a_figures_folder_that_is_a_file_is_refused_naming_the_variable(tmp_path
     with pytest.raises(FolderError, match=r"figs \(\$CPBO_FIGURES_DIR\) is a file, not a folder"):
         numbers.record_numbers("x", {"a": 1}, quick=True)
     assert (tmp_path / "figs").read_text() == "not a folder"
+
+
+def test_recording_in_a_section_keeps_the_rest_of_the_file(tmp_path, monkeypatch):
+    monkeypatch.setenv(config.ENV_FIGURES_DIR, str(tmp_path))
+    record_numbers("run", {"a": 1, "b": {"c": 2}}, quick=True)
+    record_numbers("other", {"x": 3}, quick=True)
+    numbers.record_in_section("run", "timeline", {"site_s": float("nan"), "n": 4}, quick=True)
+    numbers.record_in_section("new", "k", [1, 2], quick=True)
+    assert read_numbers(True) == {"run": {"a": 1, "b": {"c": 2},
+                                          "timeline": {"site_s": None, "n": 4}},
+                                  "other": {"x": 3}, "new": {"k": [1, 2]}}  # fmt: skip
+    numbers.record_in_section("run", "a", 5, quick=True)
+    assert read_numbers(True)["run"]["a"] == 5 and read_numbers(True)["other"] == {"x": 3}

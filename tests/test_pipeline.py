@@ -221,6 +221,44 @@ def test_a_runs_products_follow_its_figures_folder(tmp_path, monkeypatch):
     assert config.site_dir(True) == tmp_path / "build" / "site-quick"
 
 
+def test_the_timeline_splits_each_notebook_into_cells_sweeps_and_kernel(tmp_path, capsys):
+    """A notebook's time is its cells' (papermill's record) plus its kernel's (the rest); a
+    sweep belongs to the notebook that ran while it started."""
+    import json
+
+    def executed(name: str, start: str, end: str, durations: list[float]) -> pipeline.NotebookRun:
+        nb = nbformat.v4.new_notebook()
+        nb.metadata["papermill"] = {"start_time": start, "end_time": end}
+        for d in durations:
+            cell = nbformat.v4.new_code_cell("pass")
+            cell.metadata["papermill"] = {"duration": d}
+            nb.cells.append(cell)
+        out = tmp_path / f"{name}.ipynb"
+        nbformat.write(nb, out)
+        return pipeline.NotebookRun(name=name, seconds=12.0, output=out)
+
+    runs = [executed("03_a", "2026-01-01T00:00:00+00:00", "2026-01-01T00:00:12+00:00",
+                     [1.0, 8.0, 0.5]),
+            executed("04_b", "2026-01-01T00:00:12+00:00", "2026-01-01T00:00:24+00:00", [9.0])]
+    t0 = 1767225600.0  # 2026-01-01T00:00:00 UTC
+    log = tmp_path / "sweeps.jsonl"
+    log.write_text("".join(json.dumps(c) + "\n" for c in (
+        {"desc": "tuning runs", "tasks": 4, "workers": 2, "backend": "process",
+         "start": t0 + 1.5, "end": t0 + 9.0},
+        {"desc": "tuning runs", "tasks": 6, "workers": 2, "backend": "process",
+         "start": t0 + 14.0, "end": t0 + 22.0})))  # fmt: skip
+    times = pipeline.timeline(runs, log, site_s=3.0, total_s=30.0)
+    a, b = times["notebooks"]["03_a"], times["notebooks"]["04_b"]
+    assert (a["cells_s"], a["kernel_s"], b["cells_s"], b["kernel_s"]) == (9.5, 2.5, 9.0, 3.0)
+    assert [(c["tasks"], c["seconds"]) for c in a["sweeps"]] == [(4, 7.5)]
+    assert [(c["tasks"], c["seconds"]) for c in b["sweeps"]] == [(6, 8.0)]
+    assert (times["site_s"], times["rest_s"], times["total_s"]) == (3.0, 3.0, 30.0)
+    out = capsys.readouterr().out
+    assert "03_a 12.0 s = cells 9.5 s" in out and "site 3.0 s" in out
+    assert pipeline.timeline(runs, tmp_path / "none.jsonl", site_s=0, total_s=24)["notebooks"][
+        "03_a"]["sweeps"] == []
+
+
 # --- one line for every user error, and a clean Ctrl-C -----------------------------------------
 def one_line(err: str) -> str:
     """The one line a command printed on stderr (failing when it printed more)."""
