@@ -8,7 +8,7 @@ sweep does (:func:`cpbo_lite.tuning.run`), with timers wrapped around the parts 
 Printed:
 
 * the median closed-loop day [ms] of the same run repeated without the timers, target
-  <= 60 ms. A day is a calendar day from the first proposal on: 96 MPC steps on the FMU, the
+  <= 50 ms. A day is a calendar day from the first proposal on: 96 MPC steps on the FMU, the
   day's metrics and, on an occupied day, the tuner's proposal and update; the weekends'
   days have no proposal, so the median is an occupied day's;
 * the time of every part per calendar day and its share of the run (the breakdown of the
@@ -16,7 +16,10 @@ Printed:
 * as the reference measured in the same run, the floor of an occupied day without any glue:
   96 bare FMU steps (fmpy calls only) + 96 bare HiGHS re-solves (cost, bounds, run,
   solution) of the LPs this run solved, replayed on one warm-started model + the tuner's
-  mean time per occupied day, and the ratio of the median day to it.
+  mean time per occupied day, and the ratio of the median day to it;
+* per MPC step, the MPC's Python side and the FMU wrapper's time over the bare FMU step
+  (Building.step with the timers, less the bare step measured after the run), against
+  their targets.
 
 The warm-up (baseline control before the first tuning day), storing the run and the first
 PPD of the process (which imports pythermalcomfort) are reported on their own lines and not
@@ -55,7 +58,11 @@ from cpbo_lite.occupants import ppd_percent  # noqa: E402
 from cpbo_lite.pbo import PBOSettings, PreferenceTuner  # noqa: E402
 from cpbo_lite.schedule import occupied_day  # noqa: E402
 
-TARGET_DAY_MS = 60.0
+TARGET_DAY_MS = 50.0
+#: Targets per MPC step [us]: the MPC's Python side (free response, bounds, controller,
+#: without HiGHS's calls) and the FMU wrapper over the raw fmpy step.
+TARGET_MPC_GLUE_US = 40.0
+TARGET_WRAPPER_US = 15.0
 #: highspy calls of a solve other than run() (wrapped on the class, timed together).
 HIGHSPY_CALLS = ("changeColsCost", "changeRowsBounds", "setOptionValue", "getRunTime",
                  "getModelStatus", "getInfoValue", "getSolution", "getObjectiveValue")  # fmt: skip
@@ -308,6 +315,13 @@ def main() -> None:
     n_occupied = sum(occupied_day(cfg.start_day + d, cfg.protocol) for d in range(D))
     pbo_day = 1e3 * T["pbo"] / max(n_occupied, 1)
     floor = config.STEPS_PER_DAY * (np.median(hs) + np.median(fm)) / 1e3 + pbo_day
+    glue_us = 1e6 * mpc_glue / steps
+    wrapper_us = 1e6 * T["building_step"] / steps - float(np.median(fm))
+    print(f"per MPC step: the MPC's Python side {glue_us:.0f} us (target <= "
+          f"{TARGET_MPC_GLUE_US:.0f} us: {'met' if glue_us <= TARGET_MPC_GLUE_US else 'MISSED'}),"
+          f" the FMU wrapper {wrapper_us:.0f} us over the bare step (target <= "
+          f"{TARGET_WRAPPER_US:.0f} us: {'met' if wrapper_us <= TARGET_WRAPPER_US else 'MISSED'});"
+          " both with the timers' own ~1 us a wrapped call")
     print(f"reference (same run): bare HiGHS {np.median(hs):.0f} us/solve on the {hs.size} "
           f"captured LPs, bare FMU {np.median(fm):.0f} us/step, PBO {pbo_day:.1f} ms per "
           f"occupied day: floor {floor:.1f} ms/day; measured day / floor = {med / floor:.2f}")

@@ -14,10 +14,11 @@ test case facts (``../shared/docs/emulator-facts.md``).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -254,6 +255,10 @@ ENV_SHARED_DIR: str = "CPBO_SHARED_DIR"
 #: process pool, ``local`` = a Dask cluster started on this machine for each sweep, else the
 #: address of a running Dask scheduler (``tcp://host:8786``); see :func:`dask_backend`.
 ENV_DASK: str = "CPBO_DASK"
+#: When set, the file to which every sweep (:func:`cpbo_lite.dispatch.map_as_completed`)
+#: appends a line as it ends; the pipeline names one for each notebook's kernel
+#: (:func:`sweep_log_named`) to time the sweeps inside it.
+ENV_SWEEP_LOG: str = "CPBO_SWEEP_LOG"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -496,6 +501,21 @@ def dask_backend() -> str:
     """Where sweeps run: ``$CPBO_DASK`` checked by :func:`check_backend` (unset =
     ``"process"``, the local process pool)."""
     return check_backend(os.environ.get(ENV_DASK), ENV_DASK)
+
+
+@contextlib.contextmanager
+def sweep_log_named(path: Path) -> Iterator[None]:
+    """``$CPBO_SWEEP_LOG`` set to ``path`` meanwhile (the processes started meanwhile, e.g.
+    a notebook's kernel, inherit it); restored afterwards."""
+    saved = os.environ.get(ENV_SWEEP_LOG)
+    os.environ[ENV_SWEEP_LOG] = str(path)
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop(ENV_SWEEP_LOG, None)
+        else:
+            os.environ[ENV_SWEEP_LOG] = saved
 
 
 def set_dask_backend(value: str | None, name: str = ENV_DASK) -> str:

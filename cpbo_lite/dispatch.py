@@ -34,10 +34,6 @@ from . import config
 THREAD_VARS: tuple[str, ...] = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: How long to try to reach a Dask scheduler before giving up [s].
 CONNECT_TIMEOUT_S: float = 10.0
-#: When set, the file to which every :func:`map_as_completed` call appends one JSON line
-#: when it ends: its label, tasks, workers, backend and its start and end [s since the
-#: epoch] (the pipeline's record of the sweeps inside each notebook).
-ENV_SWEEP_LOG: str = "CPBO_SWEEP_LOG"
 
 
 class DispatchError(RuntimeError):
@@ -184,9 +180,11 @@ def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_worke
 
 
 def _log_call(desc: str | None, tasks: int, n_workers: int, where: str, started: float) -> None:
-    """Append a call's line to the file :data:`ENV_SWEEP_LOG` names (nothing when unset)."""
-    path = os.environ.get(ENV_SWEEP_LOG)
-    if path:
+    """Append a call's line (JSON: its label, tasks, workers, backend, start and end [s since
+    the epoch]) to the file ``$CPBO_SWEEP_LOG`` names (:data:`cpbo_lite.config.ENV_SWEEP_LOG`;
+    nothing when unset)."""
+    path = config.env_path(config.ENV_SWEEP_LOG)
+    if path is not None:
         line = {"desc": desc or "", "tasks": tasks, "workers": n_workers, "backend": where,
                 "start": started, "end": time.time()}  # fmt: skip
         with open(path, "a", encoding="utf-8") as f:

@@ -475,6 +475,7 @@ class ForecastServer:
         self.step_s = float(step_s)
         self.radiation_shift_s = float(radiation_shift_s)
         self._grid: Forecast | None = None
+        self._grid_columns: tuple[tuple[str, np.ndarray], ...] = ()
 
     def window(self, time_s: float, n_steps: int) -> Forecast:
         """The forecast at ``n_steps`` sample times from ``time_s`` [s] on (t, t + step, ...).
@@ -490,11 +491,9 @@ class ForecastServer:
         i = int(time_s // step)
         if step == int(step) and i * step == time_s and i >= 0:
             grid = self._forecast_grid()
-            if i + n_steps <= grid.n_steps:
-                return Forecast(
-                    grid.time[i : i + n_steps],
-                    {c: grid[c][i : i + n_steps] for c in FORECAST_COLUMNS},
-                )
+            j = i + n_steps
+            if j <= grid.n_steps:
+                return Forecast(grid.time[i:j], {c: v[i:j] for c, v in self._grid_columns})
         return self.at(time_s + step * np.arange(n_steps, dtype=float))
 
     def _forecast_grid(self) -> Forecast:
@@ -502,6 +501,7 @@ class ForecastServer:
         if self._grid is None:
             n = int(config.YEAR_S // self.step_s) + EXTRA_DAYS * config.STEPS_PER_DAY + 1
             self._grid = self.at(self.step_s * np.arange(n, dtype=float))
+            self._grid_columns = tuple((c, self._grid[c]) for c in FORECAST_COLUMNS)
         return self._grid
 
     def at(self, t: np.ndarray) -> Forecast:

@@ -589,7 +589,7 @@ _STOPPED_BY: dict[Any, str] = {
 }
 
 
-@dataclass
+@dataclass(slots=True)
 class StepRecord:
     """What :class:`MPCController` logs per step."""
 

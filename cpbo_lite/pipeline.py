@@ -25,16 +25,13 @@ table) from the recorded ``numbers.json``.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import logging
 import math
-import os
 import platform
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import datetime
 from importlib import metadata
@@ -47,7 +44,7 @@ from nbclient.exceptions import DeadKernelError
 from . import calibration, choices, config, executed, report, reproduction, site, tuning
 from .building import FMUInfo, check_fmu, run_fmu
 from .config import figures_dir, fmu_path, repo_root
-from .dispatch import ENV_SWEEP_LOG, DispatchError, check_reachable
+from .dispatch import DispatchError, check_reachable
 from .numbers import read_numbers, record_in_section, record_numbers
 from .report import NOTEBOOKS, STUDY_NOTEBOOK
 from .site import SiteError
@@ -240,21 +237,6 @@ def finish(root: Path, *, quick: bool, seconds: dict[str, float]) -> list[str]:
     return write_reports(root, quick=quick)
 
 
-@contextlib.contextmanager
-def _logging_sweeps(path: Path) -> Iterator[None]:
-    """Name ``path`` in :data:`cpbo_lite.dispatch.ENV_SWEEP_LOG` meanwhile (a notebook's
-    kernel inherits it)."""
-    saved = os.environ.get(ENV_SWEEP_LOG)
-    os.environ[ENV_SWEEP_LOG] = str(path)
-    try:
-        yield
-    finally:
-        if saved is None:
-            os.environ.pop(ENV_SWEEP_LOG, None)
-        else:
-            os.environ[ENV_SWEEP_LOG] = saved
-
-
 def timeline(runs: list[NotebookRun], sweep_log: Path, *, site_s: float, total_s: float
              ) -> dict[str, Any]:  # fmt: skip
     """Where the run's wall time went [s], printed one line a notebook: each notebook's wall
@@ -330,7 +312,7 @@ def run(
             print(f"[pipeline] {name}: not there yet, skipped", flush=True)
             continue
         print(f"[pipeline] {name} ({'quick' if quick else 'full'}) ...", flush=True)
-        with _logging_sweeps(sweep_log):
+        with config.sweep_log_named(sweep_log):
             r = run_notebook(name, quick=quick, root=root)
         print(f"[pipeline] {name}: {r.seconds:.1f} s", flush=True)
         runs.append(r)

@@ -53,11 +53,11 @@ def test_every_task_runs_once_and_returns_its_result(backend, n, monkeypatch):
 @pytest.mark.parametrize("n", [1, 2])
 def test_each_call_is_logged_in_the_named_file_and_only_then(n, tmp_path, monkeypatch):
     log = tmp_path / "calls.jsonl"
-    monkeypatch.delenv(dispatch.ENV_SWEEP_LOG, raising=False)
+    monkeypatch.delenv(config.ENV_SWEEP_LOG, raising=False)
     list(dispatch.map_as_completed(square, range(3), backend="process", n_workers=n,
                                    progress=False))  # fmt: skip
     assert not log.exists()
-    monkeypatch.setenv(dispatch.ENV_SWEEP_LOG, str(log))
+    monkeypatch.setenv(config.ENV_SWEEP_LOG, str(log))
     t0 = time.time()
     for desc, items in (("first", range(3)), ("second", range(5))):
         list(dispatch.map_as_completed(square, items, backend="process", n_workers=n,
