@@ -116,6 +116,7 @@ def main() -> None:
                                        fmu_path=str(fmu), arx_path=str(arx),
                                        pbo=PBOSettings(grid_size=args.grid))  # fmt: skip
         days = args.days * len(configs)
+        n_runs = len(tuning.unique_configs(configs))  # (while the ARX file is there)
         print(f"sweep: {len(configs)} runs x {args.days} days = {days} closed-loop days on "
               f"{fmu.name}, grid {args.grid}; {dispatch.default_workers()} cores, load "
               f"average {os.getloadavg()[0]:.1f}, OPENBLAS_NUM_THREADS="
@@ -158,7 +159,6 @@ def main() -> None:
           f" (2 workers) {l2w:.2f} / {l2c:.2f}: a 2-worker local cluster costs {l2w - pw:+.2f} s"
           f" wall and {l2c - pc:+.2f} CPU s more than the pool per sweep")  # fmt: skip
     (_, n_pool, w_pool, c_pool, _), (_, _, w_here, c_here, _) = rows[0], rows[1]
-    n_runs = len(tuning.unique_configs(configs))
     ppd_w, ppd_c = startup("process", 2, first_ppd)
     core, core_here = w_pool * n_pool / n_runs, w_here / n_runs
     ratio = core / core_here
