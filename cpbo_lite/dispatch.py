@@ -16,6 +16,7 @@ pool stays the default is in DEVELOPING.md ("Running sweeps on a cluster").
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import shutil
 import signal
@@ -142,6 +143,7 @@ def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_worke
     taken: list[Any] = []  # the items handed out, by index
     running: dict[Future[Any], int] = {}
     bar = tqdm(total=total, desc=desc, disable=not progress)
+    started = time.time()
     try:
         with _executor(where, n_workers) as (pool, window, lost_types):
             try:
@@ -174,6 +176,19 @@ def _results(fn: Callable[[Any], Any], items: Iterator[Any], where: str, n_worke
                     fut.cancel()
     finally:
         bar.close()
+        _log_call(desc, len(taken), n_workers, where, started)
+
+
+def _log_call(desc: str | None, tasks: int, n_workers: int, where: str, started: float) -> None:
+    """Append a call's line (JSON: its label, tasks, workers, backend, start and end [s since
+    the epoch]) to the file ``$CPBO_SWEEP_LOG`` names (:data:`cpbo_lite.config.ENV_SWEEP_LOG`;
+    nothing when unset)."""
+    path = config.env_path(config.ENV_SWEEP_LOG)
+    if path is not None:
+        line = {"desc": desc or "", "tasks": tasks, "workers": n_workers, "backend": where,
+                "start": started, "end": time.time()}  # fmt: skip
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(json.dumps(line) + "\n")
 
 
 _END = object()
