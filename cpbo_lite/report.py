@@ -572,6 +572,14 @@ FINDINGS: dict[str, str] = {
     "comfort_ranking_across_settings": "the ranking contextual > static (comfort) holds "
     "across tuner settings",
 }
+#: What the study's ablations (:mod:`cpbo_lite.ablations`) judge of the comfort result's
+#: explanation: key -> statement.
+ABLATION_FINDINGS: dict[str, str] = {
+    "constant_beta_beats_sqrt": "comfort occupant: contextual PBO with one constant beta (the "
+    "paper's Algorithm 1) improves more on the baseline than with beta0 sqrt(t + 1)",
+    "evening_removes_carry_over": "proposing theta the evening before reduces the effect of "
+    "Friday's theta on Monday's daytime temperature (comfort occupant)",
+}
 #: "About the same" (the study): the interval of the paired difference within this many
 #: percentage points of zero.
 CLOSE_PP: float = 2.0

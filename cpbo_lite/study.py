@@ -61,6 +61,9 @@ class StudySizes:
     regret_seed : the seed whose runs are replayed for the instantaneous regret (None: no
         regret traces).
     regret_occupants : the occupants whose runs of ``regret_seed`` are replayed.
+    ablation_seeds : seeds per row of the ablation table (:mod:`cpbo_lite.ablations`).
+    ablation_n_boot : bootstrap resamples of the Monday effect's paired difference (each
+        resample refits the regressions).
     n_boot : bootstrap resamples of a confidence interval.
     boot_seed : seed of the bootstrap.
     level : confidence level of the intervals.
@@ -75,12 +78,15 @@ class StudySizes:
     setting_seeds: int
     regret_seed: int | None
     regret_occupants: tuple[str, ...]
+    ablation_seeds: int
+    ablation_n_boot: int = 1_000
     n_boot: int = 10_000
     boot_seed: int = 20_240_601
     level: float = 0.95
 
     def __post_init__(self) -> None:
-        for name in ("n_seeds", "paper_seeds", "noise_seeds", "setting_seeds", "n_boot"):
+        for name in ("n_seeds", "paper_seeds", "noise_seeds", "setting_seeds", "n_boot",
+                     "ablation_seeds", "ablation_n_boot"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise ValueError(f"StudySizes.{name} must be an integer >= 1, got {v!r}")
@@ -99,19 +105,20 @@ class StudySizes:
 
 
 #: The full study: 32 seeds, two noise scales and two multipliers of each tuner setting with
-#: eight seeds, the regret traces of seed 0 for both occupants (sized to this 2-core
-#: machine's budget, see benchmarks/bench_study.py).
+#: eight seeds, the regret traces of seed 0 for both occupants, the paper's eight seeds per
+#: row of the ablation table (sized to this 2-core machine's budget, see
+#: benchmarks/bench_study.py).
 FULL: StudySizes = StudySizes(
     quick=False, n_seeds=32, paper_seeds=config.N_SEEDS, noise_factors=(0.25, 1.0),
     noise_seeds=8, setting_factors=(0.5, 2.0), setting_seeds=8, regret_seed=0,
-    regret_occupants=("energy", "comfort"),
+    regret_occupants=("energy", "comfort"), ablation_seeds=config.N_SEEDS,
 )  # fmt: skip
 #: The CI-sized study: the quick runs' days and grid, three seeds, one noise scale and one
-#: multiplier with two seeds.
+#: multiplier with two seeds, two seeds per ablation row.
 QUICK: StudySizes = StudySizes(
     quick=True, n_seeds=3, paper_seeds=2, noise_factors=(1.0,), noise_seeds=2,
     setting_factors=(2.0,), setting_seeds=2, regret_seed=0, regret_occupants=("comfort",),
-    n_boot=2_000,
+    ablation_seeds=2, ablation_n_boot=200, n_boot=2_000,
 )  # fmt: skip
 
 

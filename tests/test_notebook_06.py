@@ -14,8 +14,9 @@ import pytest
 from conftest import run_quick_notebooks
 from notebook_checks import problems
 
-from cpbo_lite import config, pipeline, report, study
+from cpbo_lite import ablations, config, pipeline, report, study
 from cpbo_lite.numbers import read_numbers
+from cpbo_lite.pbo import PBOSettings
 
 pytestmark = pytest.mark.slow  # a few minutes on 2 cores
 
@@ -79,3 +80,22 @@ def test_robustness_numbers_are_sane(numbers):
     assert all(v["holds"] in (True, False) for v in numbers["findings"])
     assert numbers["wall_s"]["total"] > 0
     assert numbers["fmu"]["sha256"]
+
+
+def test_ablation_numbers_are_sane(numbers):
+    sizes, a = study.QUICK, numbers["ablations"]
+    vs = ablations.variants(PBOSettings(grid_size=config.run_sizes(True).grid_size))
+    expected = [(v.ablation, p, o) for v in vs for p in v.protocols for o in ablations.OCCUPANTS]
+    assert [(r["ablation"], r["protocol"], r["occupant"]) for r in a["rows"]] == expected
+    for r in a["rows"]:
+        assert r["n_seeds"] == sizes.ablation_seeds == len(r["improvement_pct"])
+        assert r["improvement_min"] <= r["improvement_median"] <= r["improvement_max"]
+        assert r["best_constant"].startswith("fixed-")
+        # a share where the rule beats the best constant, none where it does not
+        assert (r["share_median"] is None) == (r["rule_pct"] <= r["best_constant_pct"])
+    # the quick run's seven days hold no Monday after a weekend: the effect is not measured
+    timing = [r for r in a["rows"] if r["ablation"] in ("default", "b") and r["protocol"] == "occupied"]
+    assert all(r["n_mondays"] == 0 for r in timing)
+    assert [f["key"] for f in a["findings"]] == list(report.ABLATION_FINDINGS)
+    assert a["runs"] >= a["runs_computed"] >= 0 and a["default_beta"] in ("constant", "sqrt")
+    assert a["standin"] is None or len(a["standin"]) > 0

@@ -162,6 +162,11 @@ def test_utility_spread_and_sizes():
     with pytest.raises(ValueError, match="noise_factors"):
         dataclasses.replace(study.FULL, noise_factors=(0.0,))
     assert study.study_sizes(True) is study.QUICK and study.study_sizes(False).n_seeds == 32
+    # the ablation table has the paper's eight seeds per row in the full study
+    assert study.FULL.ablation_seeds == 8 and study.QUICK.ablation_seeds < 8
+    for name in ("ablation_seeds", "ablation_n_boot"):
+        with pytest.raises(ValueError, match=name):
+            dataclasses.replace(study.FULL, **{name: 0})
 
 
 def _result(config, **days) -> RunResult:
