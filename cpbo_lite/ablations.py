@@ -486,6 +486,13 @@ def run_ablations(
     return numbers
 
 
+def legend_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """What each variant of the table is, one Markdown list item per variant, in order."""
+    seen = dict.fromkeys((r["ablation"], r["variant"], r["what"]) for r in rows)
+    return [f"- ({a}) **{name}**: {what}" if a != "default" else f"- **{name}**: {what}"
+            for a, name, what in seen]  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------
 # (d) the learner alone, and what the ablations cost
 # --------------------------------------------------------------------------------------

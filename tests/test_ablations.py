@@ -178,6 +178,7 @@ def test_ablation_row_improvement_and_learning_share():
         ablations.ablation_row(days, _refs({"rule": 50.0}), "comfort", v, "occupied")
     frame = ablations.table_frame([r])
     assert frame.loc[0, "share median [IQR]"] == "" and frame.loc[0, "seeds"] == 3
+    assert ablations.legend_lines([r, r]) == [f"- **default**: {v.what}"]
 
 
 def _row(ablation, imps, protocol="occupied", occupant="comfort"):
