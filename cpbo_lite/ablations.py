@@ -10,15 +10,15 @@ run over the same seeds for both occupants, under the protocols where it applies
   Algorithm 1) against the evening before, at the end of the previous occupied day's
   occupied hours (``RunConfig.theta_timing = "evening"``), so that Sunday night's look-ahead
   into Monday uses Monday's θ and not Friday's; occupied protocol only (under the every-day
-  protocol no weekend separates two occupied days). The Monday effect (:func:`monday_effect`)
-  is measured before and after;
+  protocol no weekend separates two occupied days). The Monday effect
+  (:func:`cpbo_lite.mechanism.monday_effect`) is measured before and after;
 * (c) a counterfactual, never a default: Θ1 restricted to the daytime prices
   [cheapest daytime price, highest daytime price] (:func:`daytime_theta_bounds`), so that θ2
   acts at every θ1 the tuner may propose (with the paper's Θ1, θ2 acts only at θ1 at or
   above the cheapest daytime price). The run's one Θ (``PBOSettings.theta_bounds``) is given
   to the MPC too; both protocols;
-* (d) the learner alone on a stand-in utility without the building
-  (:func:`standin_rows`, from :mod:`cpbo_lite.standin` when it is there).
+* (d) the learner alone on a stand-in utility without the building (:func:`standin_rows`,
+  the table of :mod:`cpbo_lite.standin`).
 
 Every row of the table (:func:`ablation_row`) gives, over the seeds, the median and the
 spread (interquartile range, min and max) of the improvement over the baseline of the same
@@ -26,35 +26,37 @@ protocol [%] (:func:`cpbo_lite.analysis.improvement_table`), and the learning sh
 (tuner - best constant) / (rule - best constant) on the losses -R_T^sum, against the
 reference policies of the same protocol (:func:`cpbo_lite.tuning.reference_configs`: the
 best of the constant θ2 scan at θ1 = max Θ1, and the rule θ2 = clip(z + 20, 20, 26) degC).
-The references run on the paper's Θ: their θ1 = max Θ1 is also the highest daytime price, and
+The learning share and the Monday effect are :mod:`cpbo_lite.mechanism`'s. The references
+run on the paper's Θ: their θ1 = max Θ1 is also the highest daytime price, and
 the MPC uses Θ only to check θ, so they are the same controllers as those of variant (c).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from . import analysis, config, runstore, schedule, tuning
+from . import analysis, config, runstore, schedule, standin, tuning
 from .inputs import heating_price
+from .mechanism import learning_share, monday_effect, reference_numbers
 from .pbo import PBOSettings
 from .report import ABLATION_FINDINGS
 from .study import StudySizes, bootstrap_ci
 
 #: The tuner every ablation varies: contextual PBO, whose comfort result the ablations explain.
 TUNER: str = "cpbo"
-#: The columns of the Monday effect (:func:`monday_effect`): Monday's daytime mean
-#: temperature below the Tuesday-Friday trend [K], and a regression over the Mondays of
-#: their daytime mean on Monday's own daytime bound and on the previous occupied day's
-#: (Friday's) [K per K]; the number of Mondays.
-MONDAY_COLUMNS: tuple[str, ...] = ("offset_k", "own_k_per_k", "previous_k_per_k", "n_mondays")
+#: The columns of the Monday effect (:func:`cpbo_lite.mechanism.monday_effect`): Monday's
+#: daytime mean temperature below the Tuesday-Friday trend [K], a regression over the Mondays
+#: of their daytime mean on Monday's own daytime bound and on the previous occupied day's
+#: (Friday's) [K per K], and the Mondays in each.
+MONDAY_COLUMNS: tuple[str, ...] = ("offset_k", "own_k_per_k", "previous_k_per_k", "n_mondays",
+                                   "n_mondays_with_previous")
 
 
 # --------------------------------------------------------------------------------------
@@ -174,105 +176,8 @@ def support_configs(
 
 
 # --------------------------------------------------------------------------------------
-# the learning share and the Monday effect: their owners' functions, or stand-ins
+# the Monday effect before and after
 # --------------------------------------------------------------------------------------
-def _owner(name: str) -> Callable[..., Any] | None:
-    """``name`` from :mod:`cpbo_lite.mechanism` or, for the learning share,
-    :mod:`cpbo_lite.analysis`, when one of them has it; None otherwise."""
-    for module in ("mechanism", "analysis"):
-        try:
-            mod = importlib.import_module(f"{__package__}.{module}")
-        except ImportError:
-            continue
-        if callable(fn := getattr(mod, name, None)):
-            return fn
-    return None
-
-
-def learning_share(
-    tuner_loss: float | np.ndarray, constant_loss: float, reference_loss: float
-) -> float | np.ndarray:
-    """(tuner - best constant) / (reference - best constant) on the losses -R_T^sum (1 = as
-    good as the reference, 0 = as the best constant). Calls the package's own function when
-    it is there, else the same formula here."""
-    fn = _owner("learning_share")
-    if fn is not None:
-        return fn(tuner_loss, constant_loss, reference_loss)
-    # TODO(lead): stand-in with the same signature until mechanism.learning_share lands
-    c, r = float(constant_loss), float(reference_loss)
-    if not (math.isfinite(c) and math.isfinite(r)) or r == c:
-        raise ValueError(f"learning_share is undefined for constant_loss={c}, reference_loss={r}")
-    share = (np.asarray(tuner_loss, dtype=float) - c) / (r - c)
-    return float(share) if share.ndim == 0 else share
-
-
-def monday_effect(days: pd.DataFrame) -> dict[str, float]:
-    """The Monday effect of the runs in ``days`` (:data:`MONDAY_COLUMNS`). Calls the
-    package's own function when it is there, else :func:`monday_effect_local`."""
-    fn = _owner("monday_effect")
-    return dict(fn(days)) if fn is not None else monday_effect_local(days)
-
-
-def _run_columns(days: pd.DataFrame) -> list[str]:
-    return [c for c in ("method", "policy", "occupant", "seed", "protocol", "run") if c in days]
-
-
-def monday_rows(days: pd.DataFrame) -> pd.DataFrame:
-    """The occupied days of each run in ``days`` with their daytime bound ``own_c`` (the
-    bound θ acts with, :func:`cpbo_lite.schedule.effective_daytime_lower_c`), the previous
-    occupied day's ``previous_c`` and ``monday`` (True when the calendar day before is in
-    the run and unoccupied: the first occupied day after a weekend)."""
-    cols = _run_columns(days)
-    d = days.sort_values([*cols, "day"], kind="stable").reset_index(drop=True)
-    run = d.groupby(cols, sort=False, dropna=False).ngroup()
-    occ = d["occupied"].astype(bool)
-    own = pd.Series(schedule.effective_daytime_lower_c(d["theta1"], d["theta2"]))
-    previous = own.where(occ).groupby(run).ffill().groupby(run).shift(1)
-    before = occ.astype(float).groupby(run).shift(1)  # NaN on a run's first day
-    d = d.assign(own_c=own, previous_c=previous, monday=occ & (before == 0.0),
-                 after_occupied=occ & (before == 1.0))  # fmt: skip
-    return d[occ & previous.notna()].reset_index(drop=True)
-
-
-def _fit(y: np.ndarray, cols: Sequence[np.ndarray]) -> np.ndarray | None:
-    """Least-squares coefficients of y on [1, *cols]; None when rank-deficient or when
-    there are fewer rows than one more than the coefficients."""
-    X = np.column_stack([np.ones_like(y), *cols])
-    if len(y) < X.shape[1] + 1 or np.linalg.matrix_rank(X) < X.shape[1]:
-        return None
-    return np.linalg.lstsq(X, y, rcond=None)[0]
-
-
-def monday_effect_local(days: pd.DataFrame) -> dict[str, float]:
-    """The Monday effect (:data:`MONDAY_COLUMNS`) of the runs in ``days`` (the day rows of
-    :func:`cpbo_lite.tuning.simulate`: ``day``, ``occupied``, ``theta1``, ``theta2``,
-    ``z_c``, ``t_ave_c`` the daytime mean temperature [degC]), pooled over the runs:
-
-    * ``offset_k``: the mean over the Mondays of their daytime mean minus the fit of the
-      Tuesday-Friday days' (daytime mean on 1, own bound, z) [K];
-    * ``own_k_per_k``, ``previous_k_per_k``: the fit over the Mondays of their daytime mean
-      on 1, Monday's own bound, the previous occupied day's bound and z [K per K];
-    * ``n_mondays``.
-
-    NaN where a fit is undefined (too few days, or a bound that does not vary)."""
-    # TODO(lead): stand-in with the same signature until mechanism.monday_effect lands
-    rows = monday_rows(days).dropna(subset=["t_ave_c", "own_c", "previous_c", "z_c"])
-    mon, rest = rows[rows["monday"]], rows[rows["after_occupied"]]
-    out = dict.fromkeys(MONDAY_COLUMNS[:3], math.nan) | {"n_mondays": int(len(mon))}
-    if len(mon) == 0:
-        return out
-    trend = _fit(rest["t_ave_c"].to_numpy(float), [rest["own_c"].to_numpy(float),
-                                                   rest["z_c"].to_numpy(float)])  # fmt: skip
-    if trend is not None:
-        pred = trend[0] + trend[1] * mon["own_c"] + trend[2] * mon["z_c"]
-        out["offset_k"] = float((mon["t_ave_c"] - pred).mean())
-    b = _fit(mon["t_ave_c"].to_numpy(float), [mon[c].to_numpy(float)
-                                             for c in ("own_c", "previous_c", "z_c")])  # fmt: skip
-    if b is not None:
-        out["own_k_per_k"], out["previous_k_per_k"] = float(b[1]), float(b[2])
-    return out
-
-
 def monday_difference(
     before: pd.DataFrame, after: pd.DataFrame, *, n_boot: int, seed: int, level: float = 0.95
 ) -> dict[str, float]:
@@ -307,12 +212,6 @@ def monday_difference(
 # --------------------------------------------------------------------------------------
 # the table
 # --------------------------------------------------------------------------------------
-def reference_losses(reference_days: pd.DataFrame, occupant: str) -> dict[str, float]:
-    """-R_T^sum of each reference policy for ``occupant`` (keys: the ``policy`` names)."""
-    return {str(p): float(analysis.total_loss(g, occupant).iloc[0])
-            for p, g in reference_days.groupby("policy", sort=False)}  # fmt: skip
-
-
 def _spread(v: np.ndarray, name: str) -> dict[str, float]:
     q25, med, q75 = np.quantile(v, [0.25, 0.5, 0.75])
     return {f"{name}_median": float(med), f"{name}_q25": float(q25), f"{name}_q75": float(q75),
@@ -325,41 +224,38 @@ def ablation_row(
 ) -> dict[str, Any]:
     """One row of the table: ``variant``'s runs of :data:`TUNER` for ``occupant`` under
     ``protocol`` in ``days`` (with that protocol's baseline), against that protocol's
-    reference policies in ``reference_days``.
+    reference policies in ``reference_days`` (:func:`cpbo_lite.mechanism.reference_numbers`).
 
     Columns: the labels, ``n_seeds``, ``seeds`` and the per-seed ``improvement_pct`` (lists),
-    the improvement over the baseline [%] (``_median``,
-    ``_q25``, ``_q75``, ``_min``, ``_max``) and ``worse_than_baseline`` (seeds), the best
-    constant policy (``best_constant``) and its and the rule's improvement [%], the learning
-    share against the rule (``share_*``; NaN when the rule is not better than the best
-    constant, as for the energy occupant: there is nothing to learn towards), and, with
-    ``monday``, :data:`MONDAY_COLUMNS` (NaN otherwise)."""
-    imp = analysis.improvement_table(days, occupant, (TUNER,)).sort_values("seed")
+    the improvement over the baseline [%] (``improvement_`` ``median``, ``q25``, ``q75``,
+    ``min``, ``max``) and ``worse_than_baseline`` (seeds); the best constant theta2
+    (``best_constant_theta2_c`` [degC], at theta1 = max Theta1) and its and the rule's
+    improvement [%]; the learning share against the rule
+    (:func:`cpbo_lite.mechanism.learning_share`; ``share_`` ``median``, ``q25``, ``q75``;
+    NaN when the rule is not better than the best constant, as for the energy occupant:
+    there is nothing to learn towards); and, with ``monday``, :data:`MONDAY_COLUMNS` of the
+    row's runs (NaN otherwise)."""
+    sel = days[(days["method"] == "baseline") | (days["occupant"] == occupant)]
+    imp = analysis.improvement_table(sel, occupant, (TUNER,)).sort_values("seed")
     pct = imp["improvement_pct"].to_numpy(float)
-    refs = reference_losses(reference_days, occupant)
-    fixed = {p: v for p, v in refs.items() if p.startswith("fixed")}
-    if not fixed or "rule" not in refs:
-        raise ValueError(f"reference_days lacks the fixed scan or the rule under {protocol!r}")
-    best = min(fixed, key=fixed.get)
-    base = float(imp["baseline_total"].iloc[0])
+    ref = reference_numbers(sel, reference_days, occupant, methods=(TUNER,))
     row: dict[str, Any] = {
         "ablation": variant.ablation, "variant": variant.name, "what": variant.what,
         "occupant": occupant, "protocol": protocol, "n_seeds": int(len(imp)),
         "seeds": [int(x) for x in imp["seed"]], "improvement_pct": [float(x) for x in pct],
         **_spread(pct, "improvement"), "worse_than_baseline": int((pct < 0).sum()),
-        "best_constant": best,
-        "best_constant_pct": float(analysis.relative_improvement_pct(base, [fixed[best]])[0]),
-        "rule_pct": float(analysis.relative_improvement_pct(base, [refs["rule"]])[0]),
+        "best_constant_theta2_c": ref["best_constant_theta2_c"],
+        "best_constant_pct": ref["best_constant_improvement_pct"],
+        "rule_pct": ref["rule_improvement_pct"],
     }  # fmt: skip
-    if refs["rule"] < fixed[best]:
-        share = np.asarray(learning_share(imp["total"].to_numpy(float), fixed[best], refs["rule"]))
+    best, rule = ref["best_constant_loss"], ref["rule_loss"]
+    row |= dict.fromkeys(("share_median", "share_q25", "share_q75"), math.nan)
+    if rule < best:
+        share = np.asarray(learning_share(imp["total"].to_numpy(float), best, rule))
         row |= {k: v for k, v in _spread(share, "share").items() if not k.endswith(("min", "max"))}
-    else:
-        row |= dict.fromkeys(("share_median", "share_q25", "share_q75"), math.nan)
     effect = dict.fromkeys(MONDAY_COLUMNS, math.nan)
     if monday:
-        sel = days[(days["method"] == TUNER) & (days["occupant"] == occupant)]
-        effect = monday_effect(sel)
+        effect = monday_effect(sel[sel["method"] == TUNER])
     return row | {k: effect[k] for k in MONDAY_COLUMNS}
 
 
@@ -382,10 +278,8 @@ def ablation_table(
             tuned = [by_key[runstore.run_key(c)].days for c in configs[(v.name, p)]]
             days = pd.concat([baseline_days[p], *tuned], ignore_index=True)
             monday = v.ablation == "b" or (v.ablation == "default" and p in timing_protocols)
-            for o in OCCUPANTS:
-                rows.append(ablation_row(days[(days["method"] == "baseline")
-                                              | (days["occupant"] == o)],
-                                         reference_days[p], o, v, p, monday=monday))  # fmt: skip
+            rows += [ablation_row(days, reference_days[p], o, v, p, monday=monday)
+                     for o in OCCUPANTS]  # fmt: skip
     return rows
 
 
@@ -408,7 +302,7 @@ def table_frame(rows: Sequence[Mapping[str, Any]]) -> pd.DataFrame:
             "min..max %": f"{r['improvement_min']:+.1f}..{r['improvement_max']:+.1f}",
             "worse": r["worse_than_baseline"],
             "share median [IQR]": iqr(r, "share", "+.2f"),
-            "best constant %": f"{r['best_constant_pct']:+.1f} ({r['best_constant']})",
+            "best constant %": f"{r['best_constant_pct']:+.1f} ({r['best_constant_theta2_c']:g} C)",
             "rule %": f"{r['rule_pct']:+.1f}",
             **{k: r[k] for k in MONDAY_COLUMNS},
         })  # fmt: skip
@@ -452,7 +346,8 @@ def run_ablations(
     Returns the study's ``ablations`` numbers: ``rows`` (:func:`ablation_table`), ``paired``
     (per ablation "a" and "c", :func:`paired_difference`), ``monday_difference``
     (:func:`monday_difference` of the comfort occupant's runs, morning - evening, with
-    ``sizes.ablation_n_boot`` resamples), ``default_beta`` (the default's ``beta_growth``),
+    ``sizes.ablation_n_boot`` resamples; only when a Monday follows a Friday in the runs),
+    ``default_beta`` (the default's ``beta_growth``),
     ``findings`` (:func:`findings`), ``runs`` (distinct runs) and ``runs_computed``, and the
     sweep's ``wall_s``.
     """
@@ -479,7 +374,7 @@ def run_ablations(
     before, after = (pd.concat([by_key[runstore.run_key(c)].days for c in cfgs[(v.name, p)]
                                 if c.occupant == "comfort"], ignore_index=True)
                      for v in (timing["default"], timing["b"]))  # fmt: skip
-    if monday_effect(before)["n_mondays"] > 0:
+    if monday_effect(before)["n_mondays_with_previous"] > 0:
         numbers["monday_difference"] = monday_difference(
             before, after, n_boot=sizes.ablation_n_boot, seed=sizes.boot_seed, level=sizes.level)
     numbers["findings"] = findings(numbers)
@@ -498,15 +393,11 @@ def legend_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 # --------------------------------------------------------------------------------------
 def standin_rows(
     protocols: Sequence[str], seeds: Sequence[int], *, n_days: int, pbo: PBOSettings
-) -> list[dict[str, Any]] | None:
-    """Ablation (d): the stand-in's table (:func:`cpbo_lite.standin.standin_table` of its
-    standard variants on ``pbo``, over the occupied days of ``n_days`` tuning days, per
-    protocol, a ``protocol`` column added) as records; None when the package has no
-    stand-in module (then the table has no row (d))."""
-    try:
-        standin = importlib.import_module(f"{__package__}.standin")
-    except ImportError:
-        return None
+) -> list[dict[str, Any]]:
+    """Ablation (d), the learner alone: the stand-in's table
+    (:func:`cpbo_lite.standin.standin_table` of its standard variants on ``pbo``, over the
+    occupied days of ``n_days`` tuning days) per protocol, with a ``protocol`` column, as
+    records."""
     rows = []
     for p in protocols:
         ctx = standin.tuning_contexts(p, n_days=n_days)

@@ -73,8 +73,8 @@ def _monday_days(prev_k_per_k: float, *, seeds=range(4), offset_k=-0.9, own=0.6,
             occ = bool(schedule.occupied_day(day, "occupied"))
             z = float(rng.uniform(-5, 8))
             if not occ:
-                rows.append({"method": "cpbo", "occupant": "comfort", "seed": s, "day": day,
-                             "occupied": False, "theta1": math.nan, "theta2": math.nan,
+                rows.append({"method": "cpbo", "policy": "cpbo", "occupant": "comfort",
+                             "seed": s, "day": day, "occupied": False, "theta1": math.nan, "theta2": math.nan,
                              "z_c": z, "t_ave_c": math.nan})  # fmt: skip
                 continue
             weekday = day % 7
@@ -85,35 +85,19 @@ def _monday_days(prev_k_per_k: float, *, seeds=range(4), offset_k=-0.9, own=0.6,
             if weekday == 0 and math.isfinite(prev):
                 t += offset_k + prev_k_per_k * (prev - 23.0)
             t += float(rng.normal(0, noise)) if noise else 0.0
-            rows.append({"method": "cpbo", "occupant": "comfort", "seed": s, "day": day,
-                         "occupied": True, "theta1": config.THETA_BOUNDS[0][1], "theta2": b,
+            rows.append({"method": "cpbo", "policy": "cpbo", "occupant": "comfort",
+                         "seed": s, "day": day, "occupied": True, "theta1": config.THETA_BOUNDS[0][1], "theta2": b,
                          "z_c": z, "t_ave_c": t})  # fmt: skip
             prev = b
     return pd.DataFrame(rows)
 
 
-def test_monday_effect_recovers_known_coefficients():
-    # exact linear data: least squares recovers the coefficients up to round-off (1e-9 K is
-    # many orders of magnitude above double precision for temperatures of ~30 C)
-    e = ablations.monday_effect_local(_monday_days(0.13))
-    assert e["n_mondays"] == 4 * 7  # 8 weeks, the first Monday has no Friday before it
-    assert e["offset_k"] == pytest.approx(-0.9, abs=1e-9)
-    assert e["own_k_per_k"] == pytest.approx(0.6, abs=1e-9)
-    assert e["previous_k_per_k"] == pytest.approx(0.13, abs=1e-9)
-    gone = ablations.monday_effect_local(_monday_days(0.0, offset_k=0.0))
-    assert gone["previous_k_per_k"] == pytest.approx(0.0, abs=1e-9)
-    assert gone["offset_k"] == pytest.approx(0.0, abs=1e-9)
-
-
-def test_monday_effect_without_mondays_is_undefined():
-    d = _monday_days(0.13, n_days=7)  # Monday to Sunday: no Monday after a weekend
-    e = ablations.monday_effect_local(d)
-    assert e["n_mondays"] == 0 and all(math.isnan(e[k]) for k in ablations.MONDAY_COLUMNS[:3])
-
-
 def test_monday_difference_and_its_finding():
     before = _monday_days(0.3, noise=0.05, seeds=range(6))
     after = _monday_days(0.0, noise=0.05, seeds=range(6), rng_seed=1)
+    # the fixture's Monday effect, as the study measures it
+    e = ablations.monday_effect(before)
+    assert e["n_mondays_with_previous"] == 6 * 7 and e["own_k_per_k"] == pytest.approx(0.6, abs=0.05)
     m = ablations.monday_difference(before, after, n_boot=100, seed=3)
     assert m["mean"] == pytest.approx(0.3, abs=0.1) and 0 < m["ci_lo"] < m["mean"] < m["ci_hi"]
     assert m["n_seeds"] == 6 and m["n_boot_used"] == 100
@@ -149,6 +133,8 @@ def _refs(losses: dict[str, float], n_days=2) -> pd.DataFrame:
     d = _runs({(p, -1): v for p, v in losses.items()}, n_days)
     d["policy"] = [p for p in losses for _ in range(n_days)]
     d["method"] = d["policy"].str.split("-").str[0]
+    d["theta2"] = [float(p.split("-")[2]) if p.startswith("fixed") else 22.0
+                   for p in losses for _ in range(n_days)]  # fmt: skip
     return d.assign(occupant="both")
 
 
@@ -164,7 +150,7 @@ def test_ablation_row_improvement_and_learning_share():
     assert r["improvement_median"] == pytest.approx(20.0)
     assert (r["improvement_min"], r["improvement_max"]) == pytest.approx((-10.0, 40.0))
     assert r["improvement_q25"] == pytest.approx(5.0) and r["worse_than_baseline"] == 1
-    assert r["best_constant"] == "fixed-0.1019-23" and r["best_constant_pct"] == pytest.approx(30.0)
+    assert r["best_constant_theta2_c"] == 23.0 and r["best_constant_pct"] == pytest.approx(30.0)
     assert r["rule_pct"] == pytest.approx(50.0)
     # share = (L_tuner - 70) / (50 - 70): 80 -> -0.5, 60 -> 0.5, 110 -> -2
     assert r["share_median"] == pytest.approx(-0.5)
@@ -174,7 +160,7 @@ def test_ablation_row_improvement_and_learning_share():
     r = ablations.ablation_row(days, _refs({"fixed-0.1019-20": 70.0, "rule": 75.0}),
                                "comfort", v, "occupied")  # fmt: skip
     assert math.isnan(r["share_median"]) and r["best_constant_pct"] == pytest.approx(30.0)
-    with pytest.raises(ValueError, match="fixed scan or the rule"):
+    with pytest.raises(ValueError, match="fixed thetas and one rule"):
         ablations.ablation_row(days, _refs({"rule": 50.0}), "comfort", v, "occupied")
     frame = ablations.table_frame([r])
     assert frame.loc[0, "share median [IQR]"] == "" and frame.loc[0, "seeds"] == 3

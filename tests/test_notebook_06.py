@@ -90,12 +90,15 @@ def test_ablation_numbers_are_sane(numbers):
     for r in a["rows"]:
         assert r["n_seeds"] == sizes.ablation_seeds == len(r["improvement_pct"])
         assert r["improvement_min"] <= r["improvement_median"] <= r["improvement_max"]
-        assert r["best_constant"].startswith("fixed-")
+        assert 20.0 <= r["best_constant_theta2_c"] <= 26.0
         # a share where the rule beats the best constant, none where it does not
         assert (r["share_median"] is None) == (r["rule_pct"] <= r["best_constant_pct"])
-    # the quick run's seven days hold no Monday after a weekend: the effect is not measured
+    # the quick run's seven days hold no Monday after a Friday: no regression, no difference
     timing = [r for r in a["rows"] if r["ablation"] in ("default", "b") and r["protocol"] == "occupied"]
-    assert all(r["n_mondays"] == 0 for r in timing)
+    assert len(timing) == 4 and all(r["n_mondays_with_previous"] == 0 for r in timing)
+    assert "monday_difference" not in a
     assert [f["key"] for f in a["findings"]] == list(report.ABLATION_FINDINGS)
     assert a["runs"] >= a["runs_computed"] >= 0 and a["default_beta"] in ("constant", "sqrt")
-    assert a["standin"] is None or len(a["standin"]) > 0
+    sv = {(r["protocol"], r["variant"]) for r in a["standin"]}
+    assert {p for p, _ in sv} == set(config.PROTOCOLS) and len(sv) == len(a["standin"])
+    assert all(r["n_seeds"] == sizes.ablation_seeds for r in a["standin"])
