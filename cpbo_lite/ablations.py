@@ -45,10 +45,13 @@ import pandas as pd
 from . import analysis, config, runstore, schedule, standin, tuning
 from .inputs import heating_price
 from .mechanism import learning_share, monday_effect, reference_numbers
+from .occupants import OCCUPANT_KINDS
 from .pbo import PBOSettings
 from .report import ABLATION_FINDINGS
 from .study import StudySizes, bootstrap_ci
 
+#: The occupants of every row.
+OCCUPANTS: tuple[str, ...] = OCCUPANT_KINDS
 #: The tuner every ablation varies: contextual PBO, whose comfort result the ablations explain.
 TUNER: str = "cpbo"
 #: The columns of the Monday effect (:func:`cpbo_lite.mechanism.monday_effect`): Monday's
@@ -121,10 +124,6 @@ class Variant:
                 for o in OCCUPANTS for s in seeds]  # fmt: skip
 
 
-#: The occupants of every row.
-OCCUPANTS: tuple[str, ...] = ("energy", "comfort")
-
-
 def _beta_text(s: PBOSettings) -> str:
     return (f"beta = {s.beta0:g}" if s.beta_growth == "constant"
             else f"beta = {s.beta0:g} sqrt(t + 1)")  # fmt: skip
@@ -133,8 +132,8 @@ def _beta_text(s: PBOSettings) -> str:
 def variants(base: PBOSettings) -> list[Variant]:
     """The default run on ``base`` and the variants of ablations (a)-(c), in the table's
     order."""
-    lo, hi = daytime_theta_bounds(base.theta_bounds)[0]
-    sqrt = sqrt_beta_variant(base)
+    daytime = daytime_theta_bounds(base.theta_bounds)
+    (lo, hi), sqrt = daytime[0], sqrt_beta_variant(base)
     both, occupied = tuple(config.PROTOCOLS), (config.DEFAULT_PROTOCOL,)
     return [
         Variant(ablation="default", name="default",
@@ -150,8 +149,7 @@ def variants(base: PBOSettings) -> list[Variant]:
         Variant(ablation="c", name="Theta1 = daytime prices",
                 what=f"counterfactual: Theta1 = [{lo:.4f}, {hi:.4f}] EUR/kWh, the daytime "
                      "prices, so theta2 acts at every theta1 (the MPC gets this Theta too)",
-                protocols=both, pbo=dataclasses.replace(base, theta_bounds=((lo, hi),
-                                                        base.theta_bounds[1]))),
+                protocols=both, pbo=dataclasses.replace(base, theta_bounds=daytime)),
     ]  # fmt: skip
 
 
@@ -184,7 +182,8 @@ def monday_difference(
     """Friday's θ's effect on Monday, before minus after (``previous_k_per_k`` of
     :func:`monday_effect`) [K per K], with a percentile bootstrap interval over the seeds
     (the same resampled seeds for both, so the difference is paired; resamples where a fit is
-    undefined are dropped, ``n_boot_used`` counts the others)."""
+    undefined are dropped, ``n_boot_used`` counts the others). ``mean`` is the difference
+    over all the seeds' runs, ``ci_lo`` and ``ci_hi`` the interval."""
     seeds = sorted(set(before["seed"]) & set(after["seed"]))
     if not seeds:
         raise ValueError("monday_difference: before and after share no seed")
@@ -391,6 +390,14 @@ def legend_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 # --------------------------------------------------------------------------------------
 # (d) the learner alone, and what the ablations cost
 # --------------------------------------------------------------------------------------
+#: The columns of the stand-in's table that notebook 06 shows (the records keep them all).
+STANDIN_COLUMNS: tuple[str, ...] = (
+    "protocol", "variant", "contextual", "masking", "improvement_median", "improvement_q25",
+    "improvement_q75", "share_median", "share_q25", "share_q75", "seeds_worse_than_baseline",
+    "improvement_constant_pct", "improvement_rule_pct", "n_days", "n_seeds",
+)  # fmt: skip
+
+
 def standin_rows(
     protocols: Sequence[str], seeds: Sequence[int], *, n_days: int, pbo: PBOSettings
 ) -> list[dict[str, Any]]:

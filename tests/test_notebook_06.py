@@ -99,6 +99,6 @@ def test_ablation_numbers_are_sane(numbers):
     assert "monday_difference" not in a
     assert [f["key"] for f in a["findings"]] == list(report.ABLATION_FINDINGS)
     assert a["runs"] >= a["runs_computed"] >= 0 and a["default_beta"] in ("constant", "sqrt")
-    sv = {(r["protocol"], r["variant"]) for r in a["standin"]}
-    assert {p for p, _ in sv} == set(config.PROTOCOLS) and len(sv) == len(a["standin"])
+    sv = {(r["protocol"], r["variant"], r["masking"]) for r in a["standin"]}
+    assert {p for p, _, _ in sv} == set(config.PROTOCOLS) and len(sv) == len(a["standin"])
     assert all(r["n_seeds"] == sizes.ablation_seeds for r in a["standin"])
