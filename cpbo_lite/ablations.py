@@ -4,8 +4,8 @@ drive contextual PBO's improvement over the baseline.
 Each *variant* changes one thing of the default run of contextual PBO (:data:`TUNER`) and is
 run over the same seeds for both occupants, under the protocols where it applies:
 
-* (a) the confidence-set width β: the tuner's default against β0·√(t + 1) with β0 = 0.5
-  (:func:`sqrt_beta_variant`), both protocols;
+* (a) the confidence-set width β: the tuner's default (the paper's one constant β) against
+  β0·√(t + 1) (:func:`cpbo_lite.choices.sqrt_beta_variant`), both protocols;
 * (b) when θ is proposed: in the morning of each occupied day (the default, the paper's
   Algorithm 1) against the evening before, at the end of the previous occupied day's
   occupied hours (``RunConfig.theta_timing = "evening"``), so that Sunday night's look-ahead
@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from . import analysis, config, runstore, schedule, standin, tuning
+from .choices import sqrt_beta_variant
 from .inputs import heating_price
 from .mechanism import learning_share, monday_effect, reference_numbers
 from .occupants import OCCUPANT_KINDS
@@ -65,14 +66,6 @@ MONDAY_COLUMNS: tuple[str, ...] = ("offset_k", "own_k_per_k", "previous_k_per_k"
 # --------------------------------------------------------------------------------------
 # the variants
 # --------------------------------------------------------------------------------------
-def sqrt_beta_variant(settings: PBOSettings) -> PBOSettings:
-    """``settings`` with the confidence-set width beta(t) = 0.5 sqrt(t + 1) [nats], the
-    variant of ablation (a)."""
-    # TODO(lead): replace by the choices module's function giving the sqrt variant of given
-    # settings once it lands; this is the one place the variant is built.
-    return dataclasses.replace(settings, beta_growth="sqrt", beta0=0.5)
-
-
 def daytime_price_range(step_s: float = config.STEP_S) -> tuple[float, float]:
     """The lowest and the highest price [EUR/kWh] that decide a daytime bound in a day: the
     cheapest daytime price (:func:`cpbo_lite.schedule.cheapest_daytime_price`) and the
@@ -125,7 +118,7 @@ class Variant:
 
 
 def _beta_text(s: PBOSettings) -> str:
-    return (f"beta = {s.beta0:g}" if s.beta_growth == "constant"
+    return (f"beta = {s.beta0:g} constant" if s.beta_growth == "constant"
             else f"beta = {s.beta0:g} sqrt(t + 1)")  # fmt: skip
 
 

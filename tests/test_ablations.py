@@ -12,15 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpbo_lite import ablations, config, report, schedule, study
+from cpbo_lite import ablations, choices, config, report, schedule, study
 from cpbo_lite.pbo import PBOSettings
 
 SIZES = dataclasses.replace(study.QUICK, n_boot=4000)
-
-
-def test_the_sqrt_variant_grows_as_sqrt_t():
-    s = ablations.sqrt_beta_variant(PBOSettings(beta_growth="constant", beta0=2.0))
-    assert [s.beta(t) for t in (0, 3, 8)] == pytest.approx([0.5, 1.0, 1.5])
 
 
 def test_daytime_theta1_makes_theta2_act_everywhere():
@@ -45,7 +40,7 @@ def test_each_variant_changes_one_thing():
     d = vs["default"]
     assert d.pbo == base and d.theta_timing == "morning"
     assert set(d.protocols) == set(config.PROTOCOLS)
-    assert vs["a"].pbo == ablations.sqrt_beta_variant(base) and vs["a"].theta_timing == "morning"
+    assert vs["a"].pbo == choices.sqrt_beta_variant(base) and vs["a"].theta_timing == "morning"
     assert vs["b"].pbo == base and vs["b"].theta_timing == "evening"
     assert vs["b"].protocols == (config.DEFAULT_PROTOCOL,)  # no weekend under every-day
     assert vs["c"].pbo == dataclasses.replace(
