@@ -24,8 +24,7 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .config import THETA2_BOUNDS_C
-from .occupants import ADAPTIVE_OFFSET_C
+from .occupants import theta2_target_c
 from .schedule import (
     cheapest_daytime_price,
     effective_daytime_lower_c,
@@ -171,18 +170,9 @@ def context_window(z: np.ndarray | pd.Series, z_range: tuple[float, float]) -> n
     return (zz >= grid[i]) & (zz <= grid[j])
 
 
-def theta2_target_c(
-    z_c: float | np.ndarray | pd.Series, bounds: tuple[float, float] = THETA2_BOUNDS_C
-) -> np.ndarray | pd.Series:
-    """The comfort occupant's preferred daytime mean indoor temperature z + 20 C, clipped to
-    Theta's theta2 range ``bounds`` [C]: the theta2 that tracks the adaptive term's target
-    (the rule of the reference policy, :func:`cpbo_lite.tuning.rule_theta`)."""
-    return np.clip(z_c + ADAPTIVE_OFFSET_C, *bounds)
-
-
 def theta2_tracking_error(days: pd.DataFrame, occupant: str = "comfort") -> pd.Series:
     """Mean |theta2_t - target(z_t)| [C] per tuned method over the second half of the days
-    (:func:`theta2_target_c`; the first half is left out as the tuners' exploration)."""
+    (:func:`cpbo_lite.occupants.theta2_target_c`; the first half is left out as the tuners' exploration)."""
     tuned = days[(days["method"] != "baseline") & (days["occupant"] == occupant)]
     if tuned.empty:
         raise ValueError(f"no tuned runs for occupant {occupant!r}")

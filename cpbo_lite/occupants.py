@@ -22,11 +22,14 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .config import STEP_S
+from .config import STEP_S, THETA2_BOUNDS_C
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: Joules per kWh: W * s * EUR/kWh / J_PER_KWH = EUR.
 J_PER_KWH: float = 3.6e6
@@ -74,6 +77,16 @@ class PMVSettings:
                 raise ValueError(
                     f"PMVSettings.{name} must lie in [{lo}, {hi}] (ISO 7730 range), got {value}"
                 )
+
+
+def theta2_target_c(
+    z_c: float | np.ndarray | pd.Series, bounds: tuple[float, float] = THETA2_BOUNDS_C
+) -> np.ndarray | pd.Series:
+    """The comfort occupant's preferred daytime mean indoor temperature z + 20 C, clipped to
+    Theta's theta2 range ``bounds`` [C]: the theta2 that tracks the adaptive term's target
+    (the rule of the reference policy, :func:`cpbo_lite.tuning.rule_theta`)."""
+    return np.clip(z_c + ADAPTIVE_OFFSET_C, *bounds)
+
 
 
 def ppd_percent(t_air_c: np.ndarray | float, settings: PMVSettings | None = None) -> np.ndarray:

@@ -17,6 +17,7 @@ from matplotlib.patches import Patch
 
 from . import analysis
 from .config import CONTEXT_BOUNDS_C, DAY_S, STEP_S, THETA2_BOUNDS_C, figures_dir
+from .occupants import theta2_target_c
 
 #: Method colours of the paper's Fig. 4: baseline blue, static PBO orange, contextual green.
 COLORS: dict[str, str] = {
@@ -214,7 +215,7 @@ def context_theta2_figure(
         ax.plot(theta2.index, theta2[centre], color=col, lw=1.0, ls="--")
         axs.plot(cur.index, 100 * cur["active_share"], color=col, lw=1.4)
     zz = np.linspace(*CONTEXT_BOUNDS_C, 101)
-    ax.plot(zz, analysis.theta2_target_c(zz), color="black", lw=0.9, ls=":")
+    ax.plot(zz, theta2_target_c(zz), color="black", lw=0.9, ls=":")
     ax.text(float(np.mean(z_seen)), THETA2_BOUNDS_C[1] + 0.25, "contexts seen in tuning",
             ha="center", va="bottom", fontsize=8, color="0.35")  # fmt: skip
     ax.set(ylabel="daytime lower bound [°C]",

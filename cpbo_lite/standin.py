@@ -21,7 +21,7 @@ everything but the learner and the rule that maps theta to a daytime bound:
 
 A tuner's loss is the sum of d over the occupied days. Beside it, on the same stand-in:
 the best constant theta2 of a scan (:data:`cpbo_lite.config.REFERENCE_THETA2_C`) at theta1 = max Theta1, the rule
-theta2 = clip(z + 20, 20, 26) degC at theta1 = max Theta1 (:func:`cpbo_lite.analysis.theta2_target_c`,
+theta2 = clip(z + 20, 20, 26) degC at theta1 = max Theta1 (:func:`cpbo_lite.occupants.theta2_target_c`,
 which knows the utility), and BOPTEST's baseline day at :data:`BASELINE_SETPOINT_C`. The
 learning share (:func:`cpbo_lite.mechanism.learning_share`) places the tuner between the best
 constant (0) and the rule (1). :func:`standin_table` summarises settings variants over
@@ -41,11 +41,11 @@ import numpy as np
 import pandas as pd
 
 from . import config
-from .analysis import relative_improvement_pct, theta2_target_c
+from .analysis import relative_improvement_pct
 from .engine import ForecastReader
 from .inputs import Forecast, ForecastServer, heating_price, read_weather
 from .mechanism import learning_share
-from .occupants import Occupant, PMVSettings, discomfort
+from .occupants import Occupant, PMVSettings, discomfort, theta2_target_c
 from .pbo import PBOSettings, PreferenceTuner
 from .schedule import day_sample_times_s, lower_bound_c, occupied_day, occupied_mask
 

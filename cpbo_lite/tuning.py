@@ -27,11 +27,10 @@ import numpy as np
 import pandas as pd
 
 from . import config, dispatch, engine, files, runstore
-from .analysis import theta2_target_c
 from .arx import ARXModel, load_model
 from .building import BuildingLike, building_record, open_building, record_label
 from .mpc import MPCController, MPCSettings, StepRecord, mpc_theta_bounds
-from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort
+from .occupants import OCCUPANT_KINDS, Occupant, PMVSettings, discomfort, theta2_target_c
 from .pbo import PBOSettings, PreferenceTuner
 from .runstore import RunResult
 from .schedule import baseline_setpoint_c, occupied_day, occupied_mask

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpbo_lite import analysis
+from cpbo_lite import analysis, occupants
 from cpbo_lite.config import DAY_S, STEP_S
 from cpbo_lite.schedule import cheapest_daytime_price
 
@@ -72,7 +72,7 @@ def test_context_theta2_recipes_hand_computed():
         "theta2": [22.0, 21.0, 24.0, 26.0, 20.0, 23.0, 22.0, 27.0],
     })  # fmt: skip
     assert analysis.contexts_seen(days) == (-1.0, 7.5)
-    np.testing.assert_array_equal(analysis.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
+    np.testing.assert_array_equal(occupants.theta2_target_c(days["z_c"]), [20, 22, 23, 26] * 2)
     # second half = days 44, 45: |24 - 23|, |26 - 26|, |22 - 23|, |27 - 26| -> mean 0.75
     assert analysis.theta2_tracking_error(days).to_dict() == {"cpbo": 0.75}
     z = np.linspace(-10, 10, 5)

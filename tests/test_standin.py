@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from cpbo_lite import analysis, config, mechanism, standin
+from cpbo_lite import config, mechanism, occupants, standin
 from cpbo_lite.inputs import price_shape_mapped
 from cpbo_lite.occupants import ADAPTIVE_WEIGHT, ppd_percent
 from cpbo_lite.pbo import PBOSettings
@@ -69,7 +69,7 @@ def test_rule_beats_every_constant_and_the_shares_of_the_references_are_one_and_
     refs = standin.references(ctx, scan_c=(20.0, 22.0, 24.0, 26.0))
     assert refs.best_constant_loss == min(refs.constant_losses.values())
     assert refs.rule_loss < refs.best_constant_loss  # the rule tracks z + 20, a constant cannot
-    rule_days = standin.policy_losses(T1_MAX, analysis.theta2_target_c(ctx.z_c), ctx)
+    rule_days = standin.policy_losses(T1_MAX, occupants.theta2_target_c(ctx.z_c), ctx)
     const_days = standin.policy_losses(T1_MAX, np.full(5, refs.best_constant_c), ctx)
     share = mechanism.learning_share
     assert share(rule_days.sum(), refs.best_constant_loss, refs.rule_loss) == pytest.approx(1.0)
@@ -83,7 +83,7 @@ def test_rule_beats_every_constant_and_the_shares_of_the_references_are_one_and_
     # (twice the best constant's loss gives a negative share: worse than the best constant)
     # masking at the bottom of Theta1 holds 20 degC every day: the rule gains nothing there
     low = standin.policy_losses(config.THETA1_BOUNDS_EUR_PER_KWH[0],
-                                analysis.theta2_target_c(ctx.z_c), ctx)  # fmt: skip
+                                occupants.theta2_target_c(ctx.z_c), ctx)  # fmt: skip
     np.testing.assert_allclose(low, standin.policy_losses(T1_MAX, np.full(5, 20.0), ctx))
 
 
