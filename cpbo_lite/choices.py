@@ -22,8 +22,7 @@ from . import config
 from .inputs import heating_price, price_shape_mapped
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
 from .pbo import SQRT_BETA0, PBOSettings
-from .report import SQRT_BETA_SECTION, signed
-from .reproduction import cell
+from .report import SQRT_BETA_SECTION, cell, signed
 from .schedule import cheapest_daytime_price, daytime_mask
 from .tuning import RunConfig
 

@@ -181,6 +181,18 @@ BOPTEST_FEB_MWH: float = 52.6
 BOPTEST_MAR_MWH: float = 37.4
 
 
+def literal(text: str) -> str:
+    """``text`` as literal Markdown: its ``*`` escaped, so that the stars of θ2* and dθ2*/dz
+    print as stars instead of pairing up into emphasis."""
+    return text.replace("*", "\\*")
+
+
+def cell(text: str) -> str:
+    """``text`` as one cell of a Markdown table: literal (:func:`literal`), its ``|``
+    escaped, on one line."""
+    return literal(text).replace("|", "\\|").replace("\n", " ")
+
+
 def signed(v: float) -> str:
     """``v`` as ``:g`` with a typographic minus (U+2212), as the paper writes it; a zero
     (also ``-0.0``) has no sign."""

@@ -22,6 +22,8 @@ from .report import (
     KINDS,
     NO_FMU_SECTIONS,
     SQRT_BETA_SECTION,
+    cell,
+    literal,
     lookup,
     section,
 )
@@ -35,18 +37,6 @@ PROTOCOL_TEXT: dict[str, str] = {
 }
 #: Short names of the protocols, for table heads and sentences.
 PROTOCOL_LABEL: dict[str, str] = {"occupied": "default (occupied hours)", "everyday": "every-day"}
-
-
-def literal(text: str) -> str:
-    """``text`` as literal Markdown: its ``*`` escaped, so that the stars of θ2* and dθ2*/dz
-    print as stars instead of pairing up into emphasis."""
-    return text.replace("*", "\\*")
-
-
-def cell(text: str) -> str:
-    """``text`` as one cell of a Markdown table: literal (:func:`literal`), its ``|``
-    escaped, on one line."""
-    return literal(text).replace("|", "\\|").replace("\n", " ")
 
 
 def _fmt(v: float | None, unit: str) -> str:
@@ -464,6 +454,46 @@ def findings_lines(verdicts: list[dict[str, Any]]) -> list[str]:
     return [f"- {v['statement']}: **{word[v['holds']]}** ({v['evidence']})" for v in verdicts]
 
 
+def _ablation_lines(abl: dict[str, Any] | None) -> list[str]:
+    """The study's ablations (:func:`cpbo_lite.ablations.run_ablations`): what each row is,
+    the table, the learner alone on the stand-in, and the findings they judge."""
+    if not abl or not abl.get("rows"):
+        return []
+    from .ablations import STANDIN_COLUMNS, legend_lines, table_frame  # the study's own
+
+    def table(frame: Any) -> list[str]:
+        cols = [str(c) for c in frame.columns]
+        out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        for row in frame.itertuples(index=False):
+            out.append("| " + " | ".join(cell(_cell_text(v)) for v in row) + " |")
+        return out
+
+    import pandas as pd  # only the study's tables need it
+
+    lines = ["", "### Ablations: what drives the comfort result", "",
+             f"Contextual PBO with one thing changed ({abl['runs']} runs); improvement over "
+             "the baseline of the same protocol [%] and the learning share between the best "
+             "constant θ (0) and the rule (1):", "", *legend_lines(abl["rows"]), "",
+             *table(table_frame(abl["rows"]))]  # fmt: skip
+    if abl.get("standin"):
+        frame = pd.DataFrame(abl["standin"])[list(STANDIN_COLUMNS)]
+        lines += ["", "(d) The learner alone on a stand-in utility without the building "
+                  "(the daytime mean is the day's bound; exact answers; the real contexts):",
+                  "", *table(frame)]  # fmt: skip
+    if abl.get("findings"):
+        lines += ["", "What the ablations judge:", "", *findings_lines(abl["findings"])]
+    return lines
+
+
+def _cell_text(v: Any) -> str:
+    """A table cell's value as text: floats to 3 significant digits, missing as "–"."""
+    if v is None or (isinstance(v, float) and v != v):
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
+
+
 def _study_lines(numbers: dict[str, Any]) -> list[str]:
     """The ``study`` section (notebook 06, ``make study``) as the artifact's own findings:
     none of these numbers is the paper's, and no band holds them."""
@@ -509,6 +539,7 @@ def _study_lines(numbers: dict[str, Any]) -> list[str]:
     if st.get("findings"):
         lines += ["", "Which of the paper's findings survive (`cpbo_lite.study.findings`):", ""]
         lines += findings_lines(st["findings"])
+    lines += _ablation_lines(st.get("ablations"))
     wall = (st.get("wall_s") or {}).get("total")
     if wall is not None:
         lines += ["", f"Study wall time: {wall:.0f} s."]
