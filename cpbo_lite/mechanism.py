@@ -433,6 +433,17 @@ def _monday_line(n: dict[str, Any], protocol: str) -> str:
                    "Mondays)")  # fmt: skip
 
 
+def _weekday_line(n: dict[str, Any], *, with_rule: bool) -> str:
+    """The weekday-only scores of one protocol's numbers ``n``: the tuners, the rule (when
+    ``with_rule``: it only helps the comfort occupant) and the best constant theta2."""
+    rule = f"the rule {_f(n['weekday_improvement_rule_pct'])}, " if with_rule else ""
+    return ("* weekdays only: " + ", ".join(
+        f"{TUNER_NAMES[m]} median {_f(n[f'weekday_improvement_{m}_median_pct'])}"
+        for m in reversed(TUNERS)) + f"; {rule}the best constant θ2 on weekdays "
+        f"({_f(n['weekday_best_constant_theta2_c'], 'g', ' °C')}) "
+        f"{_f(n['weekday_improvement_best_constant_pct'])}.")  # fmt: skip
+
+
 def comfort_markdown(by_protocol: dict[str, dict[str, Any]]) -> str:
     """Notebook 04's account of the comfort result from its recorded sections, by protocol
     (``comfort_occupant`` and ``comfort_occupant_everyday``)."""
@@ -443,11 +454,7 @@ def comfort_markdown(by_protocol: dict[str, dict[str, Any]]) -> str:
         tuned = ", ".join(f"{TUNER_NAMES[m]}'s median {_f(n[f'improvement_{m}_median_pct'])}"
                           for m in reversed(TUNERS))  # fmt: skip
         lines += [f"* {s}." for s in _reference_lines(n, "comfort", tuned)]
-        lines.append("* weekdays only: " + ", ".join(
-            f"{TUNER_NAMES[m]} median {_f(n[f'weekday_improvement_{m}_median_pct'])}"
-            for m in reversed(TUNERS)) + f"; the rule {_f(n['weekday_improvement_rule_pct'])}, "
-            f"the best constant θ2 on weekdays ({_f(n['weekday_best_constant_theta2_c'], 'g', ' °C')})"
-            f" {_f(n['weekday_improvement_best_constant_pct'])}.")  # fmt: skip
+        lines.append(_weekday_line(n, with_rule=True))
         if "setback_weekend_share" in n:
             lines.append(
                 f"* weekends: they carry {_share(n['baseline_weekend_share'])} of the (fair) "
@@ -473,11 +480,7 @@ def energy_markdown(by_protocol: dict[str, dict[str, Any]]) -> str:
         tuned = ", ".join(f"{TUNER_NAMES[m]}'s mean {_f(n[f'cost_reduction_{m}_pct'])}"
                           for m in reversed(TUNERS))  # fmt: skip
         lines += [f"* {s}." for s in _reference_lines(n, "energy", tuned)]
-        lines.append("* weekdays only: " + ", ".join(
-            f"{TUNER_NAMES[m]} median {_f(n[f'weekday_improvement_{m}_median_pct'])}"
-            for m in reversed(TUNERS)) + f"; the best constant θ2 "
-            f"({_f(n['weekday_best_constant_theta2_c'], 'g', ' °C')}) "
-            f"{_f(n['weekday_improvement_best_constant_pct'])}.")  # fmt: skip
+        lines.append(_weekday_line(n, with_rule=False))
         if "setback_weekend_share" in n:
             lines.append(
                 f"* against BOPTEST's baseline with its weekend setback (what a study scoring "
