@@ -109,7 +109,8 @@ def relative_improvement_pct(baseline_total: float, totals: pd.Series | np.ndarr
 
 
 def summarize_improvement(pct: np.ndarray) -> dict[str, float]:
-    """Mean, median, min and max of per-seed improvements [%]."""
+    """Mean, median, min and max of per-seed improvements [%], and the standard error of the
+    mean over the seeds (``sem``: sample standard deviation / sqrt(n); NaN for one seed)."""
     v = np.asarray(pct, dtype=float)
     if v.size == 0:
         raise ValueError("no runs to summarise")
@@ -118,6 +119,7 @@ def summarize_improvement(pct: np.ndarray) -> dict[str, float]:
         "median": float(np.median(v)),
         "min": float(np.min(v)),
         "max": float(np.max(v)),
+        "sem": float(np.std(v, ddof=1) / np.sqrt(v.size)) if v.size > 1 else math.nan,
     }
 
 
@@ -380,7 +382,7 @@ def comfort_numbers(days: pd.DataFrame, methods: tuple[str, ...] = ("pbo", "cpbo
     """The comfort occupant's headline numbers (Fig. 5, notebook 04) from the per-day rows
     of one protocol's baseline and tuned comfort runs; -R_T^sum sums the occupied days.
 
-    Keys: ``improvement_{m}_{mean,median,min,max}_pct``, ``seeds_worse_than_baseline``
+    Keys: ``improvement_{m}_{mean,median,min,max,sem}_pct``, ``seeds_worse_than_baseline``
     (static PBO's seeds with a negative improvement), ``seeds_worse_than_baseline_cpbo``,
     ``theta2_target_error_c`` (:func:`theta2_tracking_error`), ``baseline_discomfort_sum``,
     ``n_seeds``, ``n_days`` (calendar days), ``n_occupied_days``, ``protocol``.
@@ -390,7 +392,8 @@ def comfort_numbers(days: pd.DataFrame, methods: tuple[str, ...] = ("pbo", "cpbo
     out: dict[str, Any] = {"protocol": _protocol(days)}
     for m in methods:
         s = summarize_improvement(imp.loc[imp["method"] == m, "improvement_pct"])
-        out.update({f"improvement_{m}_{k}_pct": s[k] for k in ("mean", "median", "min", "max")})
+        out.update({f"improvement_{m}_{k}_pct": s[k]
+                    for k in ("mean", "median", "min", "max", "sem")})  # fmt: skip
     worse = seeds_worse_than_baseline(imp, methods)
     out["seeds_worse_than_baseline"] = worse.get("pbo")
     out.update({f"seeds_worse_than_baseline_{m}": n for m, n in worse.items() if m != "pbo"})

@@ -62,8 +62,11 @@ _TUNER: dict[str, tuple[str, str, str]] = {
           f"{_MEASURED}: B = 1 gave more regret at every lengthscale"),
     "beta0": ("confidence-set width β [nats]",
               "one constant β (Sec. 3 and Algorithm 1); no value",
-              "the paper's one constant β; its value is the lowest mean cumulative regret of "
-              f"contextual PBO over 60 days among constant widths, {_MEASURED}. The "
+              "the paper's one constant β; its value by a rule fixed before the sweep, "
+              f"{_MEASURED}: the lowest mean cumulative regret of contextual PBO over 60 "
+              "days, widths within one paired standard error of it tied, ties broken by "
+              "static PBO's simple regret (β = 0.25, added below the grid afterwards, tied "
+              "with 0.5 and lost the tie-break). The "
               "likelihood-ratio sets of Xu et al. (2024) widen as √t with the comparisons: "
               f"β(t) = {SQRT_BETA0:g} √(t + 1) (β0 from the same sweep) is reported beside "
               f"it (notebook 04, section `{SQRT_BETA_SECTION}`)"),

@@ -174,7 +174,8 @@ def _violation_text(r: Reader, section: str, tol: float) -> tuple[bool, str]:
             f"{100 * a['share_above_kh']:.1f} % of days above {above:g} K·h ({days_above} days, "
             f"{own_above} of them with the MPC's own part alone above it)")
     if cap is not None:
-        text += f", {100 * cap:.0f} % of the K·h at the heating capacity"
+        text += (f", {100 * cap:.0f} % of the K·h with the valve saturated over the 2.5 h "
+                 "before (at most what the heating capacity explains)")
     text += (f"; the MPC's own: {pct:g}th percentile {o['high_kh']:.2f}, max "
              f"{o['max_kh']:.2f} K·h against {tol:.2f} K·h; {failed} failed solves")
     try:
@@ -282,11 +283,28 @@ def _up_to_23(r: Reader) -> tuple[bool | None, str]:
                 f"{with_sign(hi - paper, 1)} points{against}")
 
 
-def _beats_baseline(r: Reader) -> tuple[bool, str]:
+#: How many standard errors of the mean over the seeds separate an improvement from zero
+#: (about a 95 % interval): within them, the seeds cannot tell better from worse.
+SEM_MARGIN: float = 2.0
+
+
+def _beats_baseline(r: Reader) -> tuple[bool | None, str]:
     e = r.get("energy_occupant", "cost_reduction_cpbo_pct")
+    e_lo = r.optional("energy_occupant", "cost_reduction_cpbo_min_pct")
     c = r.get("comfort_occupant", "improvement_cpbo_mean_pct")
-    return e > 0 and c > 0, (f"mean over seeds: cost {_pct(e)} below the baseline's (energy "
-                             f"occupant), discomfort {_pct(c)} below (comfort occupant)")
+    sem = r.optional("comfort_occupant", "improvement_cpbo_sem_pct")
+    # the energy occupant: every seed cheaper than the baseline (or, unrecorded, the mean)
+    ok_e = (e_lo if e_lo is not None else e) > 0
+    text = (f"mean over seeds: cost {_pct(e)} below the baseline's (energy occupant), "
+            f"discomfort {_pct(c)} below (comfort occupant")
+    if sem is None or not math.isfinite(sem):
+        return ok_e and c > 0, text + ")"
+    lo, hi = c - SEM_MARGIN * sem, c + SEM_MARGIN * sem
+    ok_c = True if lo > 0 else (False if hi < 0 else None)
+    text += (f"; ± {SEM_MARGIN:g} standard errors over the seeds: {_pct(lo)} to {_pct(hi)})"
+             + (f" (undecided: the seeds spread over ±{SEM_MARGIN * sem:.1f} points around the "
+                "mean, more than its distance from zero)" if ok_c is None else ""))
+    return _all([ok_e, ok_c]), text
 
 
 def _pbo_worse(r: Reader) -> tuple[bool, str]:

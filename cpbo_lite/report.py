@@ -575,9 +575,12 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(key="cpbo_beats_baseline", where="Abstract, Secs. 1, 6",
           notebook="04_comfort_occupant", figure="fig5_comfort_boxplot",
           statement="Contextual PBO outperforms the baseline controller.",
-          criterion="mean over seeds: contextual PBO's cumulative loss below the baseline's "
-                    "for both occupants",
-          tolerance="none: a sign"),
+          criterion="contextual PBO's cumulative loss below the baseline's for both "
+                    "occupants: every seed's for the energy occupant; for the comfort occupant "
+                    "the mean over seeds, by more than two standard errors of that mean",
+          tolerance="two standard errors of the mean over the seeds (about a 95 % interval): "
+                    "a mean closer to zero than that is undecided: the seeds cannot tell its "
+                    "sign"),
     Claim(key="pbo_worse_in_several", where="Sec. 5.2, Fig. 5", notebook="04_comfort_occupant",
           figure="fig5_comfort_boxplot",
           statement="Static PBO has a higher cost than the baseline in several simulations.",

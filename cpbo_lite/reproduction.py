@@ -376,7 +376,7 @@ def _why_intro(numbers: dict[str, Any]) -> list[str]:
             f"which knows the utility, {f(occ('rule_improvement_pct'))}: a learning share of "
             f"{f(occ('learning_share_cpbo_median'), '.2f', '')} (1 = the rule, 0 = the best "
             "constant). The verdicts on the comfort claims follow from where the tuner lands "
-            "between these two, not from the building's limits.")
+            "between these two.")
     if every("setback_improvement_cpbo_median_pct") is not None:
         out.append(
             "- **Why the protocols differ.** Under the every-day protocol the occupant is "
@@ -402,8 +402,56 @@ def _why_intro(numbers: dict[str, Any]) -> list[str]:
             f"sits {f(occ('monday_offset_k'), '+.2f', ' K')} from the Tuesday-Friday trend "
             "(same bound, same z); with weekends heated (every-day protocol) "
             f"{f(every('monday_offset_k'), '+.2f', ' K')}. A comparison of Monday with Friday "
-            "therefore mixes the weekend into the answer.")
+            "therefore mixes the weekend into the answer." + _timing_text(numbers))
+    beta = _beta_text(numbers)
+    if beta:
+        out.append(beta)
     return out
+
+
+def _beta_text(numbers: dict[str, Any]) -> str:
+    """The study's ablation (a), the paper's constant beta against beta0 sqrt(t + 1), for the
+    comfort occupant under both protocols, when the study ran; else nothing."""
+    rows = ((numbers.get("study") or {}).get("ablations") or {}).get("rows") or []
+    med = {(r["ablation"], r["protocol"]): r.get("improvement_median") for r in rows
+           if r.get("occupant") == "comfort" and r["ablation"] in ("default", "a")}
+    keys = [(a, p) for a in ("default", "a") for p in config.PROTOCOLS]
+    if any(med.get(k) is None for k in keys):
+        return ""
+    f = mechanism._f
+    return ("- **β.** The paper's constant β against β0 √(t + 1) (the study's ablation a, "
+            "comfort occupant, contextual PBO's median improvement): "
+            + "; ".join(f"{PROTOCOL_LABEL[p]} protocol {f(med[('default', p)])} against "
+                        f"{f(med[('a', p)])}" for p in config.PROTOCOLS)
+            + ". " + _which_better([med[("default", p)] - med[("a", p)]
+                                   for p in config.PROTOCOLS]))
+
+
+def _which_better(diffs: list[float]) -> str:
+    """Which beta does better under every protocol, from the differences default - variant."""
+    if all(d > 0 for d in diffs):
+        return "The constant β does better under both readings."
+    if all(d < 0 for d in diffs):
+        return "β0 √(t + 1) does better under both readings."
+    return "Neither width does better under both readings."
+
+
+def _timing_text(numbers: dict[str, Any]) -> str:
+    """What the study's ablation (b), theta proposed the evening before, did to the Monday
+    effect (comfort occupant), when the study ran; else nothing."""
+    rows = ((numbers.get("study") or {}).get("ablations") or {}).get("rows") or []
+    pick = {r["ablation"]: r for r in rows if r.get("occupant") == "comfort"
+            and r.get("protocol") == "occupied" and r["ablation"] in ("default", "b")}
+    if set(pick) != {"default", "b"} or pick["b"].get("offset_k") is None:
+        return ""
+    f = mechanism._f
+    d, b = pick["default"], pick["b"]
+    return (" Proposing θ the evening before (the study's ablation b, contextual PBO only) "
+            f"moves the offset from {f(d['offset_k'], '+.2f', ' K')} to "
+            f"{f(b['offset_k'], '+.2f', ' K')} and the previous occupied day's weight on "
+            f"Monday from {f(d['previous_k_per_k'], '.2f', ' K/K')} to "
+            f"{f(b['previous_k_per_k'], '.2f', ' K/K')}: the offset is mostly the weekend "
+            "setback itself, not the carried-over θ.")
 
 
 def _why_lines(numbers: dict[str, Any]) -> list[str]:

@@ -10,9 +10,12 @@ lower bound ``lower_c`` (the MPC's bound on each step's outcome ``y_next_c``) an
 bound, in K h, with the one definition :func:`cpbo_lite.engine.violation_kh`, and splits it:
 
 * **capacity**: a lower-bound violation on a step where the valve was fully open on that step
-  and on each of the :data:`CAPACITY_LEAD_STEPS` steps before it (the building could not
-  heat faster), and an upper-bound violation where it was fully closed over the same steps
-  (the building has no cooling);
+  and on each of the :data:`CAPACITY_LEAD_STEPS` steps before it (the radiators gave all
+  they could over the last 2.5 h), and an upper-bound violation where it was fully closed
+  over the same steps (the building has no cooling). A valve opened earlier than that would
+  still have raised the temperature through the ARX model's past temperatures, so this part
+  is an upper bound on what the heating capacity explains (a late pre-heat counts in it),
+  and the MPC's own part a lower bound;
 * **the MPC's own**: every other violation, which the MPC chose or its model missed.
 
 :func:`day_violations` works on one step table, :func:`run_violations` on a sweep's tuned
@@ -34,8 +37,9 @@ from .report import RARE_PERCENTILE
 
 #: Steps before a violating step over which the valve must have been at its limit for the
 #: violation to count as the building's heating capacity: the ARX model's order (its
-#: one-step prediction reads the last 10 valve positions, 2.5 h), so that no valve the model
-#: can see could have raised the temperature at that step.
+#: one-step prediction reads the last 10 valve positions, 2.5 h) - no valve position the
+#: one-step prediction reads could have raised that step's temperature (earlier ones could,
+#: through the past temperatures: the part is an upper bound on capacity).
 CAPACITY_LEAD_STEPS: int = config.N_ARX
 #: A valve within this of 1 (0) is fully open (closed): 0.1 % of the radiator's heat is
 #: immaterial here, and far above the LP's feasibility tolerance (1e-7) and the 6 significant

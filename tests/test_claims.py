@@ -115,7 +115,10 @@ FAILING: dict[str, list[Callable[[dict], None]]] = {
     "comfort_up_to_23": [_both(_set("comfort_occupant", "improvement_cpbo_max_pct", 45.0),
                                _set("comfort_occupant", "improvement_cpbo_min_pct", 40.0))],
     "cpbo_beats_baseline": [_set("comfort_occupant", "improvement_cpbo_mean_pct", -1.0),
-                            _set("energy_occupant", "cost_reduction_cpbo_pct", -1.0)],
+                            _set("energy_occupant", "cost_reduction_cpbo_min_pct", -1.0),
+                            # below zero by more than two standard errors of the mean
+                            _both(_set("comfort_occupant", "improvement_cpbo_mean_pct", -6.0),
+                                  _set("comfort_occupant", "improvement_cpbo_sem_pct", 2.0))],
     "pbo_worse_in_several": [_set("comfort_occupant", "seeds_worse_than_baseline", 1)],
     "pbo_more_variable": [_both(_set("comfort_occupant", "improvement_pbo_max_pct", 21.0),
                                 _set("comfort_occupant", "improvement_pbo_min_pct", 19.0))],
@@ -234,6 +237,11 @@ UNDECIDED: dict[str, list[Callable[[dict], None]]] = {
                                _set("comfort_occupant", "improvement_cpbo_min_pct", -37.0))],
     "energy_up_to_18_6": [_both(_set("energy_occupant", "cost_reduction_cpbo_max_pct", 19.0),
                                 _set("energy_occupant", "cost_reduction_cpbo_min_pct", 0.0))],
+    # a mean within two standard errors of zero: the seeds cannot tell its sign
+    "cpbo_beats_baseline": [_both(_set("comfort_occupant", "improvement_cpbo_mean_pct", 0.2),
+                                  _set("comfort_occupant", "improvement_cpbo_sem_pct", 10.0)),
+                            _both(_set("comfort_occupant", "improvement_cpbo_mean_pct", -6.0),
+                                  _set("comfort_occupant", "improvement_cpbo_sem_pct", 9.0))],
 }  # fmt: skip
 
 
