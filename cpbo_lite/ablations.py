@@ -44,7 +44,6 @@ import pandas as pd
 
 from . import analysis, config, runstore, schedule, standin, tuning
 from .choices import sqrt_beta_variant
-from .inputs import heating_price
 from .mechanism import learning_share, monday_effect, reference_numbers
 from .occupants import OCCUPANT_KINDS
 from .pbo import PBOSettings
@@ -67,12 +66,10 @@ MONDAY_COLUMNS: tuple[str, ...] = ("offset_k", "own_k_per_k", "previous_k_per_k"
 # the variants
 # --------------------------------------------------------------------------------------
 def daytime_price_range(step_s: float = config.STEP_S) -> tuple[float, float]:
-    """The lowest and the highest price [EUR/kWh] that decide a daytime bound in a day: the
-    cheapest daytime price (:func:`cpbo_lite.schedule.cheapest_daytime_price`) and the
-    highest of the same prices (:func:`cpbo_lite.inputs.heating_price` at the day's steps in
-    the daytime hours, :func:`cpbo_lite.schedule.daytime_mask`)."""
-    t = np.arange(0.0, config.DAY_S, step_s)
-    return schedule.cheapest_daytime_price(step_s), float(heating_price(t)[schedule.daytime_mask(t)].max())
+    """The lowest and the highest price [EUR/kWh] that decide a daytime bound in a day
+    (:func:`cpbo_lite.schedule.daytime_prices`)."""
+    p = schedule.daytime_prices(step_s)
+    return float(p.min()), float(p.max())
 
 
 def daytime_theta_bounds(theta_bounds: config.ThetaBounds) -> config.ThetaBounds:

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import config
-from .inputs import heating_price, price_shape_mapped
+from .inputs import price_shape_mapped
 from .occupants import ADAPTIVE_OFFSET_C, PMVSettings
 from .pbo import SQRT_BETA0, PBOSettings
 from .report import SQRT_BETA_SECTION, cell, signed
-from .schedule import cheapest_daytime_price, daytime_mask
+from .schedule import daytime_prices
 from .tuning import RunConfig
 
 
@@ -126,9 +126,8 @@ def other_choices() -> list[Choice]:
     """The experiment's other open points: price, daytime, PMV inputs, noise, the context."""
     price = price_shape_mapped()
     shape = np.asarray(config.DK1_PRICE_SHAPE_EUR_PER_KWH)
-    p_day = cheapest_daytime_price()
-    t = np.arange(config.STEP_S, config.DAY_S + 1, config.STEP_S, dtype=float)
-    p_day_max = float(heating_price(t)[daytime_mask(t)].max())
+    prices = daytime_prices()
+    p_day, p_day_max = float(prices.min()), float(prices.max())
     lo1, hi1 = config.THETA1_BOUNDS_EUR_PER_KWH
     pmv = PMVSettings()
     noise = {f.name: f.default for f in dataclasses.fields(RunConfig)}["noise_scale"]

@@ -37,17 +37,11 @@ from .analysis import (
     scored_days,
     total_loss,
 )
-from .schedule import cheapest_daytime_price, effective_daytime_lower_c
+from .schedule import cheapest_daytime_price, day_of_week, effective_daytime_lower_c
 
 TUNERS: tuple[str, ...] = ("pbo", "cpbo")
 #: The columns that name one run in a days table.
 RUN_COLUMNS: list[str] = ["policy", "occupant", "seed"]
-
-
-def day_of_week(day: Any) -> np.ndarray:
-    """0 = Monday ... 6 = Sunday for day(s) of the year (day 0 of the year is a Monday)."""
-    t = np.asarray(day, dtype=float) * config.DAY_S
-    return (np.mod(t, config.WEEK_S) // config.DAY_S).astype(int)
 
 
 def learning_share(tuner_loss: Any, constant_loss: float, reference_loss: float) -> np.ndarray:

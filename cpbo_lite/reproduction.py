@@ -412,9 +412,8 @@ def _why_intro(numbers: dict[str, Any]) -> list[str]:
 def _beta_text(numbers: dict[str, Any]) -> str:
     """The study's ablation (a), the paper's constant beta against beta0 sqrt(t + 1), for the
     comfort occupant under both protocols, when the study ran; else nothing."""
-    rows = ((numbers.get("study") or {}).get("ablations") or {}).get("rows") or []
-    med = {(r["ablation"], r["protocol"]): r.get("improvement_median") for r in rows
-           if r.get("occupant") == "comfort" and r["ablation"] in ("default", "a")}
+    med = {(r["ablation"], r["protocol"]): r.get("improvement_median")
+           for r in _comfort_ablations(numbers) if r["ablation"] in ("default", "a")}
     keys = [(a, p) for a in ("default", "a") for p in config.PROTOCOLS]
     if any(med.get(k) is None for k in keys):
         return ""
@@ -436,12 +435,17 @@ def _which_better(diffs: list[float]) -> str:
     return "Neither width does better under both readings."
 
 
+def _comfort_ablations(numbers: dict[str, Any]) -> list[dict[str, Any]]:
+    """The comfort occupant's rows of the study's ablation table (none before the study)."""
+    rows = ((numbers.get("study") or {}).get("ablations") or {}).get("rows") or []
+    return [r for r in rows if r.get("occupant") == "comfort"]
+
+
 def _timing_text(numbers: dict[str, Any]) -> str:
     """What the study's ablation (b), theta proposed the evening before, did to the Monday
     effect (comfort occupant), when the study ran; else nothing."""
-    rows = ((numbers.get("study") or {}).get("ablations") or {}).get("rows") or []
-    pick = {r["ablation"]: r for r in rows if r.get("occupant") == "comfort"
-            and r.get("protocol") == "occupied" and r["ablation"] in ("default", "b")}
+    pick = {r["ablation"]: r for r in _comfort_ablations(numbers)
+            if r.get("protocol") == "occupied" and r["ablation"] in ("default", "b")}
     if set(pick) != {"default", "b"} or pick["b"].get("offset_k") is None:
         return ""
     f = mechanism._f

@@ -40,10 +40,19 @@ def daytime_mask(times_s: np.ndarray | float) -> np.ndarray:
     return (h >= config.DAYTIME_START_H) & (h < config.DAYTIME_END_H)
 
 
+def _weekday_index(times_s: np.ndarray | float) -> np.ndarray:
+    """0 = Monday ... 6 = Sunday at ``times_s`` [s of the year] (day 0 is a Monday)."""
+    return np.mod(np.asarray(times_s, dtype=float), config.WEEK_S) // config.DAY_S
+
+
+def day_of_week(day: np.ndarray | float) -> np.ndarray:
+    """0 = Monday ... 6 = Sunday for day(s) of the year (day 0 of the year is a Monday)."""
+    return _weekday_index(np.asarray(day, dtype=float) * config.DAY_S).astype(int)
+
+
 def weekday_mask(times_s: np.ndarray | float) -> np.ndarray:
     """True on Monday to Friday (day 0 of the year is a Monday in this test case)."""
-    t = np.asarray(times_s, dtype=float)
-    return (np.mod(t, config.WEEK_S) // config.DAY_S) < 5
+    return _weekday_index(times_s) < 5
 
 
 def occupied_mask(
@@ -179,15 +188,22 @@ def high_price_mask(
 # --------------------------------------------------------------------------------------
 
 
+def daytime_prices(step_s: float = config.STEP_S) -> np.ndarray:
+    """The prices p_{k+1} [EUR/kWh] that decide a day's daytime bounds: the project's daily
+    price profile (:func:`cpbo_lite.inputs.heating_price`) at the day's sample times in
+    daytime."""
+    t = np.arange(0.0, config.DAY_S, step_s)
+    return heating_price(t)[daytime_mask(t)]
+
+
 def cheapest_daytime_price(step_s: float = config.STEP_S) -> float:
-    """The lowest price p_{k+1} [EUR/kWh] that decides a daytime bound L_k in a day.
+    """The lowest price p_{k+1} [EUR/kWh] that decides a daytime bound L_k in a day
+    (:func:`daytime_prices`).
 
     Below it theta1 never admits theta2: every daytime bound is the high-price 20 degC, so
-    theta2 has no effect on the controller. Uses the project's daily price profile
-    (:func:`cpbo_lite.inputs.heating_price`) at the day's sample times in daytime.
+    theta2 has no effect on the controller.
     """
-    t = np.arange(0.0, config.DAY_S, step_s)
-    return float(heating_price(t)[daytime_mask(t)].min())
+    return float(daytime_prices(step_s).min())
 
 
 def theta2_acts(theta1: Any, cheapest_eur_per_kwh: float | None = None) -> np.ndarray:

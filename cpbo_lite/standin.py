@@ -22,7 +22,7 @@ everything but the learner and the rule that maps theta to a daytime bound:
 A tuner's loss is the sum of d over the occupied days. Beside it, on the same stand-in:
 the best constant theta2 of a scan (:data:`cpbo_lite.config.REFERENCE_THETA2_C`) at theta1 = max Theta1, the rule
 theta2 = clip(z + 20, 20, 26) degC at theta1 = max Theta1 (:func:`cpbo_lite.occupants.theta2_target_c`,
-which knows the utility), and BOPTEST's baseline day at :data:`BASELINE_SETPOINT_C`. The
+which knows the utility), and BOPTEST's baseline day at :data:`cpbo_lite.config.BASELINE_OCCUPIED_SETPOINT_C`. The
 learning share (:func:`cpbo_lite.mechanism.learning_share`) places the tuner between the best
 constant (0) and the rule (1). :func:`standin_table` summarises settings variants over
 seeds; ``python -m cpbo_lite.standin`` prints it for both protocols.
@@ -48,10 +48,6 @@ from .mechanism import learning_share
 from .occupants import Occupant, PMVSettings, discomfort, theta2_target_c
 from .pbo import PBOSettings, PreferenceTuner
 from .schedule import day_sample_times_s, lower_bound_c, occupied_day, occupied_mask
-
-#: BOPTEST's baseline controller's occupied heating setpoint [degC]: the stand-in's baseline
-#: day holds it over the occupied hours.
-BASELINE_SETPOINT_C: float = config.BASELINE_OCCUPIED_SETPOINT_C
 
 
 # --------------------------------------------------------------------------------------
@@ -234,7 +230,7 @@ class References:
     best_constant_c : the scan's best constant theta2 [degC].
     best_constant_loss : its loss.
     rule_loss : loss of theta2 = clip(z + 20, 20, 26) degC at theta1 = max Theta1.
-    baseline_loss : loss of the baseline day, the zone at :data:`BASELINE_SETPOINT_C`.
+    baseline_loss : loss of the baseline day, the zone at :data:`cpbo_lite.config.BASELINE_OCCUPIED_SETPOINT_C`.
     """
 
     constant_losses: dict[float, float]
@@ -258,7 +254,7 @@ def references(
              for c in scan_c}  # fmt: skip
     best = min(const, key=lambda c: const[c])
     rule = policy_losses(t1, np.asarray(theta2_target_c(ctx.z_c)), ctx, masking=masking).sum()
-    base = sum(day_discomfort(BASELINE_SETPOINT_C, z, int(d), ctx.protocol)
+    base = sum(day_discomfort(config.BASELINE_OCCUPIED_SETPOINT_C, z, int(d), ctx.protocol)
                for d, z in zip(ctx.days, ctx.z_c, strict=True))  # fmt: skip
     return References(constant_losses=const, best_constant_c=best,
                       best_constant_loss=const[best], rule_loss=float(rule),

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from cpbo_lite import ablations, choices, config, report, schedule, study
+from cpbo_lite.inputs import heating_price
 from cpbo_lite.pbo import PBOSettings
 
 SIZES = dataclasses.replace(study.QUICK, n_boot=4000)
@@ -22,7 +23,7 @@ def test_daytime_theta1_makes_theta2_act_everywhere():
     lo, hi = ablations.daytime_price_range()
     assert lo == schedule.cheapest_daytime_price()
     t = np.arange(0.0, config.DAY_S, config.STEP_S)
-    day_prices = ablations.heating_price(t)[schedule.daytime_mask(t)]
+    day_prices = heating_price(t)[schedule.daytime_mask(t)]
     assert day_prices.min() == lo and day_prices.max() == hi and lo < hi
     (lo1, hi1), theta2 = ablations.daytime_theta_bounds(config.THETA_BOUNDS)
     assert theta2 == config.THETA_BOUNDS[1] and (lo1, hi1) == (lo, min(hi, config.THETA_BOUNDS[0][1]))

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cpbo_lite import config, mechanism
+from cpbo_lite import config, mechanism, schedule
 from cpbo_lite.schedule import cheapest_daytime_price
 
 DAYS = list(range(42, 70))  # four weeks from a Monday (day 42)
@@ -26,7 +26,7 @@ def run_rows(method, *, loss=1.0, weekend_loss=None, seed=-1, occupant="both", t
     Saturdays and Sundays), occupied on the protocol's days."""
     rows = []
     for d in days:
-        weekend = mechanism.day_of_week(d) >= 5
+        weekend = schedule.day_of_week(d) >= 5
         occupied = protocol == "everyday" or not weekend
         v = weekend_loss if (weekend and weekend_loss is not None) else loss
         rows.append({"method": method, "policy": policy or method, "occupant": occupant,
@@ -162,7 +162,7 @@ def monday_runs(n_runs=6, seed=0):
     for r in range(n_runs):
         rows, b_prev = [], math.nan
         for d in DAYS:
-            dow = mechanism.day_of_week(d)
+            dow = schedule.day_of_week(d)
             if dow >= 5:
                 rows.append({"day": d, "occupied": False, "theta1": math.nan,
                              "theta2": math.nan, "z_c": 0.0, "t_ave_c": math.nan})  # fmt: skip
